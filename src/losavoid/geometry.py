@@ -1,0 +1,74 @@
+"""Angles and robot-obstacle relative kinematics.
+
+Conventions (THEORY.md, fixed): metres, seconds, radians, counter-clockwise
+positive, inertial x-axis as zero heading.
+
+* ``lambda = atan2(y_o - y_r, x_o - x_r)``: line-of-sight (LOS) angle from the
+  robot to the obstacle, inertial frame.
+* ``eta = wrap(psi_r - (lambda - pi/2))`` in [-pi, pi): ``eta = 0`` means the
+  robot moves perpendicular to the LOS with the obstacle on its left;
+  ``eta = +pi/2`` means it heads straight at the obstacle.
+* ``beta = wrap(lambda - psi_r)``: body-frame bearing of the obstacle (left of
+  the nose positive), so ``eta = wrap(pi/2 - beta)``.
+
+Every function is plain numpy arithmetic on floats or arrays (they broadcast),
+and compiles unchanged with numba, which the batched engine relies on.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+HALF_PI = 0.5 * np.pi
+TWO_PI = 2.0 * np.pi
+
+
+def wrap_angle(angle):
+    """Wrap an angle (rad) to [-pi, pi)."""
+    return (angle + np.pi) % TWO_PI - np.pi
+
+
+def los_angle(x_r, y_r, x_o, y_o):
+    """Line-of-sight angle lambda (rad) from robot (x_r, y_r) to obstacle (x_o, y_o), metres."""
+    return np.arctan2(y_o - y_r, x_o - x_r)
+
+
+def eta_from_los(heading, los):
+    """eta = wrap(psi_r - (lambda - pi/2)) (rad), THEORY.md eq. 2.11."""
+    return wrap_angle(heading - los + HALF_PI)
+
+
+def eta_from_bearing(bearing):
+    """eta from the body-frame bearing beta (rad, obstacle left of the nose positive).
+
+    ``eta = wrap(pi/2 - beta)``: the law needs no inertial heading.
+    """
+    return wrap_angle(HALF_PI - bearing)
+
+
+def bearing_from_los(heading, los):
+    """Body-frame bearing beta = wrap(lambda - psi_r) (rad)."""
+    return wrap_angle(los - heading)
+
+
+def distance(x_r, y_r, x_o, y_o):
+    """Euclidean range d (m) between robot and obstacle centres."""
+    return np.hypot(x_o - x_r, y_o - y_r)
+
+
+def range_rate(speed_r, eta, speed_o, heading_o, heading_r):
+    """d' (m/s), THEORY.md eq. 2.25: ``-Vr sin(eta) + Vo sin(eta + psi_o - psi_r)``."""
+    return -speed_r * np.sin(eta) + speed_o * np.sin(eta + heading_o - heading_r)
+
+
+def los_rate(d, speed_r, eta, speed_o, heading_o, heading_r):
+    """lambda' (rad/s), THEORY.md eq. 2.23: ``(Vr cos(eta) - Vo cos(eta + psi_o - psi_r)) / d``."""
+    return (speed_r * np.cos(eta) - speed_o * np.cos(eta + heading_o - heading_r)) / d
+
+
+def eta_rate(d, speed_r, turn_rate_r, eta, speed_o, heading_o, heading_r):
+    """eta' (rad/s), THEORY.md eq. 2.24 with the corrected sign on the obstacle term.
+
+    ``eta' = psi_r' - Vr cos(eta)/d + Vo cos(eta + psi_o - psi_r)/d``.
+    """
+    return turn_rate_r - los_rate(d, speed_r, eta, speed_o, heading_o, heading_r)

@@ -1,0 +1,1 @@
+"""losavoid.sim."""
