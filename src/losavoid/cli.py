@@ -1,8 +1,18 @@
-"""The ``losavoid`` command line (typer)."""
+"""The ``losavoid`` command line (typer).
+
+Bad input ends with one line on stderr naming the field and value, exit code 2.
+"""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+from typing import Annotated
+
 import typer
+from rich.console import Console
+
+from losavoid.scenario import ScenarioError, builtin_names, load_scenario
 
 app = typer.Typer(
     name="losavoid",
@@ -11,6 +21,105 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+console = Console()
+err_console = Console(stderr=True)
+
+THESIS_CASES = ("thesis-1", "thesis-2", "thesis-3", "thesis-4")
+
+
+def fail(message: str, code: int = 2) -> None:
+    """Print one error line and exit (no traceback)."""
+    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code)
+
+
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(help="scenario YAML file or built-in name")],
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("out/run"),
+    animate: Annotated[bool, typer.Option(help="also write run.gif")] = False,
+    mp4: Annotated[
+        bool, typer.Option(help="write the animation as MP4 (needs imageio-ffmpeg)")
+    ] = False,
+    seed: Annotated[int, typer.Option(help="seed of the noise and tracking disturbance")] = 0,
+) -> None:
+    """Simulate one scenario; write summary.json, trajectory.parquet and run.png to OUT."""
+    from losavoid.runs import run_scenario, save_run
+
+    try:
+        sc = load_scenario(scenario)
+    except ScenarioError as err:
+        fail(str(err))
+    result = run_scenario(sc, seed=seed)
+    try:
+        paths = save_run(result, out, animate=animate or mp4, video="mp4" if mp4 else "gif")
+    except RuntimeError as err:
+        fail(str(err))
+    s = result.summary
+    console.print(
+        f"{sc.name}: min separation {s['min_distance']:.3f} m at "
+        f"t = {s['time_of_min_distance']:.2f} s, "
+        f"{'[red]COLLISION[/]' if s['collided'] else '[green]no collision[/]'}"
+    )
+    for p in paths:
+        console.print(f"  wrote {p}")
+
+
+@app.command()
+def demo(out: Annotated[Path, typer.Option(help="output folder")] = Path("out")) -> None:
+    """Run the thesis's four cases (Figures 3.2-3.5); write pictures and OUT/summary.md."""
+    from rich.progress import track
+
+    from losavoid.runs import run_scenario, save_run
+
+    rows = []
+    for name in track(THESIS_CASES, description="thesis cases", console=console):
+        result = run_scenario(load_scenario(name))
+        save_run(result, out / name)
+        rows.append((name, result))
+    write_demo_index(out, rows)
+    console.print(f"wrote {out / 'summary.md'} and {len(rows)} case folders")
+
+
+def _fmt(x: float | None, unit: str) -> str:
+    return "-" if x is None else f"{x:.2f} {unit}"
+
+
+def write_demo_index(out: Path, rows: list) -> Path:
+    """``summary.md``: one row per case, then each case's picture."""
+    lines = [
+        "# losavoid demo: the thesis's four cases",
+        "",
+        "| case | min separation | at | collided | avoidance time | max path deviation "
+        "| final deviation | time to rejoin |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in rows:
+        s = r.summary
+        lines.append(
+            f"| {name} | {_fmt(s['min_distance'], 'm')} | "
+            f"{_fmt(s['time_of_min_distance'], 's')} | {s['collided']} | "
+            f"{_fmt(s['avoidance_time'], 's')} | {_fmt(s['max_path_deviation'], 'm')} | "
+            f"{_fmt(s['final_path_deviation'], 'm')} | "
+            f"{_fmt(s['time_to_rejoin'], 's')} |"
+        )
+    lines.append("")
+    for name, r in rows:
+        lines += [f"## {name}", "", r.scenario.description, "", f"![{name}]({name}/run.png)", ""]
+    path = out / "summary.md"
+    path.write_text("\n".join(lines))
+    (out / "summary.json").write_text(json.dumps({n: r.summary for n, r in rows}, indent=2))
+    return path
+
+
+@app.command()
+def scenarios() -> None:
+    """List the built-in scenarios."""
+    for name in builtin_names():
+        console.print(
+            f"{name:12s} {load_scenario(name).description}", highlight=False, soft_wrap=True
+        )
+
 
 # --- subcommands registered by other modules (one import + one app.command line each) ---
 

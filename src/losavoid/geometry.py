@@ -18,26 +18,31 @@ and compiles unchanged with numba, which the batched engine relies on.
 from __future__ import annotations
 
 import numpy as np
+from numba.extending import register_jitable
 
 HALF_PI = 0.5 * np.pi
 TWO_PI = 2.0 * np.pi
 
 
+@register_jitable
 def wrap_angle(angle):
     """Wrap an angle (rad) to [-pi, pi)."""
     return (angle + np.pi) % TWO_PI - np.pi
 
 
+@register_jitable
 def los_angle(x_r, y_r, x_o, y_o):
     """Line-of-sight angle lambda (rad) from robot (x_r, y_r) to obstacle (x_o, y_o), metres."""
     return np.arctan2(y_o - y_r, x_o - x_r)
 
 
+@register_jitable
 def eta_from_los(heading, los):
     """eta = wrap(psi_r - (lambda - pi/2)) (rad), THEORY.md eq. 2.11."""
     return wrap_angle(heading - los + HALF_PI)
 
 
+@register_jitable
 def eta_from_bearing(bearing):
     """eta from the body-frame bearing beta (rad, obstacle left of the nose positive).
 
@@ -46,26 +51,31 @@ def eta_from_bearing(bearing):
     return wrap_angle(HALF_PI - bearing)
 
 
+@register_jitable
 def bearing_from_los(heading, los):
     """Body-frame bearing beta = wrap(lambda - psi_r) (rad)."""
     return wrap_angle(los - heading)
 
 
+@register_jitable
 def distance(x_r, y_r, x_o, y_o):
     """Euclidean range d (m) between robot and obstacle centres."""
     return np.hypot(x_o - x_r, y_o - y_r)
 
 
+@register_jitable
 def range_rate(speed_r, eta, speed_o, heading_o, heading_r):
     """d' (m/s), THEORY.md eq. 2.25: ``-Vr sin(eta) + Vo sin(eta + psi_o - psi_r)``."""
     return -speed_r * np.sin(eta) + speed_o * np.sin(eta + heading_o - heading_r)
 
 
+@register_jitable
 def los_rate(d, speed_r, eta, speed_o, heading_o, heading_r):
     """lambda' (rad/s), THEORY.md eq. 2.23: ``(Vr cos(eta) - Vo cos(eta + psi_o - psi_r)) / d``."""
     return (speed_r * np.cos(eta) - speed_o * np.cos(eta + heading_o - heading_r)) / d
 
 
+@register_jitable
 def eta_rate(d, speed_r, turn_rate_r, eta, speed_o, heading_o, heading_r):
     """eta' (rad/s), THEORY.md eq. 2.24 with the corrected sign on the obstacle term.
 

@@ -1,0 +1,147 @@
+"""Reference paths and the tracking errors a path follower needs.
+
+A path is given to the hot path as a kind code and a parameter vector (plus a
+padded polyline for ``waypoints``), so that the same functions serve one robot
+in real time and a batch in the compiled engine. Every error function returns
+
+    (e_along, e_cross, path_heading, curvature, feedforward_speed)
+
+* ``e_along`` (m): desired arc length at time t minus the robot's; positive
+  means the robot lags the desired point. The desired point starts at the
+  projection of the robot's start and moves at the cruise speed.
+* ``e_cross`` (m): signed distance from the path, positive when the robot is
+  to the LEFT of the direction of travel.
+* ``path_heading`` (rad): direction of travel at the closest point.
+* ``curvature`` (1/m): signed, counter-clockwise positive.
+* ``feedforward_speed`` (m/s): cruise speed, 0 once the desired point has
+  reached the end of a finite path.
+
+``abs(e_cross)`` is the deviation from the path used by the metrics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba.extending import register_jitable
+
+from losavoid.geometry import HALF_PI, wrap_angle
+
+PATH_NONE = 0
+PATH_LINE = 1
+PATH_CIRCLE = 2
+PATH_WAYPOINTS = 3
+PATH_KINDS = {
+    "none": PATH_NONE,
+    "line": PATH_LINE,
+    "circle": PATH_CIRCLE,
+    "waypoints": PATH_WAYPOINTS,
+}
+
+# Parameter vector layout (unused entries are 0):
+#   line:   [x0, y0, heading, s0]          s0 = arc of the desired point at t = 0
+#   circle: [cx, cy, radius, direction, phase0]  direction +1 ccw, -1 cw
+#   waypoints: [s0, length]  with the polyline in (wx, wy, n_points)
+N_PATH_PARAMS = 5
+
+
+@register_jitable
+def line_errors(params, x, y, t, cruise):
+    """Errors for an infinite line through (x0, y0) with direction ``heading`` (rad)."""
+    x0, y0, th, s0 = params[0], params[1], params[2], params[3]
+    c, s = np.cos(th), np.sin(th)
+    dx, dy = x - x0, y - y0
+    along = dx * c + dy * s
+    cross = -dx * s + dy * c
+    e_along = s0 + cruise * t - along
+    return e_along, cross, th + 0.0 * x, 0.0 * x, cruise + 0.0 * x
+
+
+@register_jitable
+def circle_errors(params, x, y, t, cruise):
+    """Errors for a circle (centre, radius m, direction +1 ccw / -1 cw) entered at ``phase0``."""
+    cx, cy, r, direction, phase0 = params[0], params[1], params[2], params[3], params[4]
+    dx, dy = x - cx, y - cy
+    rho = np.hypot(dx, dy)
+    phi = np.arctan2(dy, dx)
+    phi_d = phase0 + direction * cruise * t / r
+    e_along = r * direction * wrap_angle(phi_d - phi)
+    e_cross = direction * (r - rho)
+    heading = phi + direction * HALF_PI
+    return e_along, e_cross, heading, direction / r + 0.0 * x, cruise + 0.0 * x
+
+
+@register_jitable
+def waypoint_errors(params, wx, wy, n_points, x, y, t, cruise):
+    """Errors for the polyline ``wx[:n_points], wy[:n_points]`` (m), scalar robot state.
+
+    The closest segment wins; past the last point the along-track error keeps
+    counting so the robot stops at the end.
+    """
+    s0, length = params[0], params[1]
+    best = np.inf
+    arc = 0.0
+    e_cross = 0.0
+    heading = 0.0
+    along_best = 0.0
+    seg_start = 0.0
+    last = n_points - 2
+    for j in range(n_points - 1):
+        ax, ay = wx[j], wy[j]
+        sx, sy = wx[j + 1] - ax, wy[j + 1] - ay
+        seg = np.hypot(sx, sy)
+        ux, uy = sx / seg, sy / seg
+        dx, dy = x - ax, y - ay
+        a = dx * ux + dy * uy
+        a_clamped = min(max(a, 0.0), seg)
+        if j == last:
+            a_clamped = max(a, 0.0)  # beyond the end: keep the overshoot
+        px, py = dx - a_clamped * ux, dy - a_clamped * uy
+        dist = np.hypot(px, py)
+        if dist < best:
+            best = dist
+            along_best = seg_start + a_clamped
+            e_cross = -dx * uy + dy * ux
+            heading = np.arctan2(uy, ux)
+            arc = along_best
+        seg_start += seg
+    s_d = min(s0 + cruise * t, length)
+    ff = cruise if s0 + cruise * t < length else 0.0
+    return s_d - arc, e_cross, heading, 0.0, ff
+
+
+@register_jitable
+def hold_course_errors(heading, cruise):
+    """``path: none``: no tracking error; the follower commands cruise speed, zero turn rate."""
+    z = 0.0 * heading
+    return z, z, heading, z, cruise + z
+
+
+@register_jitable
+def path_errors(kind, params, wx, wy, n_points, x, y, heading, t, cruise):
+    """Dispatch on the path kind (a scalar code); see the module docstring for the outputs."""
+    if kind == PATH_LINE:
+        return line_errors(params, x, y, t, cruise)
+    if kind == PATH_CIRCLE:
+        return circle_errors(params, x, y, t, cruise)
+    if kind == PATH_WAYPOINTS:
+        return waypoint_errors(params, wx, wy, n_points, x, y, t, cruise)
+    return hold_course_errors(heading, cruise)
+
+
+def path_polyline(
+    kind: int, params: np.ndarray, wx: np.ndarray, wy: np.ndarray, extent: float = 20.0
+) -> np.ndarray:
+    """Points (N, 2) to draw a path (m); lines are drawn ``extent`` metres past their start."""
+    if kind == PATH_LINE:
+        s = np.linspace(-0.1 * extent, extent, 2)
+        return np.column_stack(
+            [params[0] + s * np.cos(params[2]), params[1] + s * np.sin(params[2])]
+        )
+    if kind == PATH_CIRCLE:
+        a = np.linspace(0.0, 2.0 * np.pi, 361)
+        return np.column_stack(
+            [params[0] + params[2] * np.cos(a), params[1] + params[2] * np.sin(a)]
+        )
+    if kind == PATH_WAYPOINTS:
+        return np.column_stack([wx, wy])
+    return np.empty((0, 2))

@@ -1,0 +1,287 @@
+"""Scenario files: pydantic models of DESIGN.md's YAML schema, and the built-ins.
+
+Units are SI, angles radians (CCW positive). Unknown keys are rejected; every
+error names the field path and the value (``ScenarioError``).
+"""
+
+from __future__ import annotations
+
+import itertools
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+NonNeg = Annotated[float, Field(ge=0.0)]
+Pos = Annotated[float, Field(gt=0.0)]
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be loaded; the message is one line naming field and value."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Point(_Model):
+    """A point (m)."""
+
+    x: float
+    y: float
+
+
+class StartPose(_Model):
+    """Start pose: x, y (m), heading (rad)."""
+
+    x: float
+    y: float
+    heading: float = 0.0
+
+
+class TrackingError(_Model):
+    """Bounds on actuator tracking errors: |Vr - Vc| <= speed (m/s), |psi_r' - psi_c'| <= turn_rate.
+
+    ``kind: random`` draws a uniform disturbance in [-bound, bound] every step
+    (seeded); ``kind: bias`` adds exactly ``+speed`` and ``+turn_rate`` (which
+    may then be signed) every step: a worst-case constant error.
+    """
+
+    speed: float = 0.0
+    turn_rate: float = 0.0
+    kind: Literal["random", "bias"] = "random"
+
+    @model_validator(mode="after")
+    def _bounds(self) -> TrackingError:
+        if self.kind == "random" and (self.speed < 0 or self.turn_rate < 0):
+            raise ValueError("random tracking-error bounds must be >= 0")
+        return self
+
+
+class Robot(_Model):
+    """The unicycle robot and its limits."""
+
+    start: StartPose
+    speed: Pos = Field(description="commanded cruise speed, m/s")
+    speed_limits: tuple[NonNeg, Pos] = (0.0, 2.0)
+    turn_rate_limit: Pos = 3.0
+    tracking_error: TrackingError = TrackingError()
+
+    @model_validator(mode="after")
+    def _limits(self) -> Robot:
+        lo, hi = self.speed_limits
+        if lo > hi:
+            raise ValueError(f"speed_limits: min {lo} > max {hi}")
+        return self
+
+
+class NoPath(_Model):
+    """Hold course: commanded speed = cruise, tracking turn rate 0."""
+
+    kind: Literal["none"]
+
+
+class LinePath(_Model):
+    """Straight line through ``start`` with direction ``heading`` (rad)."""
+
+    kind: Literal["line"]
+    start: Point = Point(x=0.0, y=0.0)
+    heading: float = 0.0
+
+
+class CirclePath(_Model):
+    """Circle of ``radius`` (m) about ``center``, travelled ``ccw`` or ``cw``."""
+
+    kind: Literal["circle"]
+    center: Point = Point(x=0.0, y=0.0)
+    radius: Pos
+    direction: Literal["ccw", "cw"] = "ccw"
+
+
+class WaypointsPath(_Model):
+    """Polyline through ``points`` [[x, y], ...] (m); the robot stops at the last one."""
+
+    kind: Literal["waypoints"]
+    points: list[tuple[float, float]] = Field(min_length=2)
+
+    @model_validator(mode="after")
+    def _distinct(self) -> WaypointsPath:
+        for i, (a, b) in enumerate(zip(self.points, self.points[1:], strict=False)):
+            if a == b:
+                raise ValueError(f"points {i} and {i + 1} coincide at {list(a)}")
+        return self
+
+
+Path_ = Annotated[NoPath | LinePath | CirclePath | WaypointsPath, Field(discriminator="kind")]
+
+
+class Follower(_Model):
+    """Path-follower gains (see losavoid.laws.tracking)."""
+
+    speed_p: NonNeg = 0.5
+    speed_i: NonNeg = 0.0
+    heading_p: NonNeg = 2.0
+    lookahead: Pos = 0.5
+    cross_i: NonNeg = 0.0
+    turn_rate_limit: Pos | None = Field(None, description="bound b on |psi_tr'|, rad/s")
+    integrator_limit: Pos = 5.0
+
+
+class Avoidance(_Model):
+    """The LOS law's gain k (1/s) and trigger."""
+
+    gain: Pos = 1.5
+    trigger: Literal["range", "range_ahead"] = "range"
+    detection_radius: Pos = 2.0
+    release_radius: Pos | None = None
+
+    @model_validator(mode="after")
+    def _release(self) -> Avoidance:
+        if self.release_radius is not None and self.release_radius < self.detection_radius:
+            raise ValueError(
+                f"release_radius {self.release_radius} < detection_radius {self.detection_radius}"
+            )
+        return self
+
+
+class Obstacle(_Model):
+    """An obstacle: a disc of ``radius`` (m) whose centre moves by ``kind``.
+
+    * ``constant``: ``velocity`` (m/s), zero for a static obstacle;
+    * ``waypoints``: towards each of ``waypoints`` in turn at ``speed``, then stops;
+    * ``pursuit``: pure pursuit of the robot's position at ``speed``;
+    * ``intercept``: constant-bearing collision course on the robot's current
+      velocity at ``speed`` (pure pursuit when no intercept exists);
+    * ``schedule``: piecewise-constant velocity ``schedule_velocities[i]`` from
+      ``schedule_times[i]`` (s, starting at 0) to the next time; the last is held.
+    """
+
+    start: Point
+    radius: NonNeg = 0.0
+    kind: Literal["constant", "waypoints", "pursuit", "intercept", "schedule"] = "constant"
+    velocity: Point = Point(x=0.0, y=0.0)
+    waypoints: list[tuple[float, float]] | None = None
+    speed: NonNeg | None = None
+    schedule_times: list[NonNeg] | None = None
+    schedule_velocities: list[tuple[float, float]] | None = None
+
+    @model_validator(mode="after")
+    def _kind_fields(self) -> Obstacle:
+        if self.kind in ("waypoints", "pursuit", "intercept") and self.speed is None:
+            raise ValueError(f"kind {self.kind!r} needs 'speed'")
+        if self.kind == "waypoints" and not self.waypoints:
+            raise ValueError("kind 'waypoints' needs a non-empty 'waypoints' list")
+        if self.kind == "schedule":
+            t, v = self.schedule_times, self.schedule_velocities
+            if not t or not v or len(t) != len(v):
+                raise ValueError(
+                    "kind 'schedule' needs schedule_times and schedule_velocities "
+                    "of equal, non-zero length"
+                )
+            if t[0] != 0.0 or any(b <= a for a, b in itertools.pairwise(t)):
+                raise ValueError(f"schedule_times must start at 0 and increase: {t}")
+        return self
+
+
+class Sensor(_Model):
+    """Bearing sensor: Gaussian bearing noise (rad, std) and a pure delay (s)."""
+
+    bearing_noise: NonNeg = 0.0
+    delay: NonNeg = 0.0
+
+
+class Scenario(_Model):
+    """One encounter (DESIGN.md "Scenario file")."""
+
+    name: str = "scenario"
+    description: str = ""
+    duration: Pos
+    dt: Pos
+    robot: Robot
+    path: Path_ = NoPath(kind="none")
+    follower: Follower = Follower()
+    avoidance: Avoidance = Avoidance()
+    safety_distance: NonNeg = 0.3
+    obstacles: list[Obstacle] = Field(min_length=1)
+    sensor: Sensor = Sensor()
+    rejoin_tolerance: Pos = Field(0.1, description="m: back on the path when within this")
+    snapshots: list[NonNeg] | None = Field(None, description="times (s) of the figure's panels")
+
+    @model_validator(mode="after")
+    def _steps(self) -> Scenario:
+        if self.dt > self.duration:
+            raise ValueError(f"dt {self.dt} > duration {self.duration}")
+        return self
+
+    @property
+    def steps(self) -> int:
+        """Number of integration steps."""
+        return int(round(self.duration / self.dt))
+
+
+def format_validation_error(err: ValidationError, source: str) -> str:
+    """One line: source, first failing field path, message and offending value."""
+    first = err.errors()[0]
+    loc = ".".join(str(p) for p in first["loc"] if not str(p).startswith(("function-", "tagged-")))
+    loc = ".".join(
+        p
+        for p in loc.split(".")
+        if p not in ("none", "line", "circle", "waypoints") or p == loc.split(".")[0]
+    )
+    msg = first["msg"].removeprefix("Value error, ")
+    value = first.get("input")
+    shown = (
+        ""
+        if isinstance(value, dict) or (value is None and first["type"] == "missing")
+        else (f" (got {value!r})")
+    )
+    more = len(err.errors()) - 1
+    tail = f"; and {more} more error(s)" if more else ""
+    return f"{source}: {loc or '<root>'}: {msg}{shown}{tail}"
+
+
+def scenario_from_dict(data: object, source: str = "scenario") -> Scenario:
+    """Validate a mapping into a Scenario; raise ScenarioError with a one-line message."""
+    if not isinstance(data, dict):
+        raise ScenarioError(
+            f"{source}: expected a mapping at the top level, got {type(data).__name__}"
+        )
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as err:
+        raise ScenarioError(format_validation_error(err, source)) from None
+
+
+def builtin_names() -> list[str]:
+    """Names of the built-in scenarios (the thesis's cases and more)."""
+    root = resources.files("losavoid") / "scenarios"
+    return sorted(p.name.removesuffix(".yaml") for p in root.iterdir() if p.name.endswith(".yaml"))
+
+
+def builtin_path(name: str) -> Path:
+    """Path of a built-in scenario's YAML file."""
+    return Path(str(resources.files("losavoid") / "scenarios" / f"{name}.yaml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a scenario from a YAML file or a built-in name (``losavoid scenarios`` lists them)."""
+    path = Path(name_or_path)
+    if not path.exists():
+        if str(name_or_path) in builtin_names():
+            path = builtin_path(str(name_or_path))
+        else:
+            raise ScenarioError(
+                f"{name_or_path}: no such file or built-in scenario "
+                f"(built-ins: {', '.join(builtin_names())})"
+            )
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ScenarioError(
+            f"{path}: not valid YAML{where}: {getattr(err, 'problem', err)}"
+        ) from None
+    return scenario_from_dict(data, str(path))

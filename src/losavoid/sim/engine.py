@@ -1,0 +1,536 @@
+"""The simulation engine: one batched, fixed-step loop for any number of scenarios.
+
+A batch is a struct of arrays (``Batch``) built from validated scenarios; a
+single run is a batch of one. ``simulate_batch`` runs a numba-compiled kernel:
+a parallel loop over trials (``prange``) whose body is the whole closed loop for
+one trial over every step, calling the very functions in ``losavoid.laws``,
+``losavoid.paths``, ``losavoid.geometry``, ``losavoid.sim.{models,sensors,
+metrics,noise}`` (they are ``register_jitable``: plain numpy functions that
+numba compiles where the kernel references them). There is no second copy of
+any law.
+
+Step k at time ``t_k = k dt``: the sensor reads the true geometry (bearing
+with noise, then a delay ring buffer), the supervisor turns the delayed
+reading and the path errors into a command, metrics fold in the true
+separation, and the robot and obstacles advance by one exact step under a
+zero-order hold (see ``losavoid.sim.models``). Trial i's noise is a pure
+function of its key, so results do not depend on batch size, order or
+threads.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+
+import numba
+import numpy as np
+import pandas as pd
+
+from losavoid.geometry import eta_from_los, wrap_angle
+from losavoid.laws.supervisor import (
+    C_CRUISE,
+    C_DETECTION,
+    C_GAIN,
+    C_RELEASE,
+    C_SPEED_MAX,
+    C_SPEED_MIN,
+    C_TRIGGER,
+    C_TURN_LIMIT,
+    N_CONTROL_PARAMS,
+    supervisor_step,
+)
+from losavoid.laws.tracking import (
+    F_CROSS_I,
+    F_HEADING_P,
+    F_INT_LIMIT,
+    F_LOOKAHEAD,
+    F_SPEED_I,
+    F_SPEED_P,
+    F_TURN_LIMIT,
+    N_FOLLOWER_PARAMS,
+)
+from losavoid.laws.triggers import TRIGGER_KINDS
+from losavoid.paths import N_PATH_PARAMS, PATH_KINDS, PATH_WAYPOINTS, path_errors
+from losavoid.scenario import Scenario
+from losavoid.sim.metrics import N_ACC, finish_metrics, init_metrics, update_metrics
+from losavoid.sim.models import (
+    OBST_INTERCEPT,
+    OBST_PURSUIT,
+    OBST_SCHEDULE,
+    OBSTACLE_KINDS,
+    actual_commands,
+    intercept_velocity,
+    pursuit_velocity,
+    schedule_velocity,
+    unicycle_step,
+    waypoints_to_schedule,
+)
+from losavoid.sim.noise import normal, trial_keys, uniform
+from losavoid.sim.sensors import noisy_bearing, true_bearing_range
+
+# recorded trajectory columns (then obstacle j's x, y for every j)
+TRAJ_COLUMNS = (
+    "t",
+    "x",
+    "y",
+    "heading",
+    "speed",
+    "turn_rate",
+    "d",
+    "lambda",
+    "eta",
+    "active",
+    "path_deviation",
+    "nearest",
+)
+N_TRAJ = len(TRAJ_COLUMNS)
+N_CHANNELS_FIXED = 2  # noise channels per step: speed error, turn error; then one per obstacle
+
+
+@dataclass
+class Batch:
+    """B scenarios as arrays (struct of arrays). Shapes in brackets; SI units.
+
+    Every array may be edited in place before ``simulate_batch`` (a sweep sets
+    one parameter across trials that way).
+    """
+
+    robot0: np.ndarray  # [B, 3] x, y (m), heading (rad)
+    cp: np.ndarray  # [B, N_CONTROL_PARAMS] laws.supervisor layout
+    fp: np.ndarray  # [B, N_FOLLOWER_PARAMS] laws.tracking layout
+    path_kind: np.ndarray  # [B] int64 paths.PATH_* code
+    path_params: np.ndarray  # [B, N_PATH_PARAMS]
+    wx: np.ndarray  # [B, S] path polyline x (m), padded
+    wy: np.ndarray  # [B, S]
+    n_wp: np.ndarray  # [B] int64
+    speed_error: np.ndarray  # [B] dv bound (m/s)
+    turn_error: np.ndarray  # [B] dpsi bound (rad/s)
+    bias: np.ndarray  # [B] bool: tracking error is a constant bias, not random
+    n_obs: np.ndarray  # [B] int64
+    obs0: np.ndarray  # [B, M, 2] obstacle start (m)
+    obs_radius: np.ndarray  # [B, M] (m)
+    obs_kind: np.ndarray  # [B, M] int64 models.OBST_* code
+    obs_vel: np.ndarray  # [B, M, 2] constant velocity (m/s)
+    obs_speed: np.ndarray  # [B, M] pursuit/intercept speed (m/s)
+    sched_t: np.ndarray  # [B, M, K] schedule segment start times (s)
+    sched_v: np.ndarray  # [B, M, K, 2] schedule velocities (m/s)
+    n_sched: np.ndarray  # [B, M] int64
+    noise: np.ndarray  # [B] bearing noise std (rad)
+    delay_steps: np.ndarray  # [B] int64 sensor delay in steps
+    dt: np.ndarray  # [B] step (s)
+    steps: np.ndarray  # [B] int64 number of steps
+    safety: np.ndarray  # [B] safety distance dsf (m)
+    tolerance: np.ndarray  # [B] rejoin tolerance (m)
+    names: list[str] = field(default_factory=list)
+
+    @property
+    def size(self) -> int:
+        """Number of trials B."""
+        return len(self.dt)
+
+    @classmethod
+    def from_scenarios(cls, scenarios: Sequence[Scenario]) -> Batch:
+        """Unpack validated scenarios into arrays (padding obstacles, schedules, polylines)."""
+        if not scenarios:
+            raise ValueError("scenarios: need at least one")
+        b = len(scenarios)
+        m = max(len(s.obstacles) for s in scenarios)
+        sched = [[_obstacle_schedule(o) for o in s.obstacles] for s in scenarios]
+        k = max(len(t) for row in sched for t, _ in row)
+        polys = [
+            np.asarray(s.path.points, float) if s.path.kind == "waypoints" else np.zeros((0, 2))
+            for s in scenarios
+        ]
+        n_s = max(1, max(len(p) for p in polys))
+        out = cls(
+            robot0=np.zeros((b, 3)),
+            cp=np.zeros((b, N_CONTROL_PARAMS)),
+            fp=np.zeros((b, N_FOLLOWER_PARAMS)),
+            path_kind=np.zeros(b, np.int64),
+            path_params=np.zeros((b, N_PATH_PARAMS)),
+            wx=np.zeros((b, n_s)),
+            wy=np.zeros((b, n_s)),
+            n_wp=np.zeros(b, np.int64),
+            speed_error=np.zeros(b),
+            turn_error=np.zeros(b),
+            bias=np.zeros(b, bool),
+            n_obs=np.zeros(b, np.int64),
+            obs0=np.zeros((b, m, 2)),
+            obs_radius=np.zeros((b, m)),
+            obs_kind=np.zeros((b, m), np.int64),
+            obs_vel=np.zeros((b, m, 2)),
+            obs_speed=np.zeros((b, m)),
+            sched_t=np.zeros((b, m, k)),
+            sched_v=np.zeros((b, m, k, 2)),
+            n_sched=np.ones((b, m), np.int64),
+            noise=np.zeros(b),
+            delay_steps=np.zeros(b, np.int64),
+            dt=np.zeros(b),
+            steps=np.zeros(b, np.int64),
+            safety=np.zeros(b),
+            tolerance=np.zeros(b),
+            names=[s.name for s in scenarios],
+        )
+        for i, s in enumerate(scenarios):
+            out._fill(i, s, sched[i], polys[i])
+        return out
+
+    @classmethod
+    def tile(cls, scenario: Scenario, n: int) -> Batch:
+        """n copies of one scenario, built by broadcasting (cheap for n = 1e6)."""
+        one = cls.from_scenarios([scenario])
+        kw = {}
+        for f in fields(cls):
+            v = getattr(one, f.name)
+            kw[f.name] = (
+                [v[0]] * n
+                if f.name == "names"
+                else np.ascontiguousarray(np.broadcast_to(v, (n, *v.shape[1:])))
+            )
+        return cls(**kw)
+
+    def subset(self, index: np.ndarray) -> Batch:
+        """The trials at ``index`` as a new batch."""
+        kw = {
+            f.name: (
+                getattr(self, f.name)[index]
+                if f.name != "names"
+                else [self.names[i] for i in np.atleast_1d(index)]
+            )
+            for f in fields(self)
+        }
+        return Batch(**kw)
+
+    def _fill(self, i: int, s: Scenario, sched: list, poly: np.ndarray) -> None:
+        r, a, f = s.robot, s.avoidance, s.follower
+        self.robot0[i] = (r.start.x, r.start.y, r.start.heading)
+        cp = self.cp[i]
+        cp[C_GAIN] = a.gain
+        cp[C_TRIGGER] = TRIGGER_KINDS[a.trigger]
+        cp[C_DETECTION] = a.detection_radius
+        cp[C_RELEASE] = a.release_radius if a.release_radius is not None else a.detection_radius
+        cp[C_TURN_LIMIT] = r.turn_rate_limit
+        cp[C_SPEED_MIN], cp[C_SPEED_MAX] = r.speed_limits
+        cp[C_CRUISE] = r.speed
+        fp = self.fp[i]
+        fp[F_SPEED_P], fp[F_SPEED_I], fp[F_HEADING_P] = f.speed_p, f.speed_i, f.heading_p
+        fp[F_LOOKAHEAD], fp[F_CROSS_I], fp[F_INT_LIMIT] = f.lookahead, f.cross_i, f.integrator_limit
+        fp[F_TURN_LIMIT] = f.turn_rate_limit if f.turn_rate_limit is not None else r.turn_rate_limit
+        self.path_kind[i] = PATH_KINDS[s.path.kind]
+        self.path_params[i] = path_parameters(s)
+        self.n_wp[i] = len(poly)
+        if len(poly):
+            self.wx[i, : len(poly)], self.wy[i, : len(poly)] = poly[:, 0], poly[:, 1]
+        te = r.tracking_error
+        self.speed_error[i], self.turn_error[i], self.bias[i] = (
+            te.speed,
+            te.turn_rate,
+            (te.kind == "bias"),
+        )
+        self.n_obs[i] = len(s.obstacles)
+        for j, o in enumerate(s.obstacles):
+            self.obs0[i, j] = (o.start.x, o.start.y)
+            self.obs_radius[i, j] = o.radius
+            self.obs_kind[i, j] = OBSTACLE_KINDS[o.kind]
+            self.obs_vel[i, j] = (o.velocity.x, o.velocity.y)
+            self.obs_speed[i, j] = o.speed or 0.0
+            times, vels = sched[j]
+            self.n_sched[i, j] = len(times)
+            self.sched_t[i, j, : len(times)] = times
+            self.sched_v[i, j, : len(vels)] = vels
+        self.noise[i] = s.sensor.bearing_noise
+        self.delay_steps[i] = int(round(s.sensor.delay / s.dt))
+        self.dt[i], self.steps[i] = s.dt, s.steps
+        self.safety[i], self.tolerance[i] = s.safety_distance, s.rejoin_tolerance
+
+
+def _obstacle_schedule(o) -> tuple[list[float], list[tuple[float, float]]]:
+    if o.kind == "schedule":
+        return list(o.schedule_times), [tuple(v) for v in o.schedule_velocities]
+    if o.kind == "waypoints":
+        return waypoints_to_schedule((o.start.x, o.start.y), o.waypoints, o.speed)
+    return [0.0], [(0.0, 0.0)]
+
+
+def path_parameters(s: Scenario) -> np.ndarray:
+    """The path parameter vector (paths.py layout) for a scenario's path and robot start."""
+    p, r = s.path, s.robot.start
+    v = np.zeros(N_PATH_PARAMS)
+    if p.kind == "line":
+        v[:3] = (p.start.x, p.start.y, p.heading)
+        v[3] = (r.x - p.start.x) * np.cos(p.heading) + (r.y - p.start.y) * np.sin(p.heading)
+    elif p.kind == "circle":
+        direction = 1.0 if p.direction == "ccw" else -1.0
+        v[:5] = (
+            p.center.x,
+            p.center.y,
+            p.radius,
+            direction,
+            np.arctan2(r.y - p.center.y, r.x - p.center.x),
+        )
+    elif p.kind == "waypoints":
+        pts = np.asarray(p.points, float)
+        seg = np.hypot(*np.diff(pts, axis=0).T)
+        v[0], v[1] = 0.0, seg.sum()
+    return v
+
+
+@numba.njit(parallel=True, cache=True, fastmath=False)
+def _kernel(
+    robot0,
+    cp,
+    fp,
+    path_kind,
+    path_params,
+    wx,
+    wy,
+    n_wp,
+    speed_error,
+    turn_error,
+    bias,
+    n_obs,
+    obs0,
+    obs_radius,
+    obs_kind,
+    obs_vel,
+    obs_speed,
+    sched_t,
+    sched_v,
+    n_sched,
+    noise,
+    delay_steps,
+    dt_all,
+    steps_all,
+    tolerance_all,
+    keys,
+    acc_out,
+    rec_index,
+    traj,
+):
+    n_trials = robot0.shape[0]
+    m_max = obs0.shape[1]
+    n_ch = N_CHANNELS_FIXED + m_max
+    for i in numba.prange(n_trials):
+        dt = dt_all[i]
+        steps = steps_all[i]
+        tol = tolerance_all[i]
+        key = keys[i]
+        nd = delay_steps[i]
+        ring = nd + 1
+        rb_bearing = np.zeros((m_max, ring))
+        rb_range = np.full((m_max, ring), np.inf)
+        ox = obs0[i, :, 0].copy()
+        oy = obs0[i, :, 1].copy()
+        x, y, heading = robot0[i, 0], robot0[i, 1], robot0[i, 2]
+        cpi = cp[i]
+        fpi = fp[i]
+        active = False
+        int_along = 0.0
+        int_cross = 0.0
+        acc = acc_out[i]
+        init_metrics(acc)
+        rec = rec_index[i]
+        for k in range(steps + 1):
+            t = k * dt
+            base = np.uint64(k) * np.uint64(n_ch)
+            # sensor: true geometry, noise, delay
+            slot = k % ring
+            sep_min = np.inf
+            near = 0
+            near_los = 0.0
+            for j in range(n_obs[i]):
+                b_true, rng_true, los = true_bearing_range(
+                    x, y, heading, ox[j], oy[j], obs_radius[i, j]
+                )
+                if rng_true < sep_min:
+                    sep_min = rng_true
+                    near = j
+                    near_los = los
+                nz = 0.0
+                if noise[i] > 0.0:
+                    nz = normal(key, base + np.uint64(N_CHANNELS_FIXED + j))
+                rb_bearing[j, slot] = noisy_bearing(b_true, noise[i], nz)
+                rb_range[j, slot] = rng_true
+            meas_range = np.inf
+            meas_bearing = 0.0
+            if k >= nd:
+                old = (k - nd) % ring
+                for j in range(n_obs[i]):
+                    if rb_range[j, old] < meas_range:
+                        meas_range = rb_range[j, old]
+                        meas_bearing = rb_bearing[j, old]
+            # supervisor: the same law functions the robot runtime calls
+            e_along, e_cross, p_heading, curv, ff = path_errors(
+                path_kind[i], path_params[i], wx[i], wy[i], n_wp[i], x, y, heading, t, cpi[C_CRUISE]
+            )
+            speed, turn, active, _eta, int_along, int_cross = supervisor_step(
+                e_along,
+                e_cross,
+                p_heading,
+                curv,
+                ff,
+                heading,
+                meas_range,
+                meas_bearing,
+                active,
+                int_along,
+                int_cross,
+                cpi,
+                fpi,
+                dt,
+            )
+            deviation = abs(e_cross)
+            update_metrics(acc, t, sep_min, active, deviation, dt, tol)
+            if rec >= 0:
+                row = traj[rec, k]
+                row[0], row[1], row[2], row[3] = t, x, y, heading
+                row[4], row[5] = speed, turn
+                row[6], row[7] = sep_min, near_los
+                row[8] = eta_from_los(heading, near_los)
+                row[9], row[10], row[11] = active, deviation, near
+                for j in range(m_max):
+                    row[N_TRAJ + 2 * j] = ox[j]
+                    row[N_TRAJ + 2 * j + 1] = oy[j]
+            if k == steps:
+                break
+            # actuators: bounded tracking errors
+            if bias[i]:
+                u_v, u_w = 1.0, 1.0
+            else:
+                u_v = 2.0 * uniform(key, base) - 1.0 if speed_error[i] > 0.0 else 0.0
+                u_w = 2.0 * uniform(key, base + np.uint64(1)) - 1.0 if turn_error[i] > 0.0 else 0.0
+            v_act, w_act = actual_commands(speed, turn, u_v, u_w, speed_error[i], turn_error[i])
+            rvx, rvy = v_act * np.cos(heading), v_act * np.sin(heading)
+            for j in range(n_obs[i]):
+                kind = obs_kind[i, j]
+                if kind == OBST_PURSUIT:
+                    vx, vy = pursuit_velocity(ox[j], oy[j], x, y, obs_speed[i, j])
+                elif kind == OBST_INTERCEPT:
+                    vx, vy = intercept_velocity(ox[j], oy[j], x, y, rvx, rvy, obs_speed[i, j])
+                elif kind == OBST_SCHEDULE:
+                    vx, vy = schedule_velocity(
+                        sched_t[i, j], sched_v[i, j, :, 0], sched_v[i, j, :, 1], n_sched[i, j], t
+                    )
+                else:
+                    vx, vy = obs_vel[i, j, 0], obs_vel[i, j, 1]
+                ox[j] += vx * dt
+                oy[j] += vy * dt
+            x, y, heading = unicycle_step(x, y, heading, v_act, w_act, dt)
+
+
+@dataclass
+class SimResult:
+    """What a batch run returns: per-trial metrics, and trajectories of recorded trials.
+
+    ``metrics[name]`` is a (B,) array (see ``losavoid.sim.metrics``);
+    ``trajectory(i)`` is a DataFrame with one row per step (``TRAJ_COLUMNS``
+    plus ``obstacle_x, obstacle_y`` for obstacle 0 and ``obstacle{j}_x/_y``
+    for the others); ``d`` (m, to the nearest surface), ``lambda`` and ``eta``
+    (rad) are the true values for the nearest obstacle.
+    """
+
+    batch: Batch
+    metrics: dict[str, np.ndarray]
+    recorded: np.ndarray  # trial indices with trajectories
+    traj: np.ndarray  # [R, steps_max + 1, columns]
+
+    def trajectory(self, i: int = 0) -> pd.DataFrame:
+        """Trajectory of trial i (it must have been recorded)."""
+        where = np.flatnonzero(self.recorded == i)
+        if not len(where):
+            raise KeyError(f"trial {i} was not recorded (recorded: {self.recorded.tolist()})")
+        n = int(self.batch.steps[i]) + 1
+        data = self.traj[where[0], :n]
+        cols = {c: data[:, j] for j, c in enumerate(TRAJ_COLUMNS)}
+        for j in range(int(self.batch.n_obs[i])):
+            tag = "obstacle" if j == 0 else f"obstacle{j}"
+            cols[f"{tag}_x"] = data[:, N_TRAJ + 2 * j]
+            cols[f"{tag}_y"] = data[:, N_TRAJ + 2 * j + 1]
+        df = pd.DataFrame(cols)
+        df["active"] = df["active"] > 0.5
+        df["nearest"] = df["nearest"].astype(np.int64)
+        df["heading"] = wrap_angle(df["heading"].to_numpy())
+        return df
+
+    def summary(self, i: int = 0) -> dict:
+        """Trial i's metrics as plain Python numbers (nan becomes None)."""
+        out = {}
+        for k, v in self.metrics.items():
+            x = v[i].item()
+            out[k] = None if isinstance(x, float) and np.isnan(x) else x
+        return out
+
+
+def simulate_batch(
+    batch: Batch, keys: np.ndarray | None = None, record: bool | Sequence[int] = False
+) -> SimResult:
+    """Run every trial of ``batch``; ``keys`` are uint64 noise keys (see ``sim.noise``).
+
+    ``record``: True for all trials, False for none, or a list of trial indices.
+    """
+    b = batch.size
+    keys = trial_keys(keys if keys is not None else 0, b)
+    if record is True:
+        rec = np.arange(b)
+    elif record is False:
+        rec = np.zeros(0, np.int64)
+    else:
+        rec = np.asarray(record, np.int64)
+    rec_index = np.full(b, -1, np.int64)
+    rec_index[rec] = np.arange(len(rec))
+    m = batch.obs0.shape[1]
+    n_rows = int(batch.steps[rec].max()) + 1 if len(rec) else 1
+    traj = np.zeros((len(rec), n_rows, N_TRAJ + 2 * m))
+    acc = np.empty((b, N_ACC))
+    _kernel(
+        batch.robot0,
+        batch.cp,
+        batch.fp,
+        batch.path_kind,
+        batch.path_params,
+        batch.wx,
+        batch.wy,
+        batch.n_wp,
+        batch.speed_error,
+        batch.turn_error,
+        batch.bias,
+        batch.n_obs,
+        batch.obs0,
+        batch.obs_radius,
+        batch.obs_kind,
+        batch.obs_vel,
+        batch.obs_speed,
+        batch.sched_t,
+        batch.sched_v,
+        batch.n_sched,
+        batch.noise,
+        batch.delay_steps,
+        batch.dt,
+        batch.steps,
+        batch.tolerance,
+        keys,
+        acc,
+        rec_index,
+        traj,
+    )
+    metrics = finish_metrics(acc, batch.safety, batch.dt, batch.tolerance)
+    return SimResult(batch=batch, metrics=metrics, recorded=rec, traj=traj)
+
+
+def simulate(
+    scenarios: Scenario | Sequence[Scenario], seeds=0, record: bool | Sequence[int] = True
+) -> SimResult:
+    """Simulate one scenario or a list of them (one batch).
+
+    ``seeds``: an int or ``SeedSequence`` (trial i gets child i; a single
+    scenario gets the seed itself), a sequence of one seed per scenario, or raw
+    uint64 keys (see ``losavoid.sim.noise.trial_keys``).
+    """
+    if isinstance(scenarios, Scenario):
+        scenarios = [scenarios]
+    batch = Batch.from_scenarios(list(scenarios))
+    return simulate_batch(batch, trial_keys(seeds, batch.size), record=record)
+
+
+__all__ = ["PATH_WAYPOINTS", "TRAJ_COLUMNS", "Batch", "SimResult", "simulate", "simulate_batch"]

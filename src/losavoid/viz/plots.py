@@ -1,0 +1,204 @@
+"""Figures of a run, drawn from saved data only (trajectory DataFrame + scenario).
+
+``plot_run`` draws the thesis-style figure: four snapshot panels (path dashed,
+robot track blue with a star at the robot, obstacle track red with a star,
+detection and safety circles about the obstacle), d(t) with the safety
+distance and detection radius marked, and eta(t) with the intervals where
+avoidance is active shaded. Headless (Agg) unless the caller chose a backend.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import matplotlib
+
+if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo"):
+    matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from losavoid.paths import PATH_KINDS, path_polyline
+from losavoid.scenario import Scenario
+from losavoid.sim.engine import path_parameters
+
+ROBOT_COLOR = "tab:blue"
+OBSTACLE_COLOR = "tab:red"
+
+
+def snapshot_times(traj: pd.DataFrame, scenario: Scenario) -> list[float]:
+    """The four panel times (s): the scenario's, else detection, closest approach, return, end."""
+    if scenario.snapshots:
+        return list(scenario.snapshots)[:4]
+    t = traj["t"].to_numpy()
+    spans = _intervals(t, traj["active"].to_numpy())
+    if not spans:
+        return list(np.linspace(t[0], t[-1], 5)[1:])
+    on, off = spans[0]
+    window = (t >= on) & (t <= off + (off - on) + 5.0)
+    t_min = float(t[window][np.argmin(traj["d"].to_numpy()[window])])
+    after = max(off, t_min)
+    times = [on, t_min, after + (float(t[-1]) - after) / 3.0, float(t[-1])]
+    return sorted(times)
+
+
+def _path_points(scenario: Scenario, traj: pd.DataFrame) -> np.ndarray:
+    kind = PATH_KINDS[scenario.path.kind]
+    params = path_parameters(scenario)
+    pts = (
+        np.asarray(scenario.path.points, float)
+        if scenario.path.kind == "waypoints"
+        else (np.zeros((0, 2)))
+    )
+    extent = float(np.hypot(traj["x"] - traj["x"].iloc[0], traj["y"] - traj["y"].iloc[0]).max())
+    extent = max(extent, 1.0) * 1.1 + params[3] if scenario.path.kind == "line" else extent
+    return path_polyline(
+        kind, params, pts[:, 0] if len(pts) else pts, pts[:, 1] if len(pts) else pts, extent=extent
+    )
+
+
+def _obstacle_columns(traj: pd.DataFrame) -> list[tuple[str, str]]:
+    cols = [("obstacle_x", "obstacle_y")]
+    j = 1
+    while f"obstacle{j}_x" in traj:
+        cols.append((f"obstacle{j}_x", f"obstacle{j}_y"))
+        j += 1
+    return cols
+
+
+def plot_snapshot(
+    ax,
+    traj: pd.DataFrame,
+    scenario: Scenario,
+    t: float,
+    limits: tuple[float, float, float, float] | None = None,
+) -> None:
+    """One panel: everything up to time t (s)."""
+    upto = traj[traj["t"] <= t + 1e-9]
+    path = _path_points(scenario, traj)
+    if len(path):
+        ax.plot(path[:, 0], path[:, 1], "k--", lw=0.8, alpha=0.6, label="path")
+    ax.plot(upto["x"], upto["y"], color=ROBOT_COLOR, lw=1.5, label="robot")
+    ax.plot(upto["x"].iloc[-1], upto["y"].iloc[-1], "*", color=ROBOT_COLOR, ms=12)
+    for j, (cx, cy) in enumerate(_obstacle_columns(traj)):
+        ob = scenario.obstacles[j]
+        ax.plot(
+            upto[cx],
+            upto[cy],
+            color=OBSTACLE_COLOR,
+            lw=1.0,
+            alpha=0.7,
+            label="obstacle" if j == 0 else None,
+        )
+        px, py = upto[cx].iloc[-1], upto[cy].iloc[-1]
+        ax.plot(px, py, "*", color=OBSTACLE_COLOR, ms=12)
+        r = ob.radius
+        ax.add_patch(
+            plt.Circle(
+                (px, py),
+                r + scenario.avoidance.detection_radius,
+                fill=False,
+                ls=":",
+                color="gray",
+                lw=0.8,
+            )
+        )
+        ax.add_patch(
+            plt.Circle(
+                (px, py),
+                r + scenario.safety_distance,
+                fill=True,
+                color=OBSTACLE_COLOR,
+                alpha=0.15,
+                lw=0,
+            )
+        )
+        if r > 0:
+            ax.add_patch(plt.Circle((px, py), r, color=OBSTACLE_COLOR, alpha=0.5))
+    active = bool(upto["active"].iloc[-1])
+    ax.set_title(f"t = {t:.1f} s" + ("  (avoiding)" if active else ""), fontsize=10)
+    ax.set_aspect("equal")
+    if limits:
+        ax.set_xlim(limits[0], limits[1])
+        ax.set_ylim(limits[2], limits[3])
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def _intervals(t: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
+    edges = np.diff(np.concatenate([[0], on.astype(int), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return [(float(t[a]), float(t[b])) for a, b in zip(starts, ends, strict=True)]
+
+
+def scene_limits(traj: pd.DataFrame, scenario: Scenario) -> tuple[float, float, float, float]:
+    xs = [traj["x"].to_numpy()]
+    ys = [traj["y"].to_numpy()]
+    for cx, cy in _obstacle_columns(traj):
+        xs.append(traj[cx].to_numpy())
+        ys.append(traj[cy].to_numpy())
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    pad = scenario.avoidance.detection_radius * 0.6
+    return x.min() - pad, x.max() + pad, y.min() - pad, y.max() + pad
+
+
+def plot_run(
+    traj: pd.DataFrame,
+    scenario: Scenario,
+    summary: dict | None = None,
+    times: Sequence[float] | None = None,
+) -> Figure:
+    """The run figure: 4 snapshots, d(t), eta(t). Returns the Figure (not shown, not saved)."""
+    times = list(times) if times is not None else snapshot_times(traj, scenario)
+    fig = plt.figure(figsize=(15, 8.5), constrained_layout=True)
+    grid = fig.add_gridspec(2, 3, width_ratios=[1, 1, 1.25])
+    lim = scene_limits(traj, scenario)
+    for n, t in enumerate(times[:4]):
+        ax = fig.add_subplot(grid[n // 2, n % 2])
+        plot_snapshot(ax, traj, scenario, t, lim)
+        if n == 0:
+            ax.legend(loc="best", fontsize=8)
+    t = traj["t"].to_numpy()
+    spans = _intervals(t, traj["active"].to_numpy())
+    ax_d = fig.add_subplot(grid[0, 2])
+    ax_d.plot(t, traj["d"], color="k", lw=1.2, label="d(t)")
+    ax_d.axhline(
+        scenario.safety_distance,
+        color=OBSTACLE_COLOR,
+        ls="--",
+        label=f"safety distance {scenario.safety_distance:g} m",
+    )
+    ax_d.axhline(
+        scenario.avoidance.detection_radius,
+        color="gray",
+        ls=":",
+        label=f"detection radius {scenario.avoidance.detection_radius:g} m",
+    )
+    ax_d.set_ylabel("separation d (m)")
+    ax_e = fig.add_subplot(grid[1, 2], sharex=ax_d)
+    eta = np.degrees(traj["eta"].to_numpy())
+    eta[1:][np.abs(np.diff(eta)) > 180.0] = np.nan  # break the line at the +-180 deg wrap
+    ax_e.plot(t, eta, color=ROBOT_COLOR, lw=1.2, label="eta(t)")
+    ax_e.axhline(0.0, color="k", lw=0.6)
+    ax_e.set_ylabel("eta (deg)")
+    ax_e.set_xlabel("t (s)")
+    for ax in (ax_d, ax_e):
+        for a, b in spans:
+            ax.axvspan(a, b, color="orange", alpha=0.2, lw=0)
+        ax.grid(alpha=0.3)
+    ax_d.axvspan(0, 0, color="orange", alpha=0.2, label="avoidance active")
+    ax_d.set_ylim(0, min(float(traj["d"].max()) * 1.05, 4 * scenario.avoidance.detection_radius))
+    ax_d.legend(fontsize=8, loc="upper right")
+    title = scenario.name
+    if summary:
+        title += (
+            f": min separation {summary['min_distance']:.2f} m"
+            f" at t = {summary['time_of_min_distance']:.1f} s,"
+            f" {'COLLISION' if summary['collided'] else 'no collision'}"
+        )
+    fig.suptitle(title, fontsize=12)
+    return fig
