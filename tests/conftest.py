@@ -1,0 +1,31 @@
+"""Shared test set-up: headless plotting, small helpers."""
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import pytest
+from hypothesis import HealthCheck, settings
+
+# Timing-free property tests: a loaded 2-core CI machine must not make them flaky.
+settings.register_profile("losavoid", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("losavoid")
+
+
+@pytest.fixture
+def hold_course() -> dict:
+    """A minimal hold-course encounter: robot at the origin heading +x, static obstacle ahead."""
+    return {
+        "name": "hold",
+        "duration": 12.0,
+        "dt": 0.01,
+        "robot": {
+            "start": {"x": 0.0, "y": 0.0, "heading": 0.0},
+            "speed": 0.5,
+            "turn_rate_limit": 2.0,
+        },
+        "path": {"kind": "none"},
+        "avoidance": {"gain": 1.5, "trigger": "range", "detection_radius": 1.5},
+        "safety_distance": 0.3,
+        "obstacles": [{"start": {"x": 4.0, "y": 0.1}}],
+    }

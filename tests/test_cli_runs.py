@@ -1,0 +1,74 @@
+"""`losavoid run / demo / scenarios` as a user calls them, and the saved files."""
+
+import json
+
+import pandas as pd
+from PIL import Image
+from typer.testing import CliRunner
+
+from losavoid.cli import app
+from losavoid.runs import run_scenario
+from losavoid.scenario import load_scenario
+from losavoid.viz.plots import plot_run
+
+runner = CliRunner()
+
+
+def test_run_writes_the_design_outputs(tmp_path):
+    out = tmp_path / "r"
+    res = runner.invoke(app, ["run", "thesis-2", "--out", str(out), "--animate"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "summary.json").read_text())
+    for key in (
+        "min_distance",
+        "time_of_min_distance",
+        "collided",
+        "avoidance_time",
+        "max_path_deviation",
+    ):
+        assert key in summary
+    assert summary["collided"] is False
+    traj = pd.read_parquet(out / "trajectory.parquet")
+    for col in (
+        "t",
+        "x",
+        "y",
+        "heading",
+        "speed",
+        "turn_rate",
+        "obstacle_x",
+        "obstacle_y",
+        "d",
+        "lambda",
+        "eta",
+        "active",
+    ):
+        assert col in traj
+    assert len(traj) == 4001
+    assert Image.open(out / "run.png").size[0] > 800
+    gif = Image.open(out / "run.gif")
+    assert gif.n_frames == 120
+
+
+def test_demo_writes_index_and_pictures(tmp_path):
+    res = runner.invoke(app, ["demo", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    md = (tmp_path / "summary.md").read_text()
+    for n in ("thesis-1", "thesis-2", "thesis-3", "thesis-4"):
+        assert f"| {n} |" in md and f"({n}/run.png)" in md
+        assert (tmp_path / n / "run.png").stat().st_size > 10_000
+    assert "True" not in md.split("## ")[0]  # no collision in the table
+
+
+def test_scenarios_lists_builtins():
+    res = runner.invoke(app, ["scenarios"])
+    assert res.exit_code == 0 and "thesis-3" in res.output
+
+
+def test_run_figure_has_snapshots_and_time_panels():
+    sc = load_scenario("thesis-1")
+    run = run_scenario(sc)
+    fig = plot_run(run.trajectory, sc, run.summary)
+    assert len(fig.axes) == 6
+    titles = [ax.get_title() for ax in fig.axes[:4]]
+    assert all(t.startswith("t = ") for t in titles) and "avoiding" in titles[0]

@@ -1,0 +1,202 @@
+"""The batched engine: against an independent ODE solution, batching, seeds, motion models."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from helpers import scenario_with
+from losavoid.geometry import eta_from_los, los_angle
+from losavoid.scenario import Scenario
+from losavoid.sim.engine import Batch, simulate, simulate_batch
+
+
+def _reference_min_distance(sc: Scenario) -> float:
+    """psi' = clip(-k eta, +-L) while d <= R, else 0, at constant speed: solve_ivp with events."""
+    r, ob = sc.robot, sc.obstacles[0]
+    k, lim, R = sc.avoidance.gain, r.turn_rate_limit, sc.avoidance.detection_radius
+    v, ovx, ovy = r.speed, ob.velocity.x, ob.velocity.y
+
+    def obstacle(t):
+        return ob.start.x + ovx * t, ob.start.y + ovy * t
+
+    def dist(t, s):
+        ox, oy = obstacle(t)
+        return np.hypot(ox - s[0], oy - s[1])
+
+    def rhs(inside):
+        def f(t, s):
+            ox, oy = obstacle(t)
+            eta = eta_from_los(s[2], los_angle(s[0], s[1], ox, oy))
+            w = np.clip(-k * eta, -lim, lim) if inside else 0.0
+            return [v * np.cos(s[2]), v * np.sin(s[2]), w]
+
+        return f
+
+    def crossing(t, s):
+        return dist(t, s) - R
+
+    crossing.terminal = True
+    t, s = 0.0, np.array([r.start.x, r.start.y, r.start.heading])
+    d_min = dist(0.0, s)
+    while t < sc.duration - 1e-12:
+        inside = dist(t, s) <= R
+        sol = solve_ivp(
+            rhs(inside),
+            (t, sc.duration),
+            s,
+            events=crossing,
+            rtol=1e-11,
+            atol=1e-12,
+            max_step=0.01,
+            dense_output=True,
+        )
+        ts = np.linspace(t, sol.t[-1], max(2, int((sol.t[-1] - t) / 1e-4)))
+        d_min = min(d_min, min(dist(tt, sol.sol(tt)) for tt in ts))
+        t, s = sol.t[-1], sol.y[:, -1]
+        if sol.status == 1:  # crossed R: step just past the event
+            s = sol.sol(t + 1e-9)
+            t += 1e-9
+    return d_min
+
+
+@pytest.mark.parametrize("velocity", [(0.0, 0.0), (-0.2, 0.05)])
+def test_closed_loop_matches_solve_ivp(hold_course, velocity):
+    hold_course["dt"] = 0.001
+    hold_course["obstacles"][0]["velocity"] = {"x": velocity[0], "y": velocity[1]}
+    sc = Scenario.model_validate(hold_course)
+    res = simulate(sc)
+    ref = _reference_min_distance(sc)
+    assert res.metrics["avoidance_time"][0] > 1.0  # the law really acted
+    assert abs(res.metrics["min_distance"][0] - ref) < 1e-3
+
+
+def test_hold_course_turn_rate_is_exactly_the_saturated_law(hold_course):
+    sc = Scenario.model_validate(hold_course)
+    traj = simulate(sc).trajectory(0)
+    k, lim = sc.avoidance.gain, sc.robot.turn_rate_limit
+    inside = traj["d"] <= sc.avoidance.detection_radius
+    expected = np.where(inside, np.clip(-k * traj["eta"], -lim, lim), 0.0)
+    np.testing.assert_allclose(traj["turn_rate"], expected, atol=1e-12)
+    np.testing.assert_allclose(traj["speed"], sc.robot.speed)
+
+
+def test_straight_and_arc_motion_are_exact(hold_course):
+    hold_course["obstacles"][0]["start"] = {"x": 100.0, "y": 100.0}
+    hold_course["robot"]["tracking_error"] = {"turn_rate": 0.4, "kind": "bias"}
+    sc = Scenario.model_validate(hold_course)
+    traj = simulate(sc).trajectory(0)
+    # turn rate 0 commanded, +0.4 rad/s bias: a circle of radius v / w through the origin
+    v, w = 0.5, 0.4
+    t = traj["t"].to_numpy()
+    np.testing.assert_allclose(traj["x"], v / w * np.sin(w * t), atol=1e-9)
+    np.testing.assert_allclose(traj["y"], v / w * (1 - np.cos(w * t)), atol=1e-9)
+
+
+def test_batch_results_equal_single_runs():
+    scs = [
+        scenario_with(
+            "thesis-3",
+            sensor__bearing_noise=0.02,
+            robot__tracking_error={"speed": 0.05, "turn_rate": 0.1},
+        ),
+        scenario_with("thesis-1"),
+        scenario_with("thesis-4", avoidance__gain=2.5),
+    ]
+    seeds = [11, 12, 13]
+    both = simulate(scs, seeds=seeds, record=False)
+    for i, (sc, seed) in enumerate(zip(scs, seeds, strict=True)):
+        one = simulate(sc, seeds=[seed], record=False)
+        for name, values in both.metrics.items():
+            np.testing.assert_allclose(
+                values[i], one.metrics[name][0], rtol=0, atol=1e-12, err_msg=name
+            )
+    # order does not matter either
+    rev = simulate(scs[::-1], seeds=seeds[::-1], record=False)
+    np.testing.assert_array_equal(rev.metrics["min_distance"][::-1], both.metrics["min_distance"])
+
+
+def test_noise_depends_on_seed_only():
+    sc = scenario_with("thesis-3", sensor__bearing_noise=0.05)
+    a = simulate([sc, sc], seeds=[1, 2], record=False).metrics["min_distance"]
+    b = simulate([sc, sc], seeds=[1, 2], record=False).metrics["min_distance"]
+    np.testing.assert_array_equal(a, b)
+    assert a[0] != a[1]
+
+
+def test_tile_matches_from_scenarios():
+    sc = scenario_with("thesis-2", sensor__bearing_noise=0.03)
+    keys = np.arange(5, dtype=np.uint64) * np.uint64(7919)
+    a = simulate_batch(Batch.tile(sc, 5), keys).metrics["min_distance"]
+    b = simulate_batch(Batch.from_scenarios([sc] * 5), keys).metrics["min_distance"]
+    np.testing.assert_array_equal(a, b)
+    assert len(set(a.tolist())) == 5
+
+
+def test_sensor_delay_shifts_the_reaction(hold_course):
+    sc0 = Scenario.model_validate(hold_course)
+    hold_course["sensor"] = {"delay": 0.5}
+    sc1 = Scenario.model_validate(hold_course)
+    t0 = simulate(sc0).trajectory(0)
+    t1 = simulate(sc1).trajectory(0)
+    first0 = t0["t"][t0["active"]].iloc[0]
+    first1 = t1["t"][t1["active"]].iloc[0]
+    assert first1 == pytest.approx(first0 + 0.5, abs=1e-9)
+
+
+def test_obstacle_motion_models(hold_course):
+    hold_course["duration"] = 4.0
+    hold_course["obstacles"] = [
+        {"start": {"x": 5.0, "y": 5.0}, "velocity": {"x": 0.1, "y": -0.2}},
+        {
+            "start": {"x": 5.0, "y": -5.0},
+            "kind": "waypoints",
+            "waypoints": [[6.0, -5.0]],
+            "speed": 0.5,
+        },
+        {
+            "start": {"x": -5.0, "y": -5.0},
+            "kind": "schedule",
+            "schedule_times": [0.0, 1.0],
+            "schedule_velocities": [[1.0, 0.0], [0.0, 1.0]],
+        },
+        {"start": {"x": -6.0, "y": 6.0}, "kind": "pursuit", "speed": 0.3},
+    ]
+    traj = simulate(Scenario.model_validate(hold_course)).trajectory(0)
+    end = traj.iloc[-1]
+    assert (end["obstacle_x"], end["obstacle_y"]) == pytest.approx((5.4, 4.2))
+    assert (end["obstacle1_x"], end["obstacle1_y"]) == pytest.approx((6.0, -5.0))  # stopped
+    assert (end["obstacle2_x"], end["obstacle2_y"]) == pytest.approx((-4.0, -2.0))
+    start = traj.iloc[0]
+    d0 = np.hypot(start["obstacle3_x"] - start["x"], start["obstacle3_y"] - start["y"])
+    d1 = np.hypot(end["obstacle3_x"] - end["x"], end["obstacle3_y"] - end["y"])
+    assert d1 < d0 - 0.3 * 4.0 + 0.5 * 4.0 + 1e-9  # closes at its speed at least relative
+
+
+def test_intercept_obstacle_hits_a_robot_that_does_not_avoid(hold_course):
+    hold_course["avoidance"]["detection_radius"] = 1e-3  # avoidance effectively off
+    hold_course["obstacles"] = [{"start": {"x": 3.0, "y": 4.0}, "kind": "intercept", "speed": 0.45}]
+    res = simulate(Scenario.model_validate(hold_course), record=False)
+    assert res.metrics["min_distance"][0] < 0.02
+    hold_course["obstacles"][0]["kind"] = "pursuit"  # slower than the robot: never catches it
+    res = simulate(Scenario.model_validate(hold_course), record=False)
+    assert res.metrics["min_distance"][0] > 1.0
+
+
+def test_tracking_error_stays_within_bounds(hold_course):
+    hold_course["obstacles"][0]["start"] = {"x": 100.0, "y": 0.0}
+    hold_course["robot"]["tracking_error"] = {"speed": 0.1, "turn_rate": 0.2}
+    traj = simulate(Scenario.model_validate(hold_course), seeds=3).trajectory(0)
+    step = np.hypot(np.diff(traj["x"]), np.diff(traj["y"])) / 0.01
+    assert step.max() <= 0.6 + 1e-9 and step.min() >= 0.4 - 1e-9
+    assert step.std() > 0.01  # it is really random
+    turn = np.diff(np.unwrap(traj["heading"])) / 0.01
+    assert np.abs(turn).max() <= 0.2 + 1e-9
+
+
+def test_reported_eta_and_lambda_follow_the_conventions(hold_course):
+    traj = simulate(Scenario.model_validate(hold_course)).trajectory(0)
+    row = traj.iloc[0]
+    assert row["lambda"] == pytest.approx(np.arctan2(0.1, 4.0))
+    assert row["eta"] == pytest.approx(np.pi / 2 - np.arctan2(0.1, 4.0))
+    # the robot ends up passing with the obstacle on its left: it turned right (clockwise)
+    assert traj["turn_rate"][traj["active"]].iloc[0] < 0
