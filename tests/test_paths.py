@@ -11,7 +11,7 @@ c = st.floats(-10, 10)
 
 @given(c, c, st.floats(-np.pi, np.pi), c, c)
 def test_line_cross_track_is_signed_distance(x0, y0, th, x, y):
-    e_along, e_cross, heading, curv, ff = line_errors(
+    _e_along, e_cross, heading, curv, ff = line_errors(
         np.array([x0, y0, th, 0.0, 0.0]), x, y, 0.0, 0.5
     )
     # distance from a point to a line
