@@ -1,0 +1,141 @@
+"""The reachability certificate: soundness against the model, monotonicity, tightness."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from losavoid.certify import reach
+from losavoid.certify.spec import parse_spec
+
+ROBOT = {
+    "speed_min": 0.2,
+    "speed_max": 0.5,
+    "turn_rate_limit": 2.0,
+    "tracking_turn_rate_bound": 0.2,
+    "turn_rate_error": 0.05,
+}
+
+
+def _spec(vo=0.02, **robot):
+    return parse_spec(
+        {
+            "robot": {**ROBOT, **robot},
+            "obstacle": {"speed_max": vo},
+            "safety_distance": 0.3,
+            "detection_radius": 2.0,
+            "law": {"gain": 1.0, "dd": 0.5, "cd": 0.3, "lambda_v": 0.1},
+        }
+    )
+
+
+def _model_min_distance(d0, e0, spec, k, rng, duration=25.0, dt=2e-3, switch=0.5):
+    """Euler on THEORY.md's (d, eta) model with random bang-bang / pursuit adversaries.
+
+    Returns the min of d until the first exit d > R (inf-free: exit keeps the min so far).
+    """
+    r = spec.robot
+    vo, R = spec.obstacle.speed_max, spec.detection_radius
+    n = d0.size
+    d, e = d0.copy(), e0.copy()
+    dmin = d.copy()
+    alive = np.ones(n, bool)
+    steps = int(duration / dt)
+    per = int(switch / dt)
+    for s in range(steps):
+        if s % per == 0:
+            vr = rng.choice([r.speed_min, r.speed_max], n)
+            beta = rng.choice([-1.0, 1.0], n) * r.tracking_turn_rate_bound
+            eps = rng.choice([-1.0, 1.0], n) * r.turn_rate_error
+            mode = rng.integers(0, 3, n)  # 0 closing, 1 random heading, 2 closing + push eta up
+            phi_rand = rng.uniform(-math.pi, math.pi, n)
+        phi = np.where(mode == 0, -0.5 * math.pi, np.where(mode == 1, phi_rand, -0.25 * math.pi))
+        w1, w2 = vo * np.sin(phi), vo * np.cos(phi)
+        om = np.clip(-k * e + beta, -r.turn_rate_limit, r.turn_rate_limit) + eps
+        dd = -vr * np.sin(e) + w1
+        de = om + (-vr * np.cos(e) + w2) / d
+        d = d + dt * dd * alive
+        e = e + dt * de * alive
+        dmin = np.where(alive, np.minimum(dmin, d), dmin)
+        alive &= d <= R
+        if not alive.any():
+            break
+    return dmin
+
+
+@pytest.fixture(scope="module")
+def solved():
+    spec = _spec(vo=0.01)
+    return spec, reach.solve(spec, gain=1.0, n_d=80, n_eta=144)
+
+
+def test_value_bounded_by_distance_and_nonnegative(solved):
+    _, res = solved
+    assert np.all(res.value <= res.d_edges[:-1, None] + 1e-12)
+    assert np.all(res.value >= 0.0)
+
+
+def test_certified_states_survive_random_model_adversaries(solved):
+    """Sample points inside certified cells; the model's trajectories never go below the value."""
+    spec, res = solved
+    rng = np.random.default_rng(1)
+    i, j = np.nonzero(res.safe)
+    pick = rng.choice(len(i), size=min(300, len(i)), replace=False)
+    i, j = i[pick], j[pick]
+    d0 = rng.uniform(res.d_edges[i], res.d_edges[i + 1])
+    e0 = rng.uniform(res.eta_edges[j], res.eta_edges[j + 1])
+    assert len(i) == 300
+    dmin = _model_min_distance(d0, e0, spec, 1.0, rng)
+    # Euler at 2 ms on the model itself: allow 1 mm of integration error
+    assert np.all(dmin >= res.value[i, j] - 1e-3)
+
+
+def test_monotone_in_obstacle_speed():
+    spec = _spec()
+    a = reach.solve(spec, gain=1.0, obstacle_speed=0.01, n_d=40, n_eta=72)
+    b = reach.solve(spec, gain=1.0, obstacle_speed=0.04, n_d=40, n_eta=72)
+    assert np.all(b.value <= a.value + 1e-12)
+    assert b.value.mean() < a.value.mean()
+
+
+def test_tight_for_deterministic_static_case():
+    """No adversary at all: the certificate is below, and close to, the exact minimum."""
+    spec = _spec(
+        vo=0.0, speed_min=0.3, speed_max=0.3, tracking_turn_rate_bound=0.0, turn_rate_error=0.0
+    )
+    res = reach.solve(spec, gain=1.0, n_d=100, n_eta=180)
+    etas = np.linspace(-1.5, 1.5, 13)
+    from scipy.integrate import solve_ivp
+
+    k, v, R = 1.0, 0.3, 2.0
+    exact = []
+    for e0 in etas:
+        ev = lambda t, s: s[0] - R - 1e-9  # noqa: E731
+        ev.terminal, ev.direction = True, 1
+        sol = solve_ivp(
+            lambda t, s: [-v * np.sin(s[1]), np.clip(-k * s[1], -2, 2) - v * np.cos(s[1]) / s[0]],
+            [0, 60],
+            [R - 1e-9, e0],
+            max_step=0.01,
+            events=ev,
+        )
+        exact.append(sol.y[0].min())
+    exact = np.array(exact)
+    cert = res.value_at(np.full_like(etas, R), etas)
+    assert np.all(cert <= exact + 1e-9)
+    assert np.all(exact - cert < 0.15)
+
+
+def test_max_safe_speed_is_certified_and_next_is_not():
+    spec = _spec()
+    vo, res = reach.max_safe_obstacle_speed(spec, gain=1.0, n_d=40, n_eta=72, tol=4e-3)
+    assert res is not None and res.all_entries_safe
+    above = reach.solve(spec, gain=1.0, obstacle_speed=vo + 4e-3, n_d=40, n_eta=72)
+    assert not above.all_entries_safe
+
+
+def test_headline_mentions_speed(solved):
+    _, res = solved
+    assert f"{res.obstacle_speed:.4g}" in res.headline()
