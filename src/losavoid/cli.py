@@ -122,6 +122,10 @@ def scenarios() -> None:
 
 
 # --- subcommands registered by other modules (one import + one app.command line each) ---
+from losavoid.experiments.commands import sweep_command, sweep_plot_command  # noqa: E402
+
+app.command("sweep")(sweep_command)
+app.command("sweep-plot")(sweep_plot_command)
 
 
 def main() -> None:  # pragma: no cover - console entry

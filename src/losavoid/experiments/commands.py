@@ -1,0 +1,120 @@
+"""``losavoid sweep`` and ``losavoid sweep-plot`` (registered in losavoid.cli).
+
+Bad input ends with one line on stderr naming the field, exit code 2; Ctrl-C
+ends with exit code 130 and leaves only complete chunks (``--resume`` goes on).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+_err = Console(stderr=True)
+_out = Console()
+
+
+def _fail(message: str, code: int = 2) -> None:
+    _err.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code)
+
+
+def sweep_command(
+    spec: Annotated[Path, typer.Argument(help="sweep YAML file (see docs/sweeps.md)")],
+    out: Annotated[Path, typer.Option("--out", help="results Parquet file, one row per trial")],
+    workers: Annotated[
+        int | None, typer.Option(help="run on a Dask LocalCluster of N worker processes")
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="run on an existing Dask cluster (tcp://HOST:PORT)")
+    ] = None,
+    processes: Annotated[
+        int | None,
+        typer.Option(help="local processes (default one per core; 1 = this process only)"),
+    ] = None,
+    resume: Annotated[bool, typer.Option(help="keep chunks already written; run the rest")] = False,
+    progress: Annotated[bool, typer.Option(help="show a progress bar")] = True,
+) -> None:
+    """Run a seeded Monte Carlo sweep into one Parquet file."""
+    from losavoid.experiments.sweep import ChunkStore, load_plan, run_sweep
+    from losavoid.experiments.sweep_spec import SweepSpecError
+
+    if workers is not None and scheduler is not None:
+        _fail("--workers and --scheduler: give one of them")
+    for name, value in (("--workers", workers), ("--processes", processes)):
+        if value is not None and value < 1:
+            _fail(f"{name}: must be >= 1 (got {value})")
+    try:
+        plan = load_plan(spec)
+    except SweepSpecError as err:
+        _fail(str(err))
+    store = ChunkStore(out, plan)
+    _out.print(
+        f"sweep {plan.spec.name!r}: {plan.n_points} point(s) x {plan.spec.trials} trials = "
+        f"{plan.n_trials} trials in {plan.n_chunks} chunk(s)",
+        highlight=False,
+    )
+    try:
+        res = run_sweep(
+            plan,
+            out,
+            processes=processes,
+            workers=workers,
+            scheduler=scheduler,
+            resume=resume,
+            progress=progress,
+        )
+    except SweepSpecError as err:
+        _fail(str(err))
+    except KeyboardInterrupt:
+        n = len(store.done())
+        _err.print(
+            f"interrupted: {n} of {plan.n_chunks} chunks are complete in {store.dir}; "
+            "run the same command with --resume to finish",
+            highlight=False,
+        )
+        raise typer.Exit(130) from None
+    rate = f", {res.trials_per_second:,.0f} trials/s" if res.computed_trials else ""
+    _out.print(
+        f"wrote {res.path} ({res.n_trials} rows; computed {res.computed_trials} trials "
+        f"in {res.seconds:.1f} s{rate})",
+        highlight=False,
+    )
+
+
+def sweep_plot_command(
+    results: Annotated[Path, typer.Argument(help="Parquet file written by `losavoid sweep`")],
+    x: Annotated[str, typer.Option("--x", help="parameter on the x axis")],
+    metric: Annotated[str, typer.Option(help="metric column (booleans: a rate)")] = "collided",
+    y: Annotated[str | None, typer.Option("--y", help="second parameter")] = None,
+    kind: Annotated[str, typer.Option(help="with --y: heatmap or lines")] = "heatmap",
+    bins: Annotated[int | None, typer.Option(help="bin continuous parameters into N")] = None,
+    level: Annotated[float, typer.Option(help="confidence level of the intervals")] = 0.95,
+    out: Annotated[Path | None, typer.Option(help="picture (default RESULTS.png)")] = None,
+    csv: Annotated[Path | None, typer.Option(help="also save the summary table")] = None,
+) -> None:
+    """Plot a metric's mean (or rate) against one or two parameters, with intervals."""
+    import pandas as pd
+
+    from losavoid.experiments.sweep_stats import summarize
+    from losavoid.viz.sweep_plots import plot_sweep_summary
+
+    if not results.is_file():
+        _fail(f"{results}: no such file")
+    if not 0.0 < level < 1.0:
+        _fail(f"--level: must be in (0, 1) (got {level})")
+    if kind not in ("heatmap", "lines"):
+        _fail(f"--kind: expected heatmap or lines (got {kind!r})")
+    df = pd.read_parquet(results)
+    for opt, col in (("--x", x), ("--y", y), ("--metric", metric)):
+        if col is not None and col not in df.columns:
+            _fail(f"{opt}: no column {col!r} in {results} (columns: {', '.join(df.columns)})")
+    summary = summarize(df, x, metric, y=y, level=level, bins=bins)
+    fig = plot_sweep_summary(summary, kind=kind, title=results.stem)
+    out = out or results.with_suffix(".png")
+    fig.savefig(out, dpi=130)
+    if csv is not None:
+        summary.to_csv(csv, index=False)
+    _out.print(f"wrote {out}", highlight=False)

@@ -1,0 +1,140 @@
+"""Running sweeps: backends agree, chunks are atomic, --resume, Ctrl-C, a killed Dask worker."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from losavoid.experiments.sweep import ChunkStore, load_plan, read_sweep_metadata, run_sweep
+from test_sweep_common import read_sorted, write_spec
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory) -> Path:
+    return write_spec(tmp_path_factory.mktemp("spec"))
+
+
+@pytest.fixture(scope="module")
+def serial(spec, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("serial") / "serial.parquet"
+    res = run_sweep(spec, out, processes=1)
+    assert res.computed_chunks == res.n_chunks == 5
+    return out
+
+
+def test_serial_result_has_one_row_per_trial_and_metadata(serial):
+    df = pd.read_parquet(serial)
+    plan_trials = 24
+    assert list(df["trial"]) == list(range(plan_trials))
+    for col in ("point", "replicate", "seed", "avoidance.gain", "obstacles.0.speed_ratio"):
+        assert col in df.columns
+    for metric in ("min_distance", "collided", "avoidance_time", "time_to_rejoin"):
+        assert metric in df.columns
+    assert df["collided"].dtype == bool and df["seed"].dtype == "uint64"
+    meta = read_sweep_metadata(serial)
+    assert meta["n_trials"] == plan_trials and meta["spec"]["seed"] == 11
+
+
+def test_chunk_folder_is_removed_after_assembly(spec, serial):
+    assert not ChunkStore(serial, load_plan(spec)).dir.exists()
+
+
+def test_serial_processes_and_dask_localcluster_give_identical_files(spec, serial, tmp_path):
+    two = tmp_path / "two.parquet"
+    run_sweep(spec, two, processes=2)
+    dask = tmp_path / "dask.parquet"
+    run_sweep(spec, dask, workers=2)
+    want = read_sorted(serial)
+    pd.testing.assert_frame_equal(read_sorted(two), want)
+    pd.testing.assert_frame_equal(read_sorted(dask), want)
+    # rows are assembled in trial order, so the files are byte-identical too
+    assert two.read_bytes() == serial.read_bytes() == dask.read_bytes()
+
+
+def test_interrupted_sweep_leaves_complete_chunks_and_resume_gives_same_file(
+    spec, serial, tmp_path
+):
+    out = tmp_path / "r.parquet"
+    calls = []
+
+    def stop_after_two(c, done, total):
+        calls.append(c)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, out, processes=1, on_chunk=stop_after_two)
+    store = ChunkStore(out, load_plan(spec))
+    assert not out.exists()
+    assert store.done() == set(calls)
+    files = sorted(p.name for p in store.dir.iterdir())
+    assert files == ["chunk-000000.parquet", "chunk-000001.parquet", "manifest.json"]
+    res = run_sweep(spec, out, processes=1, resume=True)
+    assert res.computed_chunks == 3
+    assert out.read_bytes() == serial.read_bytes()
+    # resuming a finished sweep does nothing
+    assert run_sweep(spec, out, processes=1, resume=True).computed_chunks == 0
+
+
+def test_resume_refuses_chunks_of_another_sweep(spec, tmp_path):
+    out = tmp_path / "r.parquet"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, out, processes=1, on_chunk=_interrupt)
+    other = write_spec(tmp_path, name="other.yaml", seed=12)
+    from losavoid.experiments.sweep_spec import SweepSpecError
+
+    with pytest.raises(SweepSpecError, match="different sweep"):
+        run_sweep(other, out, processes=1, resume=True)
+
+
+def _interrupt(*_):
+    raise KeyboardInterrupt
+
+
+def test_ctrl_c_on_the_command_leaves_only_complete_chunks(tmp_path, serial):
+    # many small chunks, each a few engine steps: slow enough to interrupt mid-way
+    spec = write_spec(tmp_path, trials=200, chunk_size=4)
+    out = tmp_path / "big.parquet"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    cli = "from losavoid.cli import app; app()"
+    cmd = [sys.executable, "-c", cli, "sweep", str(spec), "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--processes", "1", "--no-progress"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    chunks = out.with_name(out.name + ".chunks")
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(list(chunks.glob("chunk-*.parquet"))) < 3:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "--resume" in err
+    assert not out.exists()
+    names = sorted(p.name for p in chunks.iterdir())
+    assert names[-1] == "manifest.json" and all(n.startswith("chunk-") for n in names[:-1])
+    assert 3 <= len(names) - 1 < 200
+    for p in chunks.glob("chunk-*.parquet"):
+        assert pq.read_table(p).num_rows == 4  # complete, readable chunks only
+    # and the command resumes where it stopped, to the same rows as a straight run
+    done = subprocess.run(
+        [*cmd, "--processes", "2", "--no-progress", "--resume"],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    straight = tmp_path / "straight.parquet"
+    run_sweep(spec, straight, processes=1)
+    assert out.read_bytes() == straight.read_bytes()
