@@ -111,8 +111,13 @@ def sweep_plot_command(
     for opt, col in (("--x", x), ("--y", y), ("--metric", metric)):
         if col is not None and col not in df.columns:
             _fail(f"{opt}: no column {col!r} in {results} (columns: {', '.join(df.columns)})")
+    from losavoid.experiments.sweep import read_sweep_metadata
+
     summary = summarize(df, x, metric, y=y, level=level, bins=bins)
-    fig = plot_sweep_summary(summary, kind=kind, title=results.stem)
+    meta = read_sweep_metadata(results) or {}
+    name = meta.get("spec", {}).get("name", results.stem)
+    title = f"{name}: {len(df):,} trials" if meta else results.stem
+    fig = plot_sweep_summary(summary, kind=kind, title=title)
     out = out or results.with_suffix(".png")
     fig.savefig(out, dpi=130)
     if csv is not None:

@@ -30,6 +30,7 @@ def wilson_interval(successes, n, level: float = 0.95):
         centre = (p + z * z / (2.0 * n)) / denom
         half = z * np.sqrt(p * (1.0 - p) / n + z * z / (4.0 * n * n)) / denom
     lo = np.where(n > 0, np.maximum(centre - half, 0.0), np.nan)
+    lo = np.where((n > 0) & (k == 0), 0.0, lo)  # exactly 0, not a rounding residue
     hi = np.where(n > 0, np.minimum(centre + half, 1.0), np.nan)
     return lo, hi
 
