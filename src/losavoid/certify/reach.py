@@ -60,6 +60,7 @@ import numpy as np
 from losavoid.certify.spec import CertifySpec
 
 TWO_PI = 2.0 * math.pi
+DEFAULT_STEP = 0.2  # s, abstraction step (bench: 0.1-0.35 s give similar certificates)
 
 
 # ------------------------------------------------------------------ interval helpers
@@ -238,12 +239,12 @@ def _transitions(d_edges, eta_edges, p, horizon):
     return tube, rows, cols, status
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True)
 def _sparse_rows(V, levels):
     """Per row, a sparse table of minima over the doubled (wrapped) row."""
     nd, ne = V.shape
     tab = np.empty((levels, nd, 2 * ne))
-    for i in numba.prange(nd):
+    for i in range(nd):
         for j in range(2 * ne):
             tab[0, i, j] = V[i, j % ne]
         for lv in range(1, levels):
@@ -253,13 +254,13 @@ def _sparse_rows(V, levels):
     return tab
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True)
 def _sweep(V, tube, rows, cols, status, tab, log2):
     """One Jacobi sweep of the Bellman operator; returns the new values and #changed."""
     nd, ne = V.shape
     out = np.empty_like(V)
     changed = np.zeros(nd, np.int64)
-    for i in numba.prange(nd):
+    for i in range(nd):
         for j in range(ne):
             best = tube[i, j]
             if status[i, j] == 0:
