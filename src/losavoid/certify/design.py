@@ -206,7 +206,11 @@ def design_theorem(
         grid_law=grid_law,
         grid_points=int(gk.size),
         seconds=time.perf_counter() - t0,
-        details={"bounds_log10": dict(zip(("k", "dd", "cd"), bounds, strict=True))},
+        details={
+            "bounds_log10": dict(zip(("k", "dd", "cd"), bounds, strict=True)),
+            "best_point_law": _law(best_x, float(lam)),
+            "best_point_violation": float(viol),
+        },
     )
 
 

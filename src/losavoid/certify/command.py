@@ -1,0 +1,205 @@
+"""``losavoid certify SPEC [--json] [--design] [--reach --out DIR]``.
+
+Prints the theorem's conditions (as printed and corrected, with margins), optionally the
+designed gains and the reachability certificate with its pictures; ``--json`` prints one JSON
+document instead of tables. A bad spec prints one line (field path and value), exit code 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from losavoid.certify import design as design_mod
+from losavoid.certify import reach as reach_mod
+from losavoid.certify import theorem
+from losavoid.certify.spec import CertifySpec, LawGains, SpecError, load_spec
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+def _fail(message: str) -> None:
+    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(2)
+
+
+def _num(x) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    return f"{x:.4g}"
+
+
+def _margin(cond: str, side: dict) -> float:
+    """Signed margin, positive when the condition holds (units of its sides)."""
+    lhs, rhs = side["lhs"], side["rhs"]
+    if lhs is None or rhs is None:
+        return -math.inf
+    if cond == "2.16":
+        return min(rhs - lhs, lhs)
+    if cond == "2.20":
+        return lhs - rhs
+    return rhs - lhs
+
+
+def conditions_table(report: dict) -> Table:
+    """Rich table: each condition, printed vs corrected, holds, margin."""
+    t = Table(title="Theorem conditions (THEORY.md): as printed vs corrected")
+    for c in ("cond", "version", "lhs", "rhs", "margin", "holds"):
+        t.add_column(c, justify="right" if c in ("lhs", "rhs", "margin") else "left")
+    for c in theorem.CONDITIONS:
+        for v in ("as_printed", "corrected"):
+            s = report["conditions"][c][v]
+            ok = "[green]yes[/]" if s["holds"] else "[red]no[/]"
+            extra = f" (eta0_max {_num(s.get('eta0_max'))} rad)" if c == "2.18" else ""
+            t.add_row(
+                c if v == "as_printed" else "",
+                v.replace("_", " ") + extra,
+                _num(s["lhs"]),
+                _num(s["rhs"]),
+                _num(_margin(c, s)),
+                ok,
+                end_section=v == "corrected",
+            )
+    return t
+
+
+def _law_for_theorem(spec: CertifySpec, designs: dict) -> LawGains | None:
+    if spec.law is not None:
+        return spec.law
+    for v in ("as_printed", "corrected"):
+        d = designs.get(v)
+        if d is not None and d.law is not None:
+            return LawGains(**d.law)
+    d = designs.get("as_printed")
+    if d is not None:
+        law = dict(d.details["best_point_law"])
+        law["lambda_v"] = max(law["lambda_v"], 0.0)
+        return LawGains(**law)
+    return None
+
+
+def run_certify(
+    spec: CertifySpec,
+    do_design: bool = False,
+    do_reach: bool = False,
+    out: Path | None = None,
+    refine: bool = True,
+) -> dict:
+    """Everything the command reports, as a JSON-ready dict (pictures written to ``out``)."""
+    result: dict = {}
+    designs: dict = {}
+    if do_design:
+        for v in ("as_printed", "corrected"):
+            designs[v] = design_mod.design_theorem(spec, v, "vo_max")
+        designs["reach"] = design_mod.design_reach(spec)
+        result["design"] = {k: d.to_dict() for k, d in designs.items()}
+    law = _law_for_theorem(spec, designs)
+    if law is None:
+        raise SpecError("law: missing (give law: {gain, dd, cd, lambda_v} or use --design)")
+    rep = theorem.evaluate(spec, law).to_dict()
+    result.update(rep)
+    result["law"] = law.model_dump()
+    if do_reach:
+        gain = (
+            spec.law.gain
+            if spec.law is not None
+            else designs["reach"].law["gain"]
+            if "reach" in designs
+            else law.gain
+        )
+        n_d, n_eta = spec.reach.n_d, spec.reach.n_eta
+        res = reach_mod.solve(spec, gain)
+        vmax_all, _ = reach_mod.max_safe_obstacle_speed(
+            spec, gain, n_d, n_eta, hi=spec.robot.speed_min, tol=1e-3
+        )
+        summary = res.summary()
+        summary["max_speed_all_entries_safe"] = vmax_all
+        summary["headline_max_speed"] = (
+            f"every entry angle is safe for Vo_max = {vmax_all:.4g} m/s"
+            if vmax_all > 0
+            else "no obstacle speed is certified for every entry angle"
+        )
+        if refine:
+            conv = reach_mod.convergence_study(spec, gain, None, (n_d, n_eta))
+            summary["convergence"] = {k: v for k, v in conv.items() if not k.endswith("_result")}
+        if out is not None:
+            from losavoid.viz.certify_plots import plot_entry_guarantee, plot_value_heatmap
+
+            out.mkdir(parents=True, exist_ok=True)
+            summary["pictures"] = [
+                str(plot_value_heatmap(res, out / "reach_value.png")),
+                str(plot_entry_guarantee(res, out / "reach_entry.png")),
+            ]
+        result["reach"] = summary
+    return theorem._clean(result)
+
+
+def certify_command(
+    spec: Annotated[Path, typer.Argument(help="robot/law spec YAML (see docs/certify.md)")],
+    json_out: Annotated[bool, typer.Option("--json", help="print JSON instead of tables")] = False,
+    design: Annotated[bool, typer.Option("--design", help="search the gains")] = False,
+    reach: Annotated[
+        bool, typer.Option("--reach", help="compute the reachability certificate")
+    ] = False,
+    out: Annotated[Path | None, typer.Option(help="folder for pictures and certify.json")] = None,
+) -> None:
+    """Check the thesis's theorem for SPEC (printed and corrected); optionally design the gains
+    and compute the sound worst-case reachability certificate."""
+    try:
+        s = load_spec(spec)
+        result = run_certify(s, design, reach, out)
+    except SpecError as err:
+        _fail(str(err))
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "certify.json").write_text(json.dumps(result, indent=2))
+    if json_out:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    console.print(conditions_table(result))
+    console.print(
+        f"p = {_num(result['p'])}, lambda_min(W) = {_num(result['lambda_min_W'])} "
+        f"(at Vr = {_num(result['lambda_min_W_speed'])} m/s), lambda_max(P) = "
+        f"{_num(result['lambda_max_P'])}, lambda_min(P) = {_num(result['lambda_min_P'])}, "
+        f"gain bound = {_num(result['gain_bound'])} 1/s",
+        highlight=False,
+    )
+    for v in ("as_printed", "corrected"):
+        verdict = "[green]holds[/]" if result["holds"][v] else "[red]does not hold[/]"
+        console.print(
+            f"theorem {v.replace('_', ' ')}: {verdict}; certified Vo_max = "
+            f"{_num(result['vo_max_certified'][v])} m/s"
+        )
+    console.print("[bold]proof gaps[/]")
+    for g in result["gaps"]:
+        mark = "[yellow]applies[/]" if g["applies"] else "does not apply"
+        console.print(f"  {g['id']}. {g['name']}: {mark}: {g['detail']}", highlight=False)
+    if "design" in result:
+        t = Table(title="Designed gains (certified Vo_max, m/s)")
+        for c in ("certificate", "Vo_max", "dense grid", "gains", "method"):
+            t.add_column(c)
+        for name, d in result["design"].items():
+            gains = ", ".join(f"{k}={_num(v)}" for k, v in (d["law"] or {}).items()) or "none"
+            t.add_row(name, _num(d["value"]), _num(d["grid_value"]), gains, d["method"])
+        console.print(t)
+    if "reach" in result:
+        r = result["reach"]
+        console.print(f"[bold]reachability:[/] {r['headline']}", highlight=False)
+        console.print(f"[bold]reachability:[/] {r['headline_max_speed']}", highlight=False)
+        if "convergence" in r:
+            c = r["convergence"]
+            console.print(
+                f"grid {c['fine']} vs {c['coarse']}: max entry-value difference "
+                f"{c['max_abs_entry_difference']:.3g} m ({r['seconds']:.1f} s at "
+                f"{r['grid'][0]}x{r['grid'][1]})",
+                highlight=False,
+            )
+        for p in r.get("pictures", []):
+            console.print(f"  wrote {p}")

@@ -1,0 +1,69 @@
+"""Pictures of the certificates (matplotlib, Agg; never opens a window).
+
+Each function takes analysis results (``losavoid.certify.reach.ReachResult`` and optional
+falsification minima) and writes a PNG; it returns the path.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+
+def plot_value_heatmap(res, path: str | Path, title: str | None = None) -> Path:
+    """Heatmap of the certified worst-case minimum separation (m) over (eta, d), dsf level set."""
+    path = Path(path)
+    fig, ax = plt.subplots(figsize=(8, 4.8), constrained_layout=True)
+    mesh = ax.pcolormesh(
+        res.eta_edges, res.d_edges, res.value, cmap="viridis", shading="flat", rasterized=True
+    )
+    fig.colorbar(mesh, ax=ax, label="guaranteed min separation (m)")
+    ax.contour(
+        res.eta_centers,
+        res.d_centers,
+        res.value,
+        levels=[res.safety_distance],
+        colors="white",
+        linewidths=1.5,
+    )
+    ax.plot([], [], color="white", label=f"level dsf = {res.safety_distance:g} m")
+    ax.axvline(0.5 * math.pi, color="red", lw=0.8, ls="--", label="head-on (eta = pi/2)")
+    ax.set_xlabel("eta (rad)")
+    ax.set_ylabel("d (m)")
+    ax.set_title(
+        title or f"certified value, k = {res.gain:.3g} 1/s, Vo_max = {res.obstacle_speed:.3g} m/s"
+    )
+    ax.legend(loc="lower left", fontsize=8)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_entry_guarantee(
+    res,
+    path: str | Path,
+    falsified_eta: np.ndarray | None = None,
+    falsified_min: np.ndarray | None = None,
+    title: str | None = None,
+) -> Path:
+    """Guaranteed minimum separation (m) vs entry angle at d = R, optional simulated minima."""
+    path = Path(path)
+    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    ax.step(res.eta_edges[:-1], res.entry_value, where="post", label="certified (lower bound)")
+    ax.axhline(res.safety_distance, color="k", ls="--", lw=0.8, label="dsf")
+    if falsified_eta is not None and falsified_min is not None:
+        ax.plot(falsified_eta, falsified_min, "r.", ms=4, label="falsifier (simulated minimum)")
+    ax.set_xlabel("entry angle eta0 (rad)")
+    ax.set_ylabel("min separation (m)")
+    ax.set_xlim(-math.pi, math.pi)
+    ax.set_title(title or res.headline())
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
