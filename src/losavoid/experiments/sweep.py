@@ -92,20 +92,27 @@ def engine_key(seq: np.random.SeedSequence) -> np.uint64:
 # ----------------------------------------------------------------------------- overrides
 
 
-def _copy_tree(node):
-    """Copy a JSON-like tree (dicts, lists, scalars): ~10x faster than copy.deepcopy."""
-    if isinstance(node, dict):
-        return {k: _copy_tree(v) for k, v in node.items()}
-    if isinstance(node, list | tuple):
-        return [_copy_tree(v) for v in node]
-    return node
+class _CopyOnWrite:
+    """A scenario mapping whose containers are copied only where an override writes.
 
+    Unchanged sub-trees stay shared with the base (pydantic only reads them).
+    """
 
-def _set(tree, parts, value):
-    node = tree
-    for p in parts[:-1]:
-        node = node[p]
-    node[parts[-1]] = value
+    def __init__(self, tree: dict):
+        self.root = dict(tree)
+        self._own = {id(self.root)}
+
+    def node(self, parts) -> dict | list:
+        """The container at ``parts``, made this tree's own (copied) on the way down."""
+        node = self.root
+        for p in parts:
+            child = node[p]
+            if id(child) not in self._own:
+                child = dict(child) if isinstance(child, dict) else list(child)
+                node[p] = child
+                self._own.add(id(child))
+            node = child
+        return node
 
 
 def apply_overrides(tree: dict, overrides: dict[str, Scalar]) -> dict:
@@ -115,7 +122,8 @@ def apply_overrides(tree: dict, overrides: dict[str, Scalar]) -> dict:
     ``speed``, ``speed_ratio`` (see :mod:`losavoid.experiments.sweep_spec`;
     the ratio uses the overridden ``robot.speed``).
     """
-    out = _copy_tree(tree)
+    cow = _CopyOnWrite(tree)
+    out = cow.root
     derived: dict[int, dict[str, float]] = {}
     for path, value in overrides.items():
         value = value.item() if isinstance(value, np.generic) else value
@@ -124,9 +132,9 @@ def apply_overrides(tree: dict, overrides: dict[str, Scalar]) -> dict:
         if d is not None:
             derived.setdefault(d[0], {})[d[1]] = value
         else:
-            _set(out, parts, value)
+            cow.node(parts[:-1])[parts[-1]] = value
     for i, params in derived.items():
-        ob = out["obstacles"][i]
+        ob = cow.node(["obstacles", i])
         kind = ob.get("kind", "constant")
         if kind != "constant" and ({"collision_time", "miss_distance"} & set(params)):
             raise SweepSpecError(
@@ -141,7 +149,7 @@ def apply_overrides(tree: dict, overrides: dict[str, Scalar]) -> dict:
             if speed is not None:
                 ob["speed"] = speed
             continue
-        vel = ob["velocity"]
+        vel = cow.node(["obstacles", i, "velocity"])
         vx, vy = float(vel["x"]), float(vel["y"])
         if speed is None:
             speed = math.hypot(vx, vy)
@@ -362,8 +370,11 @@ def _arrow_column(values, dtype: str) -> pa.Array:
     return pa.array(np.asarray(values, dtype=dtype))
 
 
-def trial_parameters(plan: SweepPlan, trials: np.ndarray) -> tuple[dict, list[dict]]:
-    """Parameter columns and per-trial override mappings for the given trial indices."""
+def trial_parameters(plan: SweepPlan, trials: np.ndarray, seqs=None) -> tuple[dict, list[dict]]:
+    """Parameter columns and per-trial override mappings for the given trial indices.
+
+    ``seqs``: the trials' SeedSequences, if already made (see :func:`trial_seed`).
+    """
     trials = np.asarray(trials, dtype=np.int64)
     points = trials // plan.spec.trials
     columns: dict[str, list] = {a.name: [] for a in plan.axes}
@@ -372,11 +383,12 @@ def trial_parameters(plan: SweepPlan, trials: np.ndarray) -> tuple[dict, list[di
         for a, idx in zip(plan.grid_axes, sub, strict=True):
             columns[a.name] = [a.values[i] for i in idx]
     randoms = plan.random_axes
-    for t in trials:
-        if randoms:
-            rng = np.random.default_rng(trial_seed(plan.spec.seed, t))
-            for a in randoms:  # axis order, one draw each
-                columns[a.name].append(_draw(a, rng))
+    if randoms and seqs is None:
+        seqs = [trial_seed(plan.spec.seed, t) for t in trials]
+    for j in range(len(trials)) if randoms else ():
+        rng = np.random.default_rng(seqs[j])
+        for a in randoms:  # axis order, one draw each
+            columns[a.name].append(_draw(a, rng))
     names = [a.name for a in plan.axes]
     fixed = dict(plan.spec.fixed)
     overrides = [{**fixed, **{n: columns[n][j] for n in names}} for j in range(len(trials))]
@@ -388,8 +400,9 @@ def compute_chunk(plan: SweepPlan, c: int, engine_threads: int | None = None) ->
     _, _, simulate = _engine()
     a, b = plan.chunk_bounds(c)
     trials = np.arange(a, b, dtype=np.int64)
-    columns, overrides = trial_parameters(plan, trials)
-    keys = np.array([engine_key(trial_seed(plan.spec.seed, t)) for t in trials], dtype=np.uint64)
+    seqs = [trial_seed(plan.spec.seed, t) for t in trials]
+    columns, overrides = trial_parameters(plan, trials, seqs)
+    keys = np.array([engine_key(q) for q in seqs], dtype=np.uint64)
     if plan.random_axes:
         scenarios = [build_scenario(plan.base, o) for o in overrides]
     else:  # one scenario object per grid point

@@ -51,6 +51,7 @@ seeds the engine's noise. A trial's result therefore depends only on
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -213,11 +214,13 @@ def read_spec_file(path: str | Path) -> tuple[SweepSpec, Path]:
 # ----------------------------------------------------------------------------- parameter paths
 
 
-def split_path(path: str) -> list[str | int]:
-    return [int(p) if p.isdigit() else p for p in path.split(".")]
+@functools.lru_cache(maxsize=1024)
+def split_path(path: str) -> tuple[str | int, ...]:
+    """``"obstacles.0.velocity.x"`` -> ``("obstacles", 0, "velocity", "x")``."""
+    return tuple(int(p) if p.isdigit() else p for p in path.split("."))
 
 
-def _obstacle_derived(parts: list) -> tuple[int, str] | None:
+def _obstacle_derived(parts: tuple) -> tuple[int, str] | None:
     if (
         len(parts) == 3
         and parts[0] == "obstacles"
