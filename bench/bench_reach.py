@@ -1,0 +1,171 @@
+"""Certification benchmark: reachability timing, convergence, design, falsification figures.
+
+Run: ``python bench/bench_reach.py`` (``make bench`` runs it). Prints the issue's "Must show"
+figures for the small robot of ``examples/certify-small-robot.yaml`` (Vr in [0.2, 0.5] m/s,
+turn rate <= 2 rad/s, b = 0.2 rad/s, dpsi = 0.05 rad/s, dsf = 0.3 m, R = 2 m) and writes them
+to ``out/bench_reach.json``. Options: ``--quick`` (smaller searches).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from losavoid.certify import design, falsify, reach  # noqa: E402
+from losavoid.certify.spec import load_spec  # noqa: E402
+
+QUICK = "--quick" in sys.argv
+
+
+def line(label: str, value) -> None:
+    print(f"  {label:58s} {value}", flush=True)
+
+
+def main() -> int:
+    spec = load_spec(ROOT / "examples" / "certify-small-robot.yaml")
+    dsf = spec.safety_distance
+    out: dict = {}
+    print("certify bench: small robot Vr in [0.2, 0.5], w <= 2, b = 0.2, dpsi = 0.05, R = 2")
+
+    # warm the numba cache on a tiny grid
+    reach.solve(spec, 1.0, 0.01, 20, 36)
+
+    # --- design, side by side (Must show 3)
+    print("design (certified Vo_max, m/s):")
+    des = {v: design.design_theorem(spec, v, "vo_max") for v in ("as_printed", "corrected")}
+    des["reach"] = design.design_reach(spec, n_scan=5 if QUICK else 9, final=(400, 720), tol=5e-4)
+    for name, d in des.items():
+        line(
+            f"{name}: optimiser / dense grid ({d.grid_points} pts)",
+            f"{d.value:.4g} / {d.grid_value:.4g}  gains {d.law}  [{d.seconds:.1f} s]",
+        )
+    out["design"] = {k: d.to_dict() for k, d in des.items()}
+    k = des["reach"].law["gain"]
+    small = spec.model_copy(
+        update={
+            "robot": spec.robot.model_copy(
+                update={
+                    "speed_min": 0.1,
+                    "speed_max": 0.3,
+                    "tracking_turn_rate_bound": 0.02,
+                    "turn_rate_error": 0.01,
+                }
+            ),
+            "detection_radius": 1.5,
+        }
+    )
+    print("THEORY.md gap-4 robot (Vr in [0.1, 0.3], b = 0.02, dpsi = 0.01, R = 1.5):")
+    for v in ("as_printed", "corrected"):
+        d = design.design_theorem(small, v, "vo_max")
+        e = design.design_theorem(small.with_obstacle_speed(0.9 * d.value), v, "eta0")
+        line(f"{v}: Vo_max / grid", f"{d.value:.4g} / {d.grid_value:.4g} m/s  gains {d.law}")
+        line(f"{v}: eta0_max at 0.9 Vo_max", f"{e.value:.4g} rad")
+        out[f"theory_robot_{v}"] = {"vo_max": d.value, "grid": d.grid_value, "law": d.law}
+
+    # --- timing at 400 x 720 (Must show 4)
+    t0 = time.perf_counter()
+    res = reach.solve(spec, k, spec.obstacle.speed_max, 400, 720)
+    t_solve = time.perf_counter() - t0
+    print(f"reachability solve 400 x 720 (k = {k:.4g} 1/s, Vo = {spec.obstacle.speed_max} m/s):")
+    line("wall time (s) [target < 60]", f"{t_solve:.2f}  ({res.iterations} sweeps)")
+    line("headline", res.headline())
+    out["solve_400x720_seconds"] = t_solve
+
+    # --- convergence under refinement
+    conv = reach.convergence_study(spec, k, spec.obstacle.speed_max, (400, 720))
+    print("convergence 400 x 720 vs 200 x 360:")
+    for key in (
+        "max_abs_entry_difference",
+        "mean_entry_difference",
+        "min_entry_value_fine",
+        "min_entry_value_coarse",
+        "safe_fraction_fine",
+        "safe_fraction_coarse",
+    ):
+        line(key, f"{conv[key]:.4g}")
+    out["convergence"] = {a: b for a, b in conv.items() if not a.endswith("_result")}
+    v200, _ = reach.max_safe_obstacle_speed(spec, k, 200, 360, hi=0.2, tol=5e-4)
+
+    # --- certificate vs falsifier (Must show 2)
+    v_cert = des["reach"].value
+    line("certified Vo_max, every entry safe, 200 x 360 (m/s)", f"{v200:.4g}")
+    line("certified Vo_max, every entry safe, 400 x 720 (m/s)", f"{v_cert:.4g}")
+    below = falsify.falsify_entries(
+        spec,
+        k,
+        v_cert,
+        n_angles=36 if QUICK else 72,
+        ce_iterations=2 if QUICK else 3,
+        ce_population=16,
+    )
+    line(
+        f"falsifier at the certified speed ({below.runs} runs)",
+        f"min separation {below.min_distance.min():.4f} m (dsf {dsf}), "
+        f"violations {int(below.violated(dsf).sum())}",
+    )
+    thr = falsify.falsification_threshold(
+        spec,
+        k,
+        v_cert,
+        0.2,
+        tol=2e-3,
+        n_angles=24 if QUICK else 36,
+        ce_iterations=1,
+        ce_population=8,
+    )
+    line(
+        "falsifier: largest clean speed / first violation (m/s)",
+        f"{thr['clean_speed']} / {thr['violation_speed']}",
+    )
+    line("witness", thr["witness"])
+    if thr["violation_speed"]:
+        line("gap violation / certified", f"{thr['violation_speed'] / v_cert:.3g} x")
+    out["certified_vo_max"] = v_cert
+    out["falsifier_at_certified"] = {
+        "min_distance": float(below.min_distance.min()),
+        "violations": int(below.violated(dsf).sum()),
+        "runs": below.runs,
+    }
+    out["falsification_threshold"] = thr
+
+    # --- sampled states (a) and (b) at the certified speed
+    res_c = reach.solve(spec, k, v_cert, 400, 720)
+    rng = np.random.default_rng(0)
+    n = 150 if QUICK else 300
+    for label, mask in (("certified safe", res_c.safe), ("marked unsafe", ~res_c.safe)):
+        i, j = np.nonzero(mask & (res_c.d_edges[:-1, None] >= dsf))
+        pick = rng.choice(len(i), size=min(n, len(i)), replace=False)
+        i, j = i[pick], j[pick]
+        d0 = rng.uniform(res_c.d_edges[i], res_c.d_edges[i + 1])
+        e0 = rng.uniform(res_c.eta_edges[j], res_c.eta_edges[j + 1])
+        f = falsify.falsify_states(spec, d0, e0, k, v_cert, ce_iterations=2, ce_population=8)
+        viol = f.violated(dsf)
+        if label == "certified safe":
+            bound = np.minimum(res_c.value[i, j], res_c.entry_value.min())
+            line(
+                f"(a) {len(i)} {label} states: survive / below bound",
+                f"{int((~viol).sum())} / {int((f.min_distance < bound - 1e-6).sum())}",
+            )
+            out["a_safe_states"] = {"n": len(i), "violations": int(viol.sum())}
+        else:
+            line(
+                f"(b) {len(i)} {label} states (d >= dsf): confirmed by a trajectory",
+                f"{viol.mean():.1%}",
+            )
+            out["b_unsafe_confirmed_fraction"] = float(viol.mean())
+    path = ROOT / "out" / "bench_reach.json"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(json.dumps(out, indent=2, default=str))
+    print(f"wrote {path}")
+    return 0 if t_solve < 60 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
