@@ -38,7 +38,9 @@ def test_sweep_survives_a_killed_dask_worker(tmp_path):
                 os.kill(pids[0], signal.SIGKILL)  # the nanny restarts it; its tasks are rerun
                 killed.append((done, total))
 
-        res = run_sweep(spec, out, client=client, on_chunk=kill_a_worker, retries=3)
+        # as `losavoid sweep --scheduler ADDRESS` does: a client of its own to the cluster
+        address = cluster.scheduler_address
+        res = run_sweep(spec, out, scheduler=address, on_chunk=kill_a_worker, retries=3)
         assert res.computed_chunks == res.n_chunks == 20
 
     assert killed and killed[0][0] < killed[0][1]  # killed with most of the sweep still to run

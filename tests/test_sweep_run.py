@@ -138,3 +138,22 @@ def test_ctrl_c_on_the_command_leaves_only_complete_chunks(tmp_path, serial):
     straight = tmp_path / "straight.parquet"
     run_sweep(spec, straight, processes=1)
     assert out.read_bytes() == straight.read_bytes()
+
+
+def test_recorded_trials_keep_their_trajectories(tmp_path):
+    from losavoid.experiments.sweep import build_scenario, trial_parameters, trial_seed
+    from losavoid.sim.engine import simulate
+
+    spec = write_spec(tmp_path, record=[3, 17])
+    out = tmp_path / "r.parquet"
+    run_sweep(spec, out, processes=1)
+    traj = pd.read_parquet(tmp_path / "r.trajectories.parquet")
+    assert sorted(traj["trial"].unique()) == [3, 17]
+    plan = load_plan(spec)
+    _, (over,) = trial_parameters(plan, [17])
+    single = simulate(build_scenario(plan.base, over), seeds=[trial_seed(11, 17)], record=True)
+    want = single.trajectory(0)
+    got = traj[traj["trial"] == 17].drop(columns="trial").reset_index(drop=True)
+    pd.testing.assert_frame_equal(got, want, check_exact=False, rtol=0, atol=1e-12)
+    with pytest.raises(Exception, match="record: trial 99 does not exist"):
+        load_plan(write_spec(tmp_path, name="bad.yaml", record=[99]))

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 from pydantic import ValidationError
@@ -343,6 +344,9 @@ def make_plan(
         build_scenario(tree, overrides[0])
     except SweepSpecError as err:
         fail(f"trial 0: {err}")
+    beyond = [t for t in spec.record if t >= plan.n_trials]
+    if beyond:
+        fail(f"record: trial {beyond[0]} does not exist (the sweep has {plan.n_trials} trials)")
     return plan
 
 
@@ -397,6 +401,17 @@ def trial_parameters(plan: SweepPlan, trials: np.ndarray, seqs=None) -> tuple[di
 
 def compute_chunk(plan: SweepPlan, c: int, engine_threads: int | None = None) -> pa.Table:
     """Rows of chunk ``c`` (trials ``c*chunk_size ...``) as an Arrow table, in trial order."""
+    return compute_chunk_full(plan, c, engine_threads)[0]
+
+
+def compute_chunk_full(
+    plan: SweepPlan, c: int, engine_threads: int | None = None
+) -> tuple[pa.Table, pa.Table | None]:
+    """Chunk ``c``'s rows, and the trajectories of its trials listed in ``spec.record``.
+
+    The trajectory table has one row per step of each recorded trial (column
+    ``trial`` first, then the engine's trajectory columns); None if none.
+    """
     _, _, simulate = _engine()
     a, b = plan.chunk_bounds(c)
     trials = np.arange(a, b, dtype=np.int64)
@@ -418,7 +433,16 @@ def compute_chunk(plan: SweepPlan, c: int, engine_threads: int | None = None) ->
             import numba
 
             numba.set_num_threads(min(engine_threads, numba.config.NUMBA_NUM_THREADS))
-        res = simulate(scenarios, seeds=keys, record=False)
+        wanted = [t - a for t in plan.spec.record if a <= t < b]
+        res = simulate(scenarios, seeds=keys, record=wanted or False)
+    traj = None
+    if wanted:
+        frames = []
+        for j in wanted:
+            df = res.trajectory(j)
+            df.insert(0, "trial", np.int64(a + j))
+            frames.append(df)
+        traj = pa.Table.from_pandas(pd.concat(frames, ignore_index=True), preserve_index=False)
     data = {
         "trial": pa.array(trials),
         "point": pa.array(trials // plan.spec.trials),
@@ -429,7 +453,7 @@ def compute_chunk(plan: SweepPlan, c: int, engine_threads: int | None = None) ->
         data[ax.name] = _arrow_column(columns[ax.name], ax.dtype)
     for name in sorted(res.metrics):
         data[name] = pa.array(np.asarray(res.metrics[name]))
-    return pa.table(data)
+    return pa.table(data), traj
 
 
 # ----------------------------------------------------------------------------- chunk store
@@ -501,7 +525,18 @@ class ChunkStore:
         os.replace(tmp, mpath)
         return set()
 
-    def write(self, c: int, table: pa.Table) -> None:
+    def traj_path(self, c: int) -> Path:
+        return self.dir / f"traj-{c:06d}.parquet"
+
+    @property
+    def trajectories_path(self) -> Path:
+        """Where the recorded trials' trajectories go: ``results.trajectories.parquet``."""
+        return self.out.with_name(self.out.stem + ".trajectories.parquet")
+
+    def write(self, c: int, table: pa.Table, traj: pa.Table | None = None) -> None:
+        """Write chunk c (its trajectories first: a chunk file means all of it is there)."""
+        if traj is not None:
+            _atomic_write_table(traj, self.traj_path(c))
         _atomic_write_table(table, self.chunk_path(c))
 
     def assemble(self) -> None:
@@ -527,6 +562,10 @@ class ChunkStore:
                 writer.close()
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
+        trajs = sorted(self.dir.glob("traj-*.parquet"))
+        if trajs:
+            table = pa.concat_tables(pq.read_table(p) for p in trajs)
+            _atomic_write_table(table, self.trajectories_path, meta)
         shutil.rmtree(self.dir)
 
 
@@ -564,16 +603,19 @@ def _pool_init(plan: SweepPlan) -> None:
     _POOL_PLAN = plan
 
 
-def _pool_task(c: int) -> tuple[int, pa.Table]:
-    return c, compute_chunk(_POOL_PLAN, c, engine_threads=1)
+Done = tuple[int, pa.Table, pa.Table | None]  # chunk index, rows, trajectories
 
 
-def _run_serial(plan, pending) -> Iterator[tuple[int, pa.Table]]:
+def _pool_task(c: int) -> Done:
+    return (c, *compute_chunk_full(_POOL_PLAN, c, engine_threads=1))
+
+
+def _run_serial(plan, pending) -> Iterator[Done]:
     for c in pending:
-        yield c, compute_chunk(plan, c)
+        yield (c, *compute_chunk_full(plan, c))
 
 
-def _run_pool(plan, pending, processes) -> Iterator[tuple[int, pa.Table]]:
+def _run_pool(plan, pending, processes) -> Iterator[Done]:
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ctx = mp.get_context("spawn")
@@ -597,11 +639,11 @@ def _run_pool(plan, pending, processes) -> Iterator[tuple[int, pa.Table]]:
             p.join(timeout=5)
 
 
-def _dask_task(plan: SweepPlan, c: int, engine_threads: int | None) -> tuple[int, pa.Table]:
-    return c, compute_chunk(plan, c, engine_threads=engine_threads)
+def _dask_task(plan: SweepPlan, c: int, engine_threads: int | None) -> Done:
+    return (c, *compute_chunk_full(plan, c, engine_threads=engine_threads))
 
 
-def _run_dask(plan, pending, client, engine_threads, retries) -> Iterator[tuple[int, pa.Table]]:
+def _run_dask(plan, pending, client, engine_threads, retries) -> Iterator[Done]:
     from distributed import as_completed
 
     futures = [
@@ -618,9 +660,9 @@ def _run_dask(plan, pending, client, engine_threads, retries) -> Iterator[tuple[
     ]
     try:
         for fut in as_completed(futures):
-            c, table = fut.result()
+            done = fut.result()
             fut.release()
-            yield c, table
+            yield done
     finally:
         client.cancel([f for f in futures if not f.done()])
 
@@ -725,8 +767,8 @@ def run_sweep(
             source = _run_serial(plan, pending) if n_proc <= 1 else _run_pool(plan, pending, n_proc)
         stack.enter_context(contextlib.closing(source))
         bar = stack.enter_context(_progress(progress, plan.n_trials, n_done))
-        for c, table in source:
-            store.write(c, table)
+        for c, table, traj in source:
+            store.write(c, table, traj)
             n_done += table.num_rows
             bar(table.num_rows)
             if on_chunk is not None:

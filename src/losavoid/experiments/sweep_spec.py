@@ -18,6 +18,7 @@ rejected)::
     trials: 200                    # trials per grid point
     seed: 20261214                 # root seed
     chunk_size: 5000               # trials per chunk (optional; results do not depend on it)
+    record: [0, 4711]              # keep these trials' trajectories (optional)
 
 **Parameters** are dotted paths into the scenario (``avoidance.gain``,
 ``obstacles.0.velocity.x``, ``sensor.bearing_noise``, ``robot.speed``; list
@@ -154,6 +155,7 @@ class SweepSpec(_Strict):
     trials: Annotated[int, Field(ge=1)]
     seed: Annotated[int, Field(ge=0)]
     chunk_size: Annotated[int, Field(ge=1)] = DEFAULT_CHUNK_SIZE
+    record: list[Annotated[int, Field(ge=0)]] = Field(default_factory=list)
 
     @field_validator("axes")
     @classmethod
