@@ -46,7 +46,7 @@ def test_sweep_survives_a_killed_dask_worker(tmp_path):
     assert killed and killed[0][0] < killed[0][1]  # killed with most of the sweep still to run
     got = read_sorted(out)
     assert got["trial"].is_unique and list(got["trial"]) == list(range(160))
-    pd.testing.assert_frame_equal(got, read_sorted(straight))
+    pd.testing.assert_frame_equal(got, read_sorted(straight), check_exact=True)
 
 
 def _fixed():

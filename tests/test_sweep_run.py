@@ -53,8 +53,8 @@ def test_serial_processes_and_dask_localcluster_give_identical_files(spec, seria
     dask = tmp_path / "dask.parquet"
     run_sweep(spec, dask, workers=2)
     want = read_sorted(serial)
-    pd.testing.assert_frame_equal(read_sorted(two), want)
-    pd.testing.assert_frame_equal(read_sorted(dask), want)
+    pd.testing.assert_frame_equal(read_sorted(two), want, check_exact=True)
+    pd.testing.assert_frame_equal(read_sorted(dask), want, check_exact=True)
     # rows are assembled in trial order, so the files are byte-identical too
     assert two.read_bytes() == serial.read_bytes() == dask.read_bytes()
 

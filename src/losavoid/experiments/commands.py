@@ -43,6 +43,8 @@ def sweep_command(
 
     if workers is not None and scheduler is not None:
         _fail("--workers and --scheduler: give one of them")
+    if processes is not None and (workers is not None or scheduler is not None):
+        _fail("--processes is for local runs: give it or --workers/--scheduler, not both")
     for name, value in (("--workers", workers), ("--processes", processes)):
         if value is not None and value < 1:
             _fail(f"{name}: must be >= 1 (got {value})")

@@ -63,21 +63,15 @@ from losavoid.experiments.sweep_spec import (
     spec_digest,
     split_path,
 )
+from losavoid.scenario import Scenario, load_scenario
+from losavoid.sim.engine import simulate
 
 METADATA_KEY = b"losavoid.sweep"
 INDEX_COLUMNS = ("trial", "point", "replicate", "seed")
 _ENGINE_LOCK = threading.Lock()  # one engine call per process at a time (it is parallel itself)
 
 
-# ----------------------------------------------------------------------------- engine adapter
-
-
-def _engine():
-    """(Scenario, load_scenario, simulate) of the core package."""
-    from losavoid.scenario import Scenario, load_scenario
-    from losavoid.sim.engine import simulate
-
-    return Scenario, load_scenario, simulate
+# ----------------------------------------------------------------------------- seeds
 
 
 def trial_seed(root_seed: int, trial: int) -> np.random.SeedSequence:
@@ -187,7 +181,6 @@ def _place_on_collision_course(tree: dict, i: int, t_meet: float, params: dict) 
 
 def build_scenario(tree: dict, overrides: dict[str, Scalar]):
     """Apply overrides and re-validate; a bad value raises SweepSpecError naming its path."""
-    Scenario, _, _ = _engine()
     data = apply_overrides(tree, overrides)
     try:
         return Scenario.model_validate(data)
@@ -241,7 +234,6 @@ class SweepPlan:
 
 
 def _resolve_base(base: str, base_dir: Path | None, source: str):
-    _, load_scenario, _ = _engine()
     candidate = Path(base)
     if base_dir is not None and not candidate.is_absolute():
         candidate = base_dir / candidate
@@ -412,7 +404,6 @@ def compute_chunk_full(
     The trajectory table has one row per step of each recorded trial (column
     ``trial`` first, then the engine's trajectory columns); None if none.
     """
-    _, _, simulate = _engine()
     a, b = plan.chunk_bounds(c)
     trials = np.arange(a, b, dtype=np.int64)
     seqs = [trial_seed(plan.spec.seed, t) for t in trials]
