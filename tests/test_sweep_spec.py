@@ -181,3 +181,30 @@ def test_drawn_value_that_breaks_the_scenario_names_its_path():
         plan = make_plan(spec)  # trial 0 is checked up front; the others when they run
         for c in range(plan.n_chunks):
             compute_chunk(plan, c)
+
+
+@pytest.mark.parametrize("root", [0, 11, 2**32 + 5, 2**70 + 3])
+def test_vectorised_seeding_equals_numpy_seedsequence(root):
+    from losavoid.experiments import seeding
+    from losavoid.experiments.sweep import trial_seeding
+
+    trials = np.array([0, 1, 7, 4096, 123_456, 2**32 - 1])
+    keys = seeding.trial_keys(root, trials)
+    gens = seeding.TrialGenerators(root, trials)
+    for j, t in enumerate(trials):
+        seq = np.random.SeedSequence(root, spawn_key=(int(t),))
+        assert keys[j] == seq.generate_state(1, np.uint64)[0]
+        want = np.random.default_rng(seq)
+        got = gens[j]
+        assert got.uniform(-1, 2) == want.uniform(-1, 2)
+        assert got.normal(0.5, 2.0) == want.normal(0.5, 2.0)
+        assert got.choice(5, p=[0.1, 0.2, 0.3, 0.2, 0.2]) == want.choice(
+            5, p=[0.1, 0.2, 0.3, 0.2, 0.2]
+        )
+    # beyond 2**32 trials the vectorised path declines and numpy's objects are used
+    big = np.array([2**32, 2**40 + 1])
+    assert not seeding.check_against_numpy(root, big)
+    k, g = trial_seeding(root, big)
+    seq = np.random.SeedSequence(root, spawn_key=(2**40 + 1,))
+    assert k[1] == seq.generate_state(1, np.uint64)[0]
+    assert g[1].random() == np.random.default_rng(seq).random()

@@ -49,6 +49,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from pydantic import ValidationError
 
+from losavoid.experiments import seeding
 from losavoid.experiments.sweep_spec import (
     DERIVED_OBSTACLE_PARAMS,
     SPEED_KINDS,
@@ -366,10 +367,28 @@ def _arrow_column(values, dtype: str) -> pa.Array:
     return pa.array(np.asarray(values, dtype=dtype))
 
 
-def trial_parameters(plan: SweepPlan, trials: np.ndarray, seqs=None) -> tuple[dict, list[dict]]:
+def trial_seeding(root: int, trials, generators: bool = True):
+    """Engine keys (uint64 array) and parameter generators of the given trials.
+
+    ``generators[j]`` is ``default_rng(trial_seed(root, trials[j]))`` (used at
+    once: the vectorised path reuses one generator). Vectorised by
+    :mod:`losavoid.experiments.seeding` when a sample checks out against
+    numpy's own objects, else made one by one with numpy.
+    """
+    trials = np.asarray(trials, dtype=np.int64)
+    if seeding.check_against_numpy(root, trials):
+        keys = seeding.trial_keys(root, trials)
+        gens = seeding.TrialGenerators(root, trials) if generators else None
+        return keys, gens
+    seqs = [trial_seed(root, t) for t in trials]
+    keys = np.array([engine_key(q) for q in seqs], dtype=np.uint64)
+    return keys, ([np.random.default_rng(q) for q in seqs] if generators else None)
+
+
+def trial_parameters(plan: SweepPlan, trials: np.ndarray, gens=None) -> tuple[dict, list[dict]]:
     """Parameter columns and per-trial override mappings for the given trial indices.
 
-    ``seqs``: the trials' SeedSequences, if already made (see :func:`trial_seed`).
+    ``gens``: the trials' generators, if already made (see :func:`trial_seeding`).
     """
     trials = np.asarray(trials, dtype=np.int64)
     points = trials // plan.spec.trials
@@ -379,10 +398,10 @@ def trial_parameters(plan: SweepPlan, trials: np.ndarray, seqs=None) -> tuple[di
         for a, idx in zip(plan.grid_axes, sub, strict=True):
             columns[a.name] = [a.values[i] for i in idx]
     randoms = plan.random_axes
-    if randoms and seqs is None:
-        seqs = [trial_seed(plan.spec.seed, t) for t in trials]
+    if randoms and gens is None:
+        _, gens = trial_seeding(plan.spec.seed, trials)
     for j in range(len(trials)) if randoms else ():
-        rng = np.random.default_rng(seqs[j])
+        rng = gens[j]
         for a in randoms:  # axis order, one draw each
             columns[a.name].append(_draw(a, rng))
     names = [a.name for a in plan.axes]
@@ -406,9 +425,8 @@ def compute_chunk_full(
     """
     a, b = plan.chunk_bounds(c)
     trials = np.arange(a, b, dtype=np.int64)
-    seqs = [trial_seed(plan.spec.seed, t) for t in trials]
-    columns, overrides = trial_parameters(plan, trials, seqs)
-    keys = np.array([engine_key(q) for q in seqs], dtype=np.uint64)
+    keys, gens = trial_seeding(plan.spec.seed, trials, generators=bool(plan.random_axes))
+    columns, overrides = trial_parameters(plan, trials, gens)
     if plan.random_axes:
         scenarios = [build_scenario(plan.base, o) for o in overrides]
     else:  # one scenario object per grid point
