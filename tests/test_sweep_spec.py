@@ -109,9 +109,14 @@ def test_chunking_does_not_change_rows():
     pd.testing.assert_frame_equal(pd.concat(parts, ignore_index=True), whole)
 
 
-def test_batched_rows_equal_single_runs_to_1e12():
-    plan = make_plan(parse_spec(_with()))
+GRID_ONLY = {k: v for k, v in TINY["axes"].items() if "values" in v}
+
+
+@pytest.mark.parametrize("axes", [TINY["axes"], GRID_ONLY], ids=["drawn", "grid-tiled"])
+def test_batched_rows_equal_single_runs_to_1e12(axes):
+    plan = make_plan(parse_spec(_with(axes=axes, trials=3)))
     table = compute_chunk(plan, 1).to_pandas()
+    assert table["point"].nunique() >= 2  # the chunk spans grid points
     _, overrides = trial_parameters(plan, table["trial"].to_numpy())
     for row, over in zip(table.itertuples(index=False), overrides, strict=True):
         scenario = build_scenario(plan.base, over)

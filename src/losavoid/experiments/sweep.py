@@ -41,6 +41,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from dataclasses import fields as dataclass_fields
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +66,7 @@ from losavoid.experiments.sweep_spec import (
     split_path,
 )
 from losavoid.scenario import Scenario, load_scenario
-from losavoid.sim.engine import simulate
+from losavoid.sim.engine import Batch, simulate_batch
 
 METADATA_KEY = b"losavoid.sweep"
 INDEX_COLUMNS = ("trial", "point", "replicate", "seed")
@@ -410,6 +411,27 @@ def trial_parameters(plan: SweepPlan, trials: np.ndarray, gens=None) -> tuple[di
     return columns, overrides
 
 
+def _tiled_batch(runs: list[tuple[object, int]]) -> Batch:
+    """One batch of ``n`` copies of each scenario, in order (``Batch.tile`` per scenario).
+
+    The same arrays ``Batch.from_scenarios`` would build, without unpacking
+    every trial; falls back to it when the scenarios' padded shapes differ.
+    """
+    parts = [Batch.tile(s, n) for s, n in runs]
+    if len(parts) == 1:
+        return parts[0]
+    kw = {}
+    try:
+        for f in dataclass_fields(Batch):
+            vals = [getattr(p, f.name) for p in parts]
+            kw[f.name] = (
+                [x for v in vals for x in v] if isinstance(vals[0], list) else np.concatenate(vals)
+            )
+    except ValueError:  # e.g. different numbers of obstacles: pad the general way
+        return Batch.from_scenarios([s for s, n in runs for _ in range(n)])
+    return Batch(**kw)
+
+
 def compute_chunk(plan: SweepPlan, c: int, engine_threads: int | None = None) -> pa.Table:
     """Rows of chunk ``c`` (trials ``c*chunk_size ...``) as an Arrow table, in trial order."""
     return compute_chunk_full(plan, c, engine_threads)[0]
@@ -427,23 +449,24 @@ def compute_chunk_full(
     trials = np.arange(a, b, dtype=np.int64)
     keys, gens = trial_seeding(plan.spec.seed, trials, generators=bool(plan.random_axes))
     columns, overrides = trial_parameters(plan, trials, gens)
-    if plan.random_axes:
-        scenarios = [build_scenario(plan.base, o) for o in overrides]
-    else:  # one scenario object per grid point
-        cache: dict[int, object] = {}
-        points = trials // plan.spec.trials
-        scenarios = []
-        for p, o in zip(points.tolist(), overrides, strict=True):
-            if p not in cache:
-                cache[p] = build_scenario(plan.base, o)
-            scenarios.append(cache[p])
+    if plan.random_axes:  # every trial its own scenario
+        batch = Batch.from_scenarios([build_scenario(plan.base, o) for o in overrides])
+    else:  # one scenario per grid point, tiled over its trials
+        points = (trials // plan.spec.trials).tolist()
+        runs: list[tuple[object, int]] = []
+        for j, p in enumerate(points):
+            if j and p == points[j - 1]:
+                runs[-1] = (runs[-1][0], runs[-1][1] + 1)
+            else:
+                runs.append((build_scenario(plan.base, overrides[j]), 1))
+        batch = _tiled_batch(runs)
+    wanted = [t - a for t in plan.spec.record if a <= t < b]
     with _ENGINE_LOCK:
         if engine_threads:
             import numba
 
             numba.set_num_threads(min(engine_threads, numba.config.NUMBA_NUM_THREADS))
-        wanted = [t - a for t in plan.spec.record if a <= t < b]
-        res = simulate(scenarios, seeds=keys, record=wanted or False)
+        res = simulate_batch(batch, keys, record=wanted or False)
     traj = None
     if wanted:
         frames = []
