@@ -48,7 +48,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from losavoid.experiments import seeding
 from losavoid.experiments.sweep_spec import (
@@ -89,14 +89,35 @@ def engine_key(seq: np.random.SeedSequence) -> np.uint64:
 # ----------------------------------------------------------------------------- overrides
 
 
-class _CopyOnWrite:
-    """A scenario mapping whose containers are copied only where an override writes.
+def _get(node, key):
+    """``node[key]`` of a mapping or list, or the field ``key`` of a pydantic model."""
+    return getattr(node, key) if isinstance(node, BaseModel) else node[key]
 
-    Unchanged sub-trees stay shared with the base (pydantic only reads them).
+
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+
+
+def _fields(model: BaseModel) -> dict:
+    """A model's fields as a new mapping (values not copied)."""
+    cls = type(model)
+    names = _FIELD_NAMES.get(cls)
+    if names is None:
+        names = _FIELD_NAMES[cls] = tuple(cls.model_fields)
+    return {f: getattr(model, f) for f in names}
+
+
+class _CopyOnWrite:
+    """A scenario tree whose containers are copied only where an override writes.
+
+    The tree may mix mappings, lists and (frozen, already validated) pydantic
+    models; a model on an override's path becomes a mapping of its fields.
+    Unchanged sub-trees stay shared with the base: pydantic takes a model
+    instance as it is, so re-validating the tree checks exactly what changed,
+    plus every validator above it up to the whole scenario.
     """
 
-    def __init__(self, tree: dict):
-        self.root = dict(tree)
+    def __init__(self, tree):
+        self.root = _fields(tree) if isinstance(tree, BaseModel) else dict(tree)
         self._own = {id(self.root)}
 
     def node(self, parts) -> dict | list:
@@ -105,15 +126,18 @@ class _CopyOnWrite:
         for p in parts:
             child = node[p]
             if id(child) not in self._own:
-                child = dict(child) if isinstance(child, dict) else list(child)
+                if isinstance(child, BaseModel):
+                    child = _fields(child)
+                else:
+                    child = dict(child) if isinstance(child, dict) else list(child)
                 node[p] = child
                 self._own.add(id(child))
             node = child
         return node
 
 
-def apply_overrides(tree: dict, overrides: dict[str, Scalar]) -> dict:
-    """A copy of a scenario mapping with dotted-path overrides applied.
+def apply_overrides(tree, overrides: dict[str, Scalar]) -> dict:
+    """A copy of a scenario mapping (or Scenario) with dotted-path overrides applied.
 
     Plain paths first, then the derived obstacle parameters ``heading``,
     ``speed``, ``speed_ratio`` (see :mod:`losavoid.experiments.sweep_spec`;
@@ -138,7 +162,8 @@ def apply_overrides(tree: dict, overrides: dict[str, Scalar]) -> dict:
                 f"obstacles.{i}: collision_time needs a constant-velocity obstacle"
             )
         ratio = params.get("speed_ratio")
-        speed = float(ratio) * float(out["robot"]["speed"]) if ratio is not None else None
+        cruise = float(_get(out["robot"], "speed"))
+        speed = float(ratio) * cruise if ratio is not None else None
         speed = float(params["speed"]) if "speed" in params else speed
         if kind in SPEED_KINDS:
             if "heading" in params:
@@ -171,8 +196,10 @@ def apply_overrides(tree: dict, overrides: dict[str, Scalar]) -> dict:
 
 def _place_on_collision_course(tree: dict, i: int, t_meet: float, params: dict) -> None:
     r = tree["robot"]
-    x0, y0, psi = float(r["start"]["x"]), float(r["start"]["y"]), float(r["start"]["heading"])
-    v, t_meet = float(r["speed"]), float(t_meet)
+    start = _get(r, "start")
+    x0, y0 = float(_get(start, "x")), float(_get(start, "y"))
+    psi = float(_get(start, "heading"))
+    v, t_meet = float(_get(r, "speed")), float(t_meet)
     miss = float(params.get("miss_distance", 0.0))
     px = x0 + v * t_meet * math.cos(psi) - miss * math.sin(psi)
     py = y0 + v * t_meet * math.sin(psi) + miss * math.cos(psi)
@@ -181,8 +208,11 @@ def _place_on_collision_course(tree: dict, i: int, t_meet: float, params: dict) 
     ob["start"] = {"x": px - float(vel["x"]) * t_meet, "y": py - float(vel["y"]) * t_meet}
 
 
-def build_scenario(tree: dict, overrides: dict[str, Scalar]):
-    """Apply overrides and re-validate; a bad value raises SweepSpecError naming its path."""
+def build_scenario(tree, overrides: dict[str, Scalar]):
+    """Apply overrides to a scenario mapping (or Scenario) and re-validate it.
+
+    A bad value raises SweepSpecError naming its path.
+    """
     data = apply_overrides(tree, overrides)
     try:
         return Scenario.model_validate(data)
@@ -411,6 +441,16 @@ def trial_parameters(plan: SweepPlan, trials: np.ndarray, gens=None) -> tuple[di
     return columns, overrides
 
 
+_BASES: dict[str, Scenario] = {}
+
+
+def _base_scenario(plan: SweepPlan) -> Scenario:
+    """The plan's base scenario, validated once per process."""
+    if plan.digest not in _BASES:
+        _BASES[plan.digest] = Scenario.model_validate(plan.base)
+    return _BASES[plan.digest]
+
+
 def _tiled_batch(runs: list[tuple[object, int]]) -> Batch:
     """One batch of ``n`` copies of each scenario, in order (``Batch.tile`` per scenario).
 
@@ -449,8 +489,9 @@ def compute_chunk_full(
     trials = np.arange(a, b, dtype=np.int64)
     keys, gens = trial_seeding(plan.spec.seed, trials, generators=bool(plan.random_axes))
     columns, overrides = trial_parameters(plan, trials, gens)
+    base = _base_scenario(plan)
     if plan.random_axes:  # every trial its own scenario
-        batch = Batch.from_scenarios([build_scenario(plan.base, o) for o in overrides])
+        batch = Batch.from_scenarios([build_scenario(base, o) for o in overrides])
     else:  # one scenario per grid point, tiled over its trials
         points = (trials // plan.spec.trials).tolist()
         runs: list[tuple[object, int]] = []
@@ -458,7 +499,7 @@ def compute_chunk_full(
             if j and p == points[j - 1]:
                 runs[-1] = (runs[-1][0], runs[-1][1] + 1)
             else:
-                runs.append((build_scenario(plan.base, overrides[j]), 1))
+                runs.append((build_scenario(base, overrides[j]), 1))
         batch = _tiled_batch(runs)
     wanted = [t - a for t in plan.spec.record if a <= t < b]
     with _ENGINE_LOCK:
