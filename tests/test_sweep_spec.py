@@ -213,3 +213,19 @@ def test_vectorised_seeding_equals_numpy_seedsequence(root):
     seq = np.random.SeedSequence(root, spawn_key=(2**40 + 1,))
     assert k[1] == seq.generate_state(1, np.uint64)[0]
     assert g[1].random() == np.random.default_rng(seq).random()
+
+
+def test_building_over_the_base_scenario_equals_full_validation():
+    from losavoid.scenario import Scenario
+
+    base = load_scenario("thesis-4")
+    tree = base.model_dump(mode="json")
+    over = {"avoidance.gain": 2.5, "obstacles.0.speed_ratio": 1.2, "obstacles.0.heading": 0.4}
+    fast = build_scenario(base, over)
+    full = Scenario.model_validate(apply_overrides(tree, over))
+    assert fast == full and fast.model_dump() == full.model_dump()
+    # validators of the changed model and of the whole scenario still run
+    with pytest.raises(SweepSpecError, match="speed_limits"):
+        build_scenario(base, {"robot.speed_limits": [1.0, 0.5]})
+    with pytest.raises(SweepSpecError, match=r"dt 0\.01 > duration 0\.001"):
+        build_scenario(base, {"duration": 0.001})
