@@ -157,3 +157,19 @@ def test_recorded_trials_keep_their_trajectories(tmp_path):
     pd.testing.assert_frame_equal(got, want, check_exact=False, rtol=0, atol=1e-12)
     with pytest.raises(Exception, match="record: trial 99 does not exist"):
         load_plan(write_spec(tmp_path, name="bad.yaml", record=[99]))
+
+
+def test_command_shows_progress_with_rate_and_eta(spec, serial, tmp_path):
+    from typer.testing import CliRunner
+
+    from losavoid.cli import app
+
+    out = tmp_path / "cli.parquet"
+    res = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(out), "--processes", "1"])
+    assert res.exit_code == 0, res.output
+    assert "24/24" in res.output and "trials/s" in res.output and "ETA" in res.output
+    assert out.read_bytes() == serial.read_bytes()
+    bad = CliRunner().invoke(
+        app, ["sweep", str(spec), "--out", str(out), "--workers", "2", "--processes", "2"]
+    )
+    assert bad.exit_code == 2 and "--processes" in bad.output
