@@ -112,6 +112,8 @@ def test_ctrl_c_on_the_command_leaves_only_complete_chunks(tmp_path, serial):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # a shell's background job inherits SIGINT ignored: give the child the default back
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     chunks = out.with_name(out.name + ".chunks")
     deadline = time.monotonic() + 60
