@@ -894,10 +894,13 @@ __all__ = [
     "apply_overrides",
     "build_scenario",
     "compute_chunk",
+    "compute_chunk_full",
     "dask_client",
     "load_plan",
     "make_plan",
     "read_sweep_metadata",
     "run_sweep",
+    "trial_parameters",
     "trial_seed",
+    "trial_seeding",
 ]
