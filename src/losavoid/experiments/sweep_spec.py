@@ -13,7 +13,7 @@ rejected)::
       obstacles.0.speed_ratio: {values: [0.5, 0.8, 1.0]}      # grid
       avoidance.gain: {linspace: [0.5, 3.0, 6]}               # grid: start, stop, num
       obstacles.0.heading: {uniform: {low: -3.14, high: 3.14}} # drawn per trial
-      sensor.bearing_noise: {normal: {mean: 0.02, std: 0.005}}
+      avoidance.detection_radius: {normal: {mean: 2.0, std: 0.2}}
       robot.speed: {choice: {values: [0.5, 1.0], p: [0.5, 0.5]}}
     trials: 200                    # trials per grid point
     seed: 20261214                 # root seed
