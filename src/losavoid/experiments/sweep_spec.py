@@ -18,7 +18,7 @@ rejected)::
     trials: 200                    # trials per grid point
     seed: 20261214                 # root seed
     chunk_size: 5000               # trials per chunk (optional; results do not depend on it)
-    record: [0, 4711]              # keep these trials' trajectories (optional)
+    record: [0, 1234]              # keep these trials' trajectories (optional)
 
 **Parameters** are dotted paths into the scenario (``avoidance.gain``,
 ``obstacles.0.velocity.x``, ``sensor.bearing_noise``, ``robot.speed``; list
