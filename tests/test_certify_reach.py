@@ -106,6 +106,7 @@ def test_tight_for_deterministic_static_case():
         vo=0.0, speed_min=0.3, speed_max=0.3, tracking_turn_rate_bound=0.0, turn_rate_error=0.0
     )
     res = reach.solve(spec, gain=1.0, n_d=100, n_eta=180)
+    fine = reach.solve(spec, gain=1.0, n_d=200, n_eta=360)
     etas = np.linspace(-1.5, 1.5, 13)
     from scipy.integrate import solve_ivp
 
@@ -124,18 +125,31 @@ def test_tight_for_deterministic_static_case():
         exact.append(sol.y[0].min())
     exact = np.array(exact)
     cert = res.value_at(np.full_like(etas, R), etas)
-    assert np.all(cert <= exact + 1e-9)
-    assert np.all(exact - cert < 0.15)
+    cert_fine = fine.value_at(np.full_like(etas, R), etas)
+    assert np.all(cert <= exact + 1e-9) and np.all(cert_fine <= exact + 1e-9)
+    # the slack is the cell look-up loss: it is small, and it halves under refinement
+    assert np.all(exact - cert < 0.25)
+    assert np.max(exact - cert_fine) < 0.6 * np.max(exact - cert)
 
 
 def test_max_safe_speed_is_certified_and_next_is_not():
     spec = _spec()
-    vo, res = reach.max_safe_obstacle_speed(spec, gain=1.0, n_d=40, n_eta=72, tol=4e-3)
+    vo, res = reach.max_safe_obstacle_speed(spec, gain=1.0, n_d=80, n_eta=144, tol=4e-3)
     assert res is not None and res.all_entries_safe
-    above = reach.solve(spec, gain=1.0, obstacle_speed=vo + 4e-3, n_d=40, n_eta=72)
+    above = reach.solve(spec, gain=1.0, obstacle_speed=vo + 4e-3, n_d=80, n_eta=144)
     assert not above.all_entries_safe
 
 
 def test_headline_mentions_speed(solved):
     _, res = solved
     assert f"{res.obstacle_speed:.4g}" in res.headline()
+
+
+def test_certificate_below_non_sound_estimate():
+    """The sound value sits below the semi-Lagrangian estimate of the same value function."""
+    spec = _spec(vo=0.01)
+    cert = reach.solve(spec, gain=1.0, n_d=60, n_eta=108)
+    est = reach.estimate(spec, gain=1.0, n_d=60, n_eta=108)
+    assert est.iterations < 5000
+    assert est.entry_value.mean() >= cert.entry_value.mean()
+    assert np.mean(est.value >= cert.value - 0.02) > 0.95

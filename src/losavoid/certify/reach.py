@@ -18,14 +18,19 @@ Scheme: a cell abstraction solved by minimax dynamic programming (monotone, soun
 
 * Cells ``C = [d_i, d_{i+1}] x [eta_j, eta_{j+1}]`` on ``[d_min, R] x [-pi, pi)``.
 * For every cell, an enclosure of all trajectories over one abstraction step ``T`` is
-  computed once by *face lifting* (Mueller's comparison theorem for boxes): each face of the
-  box moves with the worst-case (min or max over all controls) derivative of its coordinate,
-  evaluated on the face's slab ``[x_face - dt M, x_face + dt M]`` inside an a-priori enclosure
-  of width ``dt M`` (``M`` an explicit speed bound), with sub-steps ``dt <= 0.9 / L`` where
-  ``L = k + Vr_max / d`` bounds the derivative's Lipschitz constant in its own coordinate.
-  That makes each sub-step's box contain every trajectory (the lower-face argument:
-  ``a + dt m(a) >= lo + dt m(lo)`` when ``dt L <= 1``). Interval bounds of ``sin``/``cos`` and
-  of the monotone saturation are exact; the min over ``d`` uses the sign of the numerator.
+  computed once by *face lifting* with sub-steps ``dt`` (25 ms): each face of the box moves
+  with a worst-case bound (min or max over all controls) of its coordinate's derivative over an
+  a-priori enclosure built from explicit speed bounds (``|d'| <= Vr_max + Vo_max``,
+  ``|eta'| <= turn_rate_limit + dpsi + (Vr_max + Vo_max)/d``). The ``eta`` faces keep the law's
+  contraction: while ``-k eta - b <= turn_rate_limit`` on the enclosure, ``sat(x) >= x`` gives
+  ``eta' >= -k eta + g_lo`` (``g_lo`` the min of the remaining terms), whose comparison system
+  is solved exactly, ``eta(t+dt) >= e^{-k dt} el + (1 - e^{-k dt}) g_lo / k``; otherwise, or if
+  tighter, the saturated bound ``el + dt (sat(-k e_hi - b) - dpsi + g_lo)`` (the upper face
+  mirrors this). Each face bound is monotone in time, so the ``eta`` range swept during the
+  sub-step is ``[min(el, el'), max(eh, eh')]``; the ``d`` faces use it (``d'`` does not depend
+  on ``d``), and a second pass recomputes the faces with the tighter swept ranges. Interval
+  bounds of ``sin``/``cos``, of the monotone saturation and of ``Vr s`` are exact; the bound of
+  ``q / d`` uses the sign of ``q``.
 * ``tube_min(C)`` is the lowest lower ``d`` face over the sub-steps (``d`` moves at least
   linearly between sub-steps, so it bounds ``d(t)`` on the whole step), and the final box
   ``B(C)`` contains ``x(T)``. Sub-stepping stops early when the whole box is beyond ``R``
@@ -41,9 +46,10 @@ is below ``d(t)`` at every ``t`` before the exit. The solver iterates ``V <- T V
 sweeps because every value is one of finitely many numbers; the last sweep changing nothing
 *is* the check ``V = T V``. Values are lower bounds over whole cells, so no interpolation can
 over-estimate. The price is conservatism: each abstraction step may look up one cell further
-than the true image (an extra adversarial speed of about ``h / T``) and the face boxes decouple
-the obstacle's two velocity components; both shrink under refinement, which
-:func:`convergence_study` reports.
+than the true image (an extra adversarial speed of about ``h / T``), which refinement shrinks
+(:func:`convergence_study` reports it), and boxes decouple the obstacle's two velocity
+components (its disk becomes a square) and the robot speed's two effects, which refinement
+does not remove. :func:`estimate` (a non-sound semi-Lagrangian value) measures that slack.
 
 Analysis returns data (:class:`ReachResult`); plots are in ``losavoid.viz.certify_plots``.
 """
@@ -417,7 +423,7 @@ def solve(
     R = spec.detection_radius
     d_min = default_d_min(spec)
     if step is None:
-        step = spec.reach.step if spec.reach.step is not None else 0.5
+        step = spec.reach.step if spec.reach.step is not None else DEFAULT_STEP
     d_edges = np.linspace(d_min, R, n_d + 1)
     eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)
     p = np.array(
@@ -526,3 +532,118 @@ def convergence_study(
         "fine_result": f,
         "coarse_result": c,
     }
+
+
+# ------------------------------------------------------------------ non-sound estimate
+
+
+@numba.njit(cache=True)
+def _interp(V, d0, hd, he, d, e):
+    """Bilinear interpolation of node values V[i, j] at d0 + i hd, -pi + (j + 1/2) he."""
+    nd, ne = V.shape
+    x = (d - d0) / hd
+    if x < 0.0:
+        return 0.0
+    if x >= nd - 1:
+        x = nd - 1 - 1e-9
+    i = int(x)
+    fx = x - i
+    y = (e + math.pi) / he - 0.5
+    y = y - ne * math.floor(y / ne)
+    j = int(y)
+    fy = y - j
+    j1 = (j + 1) % ne
+    j = j % ne
+    return (1 - fx) * ((1 - fy) * V[i, j] + fy * V[i, j1]) + fx * (
+        (1 - fy) * V[i + 1, j] + fy * V[i + 1, j1]
+    )
+
+
+@numba.njit(cache=True)
+def _sl_sweep(V, d_nodes, e_nodes, p, dt):
+    k, b, dpsi, wmax, vmin, vmax, vo, R = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
+    nd, ne = V.shape
+    hd = d_nodes[1] - d_nodes[0]
+    he = e_nodes[1] - e_nodes[0]
+    out = np.empty_like(V)
+    for i in range(nd):
+        d = d_nodes[i]
+        for j in range(ne):
+            e = e_nodes[j]
+            # closed-form worst obstacle heading from the local gradient of V
+            ip, im = min(i + 1, nd - 1), max(i - 1, 0)
+            gd = (V[ip, j] - V[im, j]) / ((ip - im) * hd) if ip > im else 0.0
+            ge = (V[i, (j + 1) % ne] - V[i, (j - 1) % ne]) / (2.0 * he)
+            n = math.hypot(gd, ge / d)
+            w1, w2 = (-vo * gd / n, -vo * ge / (d * n)) if n > 0.0 else (-vo, 0.0)
+            best = d
+            for vr in (vmin, vmax):
+                for beta in (-b - dpsi, b + dpsi):
+                    om = _sat(-k * e + math.copysign(b, beta), wmax) + math.copysign(dpsi, beta)
+                    dn = d + dt * (-vr * math.sin(e) + w1)
+                    en = e + dt * (om + (-vr * math.cos(e) + w2) / d)
+                    val = min(d, dn) if dn > R else _interp(V, d_nodes[0], hd, he, dn, en)
+                    best = min(best, val)
+            out[i, j] = min(best, V[i, j])  # iterate downwards from V_0 = d
+    return out
+
+
+def estimate(
+    spec: CertifySpec,
+    gain: float | None = None,
+    obstacle_speed: float | None = None,
+    n_d: int = 200,
+    n_eta: int = 360,
+    dt: float = 0.05,
+    tol: float = 1e-5,
+    max_iterations: int = 5_000,
+) -> ReachResult:
+    """A NON-SOUND estimate of the same value function, to measure the certificate's slack.
+
+    Semi-Lagrangian minimax DP on nodes with bilinear interpolation, the adversary's robot
+    inputs at their extremes and the obstacle's heading from the closed-form minimiser of the
+    Hamiltonian, ``w = -Vo (V_d, V_eta/d) / |(V_d, V_eta/d)|`` (central differences). Consistent
+    and usually close to the true value, but interpolation can over-estimate: never use it as
+    a certificate. ``value`` holds node values (nodes at the cell centres of the same grid).
+    """
+    t_start = time.perf_counter()
+    r = spec.robot
+    gain = gain if gain is not None else spec.law.gain
+    vo = spec.obstacle.speed_max if obstacle_speed is None else obstacle_speed
+    d_min = default_d_min(spec)
+    d_edges = np.linspace(d_min, spec.detection_radius, n_d + 1)
+    eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)
+    d_nodes = np.linspace(d_min, spec.detection_radius, n_d)
+    e_nodes = 0.5 * (eta_edges[1:] + eta_edges[:-1])
+    p = np.array(
+        [
+            gain,
+            r.tracking_turn_rate_bound,
+            r.turn_rate_error,
+            r.turn_rate_limit,
+            r.speed_min,
+            r.speed_max,
+            vo,
+            spec.detection_radius,
+        ]
+    )
+    V = np.repeat(d_nodes[:, None], n_eta, axis=1)
+    it = 0
+    for it in range(1, max_iterations + 1):  # noqa: B007
+        V_new = _sl_sweep(V, d_nodes, e_nodes, p, dt)
+        change = float(np.max(np.abs(V_new - V)))
+        V = V_new
+        if change < tol:
+            break
+    return ReachResult(
+        d_edges=d_edges,
+        eta_edges=eta_edges,
+        value=V,
+        safety_distance=spec.safety_distance,
+        obstacle_speed=vo,
+        gain=gain,
+        step=dt,
+        iterations=it,
+        seconds=time.perf_counter() - t_start,
+        params={"kind": "estimate (not sound)", "d_min": d_min},
+    )
