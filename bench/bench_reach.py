@@ -127,6 +127,15 @@ def main() -> int:
     line("witness", thr["witness"])
     if thr["violation_speed"]:
         line("gap violation / certified", f"{thr['violation_speed'] / v_cert:.3g} x")
+    lo_e, hi_e = v_cert, 0.2
+    while hi_e - lo_e > 2e-3:  # non-sound estimate of the true threshold (bisection)
+        mid = 0.5 * (lo_e + hi_e)
+        if reach.estimate(spec, k, mid, 100, 180).all_entries_safe:
+            lo_e = mid
+        else:
+            hi_e = mid
+    line("non-sound SL estimate of the threshold, 100 x 180 (m/s)", f"{lo_e:.4g}")
+    out["estimate_threshold"] = lo_e
     out["certified_vo_max"] = v_cert
     out["falsifier_at_certified"] = {
         "min_distance": float(below.min_distance.min()),
@@ -160,6 +169,13 @@ def main() -> int:
                 f"{viol.mean():.1%}",
             )
             out["b_unsafe_confirmed_fraction"] = float(viol.mean())
+    from losavoid.viz.certify_plots import plot_entry_guarantee, plot_value_heatmap
+
+    pics = ROOT / "out" / "certify-bench"
+    pics.mkdir(parents=True, exist_ok=True)
+    plot_value_heatmap(res_c, pics / "reach_value.png")
+    plot_entry_guarantee(res_c, pics / "reach_entry.png", below.eta, below.min_distance)
+    print(f"wrote {pics}/reach_value.png, reach_entry.png")
     path = ROOT / "out" / "bench_reach.json"
     path.parent.mkdir(exist_ok=True)
     path.write_text(json.dumps(out, indent=2, default=str))
