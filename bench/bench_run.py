@@ -26,7 +26,7 @@ from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario
 from losavoid.sim.engine import Batch, path_parameters, simulate
 from losavoid.sim.models import unicycle_step
-from losavoid.sim.sensors import true_bearing_range
+from losavoid.sim.sensors import measured_bearing, range_to_surface
 from losavoid.viz.plots import plot_run
 
 
@@ -53,12 +53,15 @@ def python_loop(sc, steps):
         sc.dt,
     )
     x, y, h = sc.robot.start.x, sc.robot.start.y, sc.robot.start.heading
+    c, sn = np.cos(h), np.sin(h)
     ob = sc.obstacles[0].start
     state = SupervisorState()
     for k in range(steps):
-        bearing, rng, _ = true_bearing_range(x, y, h, ob.x, ob.y, 0.0)
-        cmd, state = sup.step(Pose(x, y, h), Measurement(bearing, rng), k * sc.dt, state)
-        x, y, h = unicycle_step(x, y, h, cmd.speed, cmd.turn_rate, sc.dt)
+        dx, dy = ob.x - x, ob.y - y
+        bearing = measured_bearing(dx, dy, h, 0.0, 0.0)
+        meas = Measurement(bearing, range_to_surface(dx, dy, 0.0))
+        cmd, state = sup.step(Pose(x, y, h), meas, k * sc.dt, state)
+        x, y, h, c, sn = unicycle_step(x, y, h, c, sn, cmd.speed, cmd.turn_rate, sc.dt)
 
 
 def main():

@@ -22,12 +22,17 @@ from numba.extending import register_jitable
 
 HALF_PI = 0.5 * np.pi
 TWO_PI = 2.0 * np.pi
+INV_TWO_PI = 1.0 / TWO_PI
 
 
 @register_jitable
 def wrap_angle(angle):
-    """Wrap an angle (rad) to [-pi, pi)."""
-    return (angle + np.pi) % TWO_PI - np.pi
+    """Wrap an angle (rad) to [-pi, pi).
+
+    Written with ``floor`` rather than ``%``: the same result, and several
+    times cheaper in compiled code (Python's modulo semantics cost a branch).
+    """
+    return angle - TWO_PI * np.floor((angle + np.pi) * INV_TWO_PI)
 
 
 @register_jitable

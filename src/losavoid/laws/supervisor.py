@@ -1,9 +1,11 @@
 """Supervisor: path following + LOS avoidance + limits -> Command.
 
-``supervisor_step`` is the one function both the simulator's compiled kernel
-and the robot runtime call. ``Supervisor`` is the object face of it
+``track_path`` (the follower's commands) and ``supervisor_step`` (trigger,
+law, limits) are the functions both the simulator's compiled kernel and the
+robot runtime call, in that order. ``Supervisor`` is their object face
 (DESIGN.md "Supervisor" contract): ``step(own_pose, measurement, t, state)``
-returns ``(Command, state)`` with the state an explicit value.
+returns ``(Command, state)`` with the state an explicit value. The follower's
+integrators freeze while the previous step's avoidance was on.
 
 Turn-rate command: ``psi_c' = clip(psi_tr' + active * (-k eta), +-turn_rate_limit)``;
 speed command: the follower's, clipped to ``[speed_min, speed_max]``.
@@ -20,7 +22,7 @@ from losavoid.geometry import eta_from_bearing
 from losavoid.laws.avoidance import los_avoidance_turn_rate
 from losavoid.laws.tracking import N_FOLLOWER_PARAMS, path_follower
 from losavoid.laws.triggers import TRIGGER_KINDS, avoidance_trigger
-from losavoid.paths import PATH_KINDS, path_errors
+from losavoid.paths import PATH_KINDS, PATH_NONE, path_errors
 
 # control parameter vector layout
 C_GAIN = 0  # k, 1/s
@@ -35,38 +37,27 @@ N_CONTROL_PARAMS = 8
 
 
 @register_jitable
-def supervisor_step(
-    e_along,
-    e_cross,
-    path_heading,
-    curvature,
-    ff_speed,
-    heading,
-    meas_range,
-    meas_bearing,
-    active_prev,
-    int_along,
-    int_cross,
-    cp,
-    fp,
-    dt,
+def track_path(
+    path_kind, path_params, wx, wy, n_wp, x, y, heading, t, int_along, int_cross, cp, fp, dt, freeze
 ):
-    """One supervisor step from tracking errors and a bearing measurement.
+    """The path follower's commands for pose ``(x, y, heading)`` (m, m, rad) at ``t`` (s).
 
-    ``meas_range`` (m, ``inf`` when nothing is seen) feeds only the trigger;
-    ``meas_bearing`` (rad, body frame) feeds the law. Returns
-    ``(speed, turn_rate, active, eta, int_along, int_cross)``.
+    ``path_kind`` is a scalar ``losavoid.paths`` code; ``path: none`` (hold
+    course) gives the cruise speed and zero turn rate. Integrators are frozen
+    while ``freeze`` (avoidance on). Returns ``(speed, turn_rate, int_along,
+    int_cross, path_deviation)`` in m/s, rad/s, -, -, m.
     """
-    active = avoidance_trigger(
-        cp[C_TRIGGER], meas_range, meas_bearing, active_prev, cp[C_DETECTION], cp[C_RELEASE]
+    if path_kind == PATH_NONE:
+        return cp[C_CRUISE] + 0.0 * heading, 0.0 * heading, int_along, int_cross, 0.0 * heading
+    e_along, e_cross, p_heading, curv, ff = path_errors(
+        path_kind, path_params, wx, wy, n_wp, x, y, heading, t, cp[C_CRUISE]
     )
-    eta = eta_from_bearing(meas_bearing)
-    speed, turn_tr, int_along, int_cross = path_follower(
+    speed, turn, int_along, int_cross = path_follower(
         e_along,
         e_cross,
-        path_heading,
-        curvature,
-        ff_speed,
+        p_heading,
+        curv,
+        ff,
         heading,
         int_along,
         int_cross,
@@ -74,12 +65,29 @@ def supervisor_step(
         cp[C_SPEED_MIN],
         cp[C_SPEED_MAX],
         dt,
-        active,
+        freeze,
     )
+    return speed, turn, int_along, int_cross, np.abs(e_cross)
+
+
+@register_jitable
+def supervisor_step(speed_tr, turn_tr, meas_range, meas_bearing, active_prev, cp):
+    """Tracking commands + the LOS law while triggered + limits -> the command.
+
+    The law sees only ``meas_bearing`` (rad, body frame); ``meas_range`` (m,
+    ``inf`` when nothing is seen) feeds only the trigger. All arguments but the
+    parameter vector ``cp`` are floats or arrays that broadcast. Returns
+    ``(speed, turn_rate, active, eta)`` in m/s, rad/s, bool, rad.
+    """
+    active = avoidance_trigger(
+        cp[C_TRIGGER], meas_range, meas_bearing, active_prev, cp[C_DETECTION], cp[C_RELEASE]
+    )
+    eta = eta_from_bearing(meas_bearing)
     turn = turn_tr + active * los_avoidance_turn_rate(eta, cp[C_GAIN])
     limit = cp[C_TURN_LIMIT]
     turn = np.minimum(np.maximum(turn, -limit), limit)
-    return speed, turn, active, eta, int_along, int_cross
+    speed = np.minimum(np.maximum(speed_tr, cp[C_SPEED_MIN]), cp[C_SPEED_MAX])
+    return speed, turn, active, eta
 
 
 @dataclass(frozen=True)
@@ -180,7 +188,7 @@ class Supervisor:
         self, own_pose: Pose, measurement: Measurement, t: float, state: SupervisorState
     ) -> tuple[Command, SupervisorState]:
         """Commands for one control period of ``dt`` seconds at time ``t`` (s)."""
-        errs = path_errors(
+        speed_tr, turn_tr, ia, ic, _deviation = track_path(
             self.path_kind,
             self.path_params,
             self.wx,
@@ -190,19 +198,15 @@ class Supervisor:
             own_pose.y,
             own_pose.heading,
             t,
-            self.cp[C_CRUISE],
-        )
-        speed, turn, active, eta, ia, ic = supervisor_step(
-            *errs,
-            own_pose.heading,
-            measurement.range,
-            measurement.bearing,
-            state.active,
             state.int_along,
             state.int_cross,
             self.cp,
             self.fp,
             self.dt,
+            state.active,
+        )
+        speed, turn, active, eta = supervisor_step(
+            speed_tr, turn_tr, measurement.range, measurement.bearing, state.active, self.cp
         )
         return (
             Command(float(speed), float(turn)),

@@ -27,7 +27,7 @@ import numba
 import numpy as np
 import pandas as pd
 
-from losavoid.geometry import eta_from_los, wrap_angle
+from losavoid.geometry import eta_from_los, los_angle, wrap_angle
 from losavoid.laws.supervisor import (
     C_CRUISE,
     C_DETECTION,
@@ -39,6 +39,7 @@ from losavoid.laws.supervisor import (
     C_TURN_LIMIT,
     N_CONTROL_PARAMS,
     supervisor_step,
+    track_path,
 )
 from losavoid.laws.tracking import (
     F_CROSS_I,
@@ -51,7 +52,7 @@ from losavoid.laws.tracking import (
     N_FOLLOWER_PARAMS,
 )
 from losavoid.laws.triggers import TRIGGER_KINDS
-from losavoid.paths import N_PATH_PARAMS, PATH_KINDS, PATH_WAYPOINTS, path_errors
+from losavoid.paths import N_PATH_PARAMS, PATH_KINDS, PATH_NONE, PATH_WAYPOINTS
 from losavoid.scenario import Scenario
 from losavoid.sim.metrics import N_ACC, finish_metrics, init_metrics, update_metrics
 from losavoid.sim.models import (
@@ -66,8 +67,8 @@ from losavoid.sim.models import (
     unicycle_step,
     waypoints_to_schedule,
 )
-from losavoid.sim.noise import normal, trial_keys, uniform
-from losavoid.sim.sensors import noisy_bearing, true_bearing_range
+from losavoid.sim.noise import normal_pair, trial_keys, uniform
+from losavoid.sim.sensors import measured_bearing, range_to_surface
 
 # recorded trajectory columns (then obstacle j's x, y for every j)
 TRAJ_COLUMNS = (
@@ -85,7 +86,8 @@ TRAJ_COLUMNS = (
     "nearest",
 )
 N_TRAJ = len(TRAJ_COLUMNS)
-N_CHANNELS_FIXED = 2  # noise channels per step: speed error, turn error; then one per obstacle
+# Noise counters: uniform() draws 2 k and 2 k + 1 are step k's speed and turn-rate errors;
+# normal() draw k M + j is step k's bearing noise for obstacle j (M obstacle slots).
 
 
 @dataclass
@@ -276,7 +278,12 @@ def path_parameters(s: Scenario) -> np.ndarray:
     return v
 
 
-@numba.njit(parallel=True, cache=True, fastmath=False)
+@numba.njit(
+    parallel=True,
+    cache=True,
+    error_model="numpy",
+    fastmath={"nsz", "arcp", "contract", "afn", "reassoc"},
+)
 def _kernel(
     robot0,
     cp,
@@ -310,104 +317,140 @@ def _kernel(
 ):
     n_trials = robot0.shape[0]
     m_max = obs0.shape[1]
-    n_ch = N_CHANNELS_FIXED + m_max
     for i in numba.prange(n_trials):
         dt = dt_all[i]
         steps = steps_all[i]
         tol = tolerance_all[i]
         key = keys[i]
-        nd = delay_steps[i]
-        ring = nd + 1
-        rb_bearing = np.zeros((m_max, ring))
+        sigma = noise[i]
+        n_o = n_obs[i]
+        ring = delay_steps[i] + 1
+        # delay line of readings: range to surface, and the geometry to take a bearing from
         rb_range = np.full((m_max, ring), np.inf)
+        rb_dx = np.zeros((m_max, ring))
+        rb_dy = np.zeros((m_max, ring))
+        rb_heading = np.zeros(ring)
+        rb_step = np.zeros(ring, np.int64)
         ox = obs0[i, :, 0].copy()
         oy = obs0[i, :, 1].copy()
         x, y, heading = robot0[i, 0], robot0[i, 1], robot0[i, 2]
-        cpi = cp[i]
-        fpi = fp[i]
+        cos_h, sin_h = np.cos(heading), np.sin(heading)
+        # parameter vectors as tuples: no array views (and their reference counts) per step
+        cpi = (cp[i, 0], cp[i, 1], cp[i, 2], cp[i, 3], cp[i, 4], cp[i, 5], cp[i, 6], cp[i, 7])
+        fpi = (fp[i, 0], fp[i, 1], fp[i, 2], fp[i, 3], fp[i, 4], fp[i, 5], fp[i, 6])
+        ppi = (
+            path_params[i, 0],
+            path_params[i, 1],
+            path_params[i, 2],
+            path_params[i, 3],
+            path_params[i, 4],
+        )
+        pk = path_kind[i]
+        reach = max(cpi[C_DETECTION], cpi[C_RELEASE])  # beyond it the trigger cannot fire
         active = False
         int_along = 0.0
         int_cross = 0.0
-        acc = acc_out[i]
-        init_metrics(acc)
+        acc = init_metrics()
         rec = rec_index[i]
+        pair_cached = np.uint64(2**63)
+        z0 = 0.0
+        z1 = 0.0
+        write = 0  # ring slot written at this step; the oldest slot is the next one
         for k in range(steps + 1):
             t = k * dt
-            base = np.uint64(k) * np.uint64(n_ch)
-            # sensor: true geometry, noise, delay
-            slot = k % ring
+            # sensor: true ranges now, into the delay line
             sep_min = np.inf
             near = 0
-            near_los = 0.0
-            for j in range(n_obs[i]):
-                b_true, rng_true, los = true_bearing_range(
-                    x, y, heading, ox[j], oy[j], obs_radius[i, j]
-                )
-                if rng_true < sep_min:
-                    sep_min = rng_true
+            for j in range(n_o):
+                dx, dy = ox[j] - x, oy[j] - y
+                rng = range_to_surface(dx, dy, obs_radius[i, j])
+                if rng < sep_min:
+                    sep_min = rng
                     near = j
-                    near_los = los
-                nz = 0.0
-                if noise[i] > 0.0:
-                    nz = normal(key, base + np.uint64(N_CHANNELS_FIXED + j))
-                rb_bearing[j, slot] = noisy_bearing(b_true, noise[i], nz)
-                rb_range[j, slot] = rng_true
+                rb_range[j, write] = rng
+                rb_dx[j, write] = dx
+                rb_dy[j, write] = dy
+            rb_heading[write] = heading
+            rb_step[write] = k
+            read = write + 1 if write + 1 < ring else 0
+            write = read
             meas_range = np.inf
             meas_bearing = 0.0
-            if k >= nd:
-                old = (k - nd) % ring
-                for j in range(n_obs[i]):
-                    if rb_range[j, old] < meas_range:
-                        meas_range = rb_range[j, old]
-                        meas_bearing = rb_bearing[j, old]
-            # supervisor: the same law functions the robot runtime calls
-            e_along, e_cross, p_heading, curv, ff = path_errors(
-                path_kind[i], path_params[i], wx[i], wy[i], n_wp[i], x, y, heading, t, cpi[C_CRUISE]
+            seen = -1
+            if k >= ring - 1:
+                for j in range(n_o):
+                    if rb_range[j, read] < meas_range:
+                        meas_range = rb_range[j, read]
+                        seen = j
+            if meas_range <= reach:  # only then can the law use the bearing
+                nz = 0.0
+                if sigma > 0.0:  # normal(key, c) of the reading's step, Box-Muller pairs reused
+                    c = np.uint64(rb_step[read] * m_max + seen)
+                    pair = c // np.uint64(2)
+                    if pair != pair_cached:
+                        z0, z1 = normal_pair(key, pair)
+                        pair_cached = pair
+                    nz = z1 if c % np.uint64(2) else z0
+                meas_bearing = measured_bearing(
+                    rb_dx[seen, read], rb_dy[seen, read], rb_heading[read], sigma, nz
+                )
+            # supervisor: the same functions the robot runtime calls. Hold course is
+            # track_path's first branch, taken here without the call: a call that takes
+            # the polyline arrays costs their reference counting at every step.
+            if pk == PATH_NONE:
+                speed_tr, turn_tr, deviation = cpi[C_CRUISE], 0.0, 0.0
+            else:
+                speed_tr, turn_tr, int_along, int_cross, deviation = track_path(
+                    pk,
+                    ppi,
+                    wx[i],
+                    wy[i],
+                    n_wp[i],
+                    x,
+                    y,
+                    heading,
+                    t,
+                    int_along,
+                    int_cross,
+                    cpi,
+                    fpi,
+                    dt,
+                    active,
+                )
+            speed, turn, active, _eta = supervisor_step(
+                speed_tr, turn_tr, meas_range, meas_bearing, active, cpi
             )
-            speed, turn, active, _eta, int_along, int_cross = supervisor_step(
-                e_along,
-                e_cross,
-                p_heading,
-                curv,
-                ff,
-                heading,
-                meas_range,
-                meas_bearing,
-                active,
-                int_along,
-                int_cross,
-                cpi,
-                fpi,
-                dt,
-            )
-            deviation = abs(e_cross)
-            update_metrics(acc, t, sep_min, active, deviation, dt, tol)
+            acc = update_metrics(acc, t, sep_min, active, deviation, dt, tol)
             if rec >= 0:
+                los = los_angle(x, y, ox[near], oy[near])
                 row = traj[rec, k]
                 row[0], row[1], row[2], row[3] = t, x, y, heading
                 row[4], row[5] = speed, turn
-                row[6], row[7] = sep_min, near_los
-                row[8] = eta_from_los(heading, near_los)
+                row[6], row[7], row[8] = sep_min, los, eta_from_los(heading, los)
                 row[9], row[10], row[11] = active, deviation, near
                 for j in range(m_max):
                     row[N_TRAJ + 2 * j] = ox[j]
                     row[N_TRAJ + 2 * j + 1] = oy[j]
             if k == steps:
+                for a in range(N_ACC):
+                    acc_out[i, a] = acc[a]
                 break
             # actuators: bounded tracking errors
             if bias[i]:
                 u_v, u_w = 1.0, 1.0
             else:
-                u_v = 2.0 * uniform(key, base) - 1.0 if speed_error[i] > 0.0 else 0.0
-                u_w = 2.0 * uniform(key, base + np.uint64(1)) - 1.0 if turn_error[i] > 0.0 else 0.0
+                c = np.uint64(2 * k)
+                u_v = 2.0 * uniform(key, c) - 1.0 if speed_error[i] > 0.0 else 0.0
+                u_w = 2.0 * uniform(key, c + np.uint64(1)) - 1.0 if turn_error[i] > 0.0 else 0.0
             v_act, w_act = actual_commands(speed, turn, u_v, u_w, speed_error[i], turn_error[i])
-            rvx, rvy = v_act * np.cos(heading), v_act * np.sin(heading)
-            for j in range(n_obs[i]):
+            for j in range(n_o):
                 kind = obs_kind[i, j]
                 if kind == OBST_PURSUIT:
                     vx, vy = pursuit_velocity(ox[j], oy[j], x, y, obs_speed[i, j])
                 elif kind == OBST_INTERCEPT:
-                    vx, vy = intercept_velocity(ox[j], oy[j], x, y, rvx, rvy, obs_speed[i, j])
+                    vx, vy = intercept_velocity(
+                        ox[j], oy[j], x, y, v_act * cos_h, v_act * sin_h, obs_speed[i, j]
+                    )
                 elif kind == OBST_SCHEDULE:
                     vx, vy = schedule_velocity(
                         sched_t[i, j], sched_v[i, j, :, 0], sched_v[i, j, :, 1], n_sched[i, j], t
@@ -416,7 +459,9 @@ def _kernel(
                     vx, vy = obs_vel[i, j, 0], obs_vel[i, j, 1]
                 ox[j] += vx * dt
                 oy[j] += vy * dt
-            x, y, heading = unicycle_step(x, y, heading, v_act, w_act, dt)
+            x, y, heading, cos_h, sin_h = unicycle_step(
+                x, y, heading, cos_h, sin_h, v_act, w_act, dt
+            )
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """Streaming run metrics: running minima and sums, no trajectory needed.
 
-The engine keeps one accumulator row per trial (layout below) and calls
+The engine keeps one accumulator tuple per trial (layout below) and calls
 ``update_metrics`` every step; ``finish_metrics`` turns accumulators into the
 reported metrics (all SI):
 
@@ -22,15 +22,16 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import register_jitable
 
-A_MIN = 0
-A_T_MIN = 1
-A_AVOID = 2
-A_MAX_DEV = 3
-A_DETECT = 4
-A_RELEASE = 5
-A_OUTSIDE = 6
-A_FINAL_DEV = 7
-A_ACTIVE = 8
+# accumulator tuple layout (times use -1 for "never")
+A_MIN = 0  # running minimum separation (m)
+A_T_MIN = 1  # its time (s)
+A_AVOID = 2  # time with avoidance on (s)
+A_MAX_DEV = 3  # largest path deviation (m)
+A_DETECT = 4  # first time avoidance was on (s)
+A_RELEASE = 5  # last time avoidance went off (s)
+A_OUTSIDE = 6  # last time the deviation exceeded the tolerance (s)
+A_FINAL_DEV = 7  # latest deviation (m)
+A_ACTIVE = 8  # latest avoidance state (0/1)
 N_ACC = 9
 
 METRIC_NAMES = (
@@ -46,39 +47,45 @@ METRIC_NAMES = (
 
 
 @register_jitable
-def init_metrics(acc):
-    """Reset one accumulator row (or a (N_ACC, B) block). Times use -1 for "never"."""
-    acc[A_MIN] = np.inf
-    acc[A_T_MIN] = 0.0
-    acc[A_AVOID] = 0.0
-    acc[A_MAX_DEV] = 0.0
-    acc[A_DETECT] = -1.0
-    acc[A_RELEASE] = -1.0
-    acc[A_OUTSIDE] = -1.0
-    acc[A_FINAL_DEV] = 0.0
-    acc[A_ACTIVE] = 0.0
+def init_metrics():
+    """Fresh accumulators (a tuple, layout ``A_*``)."""
+    return (np.inf, 0.0, 0.0, 0.0, -1.0, -1.0, -1.0, 0.0, 0.0)
 
 
 @register_jitable
 def update_metrics(acc, t, separation, active, deviation, dt, tolerance):
-    """Fold one step at time t (s) into the accumulators (branch-free, broadcasts)."""
-    closer = separation < acc[A_MIN]
-    acc[A_T_MIN] = closer * t + (1 - closer) * acc[A_T_MIN]
-    acc[A_MIN] = np.minimum(acc[A_MIN], separation)
-    acc[A_AVOID] = acc[A_AVOID] + active * dt
-    acc[A_MAX_DEV] = np.maximum(acc[A_MAX_DEV], deviation)
-    first = active & (acc[A_DETECT] < 0.0)
-    acc[A_DETECT] = first * t + (1 - first) * acc[A_DETECT]
-    released = (acc[A_ACTIVE] > 0.5) & np.logical_not(active)
-    acc[A_RELEASE] = released * t + (1 - released) * acc[A_RELEASE]
-    outside = deviation > tolerance
-    acc[A_OUTSIDE] = outside * t + (1 - outside) * acc[A_OUTSIDE]
-    acc[A_FINAL_DEV] = deviation + 0.0 * acc[A_FINAL_DEV]
-    acc[A_ACTIVE] = active + 0.0 * acc[A_ACTIVE]
+    """Fold one step at time t (s) into the accumulators; returns the new tuple.
+
+    Branch-free arithmetic: broadcasts over arrays, and stays in registers in
+    the compiled kernel (a tuple, not an array in memory).
+    """
+    m_min, t_min, avoid, max_dev, detect, release, outside, _final, was_active = acc
+    closer = separation < m_min
+    t_min = closer * t + (1 - closer) * t_min
+    m_min = np.minimum(m_min, separation)
+    avoid = avoid + active * dt
+    max_dev = np.maximum(max_dev, deviation)
+    first = active & (detect < 0.0)
+    detect = first * t + (1 - first) * detect
+    released = (was_active > 0.5) & np.logical_not(active)
+    release = released * t + (1 - released) * release
+    out = deviation > tolerance
+    outside = out * t + (1 - out) * outside
+    return (
+        m_min,
+        t_min,
+        avoid,
+        max_dev,
+        detect,
+        release,
+        outside,
+        deviation + 0.0 * t,
+        active + 0.0 * t,
+    )
 
 
 def finish_metrics(acc: np.ndarray, safety_distance, dt, tolerance) -> dict[str, np.ndarray]:
-    """Metrics (dict of (B,) arrays) from accumulators of shape (B, N_ACC)."""
+    """Metrics (dict of (B,) arrays) from accumulators stored as rows of shape (B, N_ACC)."""
     detect = np.where(acc[:, A_DETECT] < 0, np.nan, acc[:, A_DETECT])
     release = acc[:, A_RELEASE]
     final_ok = (acc[:, A_FINAL_DEV] <= tolerance) & (acc[:, A_ACTIVE] < 0.5)

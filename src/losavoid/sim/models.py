@@ -13,7 +13,7 @@ All functions are scalar/array arithmetic that numba compiles unchanged.
 from __future__ import annotations
 
 import numpy as np
-from numba.extending import register_jitable
+from numba.extending import overload, register_jitable
 
 OBST_CONSTANT = 0
 OBST_SCHEDULE = 1  # also used for waypoints, converted to a velocity schedule
@@ -28,16 +28,61 @@ OBSTACLE_KINDS = {
 }
 
 
+def half_step_rotation(half):
+    """``(cos h, sin h, sin(h)/h)`` for the half-step turn angle ``h`` (rad); broadcasts.
+
+    ``sin(h)/h`` takes its Taylor value ``1 - h^2/6`` where ``|h| < 1e-8``.
+    """
+    small = np.abs(half) < 1e-8
+    sh = np.sin(half)
+    return (
+        np.cos(half),
+        sh,
+        np.where(small, 1.0 - half * half / 6.0, sh / np.where(small, 1.0, half)),
+    )
+
+
+@overload(half_step_rotation, inline="always")
+def _half_step_rotation_compiled(half):
+    """The same values for the compiled engine, with a branch instead of a select.
+
+    A straight step (h == 0, most steps of an encounter) then costs no
+    trigonometry at all.
+    """
+
+    def impl(half):
+        if half == 0.0:
+            return 1.0, 0.0, 1.0
+        sh = np.sin(half)
+        sinc = 1.0 - half * half / 6.0 if abs(half) < 1e-8 else sh / half
+        return np.cos(half), sh, sinc
+
+    return impl
+
+
 @register_jitable
-def unicycle_step(x, y, heading, speed, turn_rate, dt):
+def unicycle_step(x, y, heading, cos_h, sin_h, speed, turn_rate, dt):
     """Exact unicycle motion (x' = V cos psi, y' = V sin psi, psi' = w) over ``dt`` s.
 
-    Returns the new ``(x, y, heading)``; the heading is not wrapped.
+    The heading is carried both as an angle (rad, not wrapped) and as its unit
+    vector ``(cos_h, sin_h)``, which is rotated rather than recomputed, so a
+    step costs one sine and cosine of the half-step angle ``h = w dt / 2``
+    (none on a straight step) and no trigonometry of the heading. The robot
+    moves along the chord ``V dt sin(h)/h`` in the direction ``heading + h``.
+
+    Returns ``(x, y, heading, cos_h, sin_h)`` after the step.
     """
-    half = 0.5 * turn_rate * dt
-    chord = speed * dt * np.sinc(half / np.pi)
-    mid = heading + half
-    return x + chord * np.cos(mid), y + chord * np.sin(mid), heading + turn_rate * dt
+    ch, sh, sinc = half_step_rotation(0.5 * turn_rate * dt)
+    cm = cos_h * ch - sin_h * sh  # heading + h
+    sm = sin_h * ch + cos_h * sh
+    chord = speed * dt * sinc
+    return (
+        x + chord * cm,
+        y + chord * sm,
+        heading + turn_rate * dt,
+        cm * ch - sm * sh,
+        sm * ch + cm * sh,
+    )
 
 
 @register_jitable

@@ -47,13 +47,26 @@ def uniform(key, counter):
 
 
 @register_jitable
-def normal(key, counter):
-    """A standard normal draw for (key, counter) by Box-Muller on two uniforms."""
+def normal_pair(key, pair):
+    """Two independent standard normal draws for (key, pair) by Box-Muller.
+
+    They are the draws for counters ``2 pair`` and ``2 pair + 1`` of ``normal``;
+    a loop that needs one draw per step calls this every other step.
+    """
     k = key ^ _NORMAL_SALT  # a key space apart from uniform()'s
-    c2 = counter * np.uint64(2)
+    c2 = pair * np.uint64(2)
     u1 = uniform(k, c2)
     u2 = uniform(k, c2 + np.uint64(1))
-    return np.sqrt(-2.0 * np.log(u1)) * np.cos(_TWO_PI * u2)
+    r = np.sqrt(-2.0 * np.log(u1))
+    a = _TWO_PI * u2
+    return r * np.cos(a), r * np.sin(a)
+
+
+@register_jitable
+def normal(key, counter):
+    """The standard normal draw for (key, counter): one of ``normal_pair``'s two."""
+    z0, z1 = normal_pair(key, counter // np.uint64(2))
+    return z1 if counter % np.uint64(2) else z0
 
 
 def trial_keys(
