@@ -72,3 +72,15 @@ def test_run_figure_has_snapshots_and_time_panels():
     assert len(fig.axes) == 6
     titles = [ax.get_title() for ax in fig.axes[:4]]
     assert all(t.startswith("t = ") for t in titles) and "avoiding" in titles[0]
+
+
+def test_mp4_needs_the_video_extra(tmp_path):
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        res = runner.invoke(app, ["run", "thesis-2", "--out", str(tmp_path), "--mp4"])
+        assert res.exit_code == 2
+        assert "imageio-ffmpeg" in res.output
+    else:
+        res = runner.invoke(app, ["run", "thesis-2", "--out", str(tmp_path), "--mp4"])
+        assert res.exit_code == 0 and (tmp_path / "run.mp4").stat().st_size > 1000

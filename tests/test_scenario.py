@@ -46,6 +46,10 @@ BAD = [
         "release_radius 0.5 < detection_radius 2.0",
     ),
     (lambda d: d.update(obstacles=[]), "obstacles", "at least 1"),
+    (lambda d: d["robot"]["start"].update(heading=float("nan")), "robot.start.heading",
+     "finite number"),
+    (lambda d: d["obstacles"][0]["start"].update(x=float("inf")), "obstacles.0.start.x",
+     "finite number"),
     (lambda d: d["obstacles"][0].update(kind="pursuit"), "obstacles.0", "needs 'speed'"),
 ]
 

@@ -37,6 +37,12 @@ def animate_run(
     ``frames`` frames evenly spaced in time; each shows the snapshot at that time.
     """
     path = Path(path)
+    if path.suffix == ".mp4":
+        writer = _ffmpeg_writer(fps)
+    elif path.suffix == ".gif":
+        writer = animation.PillowWriter(fps=fps)
+    else:
+        raise ValueError(f"animation path: unknown format {path.suffix!r} (use .gif or .mp4)")
     fig, ax = plt.subplots(figsize=(6, 6), constrained_layout=True)
     lim = scene_limits(traj, scenario)
     times = np.linspace(float(traj["t"].iloc[0]), float(traj["t"].iloc[-1]), frames)
@@ -47,12 +53,6 @@ def animate_run(
         return []
 
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
-    if path.suffix == ".mp4":
-        writer = _ffmpeg_writer(fps)
-    elif path.suffix == ".gif":
-        writer = animation.PillowWriter(fps=fps)
-    else:
-        raise ValueError(f"animation path: unknown format {path.suffix!r} (use .gif or .mp4)")
     anim.save(path, writer=writer, dpi=80)
     plt.close(fig)
     return path
