@@ -100,6 +100,12 @@ def test_json_matches_independent_computation(tmp_path):
     assert out["conditions"]["2.18"]["as_printed"]["eta0_max"] == pytest.approx(
         ref["eta0_max"], rel=1e-9
     )
+    r, law = SPEC["robot"], SPEC["law"]
+    k, dd, vmin = law["gain"], law["dd"], r["speed_min"]
+    for v in (r["speed_min"], r["speed_max"]):
+        w = np.array([[2 * k**2 * dd / vmin - 2 * v / dd, k], [k, 2 * v / dd]])
+        ref_eigs = np.sort(np.linalg.eigvals(w).real)
+        np.testing.assert_allclose(out["W_eigenvalues"][f"{v:.6g}"], ref_eigs, rtol=1e-9)
     # this point satisfies every printed condition
     assert out["holds"]["as_printed"]
 
