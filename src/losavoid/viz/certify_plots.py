@@ -55,10 +55,28 @@ def plot_entry_guarantee(
     """Guaranteed minimum separation (m) vs entry angle at d = R, optional simulated minima."""
     path = Path(path)
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
-    ax.step(res.eta_edges[:-1], res.entry_value, where="post", label="certified (lower bound)")
+    ax.step(
+        res.eta_edges[:-1],
+        res.entry_value,
+        where="post",
+        label="certified, this encounter (until d > R)",
+    )
+    ax.axhline(
+        res.entry_value.min(),
+        color="C0",
+        ls=":",
+        lw=1.0,
+        label="certified incl. re-detections (min over entry angles)",
+    )
     ax.axhline(res.safety_distance, color="k", ls="--", lw=0.8, label="dsf")
     if falsified_eta is not None and falsified_min is not None:
-        ax.plot(falsified_eta, falsified_min, "r.", ms=4, label="falsifier (simulated minimum)")
+        ax.plot(
+            falsified_eta,
+            falsified_min,
+            "r.",
+            ms=4,
+            label="falsifier (simulated minimum over the whole run)",
+        )
     ax.set_xlabel("entry angle eta0 (rad)")
     ax.set_ylabel("min separation (m)")
     ax.set_xlim(-math.pi, math.pi)
