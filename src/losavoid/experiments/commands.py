@@ -69,7 +69,8 @@ def sweep_command(
             progress=progress,
         )
     except SweepSpecError as err:
-        _fail(str(err))
+        msg = str(err)
+        _fail(msg if msg.startswith(str(spec)) else f"{spec}: {msg}")
     except KeyboardInterrupt:
         n = len(store.done())
         _err.print(

@@ -441,6 +441,13 @@ def trial_parameters(plan: SweepPlan, trials: np.ndarray, gens=None) -> tuple[di
     return columns, overrides
 
 
+def _trial_scenario(base, overrides: dict, trial: int):
+    try:
+        return build_scenario(base, overrides)
+    except SweepSpecError as err:
+        raise SweepSpecError(f"trial {trial}: {err}") from None
+
+
 _BASES: dict[str, Scenario] = {}
 
 
@@ -491,7 +498,9 @@ def compute_chunk_full(
     columns, overrides = trial_parameters(plan, trials, gens)
     base = _base_scenario(plan)
     if plan.random_axes:  # every trial its own scenario
-        batch = Batch.from_scenarios([build_scenario(base, o) for o in overrides])
+        batch = Batch.from_scenarios(
+            [_trial_scenario(base, o, a + j) for j, o in enumerate(overrides)]
+        )
     else:  # one scenario per grid point, tiled over its trials
         points = (trials // plan.spec.trials).tolist()
         runs: list[tuple[object, int]] = []
@@ -499,7 +508,7 @@ def compute_chunk_full(
             if j and p == points[j - 1]:
                 runs[-1] = (runs[-1][0], runs[-1][1] + 1)
             else:
-                runs.append((build_scenario(base, overrides[j]), 1))
+                runs.append((_trial_scenario(base, overrides[j], a + j), 1))
         batch = _tiled_batch(runs)
     wanted = [t - a for t in plan.spec.record if a <= t < b]
     with _ENGINE_LOCK:
@@ -757,7 +766,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
-            silence_logs=logging.ERROR,
+            silence_logs=logging.CRITICAL,  # a failing chunk is reported once, by us
         ) as cluster,
         Client(cluster) as client,
     ):
