@@ -186,9 +186,7 @@ class Batch:
         for f in fields(cls):
             v = getattr(one, f.name)
             kw[f.name] = (
-                [v[0]] * n
-                if f.name == "names"
-                else np.ascontiguousarray(np.broadcast_to(v, (n, *v.shape[1:])))
+                [v[0]] * n if f.name == "names" else np.broadcast_to(v, (n, *v.shape[1:])).copy()
             )
         return cls(**kw)
 
@@ -358,42 +356,48 @@ def _kernel(
         write = 0  # ring slot written at this step; the oldest slot is the next one
         for k in range(steps + 1):
             t = k * dt
-            # sensor: true ranges now, into the delay line
+            # sensor: true ranges now; with a delay, into the delay line
             sep_min = np.inf
             near = 0
+            near_dx = 0.0
+            near_dy = 0.0
             for j in range(n_o):
                 dx, dy = ox[j] - x, oy[j] - y
                 rng = range_to_surface(dx, dy, obs_radius[i, j])
                 if rng < sep_min:
-                    sep_min = rng
-                    near = j
-                rb_range[j, write] = rng
-                rb_dx[j, write] = dx
-                rb_dy[j, write] = dy
-            rb_heading[write] = heading
-            rb_step[write] = k
-            read = write + 1 if write + 1 < ring else 0
-            write = read
-            meas_range = np.inf
+                    sep_min, near, near_dx, near_dy = rng, j, dx, dy
+                if ring > 1:
+                    rb_range[j, write] = rng
+                    rb_dx[j, write] = dx
+                    rb_dy[j, write] = dy
+            if ring == 1:  # no delay: the nearest obstacle, now
+                meas_range, seen, read_step = sep_min, near, k
+                read_dx, read_dy, read_heading = near_dx, near_dy, heading
+            else:
+                rb_heading[write] = heading
+                rb_step[write] = k
+                read = write + 1 if write + 1 < ring else 0  # the oldest reading
+                write = read
+                meas_range, seen, read_step = np.inf, 0, 0
+                if k >= ring - 1:
+                    for j in range(n_o):
+                        if rb_range[j, read] < meas_range:
+                            meas_range = rb_range[j, read]
+                            seen = j
+                read_step = rb_step[read]
+                read_dx, read_dy = rb_dx[seen, read], rb_dy[seen, read]
+                read_heading = rb_heading[read]
             meas_bearing = 0.0
-            seen = -1
-            if k >= ring - 1:
-                for j in range(n_o):
-                    if rb_range[j, read] < meas_range:
-                        meas_range = rb_range[j, read]
-                        seen = j
             if meas_range <= reach:  # only then can the law use the bearing
                 nz = 0.0
                 if sigma > 0.0:  # normal(key, c) of the reading's step, Box-Muller pairs reused
-                    c = np.uint64(rb_step[read] * m_max + seen)
+                    c = np.uint64(read_step * m_max + seen)
                     pair = c // np.uint64(2)
                     if pair != pair_cached:
                         z0, z1 = normal_pair(key, pair)
                         pair_cached = pair
                     nz = z1 if c % np.uint64(2) else z0
-                meas_bearing = measured_bearing(
-                    rb_dx[seen, read], rb_dy[seen, read], rb_heading[read], sigma, nz
-                )
+                meas_bearing = measured_bearing(read_dx, read_dy, read_heading, sigma, nz)
             # supervisor: the same functions the robot runtime calls. Hold course is
             # track_path's first branch, taken here without the call: a call that takes
             # the polyline arrays costs their reference counting at every step.
