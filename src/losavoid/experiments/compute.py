@@ -1,0 +1,129 @@
+"""One chunk of a sweep: its trials' scenarios, one batched engine call, one Arrow table.
+
+:func:`compute_chunk_full` is what every backend runs; a chunk's rows depend
+only on ``(plan, chunk)``.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import fields as dataclass_fields
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+
+from losavoid.experiments.overrides import build_scenario
+from losavoid.experiments.sweep_spec import SweepSpecError
+from losavoid.experiments.trials import SweepPlan, trial_parameters, trial_seeding
+from losavoid.scenario import Scenario
+from losavoid.sim.engine import Batch, simulate_batch
+
+INDEX_COLUMNS = ("trial", "point", "replicate", "seed")
+_ENGINE_LOCK = threading.Lock()  # one engine call per process at a time (it is parallel itself)
+
+
+def _arrow_column(values, dtype: str) -> pa.Array:
+    if dtype == "str":
+        return pa.array(list(values), type=pa.string())
+    return pa.array(np.asarray(values, dtype=dtype))
+
+
+def _trial_scenario(base, overrides: dict, trial: int):
+    try:
+        return build_scenario(base, overrides)
+    except SweepSpecError as err:
+        raise SweepSpecError(f"trial {trial}: {err}") from None
+
+
+_BASES: dict[str, Scenario] = {}
+
+
+def _base_scenario(plan: SweepPlan) -> Scenario:
+    """The plan's base scenario, validated once per process."""
+    if plan.digest not in _BASES:
+        _BASES[plan.digest] = Scenario.model_validate(plan.base)
+    return _BASES[plan.digest]
+
+
+def _tiled_batch(runs: list[tuple[object, int]]) -> Batch:
+    """One batch of ``n`` copies of each scenario, in order (``Batch.tile`` per scenario).
+
+    The same arrays ``Batch.from_scenarios`` would build, without unpacking
+    every trial; falls back to it when the scenarios' padded shapes differ.
+    """
+    parts = [Batch.tile(s, n) for s, n in runs]
+    if len(parts) == 1:
+        return parts[0]
+    kw = {}
+    try:
+        for f in dataclass_fields(Batch):
+            vals = [getattr(p, f.name) for p in parts]
+            kw[f.name] = (
+                [x for v in vals for x in v] if isinstance(vals[0], list) else np.concatenate(vals)
+            )
+    except ValueError:  # e.g. different numbers of obstacles: pad the general way
+        return Batch.from_scenarios([s for s, n in runs for _ in range(n)])
+    return Batch(**kw)
+
+
+def compute_chunk(plan: SweepPlan, c: int, engine_threads: int | None = None) -> pa.Table:
+    """Rows of chunk ``c`` (trials ``c*chunk_size ...``) as an Arrow table, in trial order."""
+    return compute_chunk_full(plan, c, engine_threads)[0]
+
+
+def compute_chunk_full(
+    plan: SweepPlan, c: int, engine_threads: int | None = None
+) -> tuple[pa.Table, pa.Table | None]:
+    """Chunk ``c``'s rows, and the trajectories of its trials listed in ``spec.record``.
+
+    The trajectory table has one row per step of each recorded trial (column
+    ``trial`` first, then the engine's trajectory columns); None if none.
+    """
+    a, b = plan.chunk_bounds(c)
+    trials = np.arange(a, b, dtype=np.int64)
+    keys, gens = trial_seeding(plan.spec.seed, trials, generators=bool(plan.random_axes))
+    columns, overrides = trial_parameters(plan, trials, gens)
+    base = _base_scenario(plan)
+    if plan.random_axes:  # every trial its own scenario
+        batch = Batch.from_scenarios(
+            [_trial_scenario(base, o, a + j) for j, o in enumerate(overrides)]
+        )
+    else:  # one scenario per grid point, tiled over its trials
+        points = (trials // plan.spec.trials).tolist()
+        runs: list[tuple[object, int]] = []
+        for j, p in enumerate(points):
+            if j and p == points[j - 1]:
+                runs[-1] = (runs[-1][0], runs[-1][1] + 1)
+            else:
+                runs.append((_trial_scenario(base, overrides[j], a + j), 1))
+        batch = _tiled_batch(runs)
+    wanted = [t - a for t in plan.spec.record if a <= t < b]
+    with _ENGINE_LOCK:
+        if engine_threads:
+            import numba
+
+            numba.set_num_threads(min(engine_threads, numba.config.NUMBA_NUM_THREADS))
+        res = simulate_batch(batch, keys, record=wanted or False)
+    traj = None
+    if wanted:
+        frames = []
+        for j in wanted:
+            df = res.trajectory(j)
+            df.insert(0, "trial", np.int64(a + j))
+            frames.append(df)
+        traj = pa.Table.from_pandas(pd.concat(frames, ignore_index=True), preserve_index=False)
+    data = {
+        "trial": pa.array(trials),
+        "point": pa.array(trials // plan.spec.trials),
+        "replicate": pa.array(trials % plan.spec.trials),
+        "seed": pa.array(keys),
+    }
+    for ax in plan.axes:
+        data[ax.name] = _arrow_column(columns[ax.name], ax.dtype)
+    for name in sorted(res.metrics):
+        data[name] = pa.array(np.asarray(res.metrics[name]))
+    return pa.table(data), traj
+
+
+__all__ = ["INDEX_COLUMNS", "compute_chunk", "compute_chunk_full"]
