@@ -46,10 +46,16 @@ BAD = [
         "release_radius 0.5 < detection_radius 2.0",
     ),
     (lambda d: d.update(obstacles=[]), "obstacles", "at least 1"),
-    (lambda d: d["robot"]["start"].update(heading=float("nan")), "robot.start.heading",
-     "finite number"),
-    (lambda d: d["obstacles"][0]["start"].update(x=float("inf")), "obstacles.0.start.x",
-     "finite number"),
+    (
+        lambda d: d["robot"]["start"].update(heading=float("nan")),
+        "robot.start.heading",
+        "finite number",
+    ),
+    (
+        lambda d: d["obstacles"][0]["start"].update(x=float("inf")),
+        "obstacles.0.start.x",
+        "finite number",
+    ),
     (lambda d: d["obstacles"][0].update(kind="pursuit"), "obstacles.0", "needs 'speed'"),
 ]
 
@@ -78,9 +84,13 @@ def test_unknown_name_and_bad_yaml(tmp_path):
     f.write_text("duration: [1, 2\n")
     with pytest.raises(ScenarioError, match="not valid YAML"):
         load_scenario(f)
+    with pytest.raises(ScenarioError, match=r"bad.yaml: not valid YAML at line 2: "):
+        load_scenario(f)
     f.write_text("- 1\n- 2\n")
     with pytest.raises(ScenarioError, match="expected a mapping"):
         load_scenario(f)
+    with pytest.raises(ScenarioError, match="cannot read: Is a directory"):
+        load_scenario(tmp_path)
 
 
 @given(

@@ -11,8 +11,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from losavoid.yamlio import read_yaml
 
 NonNeg = Annotated[float, Field(ge=0.0)]
 Pos = Annotated[float, Field(gt=0.0)]
@@ -276,12 +277,5 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
                 f"{name_or_path}: no such file or built-in scenario "
                 f"(built-ins: {', '.join(builtin_names())})"
             )
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark else ""
-        raise ScenarioError(
-            f"{path}: not valid YAML{where}: {getattr(err, 'problem', err)}"
-        ) from None
+    data = read_yaml(path, ScenarioError)
     return scenario_from_dict(data, str(path))

@@ -25,8 +25,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from losavoid.yamlio import read_yaml
 
 
 class _Strict(BaseModel):
@@ -132,10 +133,5 @@ def parse_spec(data: Any) -> CertifySpec:
 def load_spec(path: str | Path) -> CertifySpec:
     """Read a YAML spec file; raise :class:`SpecError` (one line) on any problem."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as err:
-        raise SpecError(f"{path}: cannot read ({err.strerror})") from None
-    except yaml.YAMLError as err:
-        raise SpecError(f"{path}: not valid YAML ({str(err).splitlines()[0]})") from None
+    data = read_yaml(path, SpecError)
     return parse_spec(data)

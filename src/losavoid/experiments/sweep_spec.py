@@ -60,8 +60,9 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from losavoid.yamlio import read_yaml
 
 Scalar = bool | int | float | str
 
@@ -204,12 +205,7 @@ def parse_spec(data: Any, source: str = "sweep") -> SweepSpec:
 def read_spec_file(path: str | Path) -> tuple[SweepSpec, Path]:
     """Read and validate a sweep YAML file; returns the spec and its folder."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as err:
-        raise SweepSpecError(f"{path}: cannot read: {err.strerror}") from None
-    except yaml.YAMLError as err:
-        raise SweepSpecError(f"{path}: not valid YAML: {str(err).splitlines()[0]}") from None
+    data = read_yaml(path, SweepSpecError)
     return parse_spec(data, str(path)), path.parent
 
 

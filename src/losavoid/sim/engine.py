@@ -331,6 +331,12 @@ def _kernel(
         rb_step = np.zeros(ring, np.int64)
         ox = obs0[i, :, 0].copy()
         oy = obs0[i, :, 1].copy()
+        # this trial's constants in locals, read once (not reloaded from the batch every step)
+        o_radius = obs_radius[i].copy()
+        o_kind = obs_kind[i].copy()
+        o_vx = obs_vel[i, :, 0].copy()
+        o_vy = obs_vel[i, :, 1].copy()
+        biased, dv, dw = bias[i], speed_error[i], turn_error[i]
         x, y, heading = robot0[i, 0], robot0[i, 1], robot0[i, 2]
         cos_h, sin_h = np.cos(heading), np.sin(heading)
         # parameter vectors as tuples: no array views (and their reference counts) per step
@@ -350,7 +356,7 @@ def _kernel(
         int_cross = 0.0
         acc = init_metrics()
         rec = rec_index[i]
-        pair_cached = np.uint64(2**63)
+        pair_cached = -1
         z0 = 0.0
         z1 = 0.0
         write = 0  # ring slot written at this step; the oldest slot is the next one
@@ -363,7 +369,7 @@ def _kernel(
             near_dy = 0.0
             for j in range(n_o):
                 dx, dy = ox[j] - x, oy[j] - y
-                rng = range_to_surface(dx, dy, obs_radius[i, j])
+                rng = range_to_surface(dx, dy, o_radius[j])
                 if rng < sep_min:
                     sep_min, near, near_dx, near_dy = rng, j, dx, dy
                 if ring > 1:
@@ -391,12 +397,12 @@ def _kernel(
             if meas_range <= reach:  # only then can the law use the bearing
                 nz = 0.0
                 if sigma > 0.0:  # normal(key, c) of the reading's step, Box-Muller pairs reused
-                    c = np.uint64(read_step * m_max + seen)
-                    pair = c // np.uint64(2)
+                    c = read_step * m_max + seen
+                    pair = c >> 1
                     if pair != pair_cached:
-                        z0, z1 = normal_pair(key, pair)
+                        z0, z1 = normal_pair(key, np.uint64(pair))
                         pair_cached = pair
-                    nz = z1 if c % np.uint64(2) else z0
+                    nz = z1 if c & 1 else z0
                 meas_bearing = measured_bearing(read_dx, read_dy, read_heading, sigma, nz)
             # supervisor: the same functions the robot runtime calls. Hold course is
             # track_path's first branch, taken here without the call: a call that takes
@@ -440,15 +446,15 @@ def _kernel(
                     acc_out[i, a] = acc[a]
                 break
             # actuators: bounded tracking errors
-            if bias[i]:
+            if biased:
                 u_v, u_w = 1.0, 1.0
             else:
                 c = np.uint64(2 * k)
-                u_v = 2.0 * uniform(key, c) - 1.0 if speed_error[i] > 0.0 else 0.0
-                u_w = 2.0 * uniform(key, c + np.uint64(1)) - 1.0 if turn_error[i] > 0.0 else 0.0
-            v_act, w_act = actual_commands(speed, turn, u_v, u_w, speed_error[i], turn_error[i])
+                u_v = 2.0 * uniform(key, c) - 1.0 if dv > 0.0 else 0.0
+                u_w = 2.0 * uniform(key, c + np.uint64(1)) - 1.0 if dw > 0.0 else 0.0
+            v_act, w_act = actual_commands(speed, turn, u_v, u_w, dv, dw)
             for j in range(n_o):
-                kind = obs_kind[i, j]
+                kind = o_kind[j]
                 if kind == OBST_PURSUIT:
                     vx, vy = pursuit_velocity(ox[j], oy[j], x, y, obs_speed[i, j])
                 elif kind == OBST_INTERCEPT:
@@ -460,7 +466,7 @@ def _kernel(
                         sched_t[i, j], sched_v[i, j, :, 0], sched_v[i, j, :, 1], n_sched[i, j], t
                     )
                 else:
-                    vx, vy = obs_vel[i, j, 0], obs_vel[i, j, 1]
+                    vx, vy = o_vx[j], o_vy[j]
                 ox[j] += vx * dt
                 oy[j] += vy * dt
             x, y, heading, cos_h, sin_h = unicycle_step(
