@@ -52,7 +52,7 @@ from losavoid.laws.tracking import (
     N_FOLLOWER_PARAMS,
 )
 from losavoid.laws.triggers import TRIGGER_KINDS
-from losavoid.paths import N_PATH_PARAMS, PATH_KINDS, PATH_NONE, PATH_WAYPOINTS
+from losavoid.paths import N_PATH_PARAMS, PATH_KINDS, PATH_NONE
 from losavoid.scenario import Scenario
 from losavoid.sim.metrics import N_ACC, finish_metrics, init_metrics, update_metrics
 from losavoid.sim.models import (
@@ -588,4 +588,4 @@ def simulate(
     return simulate_batch(batch, trial_keys(seeds, batch.size), record=record)
 
 
-__all__ = ["PATH_WAYPOINTS", "TRAJ_COLUMNS", "Batch", "SimResult", "simulate", "simulate_batch"]
+__all__ = ["TRAJ_COLUMNS", "Batch", "SimResult", "simulate", "simulate_batch"]

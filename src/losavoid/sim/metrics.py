@@ -34,17 +34,6 @@ A_FINAL_DEV = 7  # latest deviation (m)
 A_ACTIVE = 8  # latest avoidance state (0/1)
 N_ACC = 9
 
-METRIC_NAMES = (
-    "min_distance",
-    "time_of_min_distance",
-    "collided",
-    "avoidance_time",
-    "detection_time",
-    "max_path_deviation",
-    "final_path_deviation",
-    "time_to_rejoin",
-)
-
 
 @register_jitable
 def init_metrics():
