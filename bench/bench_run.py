@@ -14,17 +14,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from losavoid.laws.supervisor import (
-    Limits,
     Measurement,
-    PathTracker,
     Pose,
-    Supervisor,
     SupervisorState,
-    TriggerSpec,
 )
 from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario
-from losavoid.sim.engine import Batch, path_parameters, simulate
+from losavoid.sim.engine import simulate, supervisor_for
 from losavoid.sim.models import unicycle_step
 from losavoid.sim.sensors import measured_bearing, range_to_surface
 from losavoid.viz.plots import plot_run
@@ -41,17 +37,7 @@ def best_of(fn, n=5):
 
 def python_loop(sc, steps):
     """The same loop in Python through the Supervisor object (the runtime's path)."""
-    b = Batch.from_scenarios([sc])
-    sup = Supervisor(
-        PathTracker(sc.path.kind, path_parameters(sc), b.fp[0]),
-        sc.avoidance.gain,
-        TriggerSpec(
-            sc.avoidance.trigger, sc.avoidance.detection_radius, sc.avoidance.detection_radius
-        ),
-        Limits(*sc.robot.speed_limits, sc.robot.turn_rate_limit),
-        sc.robot.speed,
-        sc.dt,
-    )
+    sup = supervisor_for(sc)
     x, y, h = sc.robot.start.x, sc.robot.start.y, sc.robot.start.heading
     c, sn = np.cos(h), np.sin(h)
     ob = sc.obstacles[0].start

@@ -7,13 +7,9 @@ from hypothesis import strategies as st
 from losavoid.geometry import HALF_PI
 from losavoid.laws.avoidance import los_avoidance_from_bearing, los_avoidance_turn_rate
 from losavoid.laws.supervisor import (
-    Limits,
     Measurement,
-    PathTracker,
     Pose,
-    Supervisor,
     SupervisorState,
-    TriggerSpec,
 )
 from losavoid.laws.tracking import (
     F_HEADING_P,
@@ -27,7 +23,7 @@ from losavoid.laws.tracking import (
 )
 from losavoid.laws.triggers import TRIGGER_RANGE, TRIGGER_RANGE_AHEAD, avoidance_trigger
 from losavoid.scenario import load_scenario
-from losavoid.sim.engine import Batch, path_parameters, simulate
+from losavoid.sim.engine import simulate, supervisor_for
 
 
 def test_head_on_turns_right_and_abeam_left_needs_nothing():
@@ -110,17 +106,7 @@ def test_supervisor_object_reproduces_the_engine_commands():
     """The runtime's Supervisor and the compiled engine call the same functions."""
     sc = load_scenario("thesis-3")
     traj = simulate(sc).trajectory(0)
-    b = Batch.from_scenarios([sc])
-    sup = Supervisor(
-        PathTracker("line", path_parameters(sc), b.fp[0]),
-        sc.avoidance.gain,
-        TriggerSpec(
-            sc.avoidance.trigger, sc.avoidance.detection_radius, sc.avoidance.detection_radius
-        ),
-        Limits(*sc.robot.speed_limits, sc.robot.turn_rate_limit),
-        sc.robot.speed,
-        sc.dt,
-    )
+    sup = supervisor_for(sc)
     state = SupervisorState()
     for row in traj.rename(columns={"lambda": "los"}).itertuples():
         bearing = row.los - row.heading

@@ -31,13 +31,12 @@ from losavoid.geometry import eta_from_los, los_angle, wrap_angle
 from losavoid.laws.supervisor import (
     C_CRUISE,
     C_DETECTION,
-    C_GAIN,
     C_RELEASE,
-    C_SPEED_MAX,
-    C_SPEED_MIN,
-    C_TRIGGER,
-    C_TURN_LIMIT,
     N_CONTROL_PARAMS,
+    Limits,
+    PathTracker,
+    Supervisor,
+    TriggerSpec,
     supervisor_step,
     track_path,
 )
@@ -51,7 +50,6 @@ from losavoid.laws.tracking import (
     F_TURN_LIMIT,
     N_FOLLOWER_PARAMS,
 )
-from losavoid.laws.triggers import TRIGGER_KINDS
 from losavoid.paths import N_PATH_PARAMS, PATH_KINDS, PATH_NONE
 from losavoid.scenario import Scenario
 from losavoid.sim.metrics import N_ACC, finish_metrics, init_metrics, update_metrics
@@ -203,20 +201,11 @@ class Batch:
         return Batch(**kw)
 
     def _fill(self, i: int, s: Scenario, sched: list, poly: np.ndarray) -> None:
-        r, a, f = s.robot, s.avoidance, s.follower
+        r = s.robot
         self.robot0[i] = (r.start.x, r.start.y, r.start.heading)
-        cp = self.cp[i]
-        cp[C_GAIN] = a.gain
-        cp[C_TRIGGER] = TRIGGER_KINDS[a.trigger]
-        cp[C_DETECTION] = a.detection_radius
-        cp[C_RELEASE] = a.release_radius if a.release_radius is not None else a.detection_radius
-        cp[C_TURN_LIMIT] = r.turn_rate_limit
-        cp[C_SPEED_MIN], cp[C_SPEED_MAX] = r.speed_limits
-        cp[C_CRUISE] = r.speed
-        fp = self.fp[i]
-        fp[F_SPEED_P], fp[F_SPEED_I], fp[F_HEADING_P] = f.speed_p, f.speed_i, f.heading_p
-        fp[F_LOOKAHEAD], fp[F_CROSS_I], fp[F_INT_LIMIT] = f.lookahead, f.cross_i, f.integrator_limit
-        fp[F_TURN_LIMIT] = f.turn_rate_limit if f.turn_rate_limit is not None else r.turn_rate_limit
+        sup = supervisor_for(s)  # the parameter vectors the runtime's Supervisor uses
+        self.cp[i] = sup.cp
+        self.fp[i] = sup.fp
         self.path_kind[i] = PATH_KINDS[s.path.kind]
         self.path_params[i] = path_parameters(s)
         self.n_wp[i] = len(poly)
@@ -251,6 +240,37 @@ def _obstacle_schedule(o) -> tuple[list[float], list[tuple[float, float]]]:
     if o.kind == "waypoints":
         return waypoints_to_schedule((o.start.x, o.start.y), o.waypoints, o.speed)
     return [0.0], [(0.0, 0.0)]
+
+
+def follower_parameters(s: Scenario) -> np.ndarray:
+    """The follower gain vector (``laws.tracking`` layout) of a scenario."""
+    f, fp = s.follower, np.zeros(N_FOLLOWER_PARAMS)
+    fp[F_SPEED_P], fp[F_SPEED_I], fp[F_HEADING_P] = f.speed_p, f.speed_i, f.heading_p
+    fp[F_LOOKAHEAD], fp[F_CROSS_I], fp[F_INT_LIMIT] = f.lookahead, f.cross_i, f.integrator_limit
+    limit = f.turn_rate_limit if f.turn_rate_limit is not None else s.robot.turn_rate_limit
+    fp[F_TURN_LIMIT] = limit
+    return fp
+
+
+def supervisor_for(s: Scenario) -> Supervisor:
+    """The runtime ``Supervisor`` of a scenario's robot, path, follower and avoidance."""
+    a, r = s.avoidance, s.robot
+    release = a.release_radius if a.release_radius is not None else a.detection_radius
+    waypoints = np.asarray(s.path.points, float) if s.path.kind == "waypoints" else None
+    tracker = PathTracker(
+        s.path.kind,
+        path_parameters(s),
+        follower_parameters(s),
+        *([] if waypoints is None else [waypoints]),
+    )
+    return Supervisor(
+        tracker,
+        a.gain,
+        TriggerSpec(a.trigger, a.detection_radius, release),
+        Limits(*r.speed_limits, r.turn_rate_limit),
+        r.speed,
+        s.dt,
+    )
 
 
 def path_parameters(s: Scenario) -> np.ndarray:
