@@ -20,6 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
 
 from losavoid.paths import PATH_KINDS, path_polyline
 from losavoid.scenario import Scenario
@@ -190,9 +191,10 @@ def plot_run(
         for a, b in spans:
             ax.axvspan(a, b, color="orange", alpha=0.2, lw=0)
         ax.grid(alpha=0.3)
-    ax_d.axvspan(0, 0, color="orange", alpha=0.2, label="avoidance active")
     ax_d.set_ylim(0, min(float(traj["d"].max()) * 1.05, 4 * scenario.avoidance.detection_radius))
-    ax_d.legend(fontsize=8, loc="upper right")
+    handles, _ = ax_d.get_legend_handles_labels()
+    shade = Patch(color="orange", alpha=0.2, label="avoidance active")  # legend entry only
+    ax_d.legend(handles=[*handles, shade], fontsize=8, loc="upper right")
     title = scenario.name
     if summary:
         title += (
