@@ -1,13 +1,17 @@
 """The batched engine: against an independent ODE solution, batching, seeds, motion models."""
 
+import numba
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from helpers import scenario_with
 from losavoid.geometry import eta_from_los, los_angle
 from losavoid.scenario import Scenario
 from losavoid.sim.engine import Batch, simulate, simulate_batch
+from losavoid.sim.models import half_step_rotation, rotate
 
 
 def _reference_min_distance(sc: Scenario) -> float:
@@ -115,6 +119,26 @@ def test_batch_results_equal_single_runs():
     np.testing.assert_array_equal(rev.metrics["min_distance"][::-1], both.metrics["min_distance"])
 
 
+def test_recording_changes_no_result(hold_course):
+    """The kernel compiled without the recording code gives the same numbers, bit for bit."""
+    scs = [
+        scenario_with({**hold_course, "sensor": {"bearing_noise": 0.03}}),
+        scenario_with("thesis-1", sensor__bearing_noise=0.02),
+        scenario_with("thesis-3", robot__tracking_error={"speed": 0.05, "turn_rate": 0.1}),
+    ]
+    batch = Batch.from_scenarios(scs)
+    keys = np.array([3, 5, 7], np.uint64)
+    plain = simulate_batch(batch, keys, record=False)
+    recorded = simulate_batch(batch, keys, record=[1])
+    assert plain.traj.shape[0] == 0 and recorded.traj.shape[0] == 1
+    for name, values in plain.metrics.items():
+        np.testing.assert_array_equal(values, recorded.metrics[name], err_msg=name)
+    traj = recorded.trajectory(1)
+    assert traj["d"].min() == pytest.approx(recorded.metrics["min_distance"][1], abs=1e-12)
+    with pytest.raises(KeyError, match="trial 0 was not recorded"):
+        recorded.trajectory(0)
+
+
 def test_noise_depends_on_seed_only():
     sc = scenario_with("thesis-3", sensor__bearing_noise=0.05)
     a = simulate([sc, sc], seeds=[1, 2], record=False).metrics["min_distance"]
@@ -200,3 +224,20 @@ def test_reported_eta_and_lambda_follow_the_conventions(hold_course):
     assert row["eta"] == pytest.approx(np.pi / 2 - np.arctan2(0.1, 4.0))
     # the robot ends up passing with the obstacle on its left: it turned right (clockwise)
     assert traj["turn_rate"][traj["active"]].iloc[0] < 0
+
+
+@numba.njit
+def _compiled_motion(half, c, s):
+    return half_step_rotation(half), rotate(c, s, np.cos(half), np.sin(half))
+
+
+@given(
+    st.one_of(st.just(0.0), st.floats(-1e-7, 1e-7), st.floats(-1.5, 1.5)),
+    st.floats(-np.pi, np.pi),
+)
+def test_compiled_motion_helpers_equal_their_numpy_versions(half, heading):
+    """The engine's branchy versions (straight steps skip the trigonometry) change no value."""
+    c, s = np.cos(heading), np.sin(heading)
+    (ch, sh, sinc), rotated = _compiled_motion(half, c, s)
+    assert (ch, sh, sinc) == tuple(float(v) for v in half_step_rotation(half))
+    assert rotated == rotate(c, s, np.cos(half), np.sin(half))

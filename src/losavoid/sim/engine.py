@@ -371,11 +371,14 @@ def _kernel(
         )
         pk = path_kind[i]
         reach = max(cpi[C_DETECTION], cpi[C_RELEASE])  # beyond it the trigger cannot fire
+        # Beyond reach, with the path held, the supervisor's inputs are constant, and so
+        # is its output: that command, from the same function, once per trial.
+        idle_speed, idle_turn, _, _ = supervisor_step(cpi[C_CRUISE], 0.0, np.inf, 0.0, False, cpi)
         active = False
         int_along = 0.0
         int_cross = 0.0
         acc = init_metrics()
-        rec = rec_index[i]
+        rec = rec_index[i] if traj is not None else -1
         pair_cached = -1
         z0 = 0.0
         z1 = 0.0
@@ -447,11 +450,14 @@ def _kernel(
                     dt,
                     active,
                 )
-            speed, turn, active, _eta = supervisor_step(
-                speed_tr, turn_tr, meas_range, meas_bearing, active, cpi
-            )
+            if pk == PATH_NONE and meas_range > reach:
+                speed, turn, active = idle_speed, idle_turn, False
+            else:
+                speed, turn, active, _eta = supervisor_step(
+                    speed_tr, turn_tr, meas_range, meas_bearing, active, cpi
+                )
             acc = update_metrics(acc, t, sep_min, active, deviation, dt, tol)
-            if rec >= 0:
+            if traj is not None and rec >= 0:  # compiled out when nothing is recorded
                 los = los_angle(x, y, ox[near], oy[near])
                 row = traj[rec, k]
                 row[0], row[1], row[2], row[3] = t, x, y, heading
@@ -556,7 +562,8 @@ def simulate_batch(
     rec_index[rec] = np.arange(len(rec))
     m = batch.obs0.shape[1]
     n_rows = int(batch.steps[rec].max()) + 1 if len(rec) else 1
-    traj = np.zeros((len(rec), n_rows, N_TRAJ + 2 * m))
+    # no recording: traj is None, and the kernel is compiled without the recording code
+    traj = np.zeros((len(rec), n_rows, N_TRAJ + 2 * m)) if len(rec) else None
     acc = np.empty((b, N_ACC))
     _kernel(
         batch.robot0,
@@ -590,6 +597,8 @@ def simulate_batch(
         traj,
     )
     metrics = finish_metrics(acc, batch.safety, batch.dt, batch.tolerance)
+    if traj is None:
+        traj = np.zeros((0, n_rows, N_TRAJ + 2 * m))
     return SimResult(batch=batch, metrics=metrics, recorded=rec, traj=traj)
 
 

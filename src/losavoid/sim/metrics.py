@@ -45,21 +45,23 @@ def init_metrics():
 def update_metrics(acc, t, separation, active, deviation, dt, tolerance):
     """Fold one step at time t (s) into the accumulators; returns the new tuple.
 
-    Branch-free arithmetic: broadcasts over arrays, and stays in registers in
-    the compiled kernel (a tuple, not an array in memory).
+    Scalar arguments (one trial's step). A tuple, not an array in memory, so the
+    compiled kernel keeps it in registers; the branches are on values that
+    rarely change, so a step costs a few well-predicted compares.
     """
     m_min, t_min, avoid, max_dev, detect, release, outside, _final, was_active = acc
-    closer = separation < m_min
-    t_min = closer * t + (1 - closer) * t_min
-    m_min = np.minimum(m_min, separation)
-    avoid = avoid + active * dt
-    max_dev = np.maximum(max_dev, deviation)
-    first = active & (detect < 0.0)
-    detect = first * t + (1 - first) * detect
-    released = (was_active > 0.5) & np.logical_not(active)
-    release = released * t + (1 - released) * release
-    out = deviation > tolerance
-    outside = out * t + (1 - out) * outside
+    if separation < m_min:
+        m_min, t_min = separation, t
+    if active:
+        avoid += dt
+        if detect < 0.0:
+            detect = t
+    elif was_active > 0.5:
+        release = t
+    if deviation > max_dev:
+        max_dev = deviation
+    if deviation > tolerance:
+        outside = t
     return (
         m_min,
         t_min,
@@ -68,8 +70,8 @@ def update_metrics(acc, t, separation, active, deviation, dt, tolerance):
         detect,
         release,
         outside,
-        deviation + 0.0 * t,
-        active + 0.0 * t,
+        deviation,
+        1.0 if active else 0.0,
     )
 
 

@@ -60,6 +60,28 @@ def _half_step_rotation_compiled(half):
     return impl
 
 
+def rotate(c, s, ch, sh):
+    """The unit vector ``(c, s)`` rotated by the angle whose cosine and sine are ``(ch, sh)``."""
+    return c * ch - s * sh, s * ch + c * sh
+
+
+@overload(rotate, inline="always")
+def _rotate_compiled(c, s, ch, sh):
+    """The same values for the compiled engine; no rotation at all by a zero angle.
+
+    ``c * 1 - s * 0`` is ``c`` exactly, so the branch changes no result; it
+    takes the two multiply-add pairs off the step-to-step dependency chain of a
+    straight step, which would otherwise set the speed of most steps.
+    """
+
+    def impl(c, s, ch, sh):
+        if sh == 0.0 and ch == 1.0:
+            return c, s
+        return c * ch - s * sh, s * ch + c * sh
+
+    return impl
+
+
 @register_jitable
 def unicycle_step(x, y, heading, cos_h, sin_h, speed, turn_rate, dt):
     """Exact unicycle motion (x' = V cos psi, y' = V sin psi, psi' = w) over ``dt`` s.
@@ -73,16 +95,10 @@ def unicycle_step(x, y, heading, cos_h, sin_h, speed, turn_rate, dt):
     Returns ``(x, y, heading, cos_h, sin_h)`` after the step.
     """
     ch, sh, sinc = half_step_rotation(0.5 * turn_rate * dt)
-    cm = cos_h * ch - sin_h * sh  # heading + h
-    sm = sin_h * ch + cos_h * sh
+    cm, sm = rotate(cos_h, sin_h, ch, sh)  # heading + h
     chord = speed * dt * sinc
-    return (
-        x + chord * cm,
-        y + chord * sm,
-        heading + turn_rate * dt,
-        cm * ch - sm * sh,
-        sm * ch + cm * sh,
-    )
+    cos_new, sin_new = rotate(cm, sm, ch, sh)  # heading + 2 h
+    return x + chord * cm, y + chord * sm, heading + turn_rate * dt, cos_new, sin_new
 
 
 @register_jitable
