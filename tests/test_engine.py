@@ -241,3 +241,20 @@ def test_compiled_motion_helpers_equal_their_numpy_versions(half, heading):
     (ch, sh, sinc), rotated = _compiled_motion(half, c, s)
     assert (ch, sh, sinc) == tuple(float(v) for v in half_step_rotation(half))
     assert rotated == rotate(c, s, np.cos(half), np.sin(half))
+
+
+def test_kernel_cache_is_stamped_with_every_source_file(tmp_path):
+    """An edit to a law in another module must recompile the cached kernel, not reuse it."""
+    from losavoid import jitcache
+    from losavoid.sim import engine
+
+    locator = engine._kernel._cache._impl.locator
+    assert isinstance(locator, jitcache.PackageInTreeLocator | jitcache.PackageUserDirLocator)
+    assert locator.get_source_stamp() == jitcache.source_stamp(jitcache.PACKAGE_DIR)
+    (tmp_path / "laws").mkdir()
+    law = tmp_path / "laws" / "avoidance.py"
+    law.write_text("def law(eta, k):\n    return -k * eta\n")
+    before = jitcache.source_stamp(tmp_path)
+    assert jitcache.source_stamp(tmp_path) == before
+    law.write_text("def law(eta, k):\n    return k * eta\n")
+    assert jitcache.source_stamp(tmp_path) != before

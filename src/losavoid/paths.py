@@ -81,14 +81,13 @@ def waypoint_errors(params, wx, wy, n_points, x, y, t, cruise):
     best = np.inf
     arc = 0.0
     e_cross = 0.0
-    heading = 0.0
-    along_best = 0.0
+    best_ux, best_uy = 1.0, 0.0
     seg_start = 0.0
     last = n_points - 2
     for j in range(n_points - 1):
         ax, ay = wx[j], wy[j]
         sx, sy = wx[j + 1] - ax, wy[j + 1] - ay
-        seg = np.hypot(sx, sy)
+        seg = np.sqrt(sx * sx + sy * sy)  # metres: no overflow, so no hypot
         ux, uy = sx / seg, sy / seg
         dx, dy = x - ax, y - ay
         a = dx * ux + dy * uy
@@ -96,14 +95,14 @@ def waypoint_errors(params, wx, wy, n_points, x, y, t, cruise):
         if j == last:
             a_clamped = max(a, 0.0)  # beyond the end: keep the overshoot
         px, py = dx - a_clamped * ux, dy - a_clamped * uy
-        dist = np.hypot(px, py)
-        if dist < best:
-            best = dist
-            along_best = seg_start + a_clamped
+        dist2 = px * px + py * py  # squared: the same order, no square root
+        if dist2 < best:
+            best = dist2
+            arc = seg_start + a_clamped
             e_cross = -dx * uy + dy * ux
-            heading = np.arctan2(uy, ux)
-            arc = along_best
+            best_ux, best_uy = ux, uy
         seg_start += seg
+    heading = np.arctan2(best_uy, best_ux)  # of the closest segment only
     s_d = min(s0 + cruise * t, length)
     ff = cruise if s0 + cruise * t < length else 0.0
     return s_d - arc, e_cross, heading, 0.0, ff
@@ -116,7 +115,7 @@ def hold_course_errors(heading, cruise):
     return z, z, heading, z, cruise + z
 
 
-@register_jitable
+@register_jitable(inline="always")
 def path_errors(kind, params, wx, wy, n_points, x, y, heading, t, cruise):
     """Dispatch on the path kind (a scalar code); see the module docstring for the outputs."""
     if kind == PATH_LINE:

@@ -63,6 +63,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.certify.spec import CertifySpec
 
 TWO_PI = 2.0 * math.pi

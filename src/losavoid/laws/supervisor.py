@@ -36,7 +36,7 @@ C_CRUISE = 7  # m/s
 N_CONTROL_PARAMS = 8
 
 
-@register_jitable
+@register_jitable(inline="always")
 def track_path(
     path_kind, path_params, wx, wy, n_wp, x, y, heading, t, int_along, int_cross, cp, fp, dt, freeze
 ):

@@ -27,6 +27,7 @@ import numba
 import numpy as np
 import pandas as pd
 
+import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.geometry import eta_from_los, los_angle, wrap_angle
 from losavoid.laws.supervisor import (
     C_CRUISE,
@@ -370,6 +371,7 @@ def _kernel(
             path_params[i, 4],
         )
         pk = path_kind[i]
+        wxi, wyi, nwp = wx[i], wy[i], n_wp[i]  # polyline views made once, not every step
         reach = max(cpi[C_DETECTION], cpi[C_RELEASE])  # beyond it the trigger cannot fire
         # Beyond reach, with the path held, the supervisor's inputs are constant, and so
         # is its output: that command, from the same function, once per trial.
@@ -436,9 +438,9 @@ def _kernel(
                 speed_tr, turn_tr, int_along, int_cross, deviation = track_path(
                     pk,
                     ppi,
-                    wx[i],
-                    wy[i],
-                    n_wp[i],
+                    wxi,
+                    wyi,
+                    nwp,
                     x,
                     y,
                     heading,
