@@ -56,13 +56,13 @@ def _peak_mb() -> float:
 # ----------------------------------------------------------------------------- children
 
 
-def _engine_runner(n: int):
+def _engine_runner(n: int, scenario: dict | None = None):
     import numpy as np
 
     from losavoid.scenario import Scenario
     from losavoid.sim.engine import Batch, simulate_batch
 
-    batch = Batch.tile(Scenario.model_validate(STANDARD), n)
+    batch = Batch.tile(Scenario.model_validate(scenario or STANDARD), n)
     batch.steps = batch.steps.copy()  # Batch.tile(s, 1) leaves read-only views
     keys = np.arange(n, dtype=np.uint64)
 
@@ -72,6 +72,16 @@ def _engine_runner(n: int):
         return res.metrics["min_distance"]
 
     return run
+
+
+def _path_runner(n: int):
+    """The engine on thesis case 4 (line path, PI follower, range_ahead), noise on, 2000 steps."""
+    from losavoid.scenario import load_scenario
+
+    sc = load_scenario("thesis-4").model_dump(mode="json")
+    sc["sensor"]["bearing_noise"] = STANDARD["sensor"]["bearing_noise"]
+    sc["duration"] = STEPS * sc["dt"]
+    return _engine_runner(n, sc)
 
 
 def _roof_runner(n: int):
@@ -91,7 +101,7 @@ def child(which: str, n: int, budget: float) -> dict:
     """Measure one (kernel, B) pair in this fresh process; returns a JSON-able dict."""
     import numba
 
-    make = _engine_runner if which == "engine" else _roof_runner
+    make = {"engine": _engine_runner, "path": _path_runner, "roof": _roof_runner}[which]
     # compile (or load the cache) and estimate the speed on a small batch
     pilot_n = min(n, 20_000)
     pilot = make(pilot_n)
@@ -239,6 +249,11 @@ def main() -> None:
     print(
         f"\nengine at B = {n:,}: {eng['steps_per_s'] / 1e6:.1f} M scenario-steps/s = {frac:.0%} "
         f"of the roof kernel ({roof['steps_per_s'] / 1e6:.1f} M/s); aim >= 50 M/s and >= 50 %"
+    )
+    path = run_child("path", n, args.budget)
+    print(
+        f"path following (thesis-4: line, PI follower, range_ahead, same noise and length) at "
+        f"B = {n:,}: {path['steps_per_s'] / 1e6:.1f} M scenario-steps/s"
     )
     big = rows[-1]
     print(f"peak memory at B = {big[0]:,}: engine {big[1]['peak_mb']:.0f} MB (aim < 1024 MB)")
