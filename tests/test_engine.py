@@ -105,8 +105,23 @@ def test_batch_results_equal_single_runs():
         ),
         scenario_with("thesis-1"),
         scenario_with("thesis-4", avoidance__gain=2.5),
+        scenario_with(  # more obstacles, other kinds, a polyline: the batch pads all of it
+            "thesis-3",
+            path={"kind": "waypoints", "points": [[0, 0], [5, 5], [10, 5]]},
+            sensor__delay=0.05,
+            obstacles=[
+                {
+                    "kind": "waypoints",
+                    "start": {"x": 8.0, "y": 2.0},
+                    "waypoints": [[2.0, 8.0], [0.0, 0.0]],
+                    "speed": 0.3,
+                },
+                {"kind": "pursuit", "start": {"x": 1.0, "y": 9.0}, "speed": 0.2, "radius": 0.4},
+                {"start": {"x": 3.0, "y": 3.0}},
+            ],
+        ),
     ]
-    seeds = [11, 12, 13]
+    seeds = [11, 12, 13, 14]
     both = simulate(scs, seeds=seeds, record=False)
     for i, (sc, seed) in enumerate(zip(scs, seeds, strict=True)):
         one = simulate(sc, seeds=[seed], record=False)

@@ -33,7 +33,6 @@ from losavoid.laws.supervisor import (
     C_CRUISE,
     C_DETECTION,
     C_RELEASE,
-    N_CONTROL_PARAMS,
     Limits,
     PathTracker,
     Supervisor,
@@ -86,7 +85,8 @@ TRAJ_COLUMNS = (
 )
 N_TRAJ = len(TRAJ_COLUMNS)
 # Noise counters: uniform() draws 2 k and 2 k + 1 are step k's speed and turn-rate errors;
-# normal() draw k M + j is step k's bearing noise for obstacle j (M obstacle slots).
+# normal() draw k M + j is step k's bearing noise for obstacle j (M = the trial's obstacle
+# count, so a trial's draws do not depend on the other trials' padding).
 
 
 @dataclass
@@ -132,7 +132,12 @@ class Batch:
 
     @classmethod
     def from_scenarios(cls, scenarios: Sequence[Scenario]) -> Batch:
-        """Unpack validated scenarios into arrays (padding obstacles, schedules, polylines)."""
+        """Unpack validated scenarios into arrays (padding obstacles, schedules, polylines).
+
+        Column by column: one array per field from a list of every trial's
+        values, not one numpy element assignment per value (a sweep builds a
+        batch of drawn scenarios for every chunk).
+        """
         if not scenarios:
             raise ValueError("scenarios: need at least one")
         b = len(scenarios)
@@ -144,38 +149,63 @@ class Batch:
             for s in scenarios
         ]
         n_s = max(1, max(len(p) for p in polys))
-        out = cls(
-            robot0=np.zeros((b, 3)),
-            cp=np.zeros((b, N_CONTROL_PARAMS)),
-            fp=np.zeros((b, N_FOLLOWER_PARAMS)),
-            path_kind=np.zeros(b, np.int64),
-            path_params=np.zeros((b, N_PATH_PARAMS)),
-            wx=np.zeros((b, n_s)),
-            wy=np.zeros((b, n_s)),
-            n_wp=np.zeros(b, np.int64),
-            speed_error=np.zeros(b),
-            turn_error=np.zeros(b),
-            bias=np.zeros(b, bool),
-            n_obs=np.zeros(b, np.int64),
-            obs0=np.zeros((b, m, 2)),
-            obs_radius=np.zeros((b, m)),
-            obs_kind=np.zeros((b, m), np.int64),
-            obs_vel=np.zeros((b, m, 2)),
-            obs_speed=np.zeros((b, m)),
-            sched_t=np.zeros((b, m, k)),
-            sched_v=np.zeros((b, m, k, 2)),
-            n_sched=np.ones((b, m), np.int64),
-            noise=np.zeros(b),
-            delay_steps=np.zeros(b, np.int64),
-            dt=np.zeros(b),
-            steps=np.zeros(b, np.int64),
-            safety=np.zeros(b),
-            tolerance=np.zeros(b),
+        sups = [supervisor_for(s) for s in scenarios]  # the runtime's parameter vectors
+        robots = [s.robot for s in scenarios]
+        errors = [r.tracking_error for r in robots]
+
+        def column(values, dtype=float) -> np.ndarray:
+            return np.array(values, dtype=dtype).reshape(b)
+
+        wx, wy = np.zeros((b, n_s)), np.zeros((b, n_s))
+        for i, poly in enumerate(polys):
+            wx[i, : len(poly)], wy[i, : len(poly)] = poly[:, 0], poly[:, 1]
+        obs0, obs_vel = np.zeros((b, m, 2)), np.zeros((b, m, 2))
+        obs_radius, obs_speed = np.zeros((b, m)), np.zeros((b, m))
+        obs_kind, n_sched = np.zeros((b, m), np.int64), np.ones((b, m), np.int64)
+        sched_t, sched_v = np.zeros((b, m, k)), np.zeros((b, m, k, 2))
+        at = [(i, j) for i, s in enumerate(scenarios) for j in range(len(s.obstacles))]
+        if at:
+            ii, jj = np.array(at).T
+            obs = [scenarios[i].obstacles[j] for i, j in at]
+            obs0[ii, jj] = [(o.start.x, o.start.y) for o in obs]
+            obs_vel[ii, jj] = [(o.velocity.x, o.velocity.y) for o in obs]
+            obs_radius[ii, jj] = [o.radius for o in obs]
+            obs_speed[ii, jj] = [o.speed or 0.0 for o in obs]
+            obs_kind[ii, jj] = [OBSTACLE_KINDS[o.kind] for o in obs]
+            for i, j in at:
+                times, vels = sched[i][j]
+                n_sched[i, j] = len(times)
+                sched_t[i, j, : len(times)] = times
+                sched_v[i, j, : len(vels)] = vels
+        return cls(
+            robot0=np.array([(r.start.x, r.start.y, r.start.heading) for r in robots], float),
+            cp=np.stack([u.cp for u in sups]),
+            fp=np.stack([u.fp for u in sups]),
+            path_kind=column([PATH_KINDS[s.path.kind] for s in scenarios], np.int64),
+            path_params=np.stack([u.path_params for u in sups]),
+            wx=wx,
+            wy=wy,
+            n_wp=column([len(p) for p in polys], np.int64),
+            speed_error=column([e.speed for e in errors]),
+            turn_error=column([e.turn_rate for e in errors]),
+            bias=column([e.kind == "bias" for e in errors], bool),
+            n_obs=column([len(s.obstacles) for s in scenarios], np.int64),
+            obs0=obs0,
+            obs_radius=obs_radius,
+            obs_kind=obs_kind,
+            obs_vel=obs_vel,
+            obs_speed=obs_speed,
+            sched_t=sched_t,
+            sched_v=sched_v,
+            n_sched=n_sched,
+            noise=column([s.sensor.bearing_noise for s in scenarios]),
+            delay_steps=column([int(round(s.sensor.delay / s.dt)) for s in scenarios], np.int64),
+            dt=column([s.dt for s in scenarios]),
+            steps=column([s.steps for s in scenarios], np.int64),
+            safety=column([s.safety_distance for s in scenarios]),
+            tolerance=column([s.rejoin_tolerance for s in scenarios]),
             names=[s.name for s in scenarios],
         )
-        for i, s in enumerate(scenarios):
-            out._fill(i, s, sched[i], polys[i])
-        return out
 
     @classmethod
     def tile(cls, scenario: Scenario, n: int) -> Batch:
@@ -200,39 +230,6 @@ class Batch:
             for f in fields(self)
         }
         return Batch(**kw)
-
-    def _fill(self, i: int, s: Scenario, sched: list, poly: np.ndarray) -> None:
-        r = s.robot
-        self.robot0[i] = (r.start.x, r.start.y, r.start.heading)
-        sup = supervisor_for(s)  # the parameter vectors the runtime's Supervisor uses
-        self.cp[i] = sup.cp
-        self.fp[i] = sup.fp
-        self.path_kind[i] = PATH_KINDS[s.path.kind]
-        self.path_params[i] = path_parameters(s)
-        self.n_wp[i] = len(poly)
-        if len(poly):
-            self.wx[i, : len(poly)], self.wy[i, : len(poly)] = poly[:, 0], poly[:, 1]
-        te = r.tracking_error
-        self.speed_error[i], self.turn_error[i], self.bias[i] = (
-            te.speed,
-            te.turn_rate,
-            (te.kind == "bias"),
-        )
-        self.n_obs[i] = len(s.obstacles)
-        for j, o in enumerate(s.obstacles):
-            self.obs0[i, j] = (o.start.x, o.start.y)
-            self.obs_radius[i, j] = o.radius
-            self.obs_kind[i, j] = OBSTACLE_KINDS[o.kind]
-            self.obs_vel[i, j] = (o.velocity.x, o.velocity.y)
-            self.obs_speed[i, j] = o.speed or 0.0
-            times, vels = sched[j]
-            self.n_sched[i, j] = len(times)
-            self.sched_t[i, j, : len(times)] = times
-            self.sched_v[i, j, : len(vels)] = vels
-        self.noise[i] = s.sensor.bearing_noise
-        self.delay_steps[i] = int(round(s.sensor.delay / s.dt))
-        self.dt[i], self.steps[i] = s.dt, s.steps
-        self.safety[i], self.tolerance[i] = s.safety_distance, s.rejoin_tolerance
 
 
 def _obstacle_schedule(o) -> tuple[list[float], list[tuple[float, float]]]:
@@ -422,7 +419,7 @@ def _kernel(
             if meas_range <= reach:  # only then can the law use the bearing
                 nz = 0.0
                 if sigma > 0.0:  # normal(key, c) of the reading's step, Box-Muller pairs reused
-                    c = read_step * m_max + seen
+                    c = read_step * n_o + seen  # the trial's own count, not the padding
                     pair = c >> 1
                     if pair != pair_cached:
                         z0, z1 = normal_pair(key, np.uint64(pair))
