@@ -1,9 +1,11 @@
 """Laws: the avoidance sign, triggers, follower anti-windup, supervisor = engine."""
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from helpers import scenario_with
 from losavoid.geometry import HALF_PI
 from losavoid.laws.avoidance import los_avoidance_from_bearing, los_avoidance_turn_rate
 from losavoid.laws.supervisor import (
@@ -102,9 +104,18 @@ def test_follower_turns_toward_the_path():
     assert -1.0 <= turn < 0.0
 
 
-def test_supervisor_object_reproduces_the_engine_commands():
+@pytest.mark.parametrize(
+    "sc",
+    [
+        load_scenario("thesis-3"),
+        # range_ahead with a release radius: the engine skips the trigger beyond max(R, release)
+        scenario_with("thesis-4", avoidance__release_radius=2.6, avoidance__detection_radius=1.8),
+        scenario_with("thesis-1", avoidance__release_radius=2.5),
+    ],
+    ids=["thesis-3", "thesis-4-release", "thesis-1-release"],
+)
+def test_supervisor_object_reproduces_the_engine_commands(sc):
     """The runtime's Supervisor and the compiled engine call the same functions."""
-    sc = load_scenario("thesis-3")
     traj = simulate(sc).trajectory(0)
     sup = supervisor_for(sc)
     state = SupervisorState()

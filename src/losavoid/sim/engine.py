@@ -370,9 +370,6 @@ def _kernel(
         pk = path_kind[i]
         wxi, wyi, nwp = wx[i], wy[i], n_wp[i]  # polyline views made once, not every step
         reach = max(cpi[C_DETECTION], cpi[C_RELEASE])  # beyond it the trigger cannot fire
-        # Beyond reach, with the path held, the supervisor's inputs are constant, and so
-        # is its output: that command, from the same function, once per trial.
-        idle_speed, idle_turn, _, _ = supervisor_step(cpi[C_CRUISE], 0.0, np.inf, 0.0, False, cpi)
         active = False
         int_along = 0.0
         int_cross = 0.0
@@ -449,8 +446,13 @@ def _kernel(
                     dt,
                     active,
                 )
-            if pk == PATH_NONE and meas_range > reach:
-                speed, turn, active = idle_speed, idle_turn, False
+            # Beyond reach the trigger cannot fire, so the same call with "nothing seen" gives
+            # the same command; with constant inputs the compiler folds the trigger away, and
+            # the command waits on a predicted branch instead of on the range's square root.
+            if meas_range > reach:
+                speed, turn, active, _eta = supervisor_step(
+                    speed_tr, turn_tr, np.inf, 0.0, False, cpi
+                )
             else:
                 speed, turn, active, _eta = supervisor_step(
                     speed_tr, turn_tr, meas_range, meas_bearing, active, cpi
