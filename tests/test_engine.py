@@ -273,3 +273,23 @@ def test_kernel_cache_is_stamped_with_every_source_file(tmp_path):
     assert jitcache.source_stamp(tmp_path) == before
     law.write_text("def law(eta, k):\n    return k * eta\n")
     assert jitcache.source_stamp(tmp_path) != before
+
+
+def test_read_only_install_falls_back_to_a_stamped_user_cache(monkeypatch, tmp_path):
+    """No writable __pycache__: the user-wide cache, still stamped with the whole package."""
+    from numba.core import caching
+
+    from losavoid import jitcache
+    from losavoid.sim import engine
+
+    def unwritable(self):
+        raise OSError("read-only file system")
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(caching.config, "CACHE_DIR", "")
+    monkeypatch.setattr(caching.InTreeCacheLocator, "ensure_cache_path", unwritable)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setenv("HOME", str(tmp_path))
+    locator = caching.CompileResultCacheImpl(engine._kernel.py_func).locator
+    assert isinstance(locator, jitcache.PackageUserWideLocator)
+    assert locator.get_source_stamp() == jitcache.package_source_stamp()

@@ -6,7 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from helpers import scenario_with
-from losavoid.geometry import HALF_PI
+from losavoid.geometry import HALF_PI, wrap_angle
 from losavoid.laws.avoidance import los_avoidance_from_bearing, los_avoidance_turn_rate
 from losavoid.laws.supervisor import (
     Measurement,
@@ -111,8 +111,11 @@ def test_follower_turns_toward_the_path():
         # range_ahead with a release radius: the engine skips the trigger beyond max(R, release)
         scenario_with("thesis-4", avoidance__release_radius=2.6, avoidance__detection_radius=1.8),
         scenario_with("thesis-1", avoidance__release_radius=2.5),
+        scenario_with(
+            "thesis-2", path={"kind": "waypoints", "points": [[0, 0], [4, 4], [8, 4], [12, 8]]}
+        ),
     ],
-    ids=["thesis-3", "thesis-4-release", "thesis-1-release"],
+    ids=["thesis-3", "thesis-4-release", "thesis-1-release", "thesis-2-waypoints"],
 )
 def test_supervisor_object_reproduces_the_engine_commands(sc):
     """The runtime's Supervisor and the compiled engine call the same functions."""
@@ -120,7 +123,7 @@ def test_supervisor_object_reproduces_the_engine_commands(sc):
     sup = supervisor_for(sc)
     state = SupervisorState()
     for row in traj.rename(columns={"lambda": "los"}).itertuples():
-        bearing = row.los - row.heading
+        bearing = wrap_angle(row.los - row.heading)  # body frame, as the sensor reports it
         cmd, state = sup.step(
             Pose(row.x, row.y, row.heading), Measurement(bearing, row.d), row.t, state
         )

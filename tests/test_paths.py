@@ -1,6 +1,8 @@
 """Path errors: signs and distances, for every path kind."""
 
+import numba
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -50,3 +52,36 @@ def test_waypoints_nearest_segment_and_end():
     # desired point at the end: feed-forward stops
     *_, ff = waypoint_errors(p, wx, wy, 3, 4.0, 3.0, 100.0, 0.5)
     assert ff == 0.0
+
+
+_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}  # the engine kernel's flags
+_CORNERS = np.array([[0.0, 0.0], [5.0, 5.0], [10.0, 5.0], [10.0, 0.0]])
+
+
+@numba.njit(fastmath=_FASTMATH, error_model="numpy")
+def _compiled_waypoint_errors(params, wx, wy, n, x, y, t, cruise):
+    return waypoint_errors(params, wx, wy, n, x, y, t, cruise)
+
+
+@given(
+    st.integers(1, 2),  # which corner
+    st.floats(0.0, 1.0),  # where in the outer wedge
+    st.floats(0.01, 1.0),  # how far out (m)
+)
+def test_outer_corner_ties_go_to_the_earlier_segment_in_numpy_and_compiled_code(corner, u, r):
+    """Outside a corner both segments are closest at the corner: rounding must not pick one."""
+    wx, wy = _CORNERS[:, 0].copy(), _CORNERS[:, 1].copy()
+    length = np.hypot(*np.diff(_CORNERS, axis=0).T).sum()
+    p = np.array([0.0, length, 0.0, 0.0, 0.0])
+    a, b, c = _CORNERS[corner - 1], _CORNERS[corner], _CORNERS[corner + 1]
+    n_in = np.array([-(b - a)[1], (b - a)[0]]) / np.hypot(*(b - a))  # left normals
+    n_out = np.array([-(c - b)[1], (c - b)[0]]) / np.hypot(*(c - b))
+    if n_in @ (c - b) > 0:  # left turn: the outer side is the right
+        n_in, n_out = -n_in, -n_out
+    d = (1 - u) * n_in + u * n_out  # between the two outer normals: a tie
+    x, y = b + r * d / np.hypot(*d)
+    want = np.arctan2(*(b - a)[::-1])  # the incoming segment's heading
+    for f in (waypoint_errors, _compiled_waypoint_errors):
+        _, e_cross, heading, _, _ = f(p, wx, wy, 4, x, y, 0.0, 0.5)
+        assert heading == pytest.approx(want, abs=1e-12), f
+        assert abs(e_cross) == pytest.approx(r * abs(np.dot(d / np.hypot(*d), n_in)), abs=1e-9)

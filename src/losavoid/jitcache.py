@@ -7,8 +7,9 @@ stale machine code. Importing this module puts two cache locators first in
 the list numba consults (``numba.core.caching.CacheImpl._locator_classes``)
 that stamp every function of this package with a hash of all of the package's
 sources instead, so any edit recompiles, and an unchanged tree reuses the cache.
-The cache stays where numba puts it (``__pycache__`` beside the module, or
-``NUMBA_CACHE_DIR``).
+The cache stays where numba puts it (``NUMBA_CACHE_DIR``, else ``__pycache__``
+beside the module, else the user's cache directory). ``NUMBA_CACHE_LOCATOR_CLASSES``, if
+set, replaces numba's list and with it this stamping.
 """
 
 from __future__ import annotations
@@ -17,7 +18,12 @@ import hashlib
 from functools import lru_cache
 from pathlib import Path
 
-from numba.core.caching import CacheImpl, InTreeCacheLocator, UserProvidedCacheLocator
+from numba.core.caching import (
+    CacheImpl,
+    InTreeCacheLocator,
+    UserProvidedCacheLocator,
+    UserWideCacheLocator,
+)
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -64,6 +70,12 @@ class PackageInTreeLocator(_PackageStamp, InTreeCacheLocator):
     """Cache in ``__pycache__`` beside the module, stamped with the package hash."""
 
 
-for _cls in (PackageInTreeLocator, PackageUserDirLocator):  # user dir first, as numba does
+class PackageUserWideLocator(_PackageStamp, UserWideCacheLocator):
+    """``__pycache__`` not writable (a read-only install): the user's cache, same stamp."""
+
+
+# numba's order (its user directory, in tree, user-wide), ahead of numba's own locators, so
+# that no fallback ends at a locator stamped with one file only
+for _cls in reversed((PackageUserDirLocator, PackageInTreeLocator, PackageUserWideLocator)):
     if _cls not in CacheImpl._locator_classes:
         CacheImpl._locator_classes.insert(0, _cls)

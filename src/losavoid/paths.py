@@ -75,7 +75,10 @@ def waypoint_errors(params, wx, wy, n_points, x, y, t, cruise):
     """Errors for the polyline ``wx[:n_points], wy[:n_points]`` (m), scalar robot state.
 
     The closest segment wins; past the last point the along-track error keeps
-    counting so the robot stops at the end.
+    counting so the robot stops at the end. Outside a corner both segments are
+    closest at their shared point; such ties (to 1e-12, relative) go to the
+    earlier segment, so rounding (numpy here, compiled code in the engine) never
+    decides which segment the robot follows.
     """
     s0, length = params[0], params[1]
     best = np.inf
@@ -96,7 +99,7 @@ def waypoint_errors(params, wx, wy, n_points, x, y, t, cruise):
             a_clamped = max(a, 0.0)  # beyond the end: keep the overshoot
         px, py = dx - a_clamped * ux, dy - a_clamped * uy
         dist2 = px * px + py * py  # squared: the same order, no square root
-        if dist2 < best:
+        if dist2 < best * (1.0 - 1e-12) - 1e-24:  # strictly closer, beyond rounding
             best = dist2
             arc = seg_start + a_clamped
             e_cross = -dx * uy + dy * ux
