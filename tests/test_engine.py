@@ -293,3 +293,30 @@ def test_read_only_install_falls_back_to_a_stamped_user_cache(monkeypatch, tmp_p
     locator = caching.CompileResultCacheImpl(engine._kernel.py_func).locator
     assert isinstance(locator, jitcache.PackageUserWideLocator)
     assert locator.get_source_stamp() == jitcache.package_source_stamp()
+
+
+def test_batch_packs_each_trial_like_its_own_supervisor():
+    """Trials sharing sub-objects (as a sweep's do) still get their own parameter vectors."""
+    from losavoid.experiments.overrides import build_scenario
+    from losavoid.sim.engine import supervisor_for
+
+    base = scenario_with("thesis-4")
+    changes = [
+        {},
+        {"avoidance.gain": 2.5},
+        {"avoidance.trigger": "range"},
+        {"avoidance.release_radius": 2.5},
+        {"avoidance.detection_radius": 1.2},
+        {"robot.speed": 0.3},
+        {"follower.heading_p": 0.7},
+        {"path.heading": 0.3},
+        {},
+    ]
+    scs = [build_scenario(base, c) for c in changes]
+    assert scs[1].path is scs[0].path  # shared, as in a sweep: the case the packing reuses
+    batch = Batch.from_scenarios(scs)
+    for i, s in enumerate(scs):
+        sup = supervisor_for(s)
+        np.testing.assert_array_equal(batch.cp[i], sup.cp, err_msg=str(changes[i]))
+        np.testing.assert_array_equal(batch.fp[i], sup.fp, err_msg=str(changes[i]))
+        np.testing.assert_array_equal(batch.path_params[i], sup.path_params)

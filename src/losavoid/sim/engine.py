@@ -149,7 +149,18 @@ class Batch:
             for s in scenarios
         ]
         n_s = max(1, max(len(p) for p in polys))
-        sups = [supervisor_for(s) for s in scenarios]  # the runtime's parameter vectors
+        # the runtime's parameter vectors; trials built from one base (a sweep's) share their
+        # path, follower and robot objects, so pack each combination once (the avoidance
+        # settings by value: a sweep's gain axis makes a new object per trial)
+        packed: dict[tuple, Supervisor] = {}
+        sups = []
+        for s in scenarios:
+            a = s.avoidance
+            key = (id(s.path), id(s.follower), id(s.robot), s.dt)
+            key += (a.gain, a.trigger, a.detection_radius, a.release_radius)
+            if key not in packed:
+                packed[key] = supervisor_for(s)
+            sups.append(packed[key])
         robots = [s.robot for s in scenarios]
         errors = [r.tracking_error for r in robots]
 
