@@ -11,7 +11,7 @@ from helpers import scenario_with
 from losavoid.geometry import eta_from_los, los_angle
 from losavoid.scenario import Scenario
 from losavoid.sim.engine import Batch, simulate, simulate_batch
-from losavoid.sim.models import half_step_rotation, rotate
+from losavoid.sim.models import half_step_rotation
 
 
 def _reference_min_distance(sc: Scenario) -> float:
@@ -242,20 +242,15 @@ def test_reported_eta_and_lambda_follow_the_conventions(hold_course):
 
 
 @numba.njit
-def _compiled_motion(half, c, s):
-    return half_step_rotation(half), rotate(c, s, np.cos(half), np.sin(half))
+def _compiled_half_step_rotation(half):
+    return half_step_rotation(half)
 
 
-@given(
-    st.one_of(st.just(0.0), st.floats(-1e-7, 1e-7), st.floats(-1.5, 1.5)),
-    st.floats(-np.pi, np.pi),
-)
-def test_compiled_motion_helpers_equal_their_numpy_versions(half, heading):
-    """The engine's branchy versions (straight steps skip the trigonometry) change no value."""
-    c, s = np.cos(heading), np.sin(heading)
-    (ch, sh, sinc), rotated = _compiled_motion(half, c, s)
-    assert (ch, sh, sinc) == tuple(float(v) for v in half_step_rotation(half))
-    assert rotated == rotate(c, s, np.cos(half), np.sin(half))
+@given(st.one_of(st.just(0.0), st.floats(-1e-7, 1e-7), st.floats(-1.5, 1.5)))
+def test_compiled_half_step_rotation_equals_the_numpy_version(half):
+    """The engine's branchy version (a straight step skips the trigonometry) changes no value."""
+    got = _compiled_half_step_rotation(half)
+    assert got == tuple(float(v) for v in half_step_rotation(half))
 
 
 def test_kernel_cache_is_stamped_with_every_source_file(tmp_path):

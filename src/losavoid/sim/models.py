@@ -60,26 +60,10 @@ def _half_step_rotation_compiled(half):
     return impl
 
 
+@register_jitable
 def rotate(c, s, ch, sh):
     """The unit vector ``(c, s)`` rotated by the angle whose cosine and sine are ``(ch, sh)``."""
     return c * ch - s * sh, s * ch + c * sh
-
-
-@overload(rotate, inline="always")
-def _rotate_compiled(c, s, ch, sh):
-    """The same values for the compiled engine; no rotation at all by a zero angle.
-
-    ``c * 1 - s * 0`` is ``c`` exactly, so the branch changes no result; it
-    takes the two multiply-add pairs off the step-to-step dependency chain of a
-    straight step, which would otherwise set the speed of most steps.
-    """
-
-    def impl(c, s, ch, sh):
-        if sh == 0.0 and ch == 1.0:
-            return c, s
-        return c * ch - s * sh, s * ch + c * sh
-
-    return impl
 
 
 @register_jitable
