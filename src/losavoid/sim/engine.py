@@ -142,25 +142,12 @@ class Batch:
             raise ValueError("scenarios: need at least one")
         b = len(scenarios)
         m = max(len(s.obstacles) for s in scenarios)
-        sched = [[_obstacle_schedule(o) for o in s.obstacles] for s in scenarios]
-        k = max(len(t) for row in sched for t, _ in row)
         polys = [
             np.asarray(s.path.points, float) if s.path.kind == "waypoints" else np.zeros((0, 2))
             for s in scenarios
         ]
         n_s = max(1, max(len(p) for p in polys))
-        # the runtime's parameter vectors; trials built from one base (a sweep's) share their
-        # path, follower and robot objects, so pack each combination once (the avoidance
-        # settings by value: a sweep's gain axis makes a new object per trial)
-        packed: dict[tuple, Supervisor] = {}
-        sups = []
-        for s in scenarios:
-            a = s.avoidance
-            key = (id(s.path), id(s.follower), id(s.robot), s.dt)
-            key += (a.gain, a.trigger, a.detection_radius, a.release_radius)
-            if key not in packed:
-                packed[key] = supervisor_for(s)
-            sups.append(packed[key])
+        sups = _supervisors(scenarios)  # the runtime's parameter vectors
         robots = [s.robot for s in scenarios]
         errors = [r.tracking_error for r in robots]
 
@@ -170,24 +157,6 @@ class Batch:
         wx, wy = np.zeros((b, n_s)), np.zeros((b, n_s))
         for i, poly in enumerate(polys):
             wx[i, : len(poly)], wy[i, : len(poly)] = poly[:, 0], poly[:, 1]
-        obs0, obs_vel = np.zeros((b, m, 2)), np.zeros((b, m, 2))
-        obs_radius, obs_speed = np.zeros((b, m)), np.zeros((b, m))
-        obs_kind, n_sched = np.zeros((b, m), np.int64), np.ones((b, m), np.int64)
-        sched_t, sched_v = np.zeros((b, m, k)), np.zeros((b, m, k, 2))
-        at = [(i, j) for i, s in enumerate(scenarios) for j in range(len(s.obstacles))]
-        if at:
-            ii, jj = np.array(at).T
-            obs = [scenarios[i].obstacles[j] for i, j in at]
-            obs0[ii, jj] = [(o.start.x, o.start.y) for o in obs]
-            obs_vel[ii, jj] = [(o.velocity.x, o.velocity.y) for o in obs]
-            obs_radius[ii, jj] = [o.radius for o in obs]
-            obs_speed[ii, jj] = [o.speed or 0.0 for o in obs]
-            obs_kind[ii, jj] = [OBSTACLE_KINDS[o.kind] for o in obs]
-            for i, j in at:
-                times, vels = sched[i][j]
-                n_sched[i, j] = len(times)
-                sched_t[i, j, : len(times)] = times
-                sched_v[i, j, : len(vels)] = vels
         return cls(
             robot0=np.array([(r.start.x, r.start.y, r.start.heading) for r in robots], float),
             cp=np.stack([u.cp for u in sups]),
@@ -201,14 +170,7 @@ class Batch:
             turn_error=column([e.turn_rate for e in errors]),
             bias=column([e.kind == "bias" for e in errors], bool),
             n_obs=column([len(s.obstacles) for s in scenarios], np.int64),
-            obs0=obs0,
-            obs_radius=obs_radius,
-            obs_kind=obs_kind,
-            obs_vel=obs_vel,
-            obs_speed=obs_speed,
-            sched_t=sched_t,
-            sched_v=sched_v,
-            n_sched=n_sched,
+            **_obstacle_arrays(scenarios, m),
             noise=column([s.sensor.bearing_noise for s in scenarios]),
             delay_steps=column([int(round(s.sensor.delay / s.dt)) for s in scenarios], np.int64),
             dt=column([s.dt for s in scenarios]),
@@ -241,6 +203,58 @@ class Batch:
             for f in fields(self)
         }
         return Batch(**kw)
+
+
+def _supervisors(scenarios: Sequence[Scenario]) -> list[Supervisor]:
+    """``supervisor_for`` of every scenario, each distinct combination packed once.
+
+    Trials built from one base (a sweep's) share their path, follower and robot
+    objects; the avoidance settings are compared by value (a sweep's gain axis
+    makes a new object per trial).
+    """
+    packed: dict[tuple, Supervisor] = {}
+    out = []
+    for s in scenarios:
+        a = s.avoidance
+        key = (id(s.path), id(s.follower), id(s.robot), s.dt)
+        key += (a.gain, a.trigger, a.detection_radius, a.release_radius)
+        if key not in packed:
+            packed[key] = supervisor_for(s)
+        out.append(packed[key])
+    return out
+
+
+def _obstacle_arrays(scenarios: Sequence[Scenario], m: int) -> dict[str, np.ndarray]:
+    """The ``Batch`` obstacle fields, padded to ``m`` obstacles and the longest schedule."""
+    b = len(scenarios)
+    sched = [[_obstacle_schedule(o) for o in s.obstacles] for s in scenarios]
+    k = max(len(t) for row in sched for t, _ in row)
+    f = {
+        "obs0": np.zeros((b, m, 2)),
+        "obs_vel": np.zeros((b, m, 2)),
+        "obs_radius": np.zeros((b, m)),
+        "obs_speed": np.zeros((b, m)),
+        "obs_kind": np.zeros((b, m), np.int64),
+        "n_sched": np.ones((b, m), np.int64),
+        "sched_t": np.zeros((b, m, k)),
+        "sched_v": np.zeros((b, m, k, 2)),
+    }
+    at = [(i, j) for i, s in enumerate(scenarios) for j in range(len(s.obstacles))]
+    if not at:
+        return f
+    ii, jj = np.array(at).T
+    obs = [scenarios[i].obstacles[j] for i, j in at]
+    f["obs0"][ii, jj] = [(o.start.x, o.start.y) for o in obs]
+    f["obs_vel"][ii, jj] = [(o.velocity.x, o.velocity.y) for o in obs]
+    f["obs_radius"][ii, jj] = [o.radius for o in obs]
+    f["obs_speed"][ii, jj] = [o.speed or 0.0 for o in obs]
+    f["obs_kind"][ii, jj] = [OBSTACLE_KINDS[o.kind] for o in obs]
+    for i, j in at:
+        times, vels = sched[i][j]
+        f["n_sched"][i, j] = len(times)
+        f["sched_t"][i, j, : len(times)] = times
+        f["sched_v"][i, j, : len(vels)] = vels
+    return f
 
 
 def _obstacle_schedule(o) -> tuple[list[float], list[tuple[float, float]]]:
