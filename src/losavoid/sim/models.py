@@ -120,7 +120,7 @@ def intercept_velocity(ox, oy, rx, ry, rvx, rvy, speed):
     return ok * (rvx + dx * u) + (1 - ok) * px, ok * (rvy + dy * u) + (1 - ok) * py
 
 
-@register_jitable(inline="always")  # array arguments: no call, no reference counting
+@register_jitable(inline="always")  # takes arrays: inlined in numba IR, not called
 def schedule_velocity(times, vx, vy, n_segments, t):
     """Velocity (m/s) of a piecewise-constant schedule at time t (s); scalar t."""
     j = 0
