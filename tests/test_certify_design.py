@@ -23,6 +23,20 @@ SMALL = {
 }
 
 
+# the small robot with a large tracking disturbance (b = 0.2 rad/s, dpsi = 0.05 rad/s)
+LARGE_DISTURBANCE = {
+    **SMALL,
+    "robot": {
+        **SMALL["robot"],
+        "tracking_turn_rate_bound": 0.2,
+        "turn_rate_error": 0.05,
+        "speed_min": 0.2,
+        "speed_max": 0.5,
+    },
+    "detection_radius": 2.0,
+}
+
+
 @pytest.fixture(scope="module")
 def spec():
     return parse_spec(SMALL)
@@ -62,34 +76,14 @@ def test_theorem_design_eta0(spec):
 
 def test_theorem_design_infeasible_for_large_disturbance():
     """b = 0.2 rad/s: (2.21) needs lambda_v > (b + dpsi)/cd, which (2.15) never allows here."""
-    data = {
-        **SMALL,
-        "robot": {
-            **SMALL["robot"],
-            "tracking_turn_rate_bound": 0.2,
-            "turn_rate_error": 0.05,
-            "speed_min": 0.2,
-            "speed_max": 0.5,
-        },
-        "detection_radius": 2.0,
-    }
-    res = design.design_theorem(parse_spec(data), "as_printed", "vo_max", grid_n=30, maxiter=60)
+    res = design.design_theorem(
+        parse_spec(LARGE_DISTURBANCE), "as_printed", "vo_max", grid_n=30, maxiter=60
+    )
     assert res.value == 0.0 and res.law is None
 
 
 def test_reach_design_small_grid():
-    data = {
-        **SMALL,
-        "robot": {
-            **SMALL["robot"],
-            "tracking_turn_rate_bound": 0.2,
-            "turn_rate_error": 0.05,
-            "speed_min": 0.2,
-            "speed_max": 0.5,
-        },
-        "detection_radius": 2.0,
-    }
-    spec = parse_spec(data)
+    spec = parse_spec(LARGE_DISTURBANCE)
     res = design.design_reach(
         spec,
         k_range=(0.5, 4.0),
