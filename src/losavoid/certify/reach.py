@@ -401,6 +401,21 @@ def default_d_min(spec: CertifySpec) -> float:
     return spec.reach.d_min if spec.reach.d_min is not None else 0.25 * spec.safety_distance
 
 
+def _model_parameters(spec: CertifySpec, gain: float, vo: float) -> list[float]:
+    """The kernels' model vector: k, b, dpsi, w_max, Vr_min, Vr_max, Vo, R (SI units)."""
+    r = spec.robot
+    return [
+        gain,
+        r.tracking_turn_rate_bound,
+        r.turn_rate_error,
+        r.turn_rate_limit,
+        r.speed_min,
+        r.speed_max,
+        vo,
+        spec.detection_radius,
+    ]
+
+
 def solve(
     spec: CertifySpec,
     gain: float | None = None,
@@ -413,7 +428,6 @@ def solve(
 ) -> ReachResult:
     """Solve the certified value function for one gain k (1/s) and obstacle speed (m/s)."""
     t_start = time.perf_counter()
-    r = spec.robot
     if gain is None:
         if spec.law is None:
             raise ValueError("no gain: give law.gain in the spec or pass gain=")
@@ -427,20 +441,7 @@ def solve(
         step = spec.reach.step if spec.reach.step is not None else DEFAULT_STEP
     d_edges = np.linspace(d_min, R, n_d + 1)
     eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)
-    p = np.array(
-        [
-            gain,
-            r.tracking_turn_rate_bound,
-            r.turn_rate_error,
-            r.turn_rate_limit,
-            r.speed_min,
-            r.speed_max,
-            vo,
-            R,
-            d_min,
-            substep,
-        ]
-    )
+    p = np.array([*_model_parameters(spec, gain, vo), d_min, substep])
     tube, rows, cols, status = _transitions(d_edges, eta_edges, p, step)
     levels = int(math.floor(math.log2(n_eta))) + 1
     log2 = np.zeros(n_eta + 1, np.int64)
@@ -608,7 +609,6 @@ def estimate(
     a certificate. ``value`` holds node values (nodes at the cell centres of the same grid).
     """
     t_start = time.perf_counter()
-    r = spec.robot
     gain = gain if gain is not None else spec.law.gain
     vo = spec.obstacle.speed_max if obstacle_speed is None else obstacle_speed
     d_min = default_d_min(spec)
@@ -616,18 +616,7 @@ def estimate(
     eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)
     d_nodes = np.linspace(d_min, spec.detection_radius, n_d)
     e_nodes = 0.5 * (eta_edges[1:] + eta_edges[:-1])
-    p = np.array(
-        [
-            gain,
-            r.tracking_turn_rate_bound,
-            r.turn_rate_error,
-            r.turn_rate_limit,
-            r.speed_min,
-            r.speed_max,
-            vo,
-            spec.detection_radius,
-        ]
-    )
+    p = np.array(_model_parameters(spec, gain, vo))
     V = np.repeat(d_nodes[:, None], n_eta, axis=1)
     it = 0
     for it in range(1, max_iterations + 1):  # noqa: B007
