@@ -63,11 +63,10 @@ def _engine_runner(n: int, scenario: dict | None = None):
     from losavoid.sim.engine import Batch, simulate_batch
 
     batch = Batch.tile(Scenario.model_validate(scenario or STANDARD), n)
-    batch.steps = batch.steps.copy()  # Batch.tile(s, 1) leaves read-only views
     keys = np.arange(n, dtype=np.uint64)
 
     def run(steps: int):
-        batch.steps[:] = steps
+        batch.run["steps"][:] = steps
         res = simulate_batch(batch, keys, record=False)
         return res.metrics["min_distance"]
 

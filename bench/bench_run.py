@@ -16,11 +16,12 @@ import numpy as np
 from losavoid.laws.supervisor import (
     Measurement,
     Pose,
+    Supervisor,
     SupervisorState,
 )
 from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario
-from losavoid.sim.engine import simulate, supervisor_for
+from losavoid.sim.engine import simulate
 from losavoid.sim.models import unicycle_step
 from losavoid.sim.sensors import measured_bearing, range_to_surface
 from losavoid.viz.plots import plot_run
@@ -37,7 +38,7 @@ def best_of(fn, n=5):
 
 def python_loop(sc, steps):
     """The same loop in Python through the Supervisor object (the runtime's path)."""
-    sup = supervisor_for(sc)
+    sup = Supervisor.from_scenario(sc)
     x, y, h = sc.robot.start.x, sc.robot.start.y, sc.robot.start.heading
     c, sn = np.cos(h), np.sin(h)
     ob = sc.obstacles[0].start

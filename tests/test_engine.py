@@ -293,7 +293,7 @@ def test_read_only_install_falls_back_to_a_stamped_user_cache(monkeypatch, tmp_p
 def test_batch_packs_each_trial_like_its_own_supervisor():
     """Trials sharing sub-objects (as a sweep's do) still get their own parameter vectors."""
     from losavoid.experiments.overrides import build_scenario
-    from losavoid.sim.engine import supervisor_for
+    from losavoid.laws import scenario_records as rec
 
     base = scenario_with("thesis-4")
     changes = [
@@ -311,7 +311,11 @@ def test_batch_packs_each_trial_like_its_own_supervisor():
     assert scs[1].path is scs[0].path  # shared, as in a sweep: the case the packing reuses
     batch = Batch.from_scenarios(scs)
     for i, s in enumerate(scs):
-        sup = supervisor_for(s)
-        np.testing.assert_array_equal(batch.cp[i], sup.cp, err_msg=str(changes[i]))
-        np.testing.assert_array_equal(batch.fp[i], sup.fp, err_msg=str(changes[i]))
-        np.testing.assert_array_equal(batch.path_params[i], sup.path_params)
+        for name, pack in [
+            ("law", rec.los_law),
+            ("trigger", rec.trigger),
+            ("limits", rec.limits),
+            ("follower", rec.follower_gains),
+            ("path", rec.path_params),
+        ]:
+            assert batch.__dict__[name][i].tolist() == tuple(pack(s)), (name, changes[i])

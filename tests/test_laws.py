@@ -11,21 +11,13 @@ from losavoid.laws.avoidance import los_avoidance_from_bearing, los_avoidance_tu
 from losavoid.laws.supervisor import (
     Measurement,
     Pose,
+    Supervisor,
     SupervisorState,
 )
-from losavoid.laws.tracking import (
-    F_HEADING_P,
-    F_INT_LIMIT,
-    F_LOOKAHEAD,
-    F_SPEED_I,
-    F_SPEED_P,
-    F_TURN_LIMIT,
-    N_FOLLOWER_PARAMS,
-    path_follower,
-)
+from losavoid.laws.tracking import FollowerGains, path_follower
 from losavoid.laws.triggers import TRIGGER_RANGE, TRIGGER_RANGE_AHEAD, avoidance_trigger
 from losavoid.scenario import load_scenario
-from losavoid.sim.engine import simulate, supervisor_for
+from losavoid.sim.engine import simulate
 
 
 def test_head_on_turns_right_and_abeam_left_needs_nothing():
@@ -73,11 +65,16 @@ def test_range_ahead_releases_when_obstacle_is_behind():
     assert out.tolist() == [True, False, False]
 
 
-def _gains(**kw):
-    fp = np.zeros(N_FOLLOWER_PARAMS)
-    fp[F_SPEED_P], fp[F_SPEED_I], fp[F_HEADING_P] = 1.0, 0.5, 2.0
-    fp[F_LOOKAHEAD], fp[F_TURN_LIMIT], fp[F_INT_LIMIT] = 0.5, 1.0, 100.0
-    return fp
+def _gains():
+    return FollowerGains(
+        speed_p=1.0,
+        speed_i=0.5,
+        heading_p=2.0,
+        lookahead=0.5,
+        cross_i=0.0,
+        turn_rate_limit=1.0,
+        integrator_limit=100.0,
+    )
 
 
 def test_follower_integrator_does_not_wind_up_when_saturated():
@@ -120,7 +117,7 @@ def test_follower_turns_toward_the_path():
 def test_supervisor_object_reproduces_the_engine_commands(sc):
     """The runtime's Supervisor and the compiled engine call the same functions."""
     traj = simulate(sc).trajectory(0)
-    sup = supervisor_for(sc)
+    sup = Supervisor.from_scenario(sc)
     state = SupervisorState()
     for row in traj.rename(columns={"lambda": "los"}).itertuples():
         bearing = wrap_angle(row.los - row.heading)  # body frame, as the sensor reports it
@@ -130,3 +127,24 @@ def test_supervisor_object_reproduces_the_engine_commands(sc):
         assert abs(cmd.turn_rate - row.turn_rate) < 1e-9
         assert abs(cmd.speed - row.speed) < 1e-9
         assert state.active == row.active
+
+
+def test_supervisor_builds_from_a_scenario_without_the_simulator():
+    """A robot process imports the supervisor, not the batch engine or pandas."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from losavoid.laws.supervisor import Measurement, Pose, Supervisor, SupervisorState\n"
+        "from losavoid.scenario import load_scenario\n"
+        "sup = Supervisor.from_scenario(load_scenario('thesis-4'))\n"
+        "state = SupervisorState()\n"
+        "cmd, state = sup.step(Pose(0.0, 0.0, 0.0), Measurement(0.1, 1.0), 0.0, state)\n"
+        "assert state.active and cmd.turn_rate < 0, (cmd, state)\n"
+        "loaded = [m for m in ('losavoid.sim.engine', 'pandas') if m in sys.modules]\n"
+        "assert not loaded, loaded\n"
+        "assert not hasattr(sup, 'cp') and not hasattr(sup, 'fp')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr

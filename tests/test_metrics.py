@@ -5,7 +5,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from losavoid.sim.metrics import finish_metrics, init_metrics, update_metrics
+from losavoid.records import record_array
+from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 
 DT = 0.1
 TOL = 0.2
@@ -27,7 +28,10 @@ def _streamed(seq) -> dict:
     for k, (sep, active, dev) in enumerate(seq):
         acc = update_metrics(acc, k * DT, sep, active, dev, DT, TOL)
     return {
-        k: v[0] for k, v in finish_metrics(np.array([acc]), SAFETY, np.array([DT]), TOL).items()
+        k: v[0]
+        for k, v in finish_metrics(
+            record_array(Accumulators, [acc]), SAFETY, np.array([DT]), TOL
+        ).items()
     }
 
 

@@ -6,7 +6,15 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from losavoid.paths import circle_errors, line_errors, waypoint_errors
+from losavoid.paths import (
+    PATH_CIRCLE,
+    PATH_LINE,
+    PATH_WAYPOINTS,
+    PathParams,
+    circle_errors,
+    line_errors,
+    waypoint_errors,
+)
 
 c = st.floats(-10, 10)
 
@@ -14,7 +22,7 @@ c = st.floats(-10, 10)
 @given(c, c, st.floats(-np.pi, np.pi), c, c)
 def test_line_cross_track_is_signed_distance(x0, y0, th, x, y):
     _e_along, e_cross, heading, curv, ff = line_errors(
-        np.array([x0, y0, th, 0.0, 0.0]), x, y, 0.0, 0.5
+        PathParams(PATH_LINE, 0.5, x0=x0, y0=y0, heading=th), x, y, 0.0, 0.5
     )
     # distance from a point to a line
     n = np.array([-np.sin(th), np.cos(th)])
@@ -23,7 +31,7 @@ def test_line_cross_track_is_signed_distance(x0, y0, th, x, y):
 
 
 def test_line_left_is_positive_and_along_error_lags():
-    p = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
+    p = PathParams(PATH_LINE, 0.5)
     e_along, e_cross, *_ = line_errors(p, 1.0, 0.5, 4.0, 0.5)
     assert e_cross == 0.5  # left of a +x line
     assert e_along == 1.0  # desired point at 2 m, robot at 1 m
@@ -32,7 +40,7 @@ def test_line_left_is_positive_and_along_error_lags():
 @given(st.floats(0.5, 5.0), st.floats(-np.pi, np.pi), st.floats(0.1, 8.0))
 def test_circle_errors(r, phi, rho):
     for direction in (1.0, -1.0):
-        p = np.array([0.0, 0.0, r, direction, phi])
+        p = PathParams(PATH_CIRCLE, 0.5, radius=r, direction=direction, phase0=phi)
         x, y = rho * np.cos(phi), rho * np.sin(phi)
         e_along, e_cross, heading, curv, _ = circle_errors(p, x, y, 0.0, 0.5)
         assert np.isclose(abs(e_cross), abs(r - rho))
@@ -44,7 +52,7 @@ def test_circle_errors(r, phi, rho):
 
 def test_waypoints_nearest_segment_and_end():
     wx, wy = np.array([0.0, 4.0, 4.0]), np.array([0.0, 0.0, 3.0])
-    p = np.array([0.0, 7.0, 0, 0, 0])
+    p = PathParams(PATH_WAYPOINTS, 0.5, s0=0.0, length=7.0)
     e_along, e_cross, heading, _, ff = waypoint_errors(p, wx, wy, 3, 4.5, 1.0, 0.0, 0.5)
     assert np.isclose(e_cross, -0.5)  # right of the upward segment
     assert np.isclose(heading, np.pi / 2)
@@ -72,7 +80,7 @@ def test_outer_corner_ties_go_to_the_earlier_segment_in_numpy_and_compiled_code(
     """Outside a corner both segments are closest at the corner: rounding must not pick one."""
     wx, wy = _CORNERS[:, 0].copy(), _CORNERS[:, 1].copy()
     length = np.hypot(*np.diff(_CORNERS, axis=0).T).sum()
-    p = np.array([0.0, length, 0.0, 0.0, 0.0])
+    p = PathParams(PATH_WAYPOINTS, 0.5, length=length)
     a, b, c = _CORNERS[corner - 1], _CORNERS[corner], _CORNERS[corner + 1]
     n_in = np.array([-(b - a)[1], (b - a)[0]]) / np.hypot(*(b - a))  # left normals
     n_out = np.array([-(c - b)[1], (c - b)[0]]) / np.hypot(*(c - b))

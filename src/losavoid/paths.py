@@ -1,7 +1,8 @@
 """Reference paths and the tracking errors a path follower needs.
 
-A path is given to the hot path as a kind code and a parameter vector (plus a
-padded polyline for ``waypoints``), so that the same functions serve one robot
+A path is given to the hot path as a :class:`PathParams` record (kind code,
+cruise speed and the kind's geometry, by name) plus a padded polyline for
+``waypoints``, so that the same functions serve one robot
 in real time and a batch in the compiled engine. Every error function returns
 
     (e_along, e_cross, path_heading, curvature, feedforward_speed)
@@ -21,6 +22,8 @@ in real time and a batch in the compiled engine. Every error function returns
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba.extending import register_jitable
 
@@ -37,17 +40,34 @@ PATH_KINDS = {
     "waypoints": PATH_WAYPOINTS,
 }
 
-# Parameter vector layout (unused entries are 0):
-#   line:   [x0, y0, heading, s0]          s0 = arc of the desired point at t = 0
-#   circle: [cx, cy, radius, direction, phase0]  direction +1 ccw, -1 cw
-#   waypoints: [s0, length]  with the polyline in (wx, wy, n_points)
-N_PATH_PARAMS = 5
+
+class PathParams(NamedTuple):
+    """A path for the follower (read by :func:`path_errors`); fields a kind does not use are 0.
+
+    * ``line``: through ``(x0, y0)`` with direction ``heading``; the desired
+      point starts at arc ``s0`` (the projection of the robot's start);
+    * ``circle``: centre ``(x0, y0)``, ``radius``, ``direction`` (+1 ccw, -1
+      cw), entered at angle ``phase0``;
+    * ``waypoints``: arc ``s0`` at t = 0 and total ``length`` of the polyline
+      (the points themselves travel beside the record, as ``wx, wy, n_points``).
+    """
+
+    kind: int  # PATH_* code
+    cruise: float  # m/s: speed of the desired point
+    x0: float = 0.0  # m: line start or circle centre
+    y0: float = 0.0  # m
+    heading: float = 0.0  # rad: line direction
+    s0: float = 0.0  # m: arc of the desired point at t = 0
+    radius: float = 0.0  # m
+    direction: float = 0.0  # +1 ccw, -1 cw
+    phase0: float = 0.0  # rad
+    length: float = 0.0  # m
 
 
 @register_jitable
 def line_errors(params, x, y, t, cruise):
     """Errors for an infinite line through (x0, y0) with direction ``heading`` (rad)."""
-    x0, y0, th, s0 = params[0], params[1], params[2], params[3]
+    x0, y0, th, s0 = params.x0, params.y0, params.heading, params.s0
     c, s = np.cos(th), np.sin(th)
     dx, dy = x - x0, y - y0
     along = dx * c + dy * s
@@ -59,7 +79,8 @@ def line_errors(params, x, y, t, cruise):
 @register_jitable
 def circle_errors(params, x, y, t, cruise):
     """Errors for a circle (centre, radius m, direction +1 ccw / -1 cw) entered at ``phase0``."""
-    cx, cy, r, direction, phase0 = params[0], params[1], params[2], params[3], params[4]
+    cx, cy, r = params.x0, params.y0, params.radius
+    direction, phase0 = params.direction, params.phase0
     dx, dy = x - cx, y - cy
     rho = np.hypot(dx, dy)
     phi = np.arctan2(dy, dx)
@@ -80,7 +101,7 @@ def waypoint_errors(params, wx, wy, n_points, x, y, t, cruise):
     earlier segment, so rounding (numpy here, compiled code in the engine) never
     decides which segment the robot follows.
     """
-    s0, length = params[0], params[1]
+    s0, length = params.s0, params.length
     best = np.inf
     arc = 0.0
     e_cross = 0.0
@@ -119,31 +140,32 @@ def hold_course_errors(heading, cruise):
 
 
 @register_jitable(inline="always")
-def path_errors(kind, params, wx, wy, n_points, x, y, heading, t, cruise):
-    """Dispatch on the path kind (a scalar code); see the module docstring for the outputs."""
+def path_errors(path, wx, wy, n_points, x, y, heading, t):
+    """Dispatch on ``path.kind`` (a :class:`PathParams`); see the module docstring for outputs."""
+    kind, cruise = path.kind, path.cruise
     if kind == PATH_LINE:
-        return line_errors(params, x, y, t, cruise)
+        return line_errors(path, x, y, t, cruise)
     if kind == PATH_CIRCLE:
-        return circle_errors(params, x, y, t, cruise)
+        return circle_errors(path, x, y, t, cruise)
     if kind == PATH_WAYPOINTS:
-        return waypoint_errors(params, wx, wy, n_points, x, y, t, cruise)
+        return waypoint_errors(path, wx, wy, n_points, x, y, t, cruise)
     return hold_course_errors(heading, cruise)
 
 
 def path_polyline(
-    kind: int, params: np.ndarray, wx: np.ndarray, wy: np.ndarray, extent: float = 20.0
+    path: PathParams, wx: np.ndarray, wy: np.ndarray, extent: float = 20.0
 ) -> np.ndarray:
     """Points (N, 2) to draw a path (m); lines are drawn ``extent`` metres past their start."""
-    if kind == PATH_LINE:
+    if path.kind == PATH_LINE:
         s = np.linspace(-0.1 * extent, extent, 2)
         return np.column_stack(
-            [params[0] + s * np.cos(params[2]), params[1] + s * np.sin(params[2])]
+            [path.x0 + s * np.cos(path.heading), path.y0 + s * np.sin(path.heading)]
         )
-    if kind == PATH_CIRCLE:
+    if path.kind == PATH_CIRCLE:
         a = np.linspace(0.0, 2.0 * np.pi, 361)
         return np.column_stack(
-            [params[0] + params[2] * np.cos(a), params[1] + params[2] * np.sin(a)]
+            [path.x0 + path.radius * np.cos(a), path.y0 + path.radius * np.sin(a)]
         )
-    if kind == PATH_WAYPOINTS:
+    if path.kind == PATH_WAYPOINTS:
         return np.column_stack([wx, wy])
     return np.empty((0, 2))

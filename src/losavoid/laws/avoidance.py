@@ -10,9 +10,17 @@ eta = +pi/2). The law sees only an angle: no obstacle position or velocity.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 from numba.extending import register_jitable
 
 from losavoid.geometry import eta_from_bearing
+
+
+class LosLaw(NamedTuple):
+    """Parameters of the LOS law (read by ``losavoid.laws.supervisor.supervisor_step``)."""
+
+    gain: float  # k, 1/s
 
 
 @register_jitable

@@ -2,10 +2,10 @@
 
 ``track_path`` (the follower's commands) and ``supervisor_step`` (trigger,
 law, limits) are the functions both the simulator's compiled kernel and the
-robot runtime call, in that order. ``Supervisor`` is their object face
-(DESIGN.md "Supervisor" contract): ``step(own_pose, measurement, t, state)``
-returns ``(Command, state)`` with the state an explicit value. The follower's
-integrators freeze while the previous step's avoidance was on.
+robot runtime call, in that order. ``Supervisor`` is their object face:
+``step(own_pose, measurement, t, state)`` returns ``(Command, state)`` with
+the state an explicit value. The follower's integrators freeze while the
+previous step's avoidance was on.
 
 Turn-rate command: ``psi_c' = clip(psi_tr' + active * (-k eta), +-turn_rate_limit)``;
 speed command: the follower's, clipped to ``[speed_min, speed_max]``.
@@ -13,45 +13,43 @@ speed command: the follower's, clipped to ``[speed_min, speed_max]``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
 
 from losavoid.geometry import eta_from_bearing
-from losavoid.laws.avoidance import los_avoidance_turn_rate
-from losavoid.laws.tracking import N_FOLLOWER_PARAMS, path_follower
-from losavoid.laws.triggers import TRIGGER_KINDS, avoidance_trigger
-from losavoid.paths import PATH_KINDS, PATH_NONE, path_errors
+from losavoid.laws.avoidance import LosLaw, los_avoidance_turn_rate
+from losavoid.laws.tracking import FollowerGains, path_follower
+from losavoid.laws.triggers import Trigger, trigger_on
+from losavoid.paths import PATH_NONE, PathParams, path_errors
 
-# control parameter vector layout
-C_GAIN = 0  # k, 1/s
-C_TRIGGER = 1  # trigger kind code
-C_DETECTION = 2  # R, m
-C_RELEASE = 3  # release radius, m (>= R)
-C_TURN_LIMIT = 4  # rad/s
-C_SPEED_MIN = 5  # m/s
-C_SPEED_MAX = 6  # m/s
-C_CRUISE = 7  # m/s
-N_CONTROL_PARAMS = 8
+
+class Limits(NamedTuple):
+    """Actuator limits (read by :func:`track_path` and :func:`supervisor_step`)."""
+
+    speed_min: float  # m/s
+    speed_max: float  # m/s
+    turn_rate_limit: float  # rad/s
 
 
 @register_jitable(inline="always")
 def track_path(
-    path_kind, path_params, wx, wy, n_wp, x, y, heading, t, int_along, int_cross, cp, fp, dt, freeze
+    path, wx, wy, n_wp, x, y, heading, t, int_along, int_cross, gains, limits, dt, freeze
 ):
     """The path follower's commands for pose ``(x, y, heading)`` (m, m, rad) at ``t`` (s).
 
-    ``path_kind`` is a scalar ``losavoid.paths`` code; ``path: none`` (hold
-    course) gives the cruise speed and zero turn rate. Integrators are frozen
-    while ``freeze`` (avoidance on). Returns ``(speed, turn_rate, int_along,
-    int_cross, path_deviation)`` in m/s, rad/s, -, -, m.
+    ``path`` is a :class:`~losavoid.paths.PathParams`, ``gains`` a
+    :class:`~losavoid.laws.tracking.FollowerGains`, ``limits`` a
+    :class:`Limits`; ``path: none`` (hold course) gives the cruise speed and
+    zero turn rate. Integrators are frozen while ``freeze`` (avoidance on).
+    Returns ``(speed, turn_rate, int_along, int_cross, path_deviation)`` in
+    m/s, rad/s, -, -, m.
     """
-    if path_kind == PATH_NONE:
-        return cp[C_CRUISE] + 0.0 * heading, 0.0 * heading, int_along, int_cross, 0.0 * heading
-    e_along, e_cross, p_heading, curv, ff = path_errors(
-        path_kind, path_params, wx, wy, n_wp, x, y, heading, t, cp[C_CRUISE]
-    )
+    if path.kind == PATH_NONE:
+        return path.cruise + 0.0 * heading, 0.0 * heading, int_along, int_cross, 0.0 * heading
+    e_along, e_cross, p_heading, curv, ff = path_errors(path, wx, wy, n_wp, x, y, heading, t)
     speed, turn, int_along, int_cross = path_follower(
         e_along,
         e_cross,
@@ -61,9 +59,9 @@ def track_path(
         heading,
         int_along,
         int_cross,
-        fp,
-        cp[C_SPEED_MIN],
-        cp[C_SPEED_MAX],
+        gains,
+        limits.speed_min,
+        limits.speed_max,
         dt,
         freeze,
     )
@@ -71,22 +69,22 @@ def track_path(
 
 
 @register_jitable
-def supervisor_step(speed_tr, turn_tr, meas_range, meas_bearing, active_prev, cp):
+def supervisor_step(speed_tr, turn_tr, meas_range, meas_bearing, active_prev, law, trigger, limits):
     """Tracking commands + the LOS law while triggered + limits -> the command.
 
-    The law sees only ``meas_bearing`` (rad, body frame); ``meas_range`` (m,
-    ``inf`` when nothing is seen) feeds only the trigger. All arguments but the
-    parameter vector ``cp`` are floats or arrays that broadcast. Returns
-    ``(speed, turn_rate, active, eta)`` in m/s, rad/s, bool, rad.
+    The law (a :class:`~losavoid.laws.avoidance.LosLaw`) sees only
+    ``meas_bearing`` (rad, body frame); ``meas_range`` (m, ``inf`` when
+    nothing is seen) feeds only the trigger (a
+    :class:`~losavoid.laws.triggers.Trigger`). All arguments but the records
+    are floats or arrays that broadcast. Returns ``(speed, turn_rate, active,
+    eta)`` in m/s, rad/s, bool, rad.
     """
-    active = avoidance_trigger(
-        cp[C_TRIGGER], meas_range, meas_bearing, active_prev, cp[C_DETECTION], cp[C_RELEASE]
-    )
+    active = trigger_on(trigger, meas_range, meas_bearing, active_prev)
     eta = eta_from_bearing(meas_bearing)
-    turn = turn_tr + active * los_avoidance_turn_rate(eta, cp[C_GAIN])
-    limit = cp[C_TURN_LIMIT]
+    turn = turn_tr + active * los_avoidance_turn_rate(eta, law.gain)
+    limit = limits.turn_rate_limit
     turn = np.minimum(np.maximum(turn, -limit), limit)
-    speed = np.minimum(np.maximum(speed_tr, cp[C_SPEED_MIN]), cp[C_SPEED_MAX])
+    speed = np.minimum(np.maximum(speed_tr, limits.speed_min), limits.speed_max)
     return speed, turn, active, eta
 
 
@@ -125,88 +123,77 @@ class SupervisorState:
     eta: float = 0.0
 
 
-@dataclass(frozen=True)
-class PathTracker:
-    """A path (kind name, parameter vector, polyline) and follower gains (see laws.tracking)."""
-
-    kind: str
-    params: np.ndarray
-    follower: np.ndarray
-    waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-
-
-@dataclass(frozen=True)
-class Limits:
-    """Actuator limits: speed range (m/s) and turn-rate bound (rad/s)."""
-
-    speed_min: float
-    speed_max: float
-    turn_rate_limit: float
-
-
-@dataclass(frozen=True)
-class TriggerSpec:
-    """Trigger kind (``range`` or ``range_ahead``) and radii (m)."""
-
-    kind: str
-    detection_radius: float
-    release_radius: float
-
-
 class Supervisor:
-    """The DESIGN.md supervisor: ``step(own_pose, measurement, t, state) -> (Command, state)``."""
+    """The supervisor: ``step(own_pose, measurement, t, state) -> (Command, state)``.
+
+    Built from parameter records (or from a scenario with :meth:`from_scenario`);
+    it keeps them private and calls the same functions as the compiled engine.
+    """
 
     def __init__(
         self,
-        tracker: PathTracker,
-        avoidance_gain: float,
-        trigger: TriggerSpec,
+        path: PathParams,
+        follower: FollowerGains,
+        law: LosLaw,
+        trigger: Trigger,
         limits: Limits,
-        cruise_speed: float,
         dt: float,
+        waypoints: np.ndarray | None = None,
     ):
-        if len(tracker.follower) != N_FOLLOWER_PARAMS:
-            raise ValueError(f"tracker.follower: expected {N_FOLLOWER_PARAMS} gains")
-        self.path_kind = PATH_KINDS[tracker.kind]
-        self.path_params = np.asarray(tracker.params, dtype=float)
-        self.fp = np.asarray(tracker.follower, dtype=float)
-        wp = np.asarray(tracker.waypoints, dtype=float).reshape(-1, 2)
-        self.wx, self.wy, self.n_points = wp[:, 0].copy(), wp[:, 1].copy(), len(wp)
-        self.dt = dt
-        cp = np.zeros(N_CONTROL_PARAMS)
-        cp[C_GAIN] = avoidance_gain
-        cp[C_TRIGGER] = TRIGGER_KINDS[trigger.kind]
-        cp[C_DETECTION] = trigger.detection_radius
-        cp[C_RELEASE] = trigger.release_radius
-        cp[C_TURN_LIMIT] = limits.turn_rate_limit
-        cp[C_SPEED_MIN] = limits.speed_min
-        cp[C_SPEED_MAX] = limits.speed_max
-        cp[C_CRUISE] = cruise_speed
-        self.cp = cp
+        self._path = PathParams(*path)
+        self._follower = FollowerGains(*follower)
+        self._law = LosLaw(*law)
+        self._trigger = Trigger(*trigger)
+        self._limits = Limits(*limits)
+        wp = np.zeros((0, 2)) if waypoints is None else np.asarray(waypoints, float)
+        wp = wp.reshape(-1, 2)
+        self._wx, self._wy, self._n_points = wp[:, 0].copy(), wp[:, 1].copy(), len(wp)
+        self.dt = float(dt)
+
+    @classmethod
+    def from_scenario(cls, scenario) -> Supervisor:
+        """The supervisor of a scenario's robot, path, follower and avoidance settings."""
+        from losavoid.laws import scenario_records as rec
+
+        return cls(
+            rec.path_params(scenario),
+            rec.follower_gains(scenario),
+            rec.los_law(scenario),
+            rec.trigger(scenario),
+            rec.limits(scenario),
+            scenario.dt,
+            rec.waypoints(scenario),
+        )
 
     def step(
         self, own_pose: Pose, measurement: Measurement, t: float, state: SupervisorState
     ) -> tuple[Command, SupervisorState]:
         """Commands for one control period of ``dt`` seconds at time ``t`` (s)."""
         speed_tr, turn_tr, ia, ic, _deviation = track_path(
-            self.path_kind,
-            self.path_params,
-            self.wx,
-            self.wy,
-            self.n_points,
+            self._path,
+            self._wx,
+            self._wy,
+            self._n_points,
             own_pose.x,
             own_pose.y,
             own_pose.heading,
             t,
             state.int_along,
             state.int_cross,
-            self.cp,
-            self.fp,
+            self._follower,
+            self._limits,
             self.dt,
             state.active,
         )
         speed, turn, active, eta = supervisor_step(
-            speed_tr, turn_tr, measurement.range, measurement.bearing, state.active, self.cp
+            speed_tr,
+            turn_tr,
+            measurement.range,
+            measurement.bearing,
+            state.active,
+            self._law,
+            self._trigger,
+            self._limits,
         )
         return (
             Command(float(speed), float(turn)),

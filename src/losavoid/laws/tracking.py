@@ -7,26 +7,30 @@ anti-windup: they integrate only while their output is not saturated, and are
 frozen while ``freeze`` is true (the supervisor freezes them during avoidance,
 so a detour does not wind them up).
 
-Gains are in a parameter vector (indices below); all inputs are floats or
+Gains are a :class:`FollowerGains` record; all other inputs are floats or
 arrays that broadcast together.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
 
 from losavoid.geometry import wrap_angle
 
-# follower parameter vector layout
-F_SPEED_P = 0  # 1/s: speed per metre of along-track error
-F_SPEED_I = 1  # 1/s^2
-F_HEADING_P = 2  # 1/s: turn rate per radian of heading error
-F_LOOKAHEAD = 3  # m: look-ahead distance of the heading reference
-F_CROSS_I = 4  # 1/(m s^2): turn rate per metre-second of cross-track error
-F_TURN_LIMIT = 5  # rad/s: bound b on the tracking turn rate, |psi_tr'| <= b
-F_INT_LIMIT = 6  # clamp on both integrators (m s)
-N_FOLLOWER_PARAMS = 7
+
+class FollowerGains(NamedTuple):
+    """Path-follower gains (read by :func:`path_follower`)."""
+
+    speed_p: float  # 1/s: speed per metre of along-track error
+    speed_i: float  # 1/s^2
+    heading_p: float  # 1/s: turn rate per radian of heading error
+    lookahead: float  # m: look-ahead distance of the heading reference
+    cross_i: float  # 1/(m s^2): turn rate per metre-second of cross-track error
+    turn_rate_limit: float  # rad/s: bound b on the tracking turn rate, |psi_tr'| <= b
+    integrator_limit: float  # clamp on both integrators (m s)
 
 
 @register_jitable
@@ -39,7 +43,7 @@ def path_follower(
     heading,
     int_along,
     int_cross,
-    fp,
+    gains,
     speed_min,
     speed_max,
     dt,
@@ -50,14 +54,14 @@ def path_follower(
     Returns ``(speed m/s, turn_rate rad/s, int_along, int_cross)`` with the
     integrators advanced by ``dt`` seconds (unless frozen or saturated).
     """
-    speed_raw = ff_speed + fp[F_SPEED_P] * e_along + fp[F_SPEED_I] * int_along
+    speed_raw = ff_speed + gains.speed_p * e_along + gains.speed_i * int_along
     speed = np.minimum(np.maximum(speed_raw, speed_min), speed_max)
-    heading_ref = path_heading - np.arctan(e_cross / fp[F_LOOKAHEAD])
+    heading_ref = path_heading - np.arctan(e_cross / gains.lookahead)
     e_heading = wrap_angle(heading_ref - heading)
-    b = fp[F_TURN_LIMIT]
-    turn_raw = speed * curvature + fp[F_HEADING_P] * e_heading - fp[F_CROSS_I] * int_cross
+    b = gains.turn_rate_limit
+    turn_raw = speed * curvature + gains.heading_p * e_heading - gains.cross_i * int_cross
     turn = np.minimum(np.maximum(turn_raw, -b), b)
-    lim = fp[F_INT_LIMIT]
+    lim = gains.integrator_limit
     run = 1.0 - freeze
     new_along = int_along + e_along * dt * run * (speed_raw == speed)
     new_cross = int_cross + e_cross * dt * run * (turn_raw == turn)

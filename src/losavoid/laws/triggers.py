@@ -14,6 +14,8 @@ Missing measurements are ``d = inf`` and never trigger.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba.extending import register_jitable
 
@@ -22,6 +24,14 @@ from losavoid.geometry import HALF_PI
 TRIGGER_RANGE = 0
 TRIGGER_RANGE_AHEAD = 1
 TRIGGER_KINDS = {"range": TRIGGER_RANGE, "range_ahead": TRIGGER_RANGE_AHEAD}
+
+
+class Trigger(NamedTuple):
+    """Trigger parameters (read by :func:`trigger_on`)."""
+
+    kind: int  # TRIGGER_RANGE or TRIGGER_RANGE_AHEAD
+    detection_radius: float  # R, m
+    release_radius: float  # m, >= R (= R: no hysteresis)
 
 
 @register_jitable
@@ -36,3 +46,11 @@ def avoidance_trigger(kind, d, bearing, active_prev, detection_radius, release_r
     in_range = range_trigger(d, active_prev, detection_radius, release_radius)
     ahead = (np.abs(bearing) < HALF_PI) | (kind == TRIGGER_RANGE)
     return in_range & ahead
+
+
+@register_jitable
+def trigger_on(trigger, d, bearing, active_prev):
+    """:func:`avoidance_trigger` with its parameters from a :class:`Trigger` record."""
+    return avoidance_trigger(
+        trigger.kind, d, bearing, active_prev, trigger.detection_radius, trigger.release_radius
+    )

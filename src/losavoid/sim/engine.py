@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -29,35 +30,27 @@ import pandas as pd
 
 import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.geometry import eta_from_los, los_angle, wrap_angle
-from losavoid.laws.supervisor import (
-    C_CRUISE,
-    C_DETECTION,
-    C_RELEASE,
-    Limits,
-    PathTracker,
-    Supervisor,
-    TriggerSpec,
-    supervisor_step,
-    track_path,
-)
-from losavoid.laws.tracking import (
-    F_CROSS_I,
-    F_HEADING_P,
-    F_INT_LIMIT,
-    F_LOOKAHEAD,
-    F_SPEED_I,
-    F_SPEED_P,
-    F_TURN_LIMIT,
-    N_FOLLOWER_PARAMS,
-)
-from losavoid.paths import N_PATH_PARAMS, PATH_KINDS, PATH_NONE
+from losavoid.laws import scenario_records
+from losavoid.laws.avoidance import LosLaw
+from losavoid.laws.supervisor import Limits, supervisor_step, track_path
+from losavoid.laws.tracking import FollowerGains
+from losavoid.laws.triggers import Trigger
+from losavoid.paths import PATH_NONE, PathParams
+from losavoid.records import load, record_array, record_dtype, store
 from losavoid.scenario import Scenario
-from losavoid.sim.metrics import N_ACC, finish_metrics, init_metrics, update_metrics
+from losavoid.sim.metrics import (
+    Accumulators,
+    MetricParams,
+    finish_metrics,
+    init_metrics,
+    update_metrics,
+)
 from losavoid.sim.models import (
     OBST_INTERCEPT,
     OBST_PURSUIT,
     OBST_SCHEDULE,
     OBSTACLE_KINDS,
+    Actuator,
     actual_commands,
     intercept_velocity,
     pursuit_velocity,
@@ -66,7 +59,80 @@ from losavoid.sim.models import (
     waypoints_to_schedule,
 )
 from losavoid.sim.noise import normal_pair, trial_keys, uniform
-from losavoid.sim.sensors import measured_bearing, range_to_surface
+from losavoid.sim.sensors import SensorParams, measured_bearing, range_to_surface
+
+
+class RobotStart(NamedTuple):
+    """A trial's start pose (read by the kernel): x, y (m), heading (rad)."""
+
+    x: float
+    y: float
+    heading: float
+
+
+class RunParams(NamedTuple):
+    """A trial's time grid (read by the kernel): step ``dt`` (s) and number of steps."""
+
+    dt: float
+    steps: int
+
+
+class TrialRecords(NamedTuple):
+    """The kernel's per-trial parameters: one (B,) structured array per record."""
+
+    robot: np.ndarray  # RobotStart
+    law: np.ndarray  # laws.avoidance.LosLaw
+    trigger: np.ndarray  # laws.triggers.Trigger
+    limits: np.ndarray  # laws.supervisor.Limits
+    follower: np.ndarray  # laws.tracking.FollowerGains
+    path: np.ndarray  # paths.PathParams
+    actuator: np.ndarray  # sim.models.Actuator
+    sensor: np.ndarray  # sim.sensors.SensorParams
+    run: np.ndarray  # RunParams
+    metric: np.ndarray  # sim.metrics.MetricParams
+
+
+class Polylines(NamedTuple):
+    """Path polylines, padded: x, y [B, S] (m) and the number of points [B]."""
+
+    wx: np.ndarray
+    wy: np.ndarray
+    n_points: np.ndarray
+
+
+class Obstacles(NamedTuple):
+    """Obstacles, padded to M per trial (and K schedule segments), struct of arrays."""
+
+    n_obs: np.ndarray  # [B] int64
+    start: np.ndarray  # [B, M, 2] (m)
+    radius: np.ndarray  # [B, M] (m)
+    kind: np.ndarray  # [B, M] int64 models.OBST_* code
+    velocity: np.ndarray  # [B, M, 2] constant velocity (m/s)
+    speed: np.ndarray  # [B, M] pursuit/intercept speed (m/s)
+    sched_t: np.ndarray  # [B, M, K] schedule segment start times (s)
+    sched_v: np.ndarray  # [B, M, K, 2] schedule velocities (m/s)
+    n_sched: np.ndarray  # [B, M] int64
+
+
+RECORDS = {
+    f: cls
+    for f, cls in zip(
+        TrialRecords._fields,
+        (
+            RobotStart,
+            LosLaw,
+            Trigger,
+            Limits,
+            FollowerGains,
+            PathParams,
+            Actuator,
+            SensorParams,
+            RunParams,
+            MetricParams,
+        ),
+        strict=True,
+    )
+}
 
 # recorded trajectory columns (then obstacle j's x, y for every j)
 TRAJ_COLUMNS = (
@@ -93,21 +159,25 @@ N_TRAJ = len(TRAJ_COLUMNS)
 class Batch:
     """B scenarios as arrays (struct of arrays). Shapes in brackets; SI units.
 
-    Every array may be edited in place before ``simulate_batch`` (a sweep sets
-    one parameter across trials that way).
+    The parameters are one (B,) structured array per record (``RECORDS``:
+    ``batch.law["gain"]`` is every trial's gain k); obstacles and polylines
+    are padded arrays. Every array may be edited in place before
+    ``simulate_batch`` (a sweep sets its parameters column by column that way).
     """
 
-    robot0: np.ndarray  # [B, 3] x, y (m), heading (rad)
-    cp: np.ndarray  # [B, N_CONTROL_PARAMS] laws.supervisor layout
-    fp: np.ndarray  # [B, N_FOLLOWER_PARAMS] laws.tracking layout
-    path_kind: np.ndarray  # [B] int64 paths.PATH_* code
-    path_params: np.ndarray  # [B, N_PATH_PARAMS]
+    robot: np.ndarray  # [B] RobotStart
+    law: np.ndarray  # [B] LosLaw
+    trigger: np.ndarray  # [B] Trigger
+    limits: np.ndarray  # [B] Limits
+    follower: np.ndarray  # [B] FollowerGains
+    path: np.ndarray  # [B] PathParams
+    actuator: np.ndarray  # [B] Actuator
+    sensor: np.ndarray  # [B] SensorParams
+    run: np.ndarray  # [B] RunParams
+    metric: np.ndarray  # [B] MetricParams
     wx: np.ndarray  # [B, S] path polyline x (m), padded
     wy: np.ndarray  # [B, S]
     n_wp: np.ndarray  # [B] int64
-    speed_error: np.ndarray  # [B] dv bound (m/s)
-    turn_error: np.ndarray  # [B] dpsi bound (rad/s)
-    bias: np.ndarray  # [B] bool: tracking error is a constant bias, not random
     n_obs: np.ndarray  # [B] int64
     obs0: np.ndarray  # [B, M, 2] obstacle start (m)
     obs_radius: np.ndarray  # [B, M] (m)
@@ -117,18 +187,26 @@ class Batch:
     sched_t: np.ndarray  # [B, M, K] schedule segment start times (s)
     sched_v: np.ndarray  # [B, M, K, 2] schedule velocities (m/s)
     n_sched: np.ndarray  # [B, M] int64
-    noise: np.ndarray  # [B] bearing noise std (rad)
-    delay_steps: np.ndarray  # [B] int64 sensor delay in steps
-    dt: np.ndarray  # [B] step (s)
-    steps: np.ndarray  # [B] int64 number of steps
-    safety: np.ndarray  # [B] safety distance dsf (m)
-    tolerance: np.ndarray  # [B] rejoin tolerance (m)
     names: list[str] = field(default_factory=list)
 
     @property
     def size(self) -> int:
         """Number of trials B."""
-        return len(self.dt)
+        return len(self.run)
+
+    @property
+    def dt(self) -> np.ndarray:
+        """Every trial's step (s), a view of ``run["dt"]``."""
+        return self.run["dt"]
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Every trial's number of steps, a view of ``run["steps"]``."""
+        return self.run["steps"]
+
+    def records(self) -> TrialRecords:
+        """The kernel's per-trial records (views, not copies)."""
+        return TrialRecords(*(getattr(self, f) for f in TrialRecords._fields))
 
     @classmethod
     def from_scenarios(cls, scenarios: Sequence[Scenario]) -> Batch:
@@ -147,9 +225,6 @@ class Batch:
             for s in scenarios
         ]
         n_s = max(1, max(len(p) for p in polys))
-        sups = _supervisors(scenarios)  # the runtime's parameter vectors
-        robots = [s.robot for s in scenarios]
-        errors = [r.tracking_error for r in robots]
 
         def column(values, dtype=float) -> np.ndarray:
             return np.array(values, dtype=dtype).reshape(b)
@@ -158,25 +233,12 @@ class Batch:
         for i, poly in enumerate(polys):
             wx[i, : len(poly)], wy[i, : len(poly)] = poly[:, 0], poly[:, 1]
         return cls(
-            robot0=np.array([(r.start.x, r.start.y, r.start.heading) for r in robots], float),
-            cp=np.stack([u.cp for u in sups]),
-            fp=np.stack([u.fp for u in sups]),
-            path_kind=column([PATH_KINDS[s.path.kind] for s in scenarios], np.int64),
-            path_params=np.stack([u.path_params for u in sups]),
+            **_record_arrays(scenarios),
             wx=wx,
             wy=wy,
             n_wp=column([len(p) for p in polys], np.int64),
-            speed_error=column([e.speed for e in errors]),
-            turn_error=column([e.turn_rate for e in errors]),
-            bias=column([e.kind == "bias" for e in errors], bool),
             n_obs=column([len(s.obstacles) for s in scenarios], np.int64),
             **_obstacle_arrays(scenarios, m),
-            noise=column([s.sensor.bearing_noise for s in scenarios]),
-            delay_steps=column([int(round(s.sensor.delay / s.dt)) for s in scenarios], np.int64),
-            dt=column([s.dt for s in scenarios]),
-            steps=column([s.steps for s in scenarios], np.int64),
-            safety=column([s.safety_distance for s in scenarios]),
-            tolerance=column([s.rejoin_tolerance for s in scenarios]),
             names=[s.name for s in scenarios],
         )
 
@@ -205,23 +267,53 @@ class Batch:
         return Batch(**kw)
 
 
-def _supervisors(scenarios: Sequence[Scenario]) -> list[Supervisor]:
-    """``supervisor_for`` of every scenario, each distinct combination packed once.
+def _supervisor_records(s: Scenario) -> tuple:
+    """The supervisor's records of a scenario (``laws.scenario_records``), in ``RECORDS`` order."""
+    r = scenario_records
+    return (r.los_law(s), r.trigger(s), r.limits(s), r.follower_gains(s), r.path_params(s))
+
+
+def _record_arrays(scenarios: Sequence[Scenario]) -> dict[str, np.ndarray]:
+    """The ``Batch`` record fields, one structured array per record.
 
     Trials built from one base (a sweep's) share their path, follower and robot
-    objects; the avoidance settings are compared by value (a sweep's gain axis
-    makes a new object per trial).
+    objects; the supervisor's records of each distinct combination are made
+    once (the avoidance settings compared by value: a sweep's gain axis makes a
+    new object per trial).
     """
-    packed: dict[tuple, Supervisor] = {}
-    out = []
+    packed: dict[tuple, tuple] = {}
+    sup = []
     for s in scenarios:
         a = s.avoidance
-        key = (id(s.path), id(s.follower), id(s.robot), s.dt)
+        key = (id(s.path), id(s.follower), id(s.robot))
         key += (a.gain, a.trigger, a.detection_radius, a.release_radius)
         if key not in packed:
-            packed[key] = supervisor_for(s)
-        out.append(packed[key])
-    return out
+            packed[key] = _supervisor_records(s)
+        sup.append(packed[key])
+    law, trig, lim, fol, path = zip(*sup, strict=True)
+    robots = [s.robot for s in scenarios]
+    errors = [r.tracking_error for r in robots]
+    return {
+        "robot": record_array(
+            RobotStart, [(r.start.x, r.start.y, r.start.heading) for r in robots]
+        ),
+        "law": record_array(LosLaw, law),
+        "trigger": record_array(Trigger, trig),
+        "limits": record_array(Limits, lim),
+        "follower": record_array(FollowerGains, fol),
+        "path": record_array(PathParams, path),
+        "actuator": record_array(
+            Actuator, [(e.speed, e.turn_rate, e.kind == "bias") for e in errors]
+        ),
+        "sensor": record_array(
+            SensorParams,
+            [(s.sensor.bearing_noise, int(round(s.sensor.delay / s.dt))) for s in scenarios],
+        ),
+        "run": record_array(RunParams, [(s.dt, s.steps) for s in scenarios]),
+        "metric": record_array(
+            MetricParams, [(s.safety_distance, s.rejoin_tolerance) for s in scenarios]
+        ),
+    }
 
 
 def _obstacle_arrays(scenarios: Sequence[Scenario], m: int) -> dict[str, np.ndarray]:
@@ -265,107 +357,35 @@ def _obstacle_schedule(o) -> tuple[list[float], list[tuple[float, float]]]:
     return [0.0], [(0.0, 0.0)]
 
 
-def follower_parameters(s: Scenario) -> np.ndarray:
-    """The follower gain vector (``laws.tracking`` layout) of a scenario."""
-    f, fp = s.follower, np.zeros(N_FOLLOWER_PARAMS)
-    fp[F_SPEED_P], fp[F_SPEED_I], fp[F_HEADING_P] = f.speed_p, f.speed_i, f.heading_p
-    fp[F_LOOKAHEAD], fp[F_CROSS_I], fp[F_INT_LIMIT] = f.lookahead, f.cross_i, f.integrator_limit
-    limit = f.turn_rate_limit if f.turn_rate_limit is not None else s.robot.turn_rate_limit
-    fp[F_TURN_LIMIT] = limit
-    return fp
-
-
-def supervisor_for(s: Scenario) -> Supervisor:
-    """The runtime ``Supervisor`` of a scenario's robot, path, follower and avoidance."""
-    a, r = s.avoidance, s.robot
-    release = a.release_radius if a.release_radius is not None else a.detection_radius
-    waypoints = np.asarray(s.path.points, float) if s.path.kind == "waypoints" else None
-    tracker = PathTracker(
-        s.path.kind,
-        path_parameters(s),
-        follower_parameters(s),
-        *([] if waypoints is None else [waypoints]),
-    )
-    return Supervisor(
-        tracker,
-        a.gain,
-        TriggerSpec(a.trigger, a.detection_radius, release),
-        Limits(*r.speed_limits, r.turn_rate_limit),
-        r.speed,
-        s.dt,
-    )
-
-
-def path_parameters(s: Scenario) -> np.ndarray:
-    """The path parameter vector (paths.py layout) for a scenario's path and robot start."""
-    p, r = s.path, s.robot.start
-    v = np.zeros(N_PATH_PARAMS)
-    if p.kind == "line":
-        v[:3] = (p.start.x, p.start.y, p.heading)
-        v[3] = (r.x - p.start.x) * np.cos(p.heading) + (r.y - p.start.y) * np.sin(p.heading)
-    elif p.kind == "circle":
-        direction = 1.0 if p.direction == "ccw" else -1.0
-        v[:5] = (
-            p.center.x,
-            p.center.y,
-            p.radius,
-            direction,
-            np.arctan2(r.y - p.center.y, r.x - p.center.x),
-        )
-    elif p.kind == "waypoints":
-        pts = np.asarray(p.points, float)
-        seg = np.hypot(*np.diff(pts, axis=0).T)
-        v[0], v[1] = 0.0, seg.sum()
-    return v
-
-
 @numba.njit(
     parallel=True,
     cache=True,
     error_model="numpy",
     fastmath={"nsz", "arcp", "contract", "afn", "reassoc"},
 )
-def _kernel(
-    robot0,
-    cp,
-    fp,
-    path_kind,
-    path_params,
-    wx,
-    wy,
-    n_wp,
-    speed_error,
-    turn_error,
-    bias,
-    n_obs,
-    obs0,
-    obs_radius,
-    obs_kind,
-    obs_vel,
-    obs_speed,
-    sched_t,
-    sched_v,
-    n_sched,
-    noise,
-    delay_steps,
-    dt_all,
-    steps_all,
-    tolerance_all,
-    keys,
-    acc_out,
-    rec_index,
-    traj,
-):
-    n_trials = robot0.shape[0]
+def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
+    """Run every trial; ``trials`` a TrialRecords, ``acc_out`` (B,) Accumulators rows."""
+    n_trials = trials.run.shape[0]
+    obs0, obs_speed = obstacles.start, obstacles.speed
+    sched_t, sched_v, n_sched = obstacles.sched_t, obstacles.sched_v, obstacles.n_sched
     m_max = obs0.shape[1]
     for i in numba.prange(n_trials):
-        dt = dt_all[i]
-        steps = steps_all[i]
-        tol = tolerance_all[i]
+        # this trial's records, loaded once into registers (read by field name below)
+        run = load(RunParams, trials.run, i)
+        sensor = load(SensorParams, trials.sensor, i)
+        act = load(Actuator, trials.actuator, i)
+        start = load(RobotStart, trials.robot, i)
+        law = load(LosLaw, trials.law, i)
+        trigger = load(Trigger, trials.trigger, i)
+        limits = load(Limits, trials.limits, i)
+        gains = load(FollowerGains, trials.follower, i)
+        path = load(PathParams, trials.path, i)
+        tol = load(MetricParams, trials.metric, i).rejoin_tolerance
+        dt, steps = run.dt, run.steps
         key = keys[i]
-        sigma = noise[i]
-        n_o = n_obs[i]
-        ring = delay_steps[i] + 1
+        sigma = sensor.bearing_noise
+        n_o = obstacles.n_obs[i]
+        ring = sensor.delay_steps + 1
         # delay line of readings: range to surface, and the geometry to take a bearing from
         rb_range = np.full((m_max, ring), np.inf)
         rb_dx = np.zeros((m_max, ring))
@@ -375,26 +395,18 @@ def _kernel(
         ox = obs0[i, :, 0].copy()
         oy = obs0[i, :, 1].copy()
         # this trial's constants in locals, read once (not reloaded from the batch every step)
-        o_radius = obs_radius[i].copy()
-        o_kind = obs_kind[i].copy()
-        o_vx = obs_vel[i, :, 0].copy()
-        o_vy = obs_vel[i, :, 1].copy()
-        biased, dv, dw = bias[i], speed_error[i], turn_error[i]
-        x, y, heading = robot0[i, 0], robot0[i, 1], robot0[i, 2]
+        o_radius = obstacles.radius[i].copy()
+        o_kind = obstacles.kind[i].copy()
+        o_vx = obstacles.velocity[i, :, 0].copy()
+        o_vy = obstacles.velocity[i, :, 1].copy()
+        biased, dv, dw = act.bias, act.speed_error, act.turn_error
+        x, y, heading = start.x, start.y, start.heading
         cos_h, sin_h = np.cos(heading), np.sin(heading)
-        # parameter vectors as tuples: no array views (and their reference counts) per step
-        cpi = (cp[i, 0], cp[i, 1], cp[i, 2], cp[i, 3], cp[i, 4], cp[i, 5], cp[i, 6], cp[i, 7])
-        fpi = (fp[i, 0], fp[i, 1], fp[i, 2], fp[i, 3], fp[i, 4], fp[i, 5], fp[i, 6])
-        ppi = (
-            path_params[i, 0],
-            path_params[i, 1],
-            path_params[i, 2],
-            path_params[i, 3],
-            path_params[i, 4],
-        )
-        pk = path_kind[i]
-        wxi, wyi, nwp = wx[i], wy[i], n_wp[i]  # polyline views made once, not every step
-        reach = max(cpi[C_DETECTION], cpi[C_RELEASE])  # beyond it the trigger cannot fire
+        pk = path.kind
+        # polyline views made once, not every step
+        wxi, wyi, nwp = polylines.wx[i], polylines.wy[i], polylines.n_points[i]
+        # beyond reach the trigger cannot fire
+        reach = max(trigger.detection_radius, trigger.release_radius)
         active = False
         int_along = 0.0
         int_cross = 0.0
@@ -452,11 +464,10 @@ def _kernel(
             # track_path's first branch, taken here without the call: a call that takes
             # the polyline arrays costs their reference counting at every step.
             if pk == PATH_NONE:
-                speed_tr, turn_tr, deviation = cpi[C_CRUISE], 0.0, 0.0
+                speed_tr, turn_tr, deviation = path.cruise, 0.0, 0.0
             else:
                 speed_tr, turn_tr, int_along, int_cross, deviation = track_path(
-                    pk,
-                    ppi,
+                    path,
                     wxi,
                     wyi,
                     nwp,
@@ -466,8 +477,8 @@ def _kernel(
                     t,
                     int_along,
                     int_cross,
-                    cpi,
-                    fpi,
+                    gains,
+                    limits,
                     dt,
                     active,
                 )
@@ -476,11 +487,11 @@ def _kernel(
             # the command waits on a predicted branch instead of on the range's square root.
             if meas_range > reach:
                 speed, turn, active, _eta = supervisor_step(
-                    speed_tr, turn_tr, np.inf, 0.0, False, cpi
+                    speed_tr, turn_tr, np.inf, 0.0, False, law, trigger, limits
                 )
             else:
                 speed, turn, active, _eta = supervisor_step(
-                    speed_tr, turn_tr, meas_range, meas_bearing, active, cpi
+                    speed_tr, turn_tr, meas_range, meas_bearing, active, law, trigger, limits
                 )
             acc = update_metrics(acc, t, sep_min, active, deviation, dt, tol)
             if traj is not None and rec >= 0:  # compiled out when nothing is recorded
@@ -494,8 +505,7 @@ def _kernel(
                     row[N_TRAJ + 2 * j] = ox[j]
                     row[N_TRAJ + 2 * j + 1] = oy[j]
             if k == steps:
-                for a in range(N_ACC):
-                    acc_out[i, a] = acc[a]
+                store(acc_out, i, acc)
                 break
             # actuators: bounded tracking errors
             if biased:
@@ -590,19 +600,9 @@ def simulate_batch(
     n_rows = int(batch.steps[rec].max()) + 1 if len(rec) else 1
     # no recording: traj is None, and the kernel is compiled without the recording code
     traj = np.zeros((len(rec), n_rows, N_TRAJ + 2 * m)) if len(rec) else None
-    acc = np.empty((b, N_ACC))
-    _kernel(
-        batch.robot0,
-        batch.cp,
-        batch.fp,
-        batch.path_kind,
-        batch.path_params,
-        batch.wx,
-        batch.wy,
-        batch.n_wp,
-        batch.speed_error,
-        batch.turn_error,
-        batch.bias,
+    acc = np.empty(b, record_dtype(Accumulators))
+    polylines = Polylines(batch.wx, batch.wy, batch.n_wp)
+    obstacles = Obstacles(
         batch.n_obs,
         batch.obs0,
         batch.obs_radius,
@@ -612,17 +612,10 @@ def simulate_batch(
         batch.sched_t,
         batch.sched_v,
         batch.n_sched,
-        batch.noise,
-        batch.delay_steps,
-        batch.dt,
-        batch.steps,
-        batch.tolerance,
-        keys,
-        acc,
-        rec_index,
-        traj,
     )
-    metrics = finish_metrics(acc, batch.safety, batch.dt, batch.tolerance)
+    _kernel(batch.records(), polylines, obstacles, keys, acc, rec_index, traj)
+    metric = batch.metric
+    metrics = finish_metrics(acc, metric["safety_distance"], batch.dt, metric["rejoin_tolerance"])
     if traj is None:
         traj = np.zeros((0, n_rows, N_TRAJ + 2 * m))
     return SimResult(batch=batch, metrics=metrics, recorded=rec, traj=traj)

@@ -1,6 +1,6 @@
 """Streaming run metrics: running minima and sums, no trajectory needed.
 
-The engine keeps one accumulator tuple per trial (layout below) and calls
+The engine keeps one :class:`Accumulators` record per trial and calls
 ``update_metrics`` every step; ``finish_metrics`` turns accumulators into the
 reported metrics (all SI):
 
@@ -19,34 +19,48 @@ reported metrics (all SI):
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba.extending import register_jitable
 
-# accumulator tuple layout (times use -1 for "never")
-A_MIN = 0  # running minimum separation (m)
-A_T_MIN = 1  # its time (s)
-A_AVOID = 2  # time with avoidance on (s)
-A_MAX_DEV = 3  # largest path deviation (m)
-A_DETECT = 4  # first time avoidance was on (s)
-A_RELEASE = 5  # last time avoidance went off (s)
-A_OUTSIDE = 6  # last time the deviation exceeded the tolerance (s)
-A_FINAL_DEV = 7  # latest deviation (m)
-A_ACTIVE = 8  # latest avoidance state (0/1)
-N_ACC = 9
+
+class MetricParams(NamedTuple):
+    """What the metrics are measured against (read with the accumulators by the engine)."""
+
+    safety_distance: float  # dsf (m): collided when the minimum separation is below it
+    rejoin_tolerance: float  # m: back on the path when within this
+
+
+class Accumulators(NamedTuple):
+    """One trial's running metrics (times use -1 for "never"); updated by :func:`update_metrics`.
+
+    A tuple, not an array in memory, so the compiled kernel keeps it in registers;
+    a batch stores one row per trial in a structured array of this record.
+    """
+
+    min_separation: float  # running minimum separation (m)
+    time_of_min: float  # its time (s)
+    avoidance_time: float  # time with avoidance on (s)
+    max_deviation: float  # largest path deviation (m)
+    detection_time: float  # first time avoidance was on (s)
+    release_time: float  # last time avoidance went off (s)
+    outside_time: float  # last time the deviation exceeded the tolerance (s)
+    final_deviation: float  # latest deviation (m)
+    active: float  # latest avoidance state (0/1)
 
 
 @register_jitable
 def init_metrics():
-    """Fresh accumulators (a tuple, layout ``A_*``)."""
-    return (np.inf, 0.0, 0.0, 0.0, -1.0, -1.0, -1.0, 0.0, 0.0)
+    """Fresh :class:`Accumulators`."""
+    return Accumulators(np.inf, 0.0, 0.0, 0.0, -1.0, -1.0, -1.0, 0.0, 0.0)
 
 
 @register_jitable
 def update_metrics(acc, t, separation, active, deviation, dt, tolerance):
-    """Fold one step at time t (s) into the accumulators; returns the new tuple.
+    """Fold one step at time t (s) into the accumulators; returns the new record.
 
-    Scalar arguments (one trial's step). A tuple, not an array in memory, so the
-    compiled kernel keeps it in registers; the branches are on values that
+    Scalar arguments (one trial's step). The branches are on values that
     rarely change, so a step costs a few well-predicted compares.
     """
     m_min, t_min, avoid, max_dev, detect, release, outside, _final, was_active = acc
@@ -62,7 +76,7 @@ def update_metrics(acc, t, separation, active, deviation, dt, tolerance):
         max_dev = deviation
     if deviation > tolerance:
         outside = t
-    return (
+    return Accumulators(
         m_min,
         t_min,
         avoid,
@@ -76,20 +90,20 @@ def update_metrics(acc, t, separation, active, deviation, dt, tolerance):
 
 
 def finish_metrics(acc: np.ndarray, safety_distance, dt, tolerance) -> dict[str, np.ndarray]:
-    """Metrics (dict of (B,) arrays) from accumulators stored as rows of shape (B, N_ACC)."""
-    detect = np.where(acc[:, A_DETECT] < 0, np.nan, acc[:, A_DETECT])
-    release = acc[:, A_RELEASE]
-    final_ok = (acc[:, A_FINAL_DEV] <= tolerance) & (acc[:, A_ACTIVE] < 0.5)
-    rejoin = np.maximum(acc[:, A_OUTSIDE] + dt - release, 0.0)
+    """Metrics (dict of (B,) arrays) from a (B,) structured array of :class:`Accumulators`."""
+    detect = np.where(acc["detection_time"] < 0, np.nan, acc["detection_time"])
+    release = acc["release_time"]
+    final_ok = (acc["final_deviation"] <= tolerance) & (acc["active"] < 0.5)
+    rejoin = np.maximum(acc["outside_time"] + dt - release, 0.0)
     rejoin = np.where(np.isnan(detect), 0.0, rejoin)
     rejoin = np.where(final_ok, rejoin, np.nan)
     return {
-        "min_distance": acc[:, A_MIN].copy(),
-        "time_of_min_distance": acc[:, A_T_MIN].copy(),
-        "collided": acc[:, A_MIN] < safety_distance,
-        "avoidance_time": acc[:, A_AVOID].copy(),
+        "min_distance": acc["min_separation"].copy(),
+        "time_of_min_distance": acc["time_of_min"].copy(),
+        "collided": acc["min_separation"] < safety_distance,
+        "avoidance_time": acc["avoidance_time"].copy(),
         "detection_time": detect,
-        "max_path_deviation": acc[:, A_MAX_DEV].copy(),
-        "final_path_deviation": acc[:, A_FINAL_DEV].copy(),
+        "max_path_deviation": acc["max_deviation"].copy(),
+        "final_path_deviation": acc["final_deviation"].copy(),
         "time_to_rejoin": rejoin,
     }

@@ -12,6 +12,8 @@ All functions are scalar/array arithmetic that numba compiles unchanged.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba.extending import overload, register_jitable
 
@@ -83,6 +85,14 @@ def unicycle_step(x, y, heading, cos_h, sin_h, speed, turn_rate, dt):
     chord = speed * dt * sinc
     cos_new, sin_new = rotate(cm, sm, ch, sh)  # heading + 2 h
     return x + chord * cm, y + chord * sm, heading + turn_rate * dt, cos_new, sin_new
+
+
+class Actuator(NamedTuple):
+    """Bounded actuator tracking errors (read with :func:`actual_commands` by the engine)."""
+
+    speed_error: float  # bound dv on |Vr - Vc| (m/s)
+    turn_error: float  # bound on |psi_r' - psi_c'| (rad/s)
+    bias: bool  # the error is exactly +bound every step, not a uniform draw
 
 
 @register_jitable

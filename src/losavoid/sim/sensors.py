@@ -13,10 +13,19 @@ counter-based noise (``sim.noise``) makes skipping a draw change nothing else.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba.extending import register_jitable
 
 from losavoid.geometry import bearing_from_los
+
+
+class SensorParams(NamedTuple):
+    """The bearing sensor of one trial (read by the engine around :func:`measured_bearing`)."""
+
+    bearing_noise: float  # std (rad)
+    delay_steps: int  # pure delay, in steps
 
 
 @register_jitable

@@ -22,9 +22,9 @@ import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from losavoid.paths import PATH_KINDS, path_polyline
+from losavoid.laws.scenario_records import path_params
+from losavoid.paths import path_polyline
 from losavoid.scenario import Scenario
-from losavoid.sim.engine import path_parameters
 
 ROBOT_COLOR = "tab:blue"
 OBSTACLE_COLOR = "tab:red"
@@ -47,17 +47,16 @@ def snapshot_times(traj: pd.DataFrame, scenario: Scenario) -> list[float]:
 
 
 def _path_points(scenario: Scenario, traj: pd.DataFrame) -> np.ndarray:
-    kind = PATH_KINDS[scenario.path.kind]
-    params = path_parameters(scenario)
+    params = path_params(scenario)
     pts = (
         np.asarray(scenario.path.points, float)
         if scenario.path.kind == "waypoints"
         else (np.zeros((0, 2)))
     )
     extent = float(np.hypot(traj["x"] - traj["x"].iloc[0], traj["y"] - traj["y"].iloc[0]).max())
-    extent = max(extent, 1.0) * 1.1 + params[3] if scenario.path.kind == "line" else extent
+    extent = max(extent, 1.0) * 1.1 + params.s0 if scenario.path.kind == "line" else extent
     return path_polyline(
-        kind, params, pts[:, 0] if len(pts) else pts, pts[:, 1] if len(pts) else pts, extent=extent
+        params, pts[:, 0] if len(pts) else pts, pts[:, 1] if len(pts) else pts, extent=extent
     )
 
 
