@@ -93,7 +93,7 @@ def test_drawn_parameters_and_seeds_depend_only_on_trial_index():
     some = np.array([17, 3, 9])
     cols, _ = trial_parameters(plan, some)
     want = [all_cols["obstacles.0.miss_distance"][i] for i in some]
-    assert cols["obstacles.0.miss_distance"] == want
+    assert list(cols["obstacles.0.miss_distance"]) == want
     # the draw is the first of default_rng(SeedSequence(root, spawn_key=(i,)))
     rng = np.random.default_rng(np.random.SeedSequence(TINY["seed"], spawn_key=(17,)))
     assert want[0] == rng.uniform(-0.4, 0.4)

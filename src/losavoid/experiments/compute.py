@@ -1,7 +1,10 @@
-"""One chunk of a sweep: its trials' scenarios, one batched engine call, one Arrow table.
+"""One chunk of a sweep: its trials' parameters, one batched engine call, one Arrow table.
 
 :func:`compute_chunk_full` is what every backend runs; a chunk's rows depend
-only on ``(plan, chunk)``.
+only on ``(plan, chunk)``. The batch is set up column by column
+(:mod:`losavoid.experiments.columns`) when every parameter allows it, else
+from one validated scenario per trial (grid points: one per point, tiled);
+both give the same arrays, bit for bit.
 """
 
 from __future__ import annotations
@@ -13,9 +16,10 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
+from losavoid.experiments.columns import BadTrialError, columnar_batch
 from losavoid.experiments.overrides import build_scenario
-from losavoid.experiments.sweep_spec import SweepSpecError
-from losavoid.experiments.trials import SweepPlan, trial_parameters, trial_seeding
+from losavoid.experiments.sweep_spec import SweepSpecError, _obstacle_derived, split_path
+from losavoid.experiments.trials import SweepPlan, trial_columns, trial_overrides, trial_seeding
 from losavoid.scenario import Scenario
 from losavoid.sim.engine import Batch, simulate_batch
 
@@ -46,6 +50,39 @@ def _base_scenario(plan: SweepPlan) -> Scenario:
     return _BASES[plan.digest]
 
 
+_COLUMNAR_BASES: dict[str, tuple | None] = {}
+
+
+def _columnar_bases(plan: SweepPlan) -> tuple | None:
+    """(base with ``fixed``, base with the plain ``fixed`` only, the derived ``fixed``), once.
+
+    None if either base does not validate (the per-trial way then reports it).
+    """
+    if plan.digest not in _COLUMNAR_BASES:
+        fixed = dict(plan.spec.fixed)
+        derived = {k: v for k, v in fixed.items() if _obstacle_derived(split_path(k))}
+        plain = {k: v for k, v in fixed.items() if k not in derived}
+        try:
+            bases = (build_scenario(plan.base, fixed), build_scenario(plan.base, plain), derived)
+        except SweepSpecError:
+            bases = None
+        _COLUMNAR_BASES[plan.digest] = bases
+    return _COLUMNAR_BASES[plan.digest]
+
+
+def _columnar(plan: SweepPlan, columns: dict, n: int, first: int) -> Batch | None:
+    """The chunk's batch set up column by column, or None where that does not apply."""
+    bases = _columnar_bases(plan)
+    if bases is None:
+        return None
+    try:
+        return columnar_batch(*bases, columns, n)
+    except BadTrialError as bad:  # that trial's own scenario names the field and value
+        (over,) = trial_overrides(plan, columns, [bad.index])
+        _trial_scenario(_base_scenario(plan), over, first + bad.index)
+        return None  # a check stricter than the scenario's: build trial by trial
+
+
 def _tiled_batch(runs: list[tuple[object, int]]) -> Batch:
     """One batch of ``n`` copies of each scenario, in order (``Batch.tile`` per scenario).
 
@@ -67,6 +104,25 @@ def _tiled_batch(runs: list[tuple[object, int]]) -> Batch:
     return Batch(**kw)
 
 
+def _per_trial_batch(plan: SweepPlan, columns: dict, trials: np.ndarray) -> Batch:
+    """The chunk's batch from one validated scenario per trial (per grid point if no draws)."""
+    a = int(trials[0])
+    overrides = trial_overrides(plan, columns, range(len(trials)))
+    base = _base_scenario(plan)
+    if plan.random_axes:  # every trial its own scenario
+        return Batch.from_scenarios(
+            [_trial_scenario(base, o, a + j) for j, o in enumerate(overrides)]
+        )
+    points = (trials // plan.spec.trials).tolist()  # one scenario per grid point, tiled
+    runs: list[tuple[object, int]] = []
+    for j, p in enumerate(points):
+        if j and p == points[j - 1]:
+            runs[-1] = (runs[-1][0], runs[-1][1] + 1)
+        else:
+            runs.append((_trial_scenario(base, overrides[j], a + j), 1))
+    return _tiled_batch(runs)
+
+
 def compute_chunk(plan: SweepPlan, c: int, engine_threads: int | None = None) -> pa.Table:
     """Rows of chunk ``c`` (trials ``c*chunk_size ...``) as an Arrow table, in trial order."""
     return compute_chunk_full(plan, c, engine_threads)[0]
@@ -83,21 +139,10 @@ def compute_chunk_full(
     a, b = plan.chunk_bounds(c)
     trials = np.arange(a, b, dtype=np.int64)
     keys, gens = trial_seeding(plan.spec.seed, trials, generators=bool(plan.random_axes))
-    columns, overrides = trial_parameters(plan, trials, gens)
-    base = _base_scenario(plan)
-    if plan.random_axes:  # every trial its own scenario
-        batch = Batch.from_scenarios(
-            [_trial_scenario(base, o, a + j) for j, o in enumerate(overrides)]
-        )
-    else:  # one scenario per grid point, tiled over its trials
-        points = (trials // plan.spec.trials).tolist()
-        runs: list[tuple[object, int]] = []
-        for j, p in enumerate(points):
-            if j and p == points[j - 1]:
-                runs[-1] = (runs[-1][0], runs[-1][1] + 1)
-            else:
-                runs.append((_trial_scenario(base, overrides[j], a + j), 1))
-        batch = _tiled_batch(runs)
+    columns = trial_columns(plan, trials, gens)
+    batch = _columnar(plan, columns, len(trials), a)
+    if batch is None:
+        batch = _per_trial_batch(plan, columns, trials)
     wanted = [t - a for t in plan.spec.record if a <= t < b]
     with _ENGINE_LOCK:
         if engine_threads:

@@ -120,6 +120,8 @@ def apply_overrides(tree, overrides: dict[str, Scalar]) -> dict:
             )
         else:
             heading = math.atan2(vy, vx)
+        if not math.isfinite(heading):
+            raise SweepSpecError(f"obstacles.{i}.heading: must be finite (got {heading!r})")
         vel["x"], vel["y"] = speed * math.cos(heading), speed * math.sin(heading)
         if "collision_time" in params:
             _place_on_collision_course(out, i, params["collision_time"], params)

@@ -143,6 +143,54 @@ class TrialGenerators:
         return self._gen
 
 
+_M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
+_M32 = np.uint64(0xFFFFFFFF)
+_S32, _S63, _S58, _S11 = np.uint64(32), np.uint64(63), np.uint64(58), np.uint64(11)
+_MULT_HI, _MULT_LO = np.uint64(PCG_MULT >> 64), np.uint64(PCG_MULT & 0xFFFFFFFFFFFFFFFF)
+
+
+def _mulhi64(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The high 64 bits of the 128-bit products a * b (uint64 arrays), by 32-bit halves."""
+    a0, a1, b0, b1 = a & _M32, a >> _S32, b & _M32, b >> _S32
+    p00, p01, p10, p11 = a0 * b0, a0 * b1, a1 * b0, a1 * b1
+    mid = (p00 >> _S32) + (p01 & _M32) + (p10 & _M32)
+    return p11 + (p01 >> _S32) + (p10 >> _S32) + (mid >> _S32)
+
+
+def _pcg_step(hi, lo, inc_hi, inc_lo):
+    """PCG64's LCG step on 128-bit states (hi, lo): ``state * MULT + inc`` mod 2**128."""
+    new_lo = lo * _MULT_LO
+    new_hi = _mulhi64(lo, np.broadcast_to(_MULT_LO, lo.shape)) + lo * _MULT_HI + hi * _MULT_LO
+    out_lo = new_lo + inc_lo
+    carry = (out_lo < new_lo).astype(np.uint64)
+    return new_hi + inc_hi + carry, out_lo
+
+
+def uniform_doubles(states: np.ndarray, n_draws: int) -> np.ndarray:
+    """(n, n_draws): the first ``n_draws`` ``random()`` doubles of each trial's generator.
+
+    ``states`` are :func:`trial_states` (n, 4) words. PCG64 (XSL-RR, numpy's
+    ``default_rng``) seeded as numpy seeds it, on arrays; ``Generator.uniform(low,
+    high)`` is then ``low + (high - low) * u``.
+    """
+    with np.errstate(over="ignore"):
+        s0, s1, i0, i1 = (states[:, k].copy() for k in range(4))
+        inc_hi = (i0 << np.uint64(1)) | (i1 >> _S63)
+        inc_lo = (i1 << np.uint64(1)) | np.uint64(1)
+        hi, lo = inc_hi, inc_lo  # state = 0; step: state = inc
+        lo2 = lo + s1  # state += initstate
+        hi = hi + s0 + (lo2 < lo).astype(np.uint64)
+        hi, lo = _pcg_step(hi, lo2, inc_hi, inc_lo)
+        out = np.empty((len(states), n_draws))
+        for d in range(n_draws):
+            hi, lo = _pcg_step(hi, lo, inc_hi, inc_lo)
+            x = hi ^ lo
+            rot = hi >> _S58
+            word = (x >> rot) | (x << ((np.uint64(64) - rot) & np.uint64(63)))
+            out[:, d] = (word >> _S11).astype(np.float64) * (1.0 / 9007199254740992.0)
+    return out
+
+
 def check_against_numpy(root: int, trials) -> bool:
     """Do keys and first draws of a sample of these trials match numpy's own objects?"""
     trials = np.asarray(trials)
@@ -157,6 +205,9 @@ def check_against_numpy(root: int, trials) -> bool:
         seq = np.random.SeedSequence(root, spawn_key=(int(t),))
         if keys[j] != seq.generate_state(1, np.uint64)[0]:
             return False
-        if gens[j].random(3).tolist() != np.random.default_rng(seq).random(3).tolist():
+        want = np.random.default_rng(seq).random(3).tolist()
+        if gens[j].random(3).tolist() != want:
+            return False
+        if uniform_doubles(gens.states[j : j + 1], 3)[0].tolist() != want:
             return False
     return True

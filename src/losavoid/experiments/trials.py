@@ -229,29 +229,49 @@ def trial_seeding(root: int, trials, generators: bool = True):
     return keys, ([np.random.default_rng(q) for q in seqs] if generators else None)
 
 
-def trial_parameters(plan: SweepPlan, trials: np.ndarray, gens=None) -> tuple[dict, list[dict]]:
-    """Parameter columns and per-trial override mappings for the given trial indices.
+def trial_columns(plan: SweepPlan, trials: np.ndarray, gens=None) -> dict[str, list | np.ndarray]:
+    """Every axis's values for the given trial indices, one column per axis (axis order).
 
     ``gens``: the trials' generators, if already made (see :func:`trial_seeding`).
+    When every drawn axis is ``uniform`` and the generators are the vectorised
+    ones, the draws are made for all trials at once
+    (:func:`losavoid.experiments.seeding.uniform_doubles`, the same numbers).
     """
     trials = np.asarray(trials, dtype=np.int64)
     points = trials // plan.spec.trials
-    columns: dict[str, list] = {a.name: [] for a in plan.axes}
+    columns: dict[str, list | np.ndarray] = {a.name: [] for a in plan.axes}
     if plan.grid_shape:
         sub = np.unravel_index(points, plan.grid_shape)
         for a, idx in zip(plan.grid_axes, sub, strict=True):
-            columns[a.name] = [a.values[i] for i in idx]
+            columns[a.name] = [a.values[i] for i in idx.tolist()]
     randoms = plan.random_axes
     if randoms and gens is None:
         _, gens = trial_seeding(plan.spec.seed, trials)
+    vectorised = isinstance(gens, seeding.TrialGenerators)
+    if randoms and vectorised and all(a.kind == "uniform" for a in randoms):
+        u = seeding.uniform_doubles(gens.states, len(randoms))
+        for k, a in enumerate(randoms):  # Generator.uniform: low + (high - low) * random()
+            low, high = a.params
+            columns[a.name] = low + (high - low) * u[:, k]
+        return columns
     for j in range(len(trials)) if randoms else ():
         rng = gens[j]
         for a in randoms:  # axis order, one draw each
             columns[a.name].append(_draw(a, rng))
+    return columns
+
+
+def trial_overrides(plan: SweepPlan, columns: dict, rows) -> list[dict]:
+    """The override mappings (``fixed`` and every axis) of the given rows of ``columns``."""
     names = [a.name for a in plan.axes]
     fixed = dict(plan.spec.fixed)
-    overrides = [{**fixed, **{n: columns[n][j] for n in names}} for j in range(len(trials))]
-    return columns, overrides
+    return [{**fixed, **{n: columns[n][j] for n in names}} for j in rows]
+
+
+def trial_parameters(plan: SweepPlan, trials: np.ndarray, gens=None) -> tuple[dict, list[dict]]:
+    """Parameter columns and per-trial override mappings for the given trial indices."""
+    columns = trial_columns(plan, trials, gens)
+    return columns, trial_overrides(plan, columns, range(len(np.atleast_1d(trials))))
 
 
 __all__ = [
@@ -260,6 +280,8 @@ __all__ = [
     "engine_key",
     "load_plan",
     "make_plan",
+    "trial_columns",
+    "trial_overrides",
     "trial_parameters",
     "trial_seed",
     "trial_seeding",
