@@ -147,3 +147,16 @@ def test_a_bad_drawn_value_is_reported_by_its_trial_and_field():
         SweepSpecError, match=r"trial \d+: avoidance\.gain: Input should be greater"
     ):
         compute.compute_chunk(plan, 0)
+
+
+@pytest.mark.parametrize("root", [0, 11, 2**40 + 3])
+def test_vectorised_uniform_draws_equal_numpy_generators(root):
+    from losavoid.experiments import seeding
+
+    trials = np.array([0, 1, 5, 99_999, 2**31 + 7, 2**32 - 1])
+    u = seeding.uniform_doubles(seeding.trial_states(root, trials, 4), 3)
+    for j, t in enumerate(trials):
+        rng = np.random.default_rng(np.random.SeedSequence(root, spawn_key=(int(t),)))
+        assert rng.random(3).tolist() == u[j].tolist()
+        rng = np.random.default_rng(np.random.SeedSequence(root, spawn_key=(int(t),)))
+        assert rng.uniform(-3.1, 2.0) == -3.1 + (2.0 - -3.1) * u[j, 0]

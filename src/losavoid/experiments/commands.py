@@ -32,7 +32,7 @@ def sweep_command(
     ] = None,
     processes: Annotated[
         int | None,
-        typer.Option(help="local processes (default one per core; 1 = this process only)"),
+        typer.Option(help="local processes (default 1: this process, the engine on every core)"),
     ] = None,
     resume: Annotated[bool, typer.Option(help="keep chunks already written; run the rest")] = False,
     progress: Annotated[bool, typer.Option(help="show a progress bar")] = True,

@@ -18,9 +18,11 @@ identical files.
 Backends (all run :func:`compute_chunk`; the process that called
 :func:`run_sweep` is the only writer):
 
-* ``processes=1``: in this process (the engine uses all cores itself);
-* ``processes=N`` (default: one per core): a local process pool, each process
-  running whole chunks with one engine thread;
+* ``processes=1`` (default): in this process (the engine uses all cores
+  itself; a chunk's set-up is a few microseconds per trial, so worker
+  processes would only add their start-up);
+* ``processes=N``: a local process pool, each process running whole chunks
+  with one engine thread;
 * ``workers=N``: a Dask distributed ``LocalCluster`` of N single-threaded
   worker processes;
 * ``scheduler="tcp://host:port"``: an existing Dask cluster (workers need
@@ -38,7 +40,6 @@ derived obstacle parameters), :mod:`~losavoid.experiments.compute` (one chunk),
 from __future__ import annotations
 
 import contextlib
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -106,7 +107,7 @@ def run_sweep(
     ``spec``: a sweep file path, a SweepSpec (``base`` relative to ``base_dir``)
     or a plan. Backend: ``client`` (a ``distributed.Client``) or ``scheduler``
     (address) or ``workers`` (Dask LocalCluster); else ``processes`` local
-    processes (default one per core; 1 = this process). ``on_chunk`` is called
+    processes (default 1: this process, the engine on every core). ``on_chunk`` is called
     after each chunk is safely written. Raises KeyboardInterrupt after leaving
     only complete chunks behind.
     """
@@ -136,7 +137,7 @@ def run_sweep(
             threads = 1 if workers else None
             source = _run_dask(plan, pending, client, threads, retries)
         else:
-            n_proc = processes or os.cpu_count() or 1
+            n_proc = processes or 1
             n_proc = min(n_proc, len(pending)) if pending else 1
             source = _run_serial(plan, pending) if n_proc <= 1 else _run_pool(plan, pending, n_proc)
         stack.enter_context(contextlib.closing(source))
