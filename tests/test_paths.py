@@ -62,7 +62,7 @@ def test_waypoints_nearest_segment_and_end():
     assert ff == 0.0
 
 
-_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}  # the engine kernel's flags
+_FASTMATH = False  # the engine kernel's flags: strict IEEE arithmetic
 _CORNERS = np.array([[0.0, 0.0], [5.0, 5.0], [10.0, 5.0], [10.0, 0.0]])
 
 

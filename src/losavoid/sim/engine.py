@@ -361,7 +361,7 @@ def _obstacle_schedule(o) -> tuple[list[float], list[tuple[float, float]]]:
     parallel=True,
     cache=True,
     error_model="numpy",
-    fastmath={"nsz", "arcp", "contract", "afn", "reassoc"},
+    fastmath=False,
 )
 def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
     """Run every trial; ``trials`` a TrialRecords, ``acc_out`` (B,) Accumulators rows."""

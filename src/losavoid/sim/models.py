@@ -78,9 +78,14 @@ def unicycle_step(x, y, heading, cos_h, sin_h, speed, turn_rate, dt):
     (none on a straight step) and no trigonometry of the heading. The robot
     moves along the chord ``V dt sin(h)/h`` in the direction ``heading + h``.
 
-    Returns ``(x, y, heading, cos_h, sin_h)`` after the step.
+    Scalar arguments (a branch skips the rotations on a straight step). Returns
+    ``(x, y, heading, cos_h, sin_h)`` after the step.
     """
-    ch, sh, sinc = half_step_rotation(0.5 * turn_rate * dt)
+    half = 0.5 * turn_rate * dt
+    if half == 0.0:  # straight: rotating by h = 0 would change no value, so skip it
+        chord = speed * dt
+        return x + chord * cos_h, y + chord * sin_h, heading + turn_rate * dt, cos_h, sin_h
+    ch, sh, sinc = half_step_rotation(half)
     cm, sm = rotate(cos_h, sin_h, ch, sh)  # heading + h
     chord = speed * dt * sinc
     cos_new, sin_new = rotate(cm, sm, ch, sh)  # heading + 2 h
