@@ -132,10 +132,17 @@ def test_column_checks_accept_exactly_what_the_scenario_accepts(path, values):
         except SweepSpecError:
             valid = False
         try:
-            columnar_batch(BASE, BASE, {}, {path: [values[-1], v]}, 2)  # the last is valid
+            col = [values[-1], v]  # the last value is valid
+
+            def row(j, col=col):
+                return build_scenario(BASE, {path: col[j]})
+
+            columnar_batch(BASE, BASE, {}, {path: col}, 2, row)
             ok = True
         except BadTrialError as bad:
             assert bad.index == 1
+            ok = False
+        except SweepSpecError:  # the net: the extreme rows' scenarios are validated too
             ok = False
         assert ok == valid, (path, v)
 

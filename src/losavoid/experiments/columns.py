@@ -125,7 +125,12 @@ def _require(ok: np.ndarray) -> None:
 
 
 def columnar_batch(
-    base: Scenario, plain_base: Scenario, fixed: dict, columns: dict[str, list], n: int
+    base: Scenario,
+    plain_base: Scenario,
+    fixed: dict,
+    columns: dict[str, list],
+    n: int,
+    validate_row: Callable[[int], object] | None = None,
 ) -> Batch | None:
     """The batch of ``n`` trials: ``base`` (fixed overrides applied) with the columns applied.
 
@@ -134,6 +139,11 @@ def columnar_batch(
     are recomputed from those and the trial's columns. Returns
     None when a column cannot be applied this way (the caller builds the
     trials one by one); raises :class:`BadTrialError` for an invalid value.
+
+    ``validate_row(j)``, if given, validates trial j's whole scenario (raising
+    on a bad one); it is called for the trials holding each column's smallest
+    and largest value, a net for checks of the scenario this module does not
+    spell out (a few scenarios per chunk).
     """
     if not columnar_supported(base, list(fixed) + list(columns)):
         return None
@@ -162,6 +172,12 @@ def columnar_batch(
     _apply_special(batch, base, cols)
     with np.errstate(over="ignore", invalid="ignore"):  # non-finite results fail the checks
         _apply_obstacles(batch, base, plain_base, fixed, cols)
+    if validate_row is not None:
+        rows = {0}
+        for col in cols.values():
+            rows |= {int(np.argmin(col)), int(np.argmax(col))}
+        for j in sorted(rows):
+            validate_row(j)
     return batch
 
 

@@ -75,11 +75,15 @@ def _columnar(plan: SweepPlan, columns: dict, n: int, first: int) -> Batch | Non
     bases = _columnar_bases(plan)
     if bases is None:
         return None
+
+    def validate_row(j: int):  # that trial's own scenario names the field and value
+        (over,) = trial_overrides(plan, columns, [j])
+        return _trial_scenario(_base_scenario(plan), over, first + j)
+
     try:
-        return columnar_batch(*bases, columns, n)
-    except BadTrialError as bad:  # that trial's own scenario names the field and value
-        (over,) = trial_overrides(plan, columns, [bad.index])
-        _trial_scenario(_base_scenario(plan), over, first + bad.index)
+        return columnar_batch(*bases, columns, n, validate_row)
+    except BadTrialError as bad:
+        validate_row(bad.index)
         return None  # a check stricter than the scenario's: build trial by trial
 
 
