@@ -154,7 +154,7 @@ STEP_CASES = (("never on", 0.01, 0.035), ("standard", 2.0, 0.035), ("always on",
 
 
 def child_steps(n: int) -> dict:
-    """ns per scenario-step, engine and roof, for STEP_CASES (the standard encounter, fixed)."""
+    """CPU-ns per scenario-step, engine and roof, for STEP_CASES (the standard encounter)."""
     from losavoid.sim.engine import simulate_batch
 
     sys.path.insert(0, str(HERE))
@@ -166,16 +166,18 @@ def child_steps(n: int) -> dict:
         args = roof_inputs(s, n)
         simulate_batch(batch.subset([0, 1]), keys[:2])
         roof_kernel(*roof_inputs(s, 2))
-        te = tr = float("inf")
-        for _ in range(3):  # interleaved, best of 3
-            t = time.perf_counter()
-            simulate_batch(batch, keys)
-            te = min(te, time.perf_counter() - t)
-            t = time.perf_counter()
-            roof_kernel(*args)
-            tr = min(tr, time.perf_counter() - t)
+        runs = {
+            "engine": lambda b=batch, k=keys: simulate_batch(b, k),
+            "roof": lambda a=args: roof_kernel(*a),
+        }
+        best = dict.fromkeys(runs, float("inf"))
+        for _ in range(3):  # interleaved, best of 3; CPU time of all threads: steadier under load
+            for name, run in runs.items():
+                t = time.process_time()
+                run()
+                best[name] = min(best[name], time.process_time() - t)
         per = 1e9 / (n * STEPS)
-        out[label] = {"engine_ns": te * per, "roof_ns": tr * per}
+        out[label] = {"engine_ns": best["engine"] * per, "roof_ns": best["roof"] * per}
     return out
 
 
@@ -318,7 +320,10 @@ def main() -> None:
         )
 
         # 3. step costs, this tree and the baseline
-        print(f"\n3. ns per scenario-step (B = {n_steps:,}, {STEPS} steps, best of 3, interleaved)")
+        print(
+            f"\n3. CPU-ns per scenario-step (all threads' CPU time / (B steps); B = {n_steps:,}, "
+            f"{STEPS} steps, best of 3, interleaved)"
+        )
         now, _ = run_child("steps", n_steps)
         before = run_child("steps", n_steps, base)[0] if base else None
         head = f"   {'case':10s} {'engine':>8s} {'roof':>6s}"

@@ -97,13 +97,13 @@ def finish_metrics(acc: np.ndarray, safety_distance, dt, tolerance) -> dict[str,
     rejoin = np.maximum(acc["outside_time"] + dt - release, 0.0)
     rejoin = np.where(np.isnan(detect), 0.0, rejoin)
     rejoin = np.where(final_ok, rejoin, np.nan)
-    return {
-        "min_distance": acc["min_separation"].copy(),
-        "time_of_min_distance": acc["time_of_min"].copy(),
+    return {  # views of the accumulator columns where a metric is one: no copies of B floats
+        "min_distance": acc["min_separation"],
+        "time_of_min_distance": acc["time_of_min"],
         "collided": acc["min_separation"] < safety_distance,
-        "avoidance_time": acc["avoidance_time"].copy(),
+        "avoidance_time": acc["avoidance_time"],
         "detection_time": detect,
-        "max_path_deviation": acc["max_deviation"].copy(),
-        "final_path_deviation": acc["final_deviation"].copy(),
+        "max_path_deviation": acc["max_deviation"],
+        "final_path_deviation": acc["final_deviation"],
         "time_to_rejoin": rejoin,
     }
