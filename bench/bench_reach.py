@@ -61,7 +61,7 @@ def main() -> int:
             "detection_radius": 1.5,
         }
     )
-    print("THEORY.md gap-4 robot (Vr in [0.1, 0.3], b = 0.02, dpsi = 0.01, R = 1.5):")
+    print("docs/theory.md gap-4 robot (Vr in [0.1, 0.3], b = 0.02, dpsi = 0.01, R = 1.5):")
     for v in ("as_printed", "corrected"):
         d = design.design_theorem(small, v, "vo_max")
         e = design.design_theorem(small.with_obstacle_speed(0.9 * d.value), v, "eta0")

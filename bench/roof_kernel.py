@@ -1,6 +1,6 @@
 """The measuring stick for bench_engine.py: the standard encounter as one minimal fused kernel.
 
-This is NOT part of losavoid and must not be imported by it (DESIGN.md
+This is NOT part of losavoid and must not be imported by it (docs/architecture.md,
 principle 2: the library has one code path). It is the fastest simple code of
 exactly the closed loop the engine runs for the standard encounter, written
 once, here, so that the engine's speed can be reported as a fraction of what

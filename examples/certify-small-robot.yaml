@@ -1,4 +1,4 @@
-# A realistic small robot (THEORY.md conventions, SI units, radians).
+# A realistic small robot (docs/theory.md conventions, SI units, radians).
 # losavoid certify examples/certify-small-robot.yaml [--json] [--design] [--reach --out DIR]
 robot:
   speed_min: 0.2                # Vr_min, m/s

@@ -37,7 +37,7 @@ def _write(tmp_path, data, name="spec.yaml"):
 
 
 def _reference(s):
-    """Independent: numpy eigen-solvers on a dense speed grid, formulas from THEORY.md."""
+    """Independent: numpy eigen-solvers on a dense speed grid, formulas from docs/theory.md."""
     r, law = s["robot"], s["law"]
     vmin, vmax = r["speed_min"], r["speed_max"]
     k, dd, cd, lv = law["gain"], law["dd"], law["cd"], law["lambda_v"]

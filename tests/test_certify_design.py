@@ -8,7 +8,7 @@ import pytest
 from losavoid.certify import design, theorem
 from losavoid.certify.spec import parse_spec
 
-# THEORY.md gap 4's robot
+# docs/theory.md gap 4's robot
 SMALL = {
     "robot": {
         "speed_min": 0.1,

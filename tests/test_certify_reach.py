@@ -32,7 +32,7 @@ def _spec(vo=0.02, **robot):
 
 
 def _model_min_distance(d0, e0, spec, k, rng, duration=25.0, dt=2e-3, switch=0.5):
-    """Euler on THEORY.md's (d, eta) model with random bang-bang / pursuit adversaries.
+    """Euler on docs/theory.md's (d, eta) model with random bang-bang / pursuit adversaries.
 
     Returns the min of d until the first exit d > R (inf-free: exit keeps the min so far).
     """

@@ -1,4 +1,4 @@
-"""Theorem quantities against independent computations, and THEORY.md's counterexamples."""
+"""Theorem quantities against independent computations, and docs/theory.md's counterexamples."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def _spec(**law):
 
 
 def _independent(vmin, vmax, b, dpsi, vo, dsf, R, k, dd, cd, lv, eta0=0.0):
-    """Straight from THEORY.md, with a dense speed grid for lambda_min(W)."""
+    """Straight from docs/theory.md, with a dense speed grid for lambda_min(W)."""
     p = k * dd / vmin
     P = np.array([[p, 1.0], [1.0, p]])
     ep = np.linalg.eigvalsh(P)
@@ -130,7 +130,7 @@ def test_corrected_eta0_interval_is_the_sublevel_set():
 
 
 def test_ball_counterexample_leaves_ball_while_v_decreases():
-    """THEORY.md gap 2: peak ||x|| is about 1.043 x the ball radius, V decreasing."""
+    """docs/theory.md gap 2: peak ||x|| is about 1.043 x the ball radius, V decreasing."""
     res = ball_counterexample()
     assert res["V_decreasing"]
     assert 1.035 < res["peak_ratio"] < 1.05
@@ -153,7 +153,7 @@ def test_ball_counterexample_against_scipy():
 
 
 def test_remainder_bound_violated_at_reported_state():
-    """THEORY.md gap 1: recompute f_r at the reported state from (2.32)'s definition."""
+    """docs/theory.md gap 1: recompute f_r at the reported state from (2.32)'s definition."""
     rep = evaluate(_spec())
     gap = rep.gaps[0]
     assert gap.applies
@@ -176,7 +176,7 @@ def test_remainder_bound_violated_at_reported_state():
 
 
 def test_theory_example_remainder_violation_small_x2():
-    """THEORY.md: cd = 0.3, x2 near 0, ||f_r|| ~ Vr |x1| / dd far above the bound."""
+    """docs/theory.md: cd = 0.3, x2 near 0, ||f_r|| ~ Vr |x1| / dd far above the bound."""
     dd, cd, v = 1.0, 0.3, 0.3
     x1, x2 = 0.29, 1e-3
     r1, r2 = remainder_fr(x1, x2, v, dd)

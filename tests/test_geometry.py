@@ -1,4 +1,4 @@
-"""Geometry conventions (THEORY.md) and relative kinematics against finite differences."""
+"""Geometry conventions (docs/theory.md) and relative kinematics against finite differences."""
 
 import numpy as np
 from hypothesis import given, settings
@@ -97,6 +97,6 @@ def test_relative_kinematics_match_finite_differences(xr, yr, psi_r, vr, wr, xo,
 
 
 def test_eta_rate_obstacle_term_sign_is_plus():
-    # robot at rest, obstacle moving: eta' = + Vo cos(eta + psi_o - psi_r) / d (THEORY.md fix)
+    # robot at rest, obstacle moving: eta' = + Vo cos(eta + psi_o - psi_r) / d (docs/theory.md fix)
     val = eta_rate(2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
     assert np.isclose(val, 0.5)

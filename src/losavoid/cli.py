@@ -12,6 +12,7 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
+from losavoid.clierrors import fail, warn
 from losavoid.scenario import ScenarioError, builtin_names, load_scenario
 
 app = typer.Typer(
@@ -22,15 +23,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 console = Console()
-err_console = Console(stderr=True)
 
 THESIS_CASES = ("thesis-1", "thesis-2", "thesis-3", "thesis-4")
-
-
-def fail(message: str, code: int = 2) -> None:
-    """Print one error line and exit (no traceback)."""
-    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
-    raise typer.Exit(code)
 
 
 @app.command()
@@ -51,6 +45,8 @@ def run(
     except ScenarioError as err:
         fail(str(err))
     result = run_scenario(sc, seed=seed)
+    for line in result.summary["warnings"]:
+        warn(line)
     try:
         paths = save_run(result, out, animate=animate or mp4, video="mp4" if mp4 else "gif")
     except RuntimeError as err:

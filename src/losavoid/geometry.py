@@ -1,6 +1,6 @@
 """Angles and robot-obstacle relative kinematics.
 
-Conventions (THEORY.md, fixed): metres, seconds, radians, counter-clockwise
+Conventions (docs/theory.md, fixed): metres, seconds, radians, counter-clockwise
 positive, inertial x-axis as zero heading.
 
 * ``lambda = atan2(y_o - y_r, x_o - x_r)``: line-of-sight (LOS) angle from the
@@ -43,7 +43,7 @@ def los_angle(x_r, y_r, x_o, y_o):
 
 @register_jitable
 def eta_from_los(heading, los):
-    """eta = wrap(psi_r - (lambda - pi/2)) (rad), THEORY.md eq. 2.11."""
+    """eta = wrap(psi_r - (lambda - pi/2)) (rad), docs/theory.md eq. 2.11."""
     return wrap_angle(heading - los + HALF_PI)
 
 
@@ -70,19 +70,22 @@ def distance(x_r, y_r, x_o, y_o):
 
 @register_jitable
 def range_rate(speed_r, eta, speed_o, heading_o, heading_r):
-    """d' (m/s), THEORY.md eq. 2.25: ``-Vr sin(eta) + Vo sin(eta + psi_o - psi_r)``."""
+    """d' (m/s), docs/theory.md eq. 2.25: ``-Vr sin(eta) + Vo sin(eta + psi_o - psi_r)``."""
     return -speed_r * np.sin(eta) + speed_o * np.sin(eta + heading_o - heading_r)
 
 
 @register_jitable
 def los_rate(d, speed_r, eta, speed_o, heading_o, heading_r):
-    """lambda' (rad/s), THEORY.md eq. 2.23: ``(Vr cos(eta) - Vo cos(eta + psi_o - psi_r)) / d``."""
+    """lambda' (rad/s), docs/theory.md eq. 2.23.
+
+    ``lambda' = (Vr cos(eta) - Vo cos(eta + psi_o - psi_r)) / d``.
+    """
     return (speed_r * np.cos(eta) - speed_o * np.cos(eta + heading_o - heading_r)) / d
 
 
 @register_jitable
 def eta_rate(d, speed_r, turn_rate_r, eta, speed_o, heading_o, heading_r):
-    """eta' (rad/s), THEORY.md eq. 2.24 with the corrected sign on the obstacle term.
+    """eta' (rad/s), docs/theory.md eq. 2.24 with the corrected sign on the obstacle term.
 
     ``eta' = psi_r' - Vr cos(eta)/d + Vo cos(eta + psi_o - psi_r)/d``.
     """

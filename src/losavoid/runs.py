@@ -1,4 +1,4 @@
-"""Run one scenario and save what DESIGN.md's "Run outputs" names.
+"""Run one scenario and save what docs/scenarios.md, "Outputs", names.
 
 ``run_scenario`` returns data; ``save_run`` writes ``summary.json``,
 ``trajectory.parquet`` and ``run.png`` (and ``run.gif`` when asked) into a
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from losavoid.scenario import Scenario
+from losavoid.scenario import Scenario, scenario_warnings
 from losavoid.sim.engine import simulate
 
 
@@ -35,6 +35,7 @@ def run_scenario(scenario: Scenario, seed: int = 0) -> Run:
         "safety_distance": scenario.safety_distance,
         "detection_radius": scenario.avoidance.detection_radius,
         **result.summary(0),
+        "warnings": scenario_warnings(scenario),
     }
     return Run(scenario, result.trajectory(0), summary)
 

@@ -1,4 +1,4 @@
-"""Scenario files: pydantic models of DESIGN.md's YAML schema, and the built-ins.
+"""Scenario files: pydantic models of the YAML schema (docs/scenarios.md), and the built-ins.
 
 Units are SI, angles radians (CCW positive). Unknown keys are rejected; every
 error names the field path and the value (``ScenarioError``).
@@ -75,6 +75,11 @@ class Robot(_Model):
         lo, hi = self.speed_limits
         if lo > hi:
             raise ValueError(f"speed_limits: min {lo} > max {hi}")
+        if not lo <= self.speed <= hi:
+            raise ValueError(
+                f"speed {self.speed} m/s is outside speed_limits [{lo}, {hi}] "
+                "(the robot would silently run at the limit)"
+            )
         return self
 
 
@@ -118,6 +123,20 @@ class WaypointsPath(_Model):
 Path_ = Annotated[NoPath | LinePath | CirclePath | WaypointsPath, Field(discriminator="kind")]
 
 
+DEFAULT_TRACKING_TURN_RATE = 0.5
+"""Default bound b (rad/s) on the follower's turn rate.
+
+The thesis's guarantee assumes b is small against the avoidance law's correction
+``k |eta|`` (condition 2.21, docs/theory.md): while avoiding, the follower can hold
+eta up to ``b / k`` away from 0 (the robot turns back towards its path and the
+obstacle). 0.5 rad/s is ``b / k = 1/3`` rad at the default gain ``k = 1.5``; the
+robot's own turn-rate limit (the old default) let the follower cancel the law.
+"""
+
+WIDE_TRACKING_RATIO = 0.5
+"""``b / k`` (rad) above which a scenario gets a warning: the follower can undo avoidance."""
+
+
 class Follower(_Model):
     """Path-follower gains (see losavoid.laws.tracking)."""
 
@@ -126,7 +145,10 @@ class Follower(_Model):
     heading_p: NonNeg = 2.0
     lookahead: Pos = 0.5
     cross_i: NonNeg = 0.0
-    turn_rate_limit: Pos | None = Field(None, description="bound b on |psi_tr'|, rad/s")
+    turn_rate_limit: Pos | None = Field(
+        DEFAULT_TRACKING_TURN_RATE,
+        description="bound b on |psi_tr'|, rad/s; null: the robot's turn_rate_limit",
+    )
     integrator_limit: Pos = 5.0
 
 
@@ -145,6 +167,22 @@ class Avoidance(_Model):
                 f"release_radius {self.release_radius} < detection_radius {self.detection_radius}"
             )
         return self
+
+
+_OBSTACLE_KIND_KEYS: dict[str, set[str]] = {
+    "constant": {"velocity"},
+    "waypoints": {"waypoints", "speed"},
+    "pursuit": {"speed"},
+    "intercept": {"speed"},
+    "schedule": {"schedule_times", "schedule_velocities"},
+}
+_OBSTACLE_KIND_KEYS_ALL = (
+    "velocity",
+    "waypoints",
+    "speed",
+    "schedule_times",
+    "schedule_velocities",
+)
 
 
 class Obstacle(_Model):
@@ -170,6 +208,19 @@ class Obstacle(_Model):
 
     @model_validator(mode="after")
     def _kind_fields(self) -> Obstacle:
+        given = {
+            key
+            for key in _OBSTACLE_KIND_KEYS_ALL
+            if getattr(self, key) is not None and getattr(self, key) != Point(x=0.0, y=0.0)
+        }
+        unused = sorted(given - _OBSTACLE_KIND_KEYS[self.kind])
+        if unused:
+            hint = " (the default kind)" if "kind" not in self.model_fields_set else ""
+            raise ValueError(
+                f"{', '.join(unused)} given, but kind is {self.kind!r}{hint}, which ignores "
+                f"{'it' if len(unused) == 1 else 'them'}: set kind (waypoints, pursuit, "
+                "intercept or schedule) or drop the key"
+            )
         if self.kind in ("waypoints", "pursuit", "intercept") and self.speed is None:
             raise ValueError(f"kind {self.kind!r} needs 'speed'")
         if self.kind == "waypoints" and not self.waypoints:
@@ -194,7 +245,7 @@ class Sensor(_Model):
 
 
 class Scenario(_Model):
-    """One encounter (DESIGN.md "Scenario file")."""
+    """One encounter (docs/scenarios.md)."""
 
     name: str = "scenario"
     description: str = ""
@@ -218,8 +269,55 @@ class Scenario(_Model):
 
     @property
     def steps(self) -> int:
-        """Number of integration steps."""
+        """Number of integration steps: ``duration / dt`` rounded (see ``scenario_warnings``)."""
         return int(round(self.duration / self.dt))
+
+    @property
+    def delay_steps(self) -> int:
+        """The sensor delay in whole steps (``sensor.delay / dt`` rounded)."""
+        return int(round(self.sensor.delay / self.dt))
+
+    @property
+    def tracking_turn_rate(self) -> float:
+        """The follower's turn-rate bound b (rad/s) in effect."""
+        b = self.follower.turn_rate_limit
+        return self.robot.turn_rate_limit if b is None else b
+
+
+def _off_grid(value: float, dt: float) -> bool:
+    """True when ``value`` (s) is not a whole number of steps ``dt`` (s), to 1e-9 relative."""
+    n = value / dt
+    return abs(n - round(n)) > 1e-9 * max(1.0, abs(n))
+
+
+def scenario_warnings(sc: Scenario) -> list[str]:
+    """Lines naming a field, the value given and the value used, where losavoid rounds.
+
+    Times are simulated in whole steps of ``dt``; a duration or sensor delay off that
+    grid is rounded to the nearest step. A follower turn-rate bound b large against the
+    avoidance gain k is legal but can undo the avoidance (docs/scenarios.md).
+    """
+    out = []
+    if _off_grid(sc.duration, sc.dt):
+        out.append(
+            f"duration: {sc.duration:g} s is not a multiple of dt {sc.dt:g} s; "
+            f"using {sc.steps * sc.dt:.10g} s ({sc.steps} steps)"
+        )
+    if _off_grid(sc.sensor.delay, sc.dt):
+        out.append(
+            f"sensor.delay: {sc.sensor.delay:g} s is not a multiple of dt {sc.dt:g} s; "
+            f"using {sc.delay_steps * sc.dt:.10g} s ({sc.delay_steps} steps)"
+        )
+    ratio = sc.tracking_turn_rate / sc.avoidance.gain
+    if ratio > WIDE_TRACKING_RATIO:
+        given = "the robot's turn_rate_limit" if sc.follower.turn_rate_limit is None else "given"
+        out.append(
+            f"follower.turn_rate_limit: b = {sc.tracking_turn_rate:g} rad/s ({given}) is large "
+            f"against avoidance.gain k = {sc.avoidance.gain:g} 1/s (b/k = {ratio:.2g} rad > "
+            f"{WIDE_TRACKING_RATIO:g}): the path follower can cancel the avoidance; "
+            f"the default is b = {DEFAULT_TRACKING_TURN_RATE:g} rad/s"
+        )
+    return out
 
 
 def format_validation_error(err: ValidationError, source: str) -> str:

@@ -20,14 +20,10 @@ from losavoid.certify import design as design_mod
 from losavoid.certify import reach as reach_mod
 from losavoid.certify import theorem
 from losavoid.certify.spec import CertifySpec, LawGains, SpecError, load_spec
+from losavoid.clierrors import fail as _fail
 
 console = Console()
 err_console = Console(stderr=True)
-
-
-def _fail(message: str) -> None:
-    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
-    raise typer.Exit(2)
 
 
 def _num(x) -> str:
@@ -50,7 +46,7 @@ def _margin(cond: str, side: dict) -> float:
 
 def conditions_table(report: dict) -> Table:
     """Rich table: each condition, printed vs corrected, holds, margin."""
-    t = Table(title="Theorem conditions (THEORY.md): as printed vs corrected")
+    t = Table(title="Theorem conditions (docs/theory.md): as printed vs corrected")
     for c in ("cond", "version", "lhs", "rhs", "margin", "holds"):
         t.add_column(c, justify="right" if c in ("lhs", "rhs", "margin") else "left")
     for c in theorem.CONDITIONS:

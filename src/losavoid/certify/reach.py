@@ -1,6 +1,6 @@
 """Worst-case reachability of the closed loop in the (d, eta) plane: a sound certificate.
 
-Model (THEORY.md, SI units, radians, CCW positive), avoidance active while ``d <= R``::
+Model (docs/theory.md, SI units, radians, CCW positive), avoidance active while ``d <= R``::
 
     d'   = -Vr sin(eta) + w1
     eta' = omega + (-Vr cos(eta) + w2) / d

@@ -1,6 +1,6 @@
 """The certification spec file: robot bounds, obstacle bound, safety distance, law gains.
 
-Units are SI throughout: metres, seconds, radians, rad/s. The keys follow THEORY.md:
+Units are SI throughout: metres, seconds, radians, rad/s. The keys follow docs/theory.md:
 
     robot:
       speed_min: 0.2                # Vr_min, m/s (> 0: the theorem divides by it)

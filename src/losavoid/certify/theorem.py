@@ -1,6 +1,6 @@
 """The thesis's theorem (Chapter 2): its quantities and conditions, as printed and corrected.
 
-Notation and equations are THEORY.md's (SI units; angles in radians):
+Notation and equations are docs/theory.md's (SI units; angles in radians):
 
 * ``p = k dd / Vr_min``, ``P = [[p, 1], [1, p]]`` with eigenvalues ``p - 1`` and ``p + 1``.
 * ``W(Vr) = [[2 k^2 dd / Vr_min - 2 Vr / dd, k], [k, 2 Vr / dd]]``; ``lambda_min(W)`` is the
@@ -11,7 +11,7 @@ Notation and equations are THEORY.md's (SI units; angles in radians):
 
 Two versions of every condition:
 
-* ``as_printed``: the thesis as THEORY.md reconstructs it (typos fixed, logic unchanged).
+* ``as_printed``: the thesis as docs/theory.md reconstructs it (typos fixed, logic unchanged).
 * ``corrected``: the sublevel-set argument. ``V = x^T P x`` decreases outside the ball of
   radius ``r* = (Vo_max cd sqrt(1+cd^2)/dd^2 + (b + dpsi)/dd) / lambda_v``; the invariant set
   is ``{V <= (p-1) cd^2/dd^2}`` (inside the ball ``||x|| <= cd/dd``), so (2.21)'s right side
@@ -38,7 +38,7 @@ SQRT2 = math.sqrt(2.0)
 
 @dataclass
 class Gap:
-    """One of THEORY.md's proof gaps, evaluated at a spec."""
+    """One of docs/theory.md's proof gaps, evaluated at a spec."""
 
     id: int
     name: str
@@ -283,7 +283,7 @@ def ball_counterexample(
     duration: float = 30.0,
     dt: float = 1e-3,
 ) -> dict:
-    """THEORY.md gap 2: integrate the closed loop with a static obstacle, no disturbance.
+    """docs/theory.md gap 2: integrate the closed loop with a static obstacle, no disturbance.
 
     ``d' = -Vr sin(eta)``, ``eta' = -k eta - Vr cos(eta)/d`` (RK4, step ``dt`` s), starting on
     the ball's boundary (``cd/dd = ||x(t0)||``), ``Vr_min = Vr = speed``. Returns the peak of

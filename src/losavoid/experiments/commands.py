@@ -12,13 +12,10 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
+from losavoid.clierrors import fail as _fail
+
 _err = Console(stderr=True)
 _out = Console()
-
-
-def _fail(message: str, code: int = 2) -> None:
-    _err.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
-    raise typer.Exit(code)
 
 
 def sweep_command(

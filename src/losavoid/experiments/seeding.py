@@ -3,7 +3,7 @@
 Trial ``i`` of a sweep with root seed ``r`` is seeded by
 ``SeedSequence(r, spawn_key=(i,))``: its engine key is
 ``generate_state(1, uint64)[0]`` and its parameter draws come from
-``default_rng`` of it (DESIGN.md principle 4). Made one by one, that costs
+``default_rng`` of it (docs/architecture.md, principle 4). Made one by one, that costs
 about 80 us per trial in numpy (the SeedSequence, its state, a PCG64), more
 than the engine needs to simulate a trial. This module computes exactly the
 same numbers for a whole chunk at once: SeedSequence's entropy mixing and

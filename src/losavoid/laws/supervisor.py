@@ -3,7 +3,7 @@
 ``track_path`` (the follower's commands) and ``supervisor_step`` (trigger,
 law, limits) are the functions both the simulator's compiled kernel and the
 robot runtime call, in that order. ``Supervisor`` is their object face
-(DESIGN.md "Supervisor" contract): ``step(own_pose, measurement, t, state)``
+(docs/architecture.md, "The Supervisor contract"): ``step(own_pose, measurement, t, state)``
 returns ``(Command, state)`` with the state an explicit value. The follower's
 integrators freeze while the previous step's avoidance was on.
 
@@ -154,7 +154,10 @@ class TriggerSpec:
 
 
 class Supervisor:
-    """The DESIGN.md supervisor: ``step(own_pose, measurement, t, state) -> (Command, state)``."""
+    """The supervisor (docs/architecture.md): ``step(own_pose, measurement, t, state)``.
+
+    Returns ``(Command, state)``.
+    """
 
     def __init__(
         self,

@@ -89,7 +89,7 @@ def unicycle_step(x, y, heading, cos_h, sin_h, speed, turn_rate, dt):
 def actual_commands(speed_cmd, turn_cmd, u_speed, u_turn, speed_error, turn_error):
     """Speed (m/s) and turn rate (rad/s) the robot really achieves.
 
-    ``u_*`` in [-1, 1] scale the error bounds (THEORY.md 2.3-2.5); the speed
+    ``u_*`` in [-1, 1] scale the error bounds (docs/theory.md 2.3-2.5); the speed
     never goes negative.
     """
     return np.maximum(speed_cmd + u_speed * speed_error, 0.0), turn_cmd + u_turn * turn_error

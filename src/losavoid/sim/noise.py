@@ -3,7 +3,7 @@
 Each trial owns a 64-bit key (from ``numpy.random.SeedSequence``); the draw for
 (trial, step, channel) is a pure function of (key, counter). A trial's noise
 therefore does not depend on batch size, order, chunking or worker count
-(DESIGN.md principle 4), and no generator state has to be carried per trial.
+(docs/architecture.md, principle 4), and no generator state has to be carried per trial.
 
 numpy offers keyed generators only as Python objects (one per trial), which
 cannot be called element-wise inside a compiled kernel; this module is the
