@@ -8,9 +8,9 @@ import json
 from pathlib import Path
 
 import pytest
-from tests.helpers import scenario_with
 from typer.testing import CliRunner
 
+from helpers import scenario_with
 from losavoid.cli import app
 from losavoid.runs import run_scenario
 from losavoid.scenario import (
