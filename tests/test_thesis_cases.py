@@ -42,8 +42,8 @@ def test_moving_obstacle_cases_move(results):
         traj = res.trajectory(i)
         assert (
             np.hypot(
-                traj["obstacle_x"].iloc[-1] - traj["obstacle_x"].iloc[0],
-                traj["obstacle_y"].iloc[-1] - traj["obstacle_y"].iloc[0],
+                traj["obstacle0_x"].iloc[-1] - traj["obstacle0_x"].iloc[0],
+                traj["obstacle0_y"].iloc[-1] - traj["obstacle0_y"].iloc[0],
             )
             > 5.0
         )

@@ -14,6 +14,7 @@ from rich.console import Console
 
 from losavoid.clierrors import fail, warn
 from losavoid.scenario import ScenarioError, builtin_names, load_scenario
+from losavoid.viz.figures import FigureFormat
 
 app = typer.Typer(
     name="losavoid",
@@ -27,6 +28,30 @@ console = Console()
 THESIS_CASES = ("thesis-1", "thesis-2", "thesis-3", "thesis-4")
 
 
+def _version(value: bool) -> None:
+    if value:
+        from losavoid import __version__
+
+        typer.echo(f"losavoid {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="print the version"),
+    ] = False,
+) -> None:
+    """Collision avoidance for unicycle robots from the line-of-sight angle alone."""
+
+
+FormatOption = Annotated[
+    FigureFormat, typer.Option("--format", help="figure file format", case_sensitive=False)
+]
+DpiOption = Annotated[int, typer.Option(help="figure resolution, dots per inch", min=1)]
+
+
 @app.command()
 def run(
     scenario: Annotated[str, typer.Argument(help="scenario YAML file or built-in name")],
@@ -36,21 +61,32 @@ def run(
         bool, typer.Option(help="write the animation as MP4 (needs imageio-ffmpeg)")
     ] = False,
     seed: Annotated[int, typer.Option(help="seed of the noise and tracking disturbance")] = 0,
+    fmt: FormatOption = FigureFormat.png,
+    dpi: DpiOption = 100,
 ) -> None:
     """Simulate one scenario; write summary.json, trajectory.parquet and run.png to OUT."""
     from losavoid.runs import run_scenario, save_run
+    from losavoid.viz.animate import check_animation_format
 
+    video = "mp4" if mp4 else "gif"
     try:
+        if animate or mp4:
+            check_animation_format(f"run.{video}")  # before any work
         sc = load_scenario(scenario)
-    except ScenarioError as err:
+    except (ScenarioError, RuntimeError) as err:
         fail(str(err))
     result = run_scenario(sc, seed=seed)
     for line in result.summary["warnings"]:
         warn(line)
-    try:
-        paths = save_run(result, out, animate=animate or mp4, video="mp4" if mp4 else "gif")
-    except RuntimeError as err:
-        fail(str(err))
+    paths = save_run(
+        result,
+        out,
+        animate=animate or mp4,
+        video=video,
+        fmt=fmt.value,
+        dpi=dpi,
+        progress=True,
+    )
     s = result.summary
     console.print(
         f"{sc.name}: min separation {s['min_distance']:.3f} m at "
@@ -62,7 +98,11 @@ def run(
 
 
 @app.command()
-def demo(out: Annotated[Path, typer.Option(help="output folder")] = Path("out")) -> None:
+def demo(
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("out"),
+    fmt: FormatOption = FigureFormat.png,
+    dpi: DpiOption = 100,
+) -> None:
     """Run the thesis's four cases (Figures 3.2-3.5); write pictures and OUT/summary.md."""
     from rich.progress import track
 
@@ -71,9 +111,9 @@ def demo(out: Annotated[Path, typer.Option(help="output folder")] = Path("out"))
     rows = []
     for name in track(THESIS_CASES, description="thesis cases", console=console):
         result = run_scenario(load_scenario(name))
-        save_run(result, out / name)
+        save_run(result, out / name, fmt=fmt.value, dpi=dpi)
         rows.append((name, result))
-    write_demo_index(out, rows)
+    write_demo_index(out, rows, fmt.value)
     console.print(f"wrote {out / 'summary.md'} and {len(rows)} case folders")
 
 
@@ -81,7 +121,7 @@ def _fmt(x: float | None, unit: str) -> str:
     return "-" if x is None else f"{x:.2f} {unit}"
 
 
-def write_demo_index(out: Path, rows: list) -> Path:
+def write_demo_index(out: Path, rows: list, fmt: str = "png") -> Path:
     """``summary.md``: one row per case, then each case's picture."""
     lines = [
         "# losavoid demo: the thesis's four cases",
@@ -101,7 +141,7 @@ def write_demo_index(out: Path, rows: list) -> Path:
         )
     lines.append("")
     for name, r in rows:
-        lines += [f"## {name}", "", r.scenario.description, "", f"![{name}]({name}/run.png)", ""]
+        lines += [f"## {name}", "", r.scenario.description, "", f"![{name}]({name}/run.{fmt})", ""]
     path = out / "summary.md"
     path.write_text("\n".join(lines))
     (out / "summary.json").write_text(json.dumps({n: r.summary for n, r in rows}, indent=2))

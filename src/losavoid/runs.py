@@ -40,9 +40,28 @@ def run_scenario(scenario: Scenario, seed: int = 0) -> Run:
     return Run(scenario, result.trajectory(0), summary)
 
 
-def save_run(run: Run, out: Path, animate: bool = False, video: str = "gif") -> list[Path]:
-    """Write the run's files into ``out`` (created); returns the paths written."""
+def save_run(
+    run: Run,
+    out: Path,
+    animate: bool = False,
+    video: str = "gif",
+    fmt: str = "png",
+    dpi: int = 100,
+    progress: bool = False,
+) -> list[Path]:
+    """Write the run's files into ``out`` (created); returns the paths written.
+
+    The figure is ``run.{fmt}`` (png, pdf or svg) at ``dpi``; ``animate`` adds
+    ``run.{video}`` (gif or mp4), with a progress bar when ``progress``.
+    """
+    from losavoid.trajectory_io import write_trajectory
+    from losavoid.viz.figures import save_figure
     from losavoid.viz.plots import plot_run
+
+    if animate:
+        from losavoid.viz.animate import check_animation_format
+
+        check_animation_format(f"run.{video}")  # a missing writer fails before any file
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -50,16 +69,17 @@ def save_run(run: Run, out: Path, animate: bool = False, video: str = "gif") -> 
     summary_path.write_text(json.dumps(run.summary, indent=2) + "\n")
     (out / "scenario.json").write_text(run.scenario.model_dump_json(indent=2) + "\n")
     traj_path = out / "trajectory.parquet"
-    run.trajectory.to_parquet(traj_path, index=False)
+    write_trajectory(run.trajectory, traj_path)
     fig = plot_run(run.trajectory, run.scenario, run.summary)
-    png = out / "run.png"
-    fig.savefig(png, dpi=100)
+    picture = save_figure(fig, out / f"run.{fmt}", dpi=dpi)
     import matplotlib.pyplot as plt
 
     plt.close(fig)
-    written += [summary_path, traj_path, png]
+    written += [summary_path, traj_path, picture]
     if animate:
         from losavoid.viz.animate import animate_run
 
-        written.append(animate_run(run.trajectory, run.scenario, out / f"run.{video}"))
+        written.append(
+            animate_run(run.trajectory, run.scenario, out / f"run.{video}", progress=progress)
+        )
     return written

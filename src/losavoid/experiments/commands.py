@@ -13,6 +13,7 @@ import typer
 from rich.console import Console
 
 from losavoid.clierrors import fail as _fail
+from losavoid.viz.figures import FigureFormat, save_figure
 
 _err = Console(stderr=True)
 _out = Console()
@@ -92,8 +93,14 @@ def sweep_plot_command(
     kind: Annotated[str, typer.Option(help="with --y: heatmap or lines")] = "heatmap",
     bins: Annotated[int | None, typer.Option(help="bin continuous parameters into N")] = None,
     level: Annotated[float, typer.Option(help="confidence level of the intervals")] = 0.95,
-    out: Annotated[Path | None, typer.Option(help="picture (default RESULTS.png)")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="picture (.png/.pdf/.svg; default RESULTS.FORMAT)")
+    ] = None,
     csv: Annotated[Path | None, typer.Option(help="also save the summary table")] = None,
+    fmt: Annotated[
+        FigureFormat, typer.Option("--format", help="format when --out is not given")
+    ] = FigureFormat.png,
+    dpi: Annotated[int, typer.Option(help="figure resolution, dots per inch", min=1)] = 130,
 ) -> None:
     """Plot a metric's mean (or rate) against one or two parameters, with intervals."""
     import pandas as pd
@@ -107,6 +114,9 @@ def sweep_plot_command(
         _fail(f"--level: must be in (0, 1) (got {level})")
     if kind not in ("heatmap", "lines"):
         _fail(f"--kind: expected heatmap or lines (got {kind!r})")
+    out = out or results.with_suffix(f".{fmt.value}")
+    if out.suffix.lstrip(".").lower() not in FigureFormat.__members__:
+        _fail(f"--out: unknown picture format {out.suffix!r} (use .png, .pdf or .svg)")
     df = pd.read_parquet(results)
     for opt, col in (("--x", x), ("--y", y), ("--metric", metric)):
         if col is not None and col not in df.columns:
@@ -118,8 +128,7 @@ def sweep_plot_command(
     name = meta.get("spec", {}).get("name", results.stem)
     title = f"{name}: {len(df):,} trials" if meta else results.stem
     fig = plot_sweep_summary(summary, kind=kind, title=title)
-    out = out or results.with_suffix(".png")
-    fig.savefig(out, dpi=130)
+    save_figure(fig, out, dpi=dpi)
     if csv is not None:
         summary.to_csv(csv, index=False)
     _out.print(f"wrote {out}", highlight=False)

@@ -532,9 +532,9 @@ class SimResult:
 
     ``metrics[name]`` is a (B,) array (see ``losavoid.sim.metrics``);
     ``trajectory(i)`` is a DataFrame with one row per step (``TRAJ_COLUMNS``
-    plus ``obstacle_x, obstacle_y`` for obstacle 0 and ``obstacle{j}_x/_y``
-    for the others); ``d`` (m, to the nearest surface), ``lambda`` and ``eta``
-    (rad) are the true values for the nearest obstacle.
+    plus ``obstacle{j}_x, obstacle{j}_y`` for obstacle j = 0, 1, ...); ``d``
+    (m, to the nearest surface), ``lambda`` and ``eta`` (rad) are the true values
+    for the nearest obstacle.
     """
 
     batch: Batch
@@ -551,7 +551,7 @@ class SimResult:
         data = self.traj[where[0], :n]
         cols = {c: data[:, j] for j, c in enumerate(TRAJ_COLUMNS)}
         for j in range(int(self.batch.n_obs[i])):
-            tag = "obstacle" if j == 0 else f"obstacle{j}"
+            tag = f"obstacle{j}"
             cols[f"{tag}_x"] = data[:, N_TRAJ + 2 * j]
             cols[f"{tag}_y"] = data[:, N_TRAJ + 2 * j + 1]
         df = pd.DataFrame(cols)

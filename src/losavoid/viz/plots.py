@@ -1,10 +1,13 @@
 """Figures of a run, drawn from saved data only (trajectory DataFrame + scenario).
 
 ``plot_run`` draws the thesis-style figure: four snapshot panels (path dashed,
-robot track blue with a star at the robot, obstacle track red with a star,
+robot track blue with a triangle at the robot pointing along its heading, obstacle
+track red with a star,
 detection and safety circles about the obstacle), d(t) with the safety
 distance and detection radius marked, and eta(t) with the intervals where
-avoidance is active shaded. Headless (Agg) unless the caller chose a backend.
+avoidance is active shaded and the times the nearest obstacle changes marked
+(eta jumps there: it then belongs to another obstacle). Headless (Agg) unless the
+caller chose a backend.
 """
 
 from __future__ import annotations
@@ -20,7 +23,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.markers import MarkerStyle
 from matplotlib.patches import Patch
+from matplotlib.transforms import Affine2D
 
 from losavoid.paths import PATH_KINDS, path_polyline
 from losavoid.scenario import Scenario
@@ -46,7 +51,7 @@ def snapshot_times(traj: pd.DataFrame, scenario: Scenario) -> list[float]:
     return sorted(times)
 
 
-def _path_points(scenario: Scenario, traj: pd.DataFrame) -> np.ndarray:
+def path_points(scenario: Scenario, traj: pd.DataFrame) -> np.ndarray:
     kind = PATH_KINDS[scenario.path.kind]
     params = path_parameters(scenario)
     pts = (
@@ -61,13 +66,30 @@ def _path_points(scenario: Scenario, traj: pd.DataFrame) -> np.ndarray:
     )
 
 
-def _obstacle_columns(traj: pd.DataFrame) -> list[tuple[str, str]]:
-    cols = [("obstacle_x", "obstacle_y")]
-    j = 1
+def obstacle_columns(traj: pd.DataFrame) -> list[tuple[str, str]]:
+    """The trajectory's obstacle position columns, ``obstacle0_x, obstacle0_y``, ... in order."""
+    cols = []
+    j = 0
     while f"obstacle{j}_x" in traj:
         cols.append((f"obstacle{j}_x", f"obstacle{j}_y"))
         j += 1
     return cols
+
+
+def heading_marker(heading: float) -> MarkerStyle:
+    """A triangle marker pointing along ``heading`` (rad, CCW from +x): the robot and its nose."""
+    return MarkerStyle(">", transform=Affine2D().rotate(heading))
+
+
+def nearest_switches(traj: pd.DataFrame) -> np.ndarray:
+    """Times (s) at which the nearest obstacle changes (the sensor then reports another one).
+
+    eta(t) and d(t) jump there: they belong to a different obstacle after the switch.
+    """
+    if "nearest" not in traj:
+        return np.zeros(0)
+    nearest = traj["nearest"].to_numpy()
+    return traj["t"].to_numpy()[1:][np.diff(nearest) != 0]
 
 
 def plot_snapshot(
@@ -79,12 +101,19 @@ def plot_snapshot(
 ) -> None:
     """One panel: everything up to time t (s)."""
     upto = traj[traj["t"] <= t + 1e-9]
-    path = _path_points(scenario, traj)
+    path = path_points(scenario, traj)
     if len(path):
         ax.plot(path[:, 0], path[:, 1], "k--", lw=0.8, alpha=0.6, label="path")
     ax.plot(upto["x"], upto["y"], color=ROBOT_COLOR, lw=1.5, label="robot")
-    ax.plot(upto["x"].iloc[-1], upto["y"].iloc[-1], "*", color=ROBOT_COLOR, ms=12)
-    for j, (cx, cy) in enumerate(_obstacle_columns(traj)):
+    ax.plot(
+        upto["x"].iloc[-1],
+        upto["y"].iloc[-1],
+        ls="none",
+        marker=heading_marker(float(upto["heading"].iloc[-1])),
+        color=ROBOT_COLOR,
+        ms=12,
+    )
+    for j, (cx, cy) in enumerate(obstacle_columns(traj)):
         ob = scenario.obstacles[j]
         ax.plot(
             upto[cx],
@@ -139,7 +168,7 @@ def _intervals(t: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
 def scene_limits(traj: pd.DataFrame, scenario: Scenario) -> tuple[float, float, float, float]:
     xs = [traj["x"].to_numpy()]
     ys = [traj["y"].to_numpy()]
-    for cx, cy in _obstacle_columns(traj):
+    for cx, cy in obstacle_columns(traj):
         xs.append(traj[cx].to_numpy())
         ys.append(traj[cy].to_numpy())
     x, y = np.concatenate(xs), np.concatenate(ys)
@@ -185,6 +214,16 @@ def plot_run(
     eta[1:][np.abs(np.diff(eta)) > 180.0] = np.nan  # break the line at the +-180 deg wrap
     ax_e.plot(t, eta, color=ROBOT_COLOR, lw=1.2, label="eta(t)")
     ax_e.axhline(0.0, color="k", lw=0.6)
+    for n, ts in enumerate(nearest_switches(traj)):
+        ax_e.axvline(
+            ts,
+            color="purple",
+            ls="-.",
+            lw=0.9,
+            label="nearest obstacle changes" if n == 0 else None,
+        )
+    if len(nearest_switches(traj)):
+        ax_e.legend(fontsize=8, loc="upper right")
     ax_e.set_ylabel("eta (deg)")
     ax_e.set_xlabel("t (s)")
     for ax in (ax_d, ax_e):

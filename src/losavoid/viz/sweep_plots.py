@@ -14,13 +14,60 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 _LABELS = {
-    "collided": "collision rate",
-    "min_distance": "min distance (m)",
-    "time_of_min_distance": "time of min distance (s)",
+    "safety_violation": "safety-violation rate (d < dsf)",
+    "contact": "contact rate (d <= 0)",
+    "min_distance": "min separation (m)",
+    "time_of_min_distance": "time of min separation (s)",
     "avoidance_time": "avoidance time (s)",
+    "detection_time": "detection time (s)",
     "max_path_deviation": "max path deviation (m)",
+    "final_path_deviation": "final path deviation (m)",
     "time_to_rejoin": "time to rejoin (s)",
 }
+
+# sweep parameters (dotted scenario paths; "<i>" an obstacle index): a name and a unit
+_PARAMETERS = {
+    "duration": ("duration", "s"),
+    "dt": ("time step dt", "s"),
+    "safety_distance": ("safety distance dsf", "m"),
+    "robot.speed": ("robot speed", "m/s"),
+    "robot.turn_rate_limit": ("robot turn-rate limit", "rad/s"),
+    "robot.start.heading": ("robot start heading", "rad"),
+    "robot.tracking_error.speed": ("speed tracking error dv", "m/s"),
+    "robot.tracking_error.turn_rate": ("turn-rate tracking error dpsi", "rad/s"),
+    "avoidance.gain": ("avoidance gain k", "1/s"),
+    "avoidance.detection_radius": ("detection radius R", "m"),
+    "avoidance.release_radius": ("release radius", "m"),
+    "follower.turn_rate_limit": ("follower turn-rate bound b", "rad/s"),
+    "follower.heading_p": ("follower heading gain", "1/s"),
+    "sensor.bearing_noise": ("bearing noise (std)", "rad"),
+    "sensor.delay": ("sensor delay", "s"),
+    "obstacles.<i>.speed": ("obstacle <i> speed", "m/s"),
+    "obstacles.<i>.speed_ratio": ("obstacle <i> speed / robot speed", "-"),
+    "obstacles.<i>.heading": ("obstacle <i> heading", "rad"),
+    "obstacles.<i>.collision_time": ("obstacle <i> collision time", "s"),
+    "obstacles.<i>.miss_distance": ("obstacle <i> miss distance (left +)", "m"),
+    "obstacles.<i>.radius": ("obstacle <i> radius", "m"),
+    "obstacles.<i>.start.x": ("obstacle <i> start x", "m"),
+    "obstacles.<i>.start.y": ("obstacle <i> start y", "m"),
+}
+
+
+def parameter_label(path: str) -> str:
+    """Axis label of a sweep parameter: its name and unit, e.g. ``avoidance gain k (1/s)``.
+
+    Unknown paths are returned as they are.
+    """
+    parts = path.split(".")
+    index = None
+    if len(parts) > 2 and parts[0] == "obstacles" and parts[1].isdigit():
+        index, parts[1] = parts[1], "<i>"
+    name_unit = _PARAMETERS.get(".".join(parts))
+    if name_unit is None:
+        return path
+    name, unit = name_unit
+    name = name.replace("<i>", index) if index is not None else name
+    return name if unit == "-" else f"{name} ({unit})"
 
 
 def _label(metric: str, kind: str) -> str:
@@ -48,17 +95,17 @@ def plot_sweep_summary(summary: pd.DataFrame, kind: str = "auto", title: str | N
         cmap = matplotlib.colormaps["viridis"]
         for j, (gval, part) in enumerate(groups):
             color = cmap(j / max(1, len(groups) - 1)) if y is not None else "C0"
-            label = None if y is None else f"{y} = {_fmt(gval)}"
+            label = None if y is None else f"{_fmt(gval)}"
             xs = part[x].to_numpy()
             ax.plot(xs, part["value"], "o-", color=color, label=label, ms=4)
             ax.fill_between(xs, part["lo"], part["hi"], color=color, alpha=0.18, lw=0)
-        ax.set_xlabel(x)
+        ax.set_xlabel(parameter_label(x))
         ax.set_ylabel(what)
         if stat == "rate":
             ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
         if y is not None:
-            ax.legend(fontsize=8, title=f"bands: {band}", title_fontsize=8)
+            ax.legend(fontsize=8, title=f"{parameter_label(y)}; bands: {band}", title_fontsize=8)
         else:
             ax.set_title(f"bands: {band}", fontsize=9)
     elif kind == "heatmap":
@@ -97,8 +144,8 @@ def plot_sweep_summary(summary: pd.DataFrame, kind: str = "auto", title: str | N
                 )
         ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs])
         ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
+        ax.set_xlabel(parameter_label(x))
+        ax.set_ylabel(parameter_label(y))
         fig.colorbar(im, ax=ax, label=what)
         ax.set_title(f"cells: value [{band}]", fontsize=9)
     else:
@@ -108,4 +155,4 @@ def plot_sweep_summary(summary: pd.DataFrame, kind: str = "auto", title: str | N
     return fig
 
 
-__all__ = ["plot_sweep_summary"]
+__all__ = ["parameter_label", "plot_sweep_summary"]

@@ -1,0 +1,94 @@
+"""The trajectory file of a run: Parquet with the unit of every column in its schema.
+
+Each field carries ``{"unit": ..., "description": ...}`` metadata, and the schema
+carries ``losavoid.units`` (JSON: column -> unit), so a reader (pyarrow, polars,
+pandas via pyarrow) finds the units without the docs. Units are SI; angles are
+radians, counter-clockwise positive.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+TRAJECTORY_COLUMNS: dict[str, tuple[str, str]] = {
+    "t": ("s", "time of the step, k dt"),
+    "x": ("m", "robot x"),
+    "y": ("m", "robot y"),
+    "heading": ("rad", "robot heading psi_r, CCW from +x, wrapped to [-pi, pi)"),
+    "speed": ("m/s", "commanded speed"),
+    "turn_rate": ("rad/s", "commanded turn rate, CCW positive"),
+    "d": ("m", "true separation, robot centre to the nearest obstacle's surface"),
+    "lambda": ("rad", "true line-of-sight angle to the nearest obstacle"),
+    "eta": ("rad", "true eta = wrap(psi_r - (lambda - pi/2)) for the nearest obstacle"),
+    "active": ("1", "avoidance active (bool)"),
+    "path_deviation": ("m", "distance from the reference path"),
+    "nearest": ("1", "index (from 0) of the obstacle the sensor reports"),
+}
+_OBSTACLE = re.compile(r"obstacle(\d+)_([xy])")
+
+SUMMARY_UNITS: dict[str, str] = {
+    "min_distance": "m",
+    "time_of_min_distance": "s",
+    "safety_violation": "1",
+    "contact": "1",
+    "avoidance_time": "s",
+    "detection_time": "s",
+    "max_path_deviation": "m",
+    "final_path_deviation": "m",
+    "time_to_rejoin": "s",
+    "safety_distance": "m",
+    "detection_radius": "m",
+}
+"""Units of the metrics in ``summary.json`` and in sweep results ("1": dimensionless/bool)."""
+
+
+def column_unit(name: str) -> tuple[str, str]:
+    """``(unit, description)`` of a trajectory column."""
+    if name in TRAJECTORY_COLUMNS:
+        return TRAJECTORY_COLUMNS[name]
+    m = _OBSTACLE.fullmatch(name)
+    if m:
+        return "m", f"obstacle {m.group(1)} centre {m.group(2)}"
+    raise KeyError(f"no unit known for trajectory column {name!r}")
+
+
+def trajectory_table(df: pd.DataFrame) -> pa.Table:
+    """The trajectory as an Arrow table whose fields and schema carry the units."""
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    fields = []
+    units = {}
+    for f in table.schema:
+        unit, text = column_unit(f.name)
+        units[f.name] = unit
+        fields.append(f.with_metadata({"unit": unit, "description": text}))
+    meta = dict(table.schema.metadata or {})
+    meta[b"losavoid.units"] = json.dumps(units).encode()
+    return table.cast(pa.schema(fields, metadata=meta))
+
+
+def write_trajectory(df: pd.DataFrame, path: str | Path) -> Path:
+    """Write the trajectory Parquet file atomically (temporary name, then rename)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        pq.write_table(trajectory_table(df), tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_units(path: str | Path) -> dict[str, str]:
+    """Column -> unit, from a trajectory file's schema metadata."""
+    meta = pq.read_schema(path).metadata or {}
+    return json.loads(meta[b"losavoid.units"])

@@ -1,0 +1,44 @@
+"""Saving figures: the formats a lab publishes in, resolution, atomic files.
+
+``--format png|pdf|svg`` and ``--dpi`` on the commands that draw figures map onto
+:func:`save_figure`. PDF and SVG are vector formats (``dpi`` then only affects
+rasterised parts such as heatmaps).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from enum import StrEnum
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the CLI imports FigureFormat; matplotlib loads only when a figure is saved
+    from matplotlib.figure import Figure
+
+
+class FigureFormat(StrEnum):
+    """File formats for figures."""
+
+    png = "png"
+    pdf = "pdf"
+    svg = "svg"
+
+
+def save_figure(fig: Figure, path: str | Path, dpi: int = 100) -> Path:
+    """Save ``fig`` to ``path`` (format from its suffix) via a temporary file and a rename."""
+    path = Path(path)
+    fmt = path.suffix.lstrip(".").lower()
+    if fmt not in FigureFormat.__members__:
+        raise ValueError(f"figure path: unknown format {path.suffix!r} (use .png, .pdf or .svg)")
+    if dpi <= 0:
+        raise ValueError(f"dpi: must be > 0 (got {dpi})")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, format=fmt, dpi=dpi)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path

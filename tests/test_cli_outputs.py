@@ -1,0 +1,153 @@
+"""CLI errors printed literally, `--version`, figure formats, trajectory units, plot details."""
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from losavoid import __version__
+from losavoid.cli import app
+from losavoid.clierrors import fail
+from losavoid.runs import run_scenario
+from losavoid.scenario import load_scenario
+from losavoid.trajectory_io import TRAJECTORY_COLUMNS, read_units
+from losavoid.viz.animate import animate_run
+from losavoid.viz.plots import ROBOT_COLOR, nearest_switches, plot_run, plot_snapshot
+from losavoid.viz.sweep_plots import parameter_label
+
+runner = CliRunner()
+FIRST_HOUR = Path(__file__).resolve().parents[1] / "examples" / "first-hour-l-path.yaml"
+
+
+def test_version():
+    res = runner.invoke(app, ["--version"])
+    assert res.exit_code == 0 and res.output.strip() == f"losavoid {__version__}"
+
+
+def test_error_lines_print_brackets_literally(capsys):
+    import typer
+
+    with pytest.raises(typer.Exit) as info:
+        fail("pip install 'losavoid[video]' [bold]not bold[/bold]")
+    assert info.value.exit_code == 2
+    err = capsys.readouterr().err
+    assert "pip install 'losavoid[video]' [bold]not bold[/bold]" in err
+
+
+def test_mp4_hint_is_literal_and_comes_before_any_work(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # import fails as if absent
+    out = tmp_path / "o"
+    res = runner.invoke(app, ["run", "thesis-2", "--out", str(out), "--mp4"])
+    assert res.exit_code == 2
+    assert "pip install 'losavoid[video]'" in res.output
+    assert not out.exists()  # nothing simulated, nothing written
+
+
+@pytest.mark.parametrize(("fmt", "magic"), [("pdf", b"%PDF"), ("svg", b"<?xml")])
+def test_run_writes_the_figure_in_the_format_asked(tmp_path, fmt, magic):
+    res = runner.invoke(app, ["run", "thesis-1", "--out", str(tmp_path), "--format", fmt])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / f"run.{fmt}").read_bytes()[:5].startswith(magic)
+    assert not (tmp_path / "run.png").exists()
+
+
+def test_dpi_sets_the_png_resolution(tmp_path):
+    from PIL import Image
+
+    sizes = {}
+    for dpi in (50, 100):
+        out = tmp_path / str(dpi)
+        res = runner.invoke(app, ["run", "thesis-1", "--out", str(out), "--dpi", str(dpi)])
+        assert res.exit_code == 0, res.output
+        sizes[dpi] = Image.open(out / "run.png").size
+    assert sizes[100][0] == pytest.approx(2 * sizes[50][0], rel=0.02)
+    bad = runner.invoke(app, ["run", "thesis-1", "--out", str(tmp_path / "x"), "--dpi", "0"])
+    assert bad.exit_code == 2 and "--dpi" in bad.output
+
+
+def test_trajectory_schema_carries_units_and_obstacles_count_from_zero(tmp_path):
+    res = runner.invoke(app, ["run", str(FIRST_HOUR), "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    path = tmp_path / "trajectory.parquet"
+    schema = pq.read_schema(path)
+    names = schema.names
+    assert {"obstacle0_x", "obstacle0_y", "obstacle1_x", "obstacle1_y"} <= set(names)
+    assert "obstacle_x" not in names and "obstacle2_x" not in names
+    units = read_units(path)
+    assert units["t"] == "s" and units["eta"] == "rad" and units["obstacle1_y"] == "m"
+    assert units["speed"] == "m/s" and units["turn_rate"] == "rad/s"
+    for f in schema:
+        assert f.metadata[b"unit"].decode() == units[f.name]
+    assert set(TRAJECTORY_COLUMNS) <= set(names)
+
+
+def test_robot_is_drawn_with_its_heading():
+    sc = load_scenario("thesis-1")
+    traj = run_scenario(sc).trajectory
+    fig = matplotlib.figure.Figure()
+    ax = fig.subplots()
+    t = 10.0
+    plot_snapshot(ax, traj, sc, t)
+    heading = float(traj[traj["t"] <= t + 1e-9]["heading"].iloc[-1])
+    marks = [
+        ln for ln in ax.lines if ln.get_color() == ROBOT_COLOR and ln.get_marker() not in ("None",)
+    ]
+    assert marks, "no robot marker"
+    m = marks[0]._marker.get_user_transform().get_matrix()
+    assert math.atan2(m[1, 0], m[0, 0]) == pytest.approx(heading, abs=1e-9)
+
+
+def test_eta_panel_marks_the_switch_of_nearest_obstacle():
+    sc = load_scenario(FIRST_HOUR)
+    run = run_scenario(sc)
+    switches = nearest_switches(run.trajectory)
+    assert len(switches) >= 1
+    fig = plot_run(run.trajectory, sc, run.summary)
+    ax_eta = fig.axes[5]
+    marked = sorted(ln.get_xdata()[0] for ln in ax_eta.lines if ln.get_linestyle() == "-.")
+    assert np.allclose(marked, switches)
+    assert "nearest obstacle changes" in [t.get_text() for t in ax_eta.get_legend().get_texts()]
+
+
+def test_sweep_axes_are_named_with_units():
+    assert parameter_label("avoidance.gain") == "avoidance gain k (1/s)"
+    assert parameter_label("obstacles.2.miss_distance") == "obstacle 2 miss distance (left +) (m)"
+    assert parameter_label("obstacles.0.speed_ratio") == "obstacle 0 speed / robot speed"
+    assert parameter_label("something.new") == "something.new"
+
+
+def test_animation_moves_artists_instead_of_redrawing(tmp_path, monkeypatch):
+    """Every frame used to clear and redraw the axes; now the scene is drawn once."""
+    from matplotlib.axes import Axes
+    from PIL import Image
+
+    calls = []
+    original = Axes.clear
+
+    def counted_clear(self):
+        calls.append(self)
+        return original(self)
+
+    monkeypatch.setattr(Axes, "clear", counted_clear)
+    sc = load_scenario("thesis-2")
+    traj = run_scenario(sc).trajectory
+    path = animate_run(traj, sc, tmp_path / "a.gif", frames=6, progress=True)
+    assert len(calls) <= 1  # once, when the axes are made; not once per frame
+    gif = Image.open(path)
+    assert gif.n_frames == 6
+    first = np.asarray(gif.convert("RGB"))
+    gif.seek(5)
+    assert (np.asarray(gif.convert("RGB")) != first).any()  # the scene moved
+    assert [p.name for p in tmp_path.iterdir()] == ["a.gif"]  # no partial file left
+
+
+def test_run_summary_records_warnings_as_json(tmp_path):
+    res = runner.invoke(app, ["run", "thesis-1", "--out", str(tmp_path)])
+    assert res.exit_code == 0
+    assert json.loads((tmp_path / "summary.json").read_text())["warnings"] == []
