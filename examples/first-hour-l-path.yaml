@@ -10,7 +10,7 @@ dt: 0.02                # s
 robot:
   start: {x: 0.0, y: 0.0, heading: 0.0}
   speed: 0.5            # cruise, m/s
-  speed_limits: [0.0, 0.8]
+  speed_limits: [0.1, 0.8]  # m/s; a positive minimum lets `losavoid certify` use this file
   turn_rate_limit: 2.5  # rad/s
 path: {kind: waypoints, points: [[0, 0], [8, 0], [8, 8]]}
 avoidance: {gain: 1.5, trigger: range, detection_radius: 1.5}

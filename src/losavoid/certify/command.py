@@ -19,7 +19,12 @@ from rich.table import Table
 from losavoid.certify import design as design_mod
 from losavoid.certify import reach as reach_mod
 from losavoid.certify import theorem
-from losavoid.certify.spec import CertifySpec, LawGains, SpecError, load_spec
+from losavoid.certify.scenario_spec import (
+    check_write_gain,
+    load_certify_input,
+    write_designed_gain,
+)
+from losavoid.certify.spec import CertifySpec, LawGains, SpecError
 from losavoid.clierrors import fail as _fail
 
 console = Console()
@@ -138,19 +143,29 @@ def run_certify(
 
 
 def certify_command(
-    spec: Annotated[Path, typer.Argument(help="robot/law spec YAML (see docs/certify.md)")],
+    spec: Annotated[
+        str,
+        typer.Argument(help="certify spec YAML, or a scenario file or built-in name"),
+    ],
     json_out: Annotated[bool, typer.Option("--json", help="print JSON instead of tables")] = False,
     design: Annotated[bool, typer.Option("--design", help="search the gains")] = False,
     reach: Annotated[
         bool, typer.Option("--reach", help="compute the reachability certificate")
     ] = False,
     out: Annotated[Path | None, typer.Option(help="folder for pictures and certify.json")] = None,
+    write_gain: Annotated[
+        bool,
+        typer.Option(help="with --design and a scenario file: set its avoidance.gain"),
+    ] = False,
 ) -> None:
     """Check the thesis's theorem for SPEC (printed and corrected); optionally design the gains
     and compute the sound worst-case reachability certificate."""
     try:
-        s = load_spec(spec)
+        s, scenario = load_certify_input(spec)
+        check_write_gain(spec, scenario, write_gain, design)
         result = run_certify(s, design, reach, out)
+        if write_gain:
+            result["wrote_gain"] = write_designed_gain(spec, result)
     except SpecError as err:
         _fail(str(err))
     if out is not None:
@@ -185,6 +200,9 @@ def certify_command(
             gains = ", ".join(f"{k}={_num(v)}" for k, v in (d["law"] or {}).items()) or "none"
             t.add_row(name, _num(d["value"]), _num(d["grid_value"]), gains, d["method"])
         console.print(t)
+    if "wrote_gain" in result:
+        w = result["wrote_gain"]
+        console.print(f"wrote avoidance.gain = {w['gain']:.4g} 1/s to {w['file']}", highlight=False)
     if "reach" in result:
         r = result["reach"]
         console.print(f"[bold]reachability:[/] {r['headline']}", highlight=False)

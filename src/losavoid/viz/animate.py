@@ -1,8 +1,10 @@
 """Animation of a run: GIF with Pillow, MP4 when imageio-ffmpeg is installed.
 
-The scene (path, limits, grid, labels) is drawn once; each frame only moves the
-artists (robot and obstacle tracks, markers, circles, title), so a frame costs a
-fraction of a full redraw. A rich progress bar counts the frames.
+The scene (path, limits, grid, labels, legend) is laid out and drawn once; each
+frame restores that picture and draws only the moving artists on it (robot and
+obstacle tracks, markers, circles, title), so a frame costs a fraction of a full
+redraw. Frames go straight to Pillow (GIF) or imageio-ffmpeg (MP4). A rich
+progress bar counts the frames.
 """
 
 from __future__ import annotations
@@ -10,15 +12,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import matplotlib
-
-if matplotlib.get_backend().lower() != "agg":
-    matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-from matplotlib import animation
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
 from losavoid.scenario import Scenario
 from losavoid.viz.plots import (
@@ -45,14 +43,58 @@ def check_animation_format(path: str | Path) -> None:
             raise RuntimeError(VIDEO_HINT) from None
 
 
-def _writer(path: Path, fps: int) -> animation.AbstractMovieWriter:
-    check_animation_format(path)
-    if path.suffix == ".gif":
-        return animation.PillowWriter(fps=fps)
-    import imageio_ffmpeg
+class _GifSink:
+    """Frames (RGB arrays) into a GIF with Pillow, all on one palette.
 
-    matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
-    return animation.FFMpegWriter(fps=fps)
+    The palette (256 colours, Pillow's fast octree) is taken from the ``prime`` frame,
+    the last one, which holds every track and marker; each frame is then mapped to it
+    without dithering as it arrives (a few ms per frame, where an adaptive palette per
+    frame costs tens).
+    """
+
+    def __init__(self, path: Path, fps: int):
+        self.path, self.fps, self.frames, self.palette = path, fps, [], None
+
+    def prime(self, rgb: np.ndarray) -> None:
+        from PIL import Image
+
+        self.palette = Image.fromarray(rgb).quantize(256, method=Image.Quantize.FASTOCTREE)
+
+    def add(self, rgb: np.ndarray) -> None:
+        from PIL import Image
+
+        frame = Image.fromarray(rgb)
+        self.frames.append(frame.quantize(palette=self.palette, dither=Image.Dither.NONE))
+
+    def close(self) -> None:
+        first, *rest = self.frames
+        first.save(
+            self.path,
+            format="GIF",
+            save_all=True,
+            append_images=rest,
+            duration=round(1000 / self.fps),
+            loop=0,
+        )
+
+
+class _Mp4Sink:
+    """Frames (RGB arrays) into an H.264 MP4 through imageio-ffmpeg's frame writer."""
+
+    def __init__(self, path: Path, fps: int, size: tuple[int, int]):
+        import imageio_ffmpeg
+
+        self.gen = imageio_ffmpeg.write_frames(str(path), size, fps=fps, macro_block_size=1)
+        self.gen.send(None)
+
+    def prime(self, rgb: np.ndarray) -> None:
+        pass
+
+    def add(self, rgb: np.ndarray) -> None:
+        self.gen.send(np.ascontiguousarray(rgb).tobytes())
+
+    def close(self) -> None:
+        self.gen.close()
 
 
 def animate_run(
@@ -71,7 +113,7 @@ def animate_run(
     rich progress bar on stderr.
     """
     path = Path(path)
-    writer = _writer(path, fps)
+    check_animation_format(path)
     t = traj["t"].to_numpy()
     x, y, heading = (traj[c].to_numpy() for c in ("x", "y", "heading"))
     active = traj["active"].to_numpy().astype(bool)
@@ -79,7 +121,9 @@ def animate_run(
     times = np.linspace(float(t[0]), float(t[-1]), frames)
     upto = np.searchsorted(t, times + 1e-9, side="right")  # rows shown in each frame
 
-    fig, ax = plt.subplots(figsize=(6, 6), constrained_layout=True)
+    fig = Figure(figsize=(6, 6), dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     lim = scene_limits(traj, scenario)
     pts = path_points(scenario, traj)
     if len(pts):
@@ -94,17 +138,17 @@ def animate_run(
         (mark,) = ax.plot([], [], "*", color=OBSTACLE_COLOR, ms=12)
         r = ob.radius
         circles = [
-            plt.Circle(
+            Circle(
                 (0, 0), r + scenario.avoidance.detection_radius, fill=False, ls=":", color="gray"
             ),
-            plt.Circle((0, 0), r + scenario.safety_distance, color=OBSTACLE_COLOR, alpha=0.15),
+            Circle((0, 0), r + scenario.safety_distance, color=OBSTACLE_COLOR, alpha=0.15),
         ]
         if r > 0:
-            circles.append(plt.Circle((0, 0), r, color=OBSTACLE_COLOR, alpha=0.5))
+            circles.append(Circle((0, 0), r, color=OBSTACLE_COLOR, alpha=0.5))
         for c in circles:
             ax.add_patch(c)
         moving.append((track, mark, circles))
-    title = ax.set_title("", fontsize=10)
+    title = ax.set_title("t = 0.0 s  (avoiding)", fontsize=10)
     ax.set_aspect("equal")
     ax.set_xlim(lim[0], lim[1])
     ax.set_ylim(lim[2], lim[3])
@@ -113,7 +157,11 @@ def animate_run(
     ax.set_ylabel("y (m)")
     ax.legend(loc="upper right", fontsize=8)
 
-    def draw(n: int):
+    animated = [robot_track, robot_mark, title]
+    for track, mark, circles in moving:
+        animated += [track, mark, *circles]
+
+    def update(n: int) -> None:
         k = max(int(upto[n]), 1)
         robot_track.set_data(x[:k], y[:k])
         robot_mark.set_data([x[k - 1]], [y[k - 1]])
@@ -124,27 +172,45 @@ def animate_run(
             for c in circles:
                 c.center = (ox[k - 1], oy[k - 1])
         title.set_text(f"t = {times[n]:.1f} s" + ("  (avoiding)" if active[k - 1] else ""))
-        return []
 
-    anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+    # lay out and draw the static scene once, then blit the moving artists on a copy of it
+    canvas = fig.canvas
+    canvas.draw()
+    fig.set_layout_engine("none")
+    for a in animated:
+        a.set_animated(True)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    width, height = canvas.get_width_height()
+
     tmp = path.with_name(f".{path.stem}.partial{path.suffix}")  # renamed when complete
+    sink = _GifSink(tmp, fps) if path.suffix == ".gif" else _Mp4Sink(tmp, fps, (width, height))
+    bar = None
+
+    def render(n: int) -> np.ndarray:
+        update(n)
+        canvas.restore_region(background)
+        for a in animated:
+            ax.draw_artist(a)
+        return np.asarray(canvas.buffer_rgba())[..., :3]
+
     try:
+        sink.prime(render(frames - 1))
         if progress:
             from rich.console import Console
             from rich.progress import Progress
 
-            with Progress(console=Console(stderr=True), transient=True) as bar:
-                task = bar.add_task(f"animating {path.name}", total=frames)
-                anim.save(
-                    tmp,
-                    writer=writer,
-                    dpi=dpi,
-                    progress_callback=lambda i, n: bar.update(task, completed=i + 1),
-                )
-        else:
-            anim.save(tmp, writer=writer, dpi=dpi)
+            bar = Progress(console=Console(stderr=True), transient=True)
+            bar.start()
+            task = bar.add_task(f"animating {path.name}", total=frames)
+        for n in range(frames):
+            sink.add(render(n))
+            if bar is not None:
+                bar.update(task, completed=n + 1)
+        sink.close()
         os.replace(tmp, path)
     finally:
+        if bar is not None:
+            bar.stop()
         tmp.unlink(missing_ok=True)
-        plt.close(fig)
     return path

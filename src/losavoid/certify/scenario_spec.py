@@ -1,0 +1,187 @@
+"""One robot, one file: a certify problem read from a scenario, and a designed gain written back.
+
+``losavoid certify`` takes a certify spec (docs/certify.md) or a scenario file or
+built-in name (docs/scenarios.md). From a scenario (SI units, radians):
+
+* ``robot.speed_min``, ``robot.speed_max`` (Vr_min, Vr_max, m/s): ``robot.speed_limits``
+  (the commanded speed stays inside them); Vr_min must be > 0;
+* ``robot.turn_rate_limit`` (rad/s): ``robot.turn_rate_limit``;
+* ``robot.tracking_turn_rate_bound`` (b, rad/s): the follower's ``turn_rate_limit``
+  (0 for ``path: none``, which does not steer);
+* ``robot.speed_error``, ``robot.turn_rate_error`` (dv m/s, dpsi rad/s): the absolute
+  values of ``robot.tracking_error``;
+* ``obstacle.speed_max`` (Vo_max, m/s): the fastest obstacle (``|velocity|``, ``speed``, or
+  the largest scheduled ``|velocity|``);
+* ``safety_distance`` (dsf, m), ``detection_radius`` (R, m): the scenario's;
+* ``law.gain`` (k, 1/s): ``avoidance.gain``; the proof constants dd, cd, lambda_v that a
+  scenario does not have are chosen for that k by :func:`proof_constants`.
+
+:func:`write_gain` puts a designed k into a scenario file's ``avoidance.gain``, keeping
+its comments and layout, through a temporary file and a rename.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from losavoid.certify.design import theorem_design_values
+from losavoid.certify.spec import CertifySpec, LawGains, SpecError, load_spec, parse_spec
+from losavoid.scenario import Scenario, ScenarioError, builtin_names, load_scenario
+from losavoid.yamlio import read_yaml
+
+SCENARIO_KEYS = {"duration", "dt", "obstacles"}
+"""Top-level keys that mark a YAML file as a scenario rather than a certify spec."""
+
+
+def obstacle_speed_max(sc: Scenario) -> float:
+    """The largest speed (m/s) any of the scenario's obstacles can have."""
+    speeds = [0.0]
+    for o in sc.obstacles:
+        if o.kind == "constant":
+            speeds.append(math.hypot(o.velocity.x, o.velocity.y))
+        elif o.kind == "schedule":
+            speeds += [math.hypot(vx, vy) for vx, vy in o.schedule_velocities]
+        else:
+            speeds.append(float(o.speed))
+    return max(speeds)
+
+
+def proof_constants(spec: CertifySpec, gain: float, n: int = 241) -> LawGains:
+    """dd, cd, lambda_v (rad, rad, 1/s) for a fixed gain k (1/s): the theorem's best point.
+
+    A log grid over ``dd in [1e-4, 10]``, ``cd in [1e-4, pi/2]`` with lambda_v at its
+    optimum (as the gain design does); the point that certifies the largest Vo_max under
+    the printed conditions, or, if none is feasible, the least violating one.
+    """
+    logdd, logcd = np.meshgrid(np.linspace(-4, 1, n), np.linspace(-4, math.log10(math.pi / 2), n))
+    logk = np.full_like(logdd, math.log10(gain))
+    val, viol, lam = theorem_design_values(spec, logk, logdd, logcd, "as_printed", "vo_max")
+    val = np.where(np.isfinite(val), val, -np.inf)
+    feasible = viol <= 0
+    i = int(np.argmax(np.where(feasible, val, -np.inf))) if feasible.any() else int(np.argmin(viol))
+    return LawGains(
+        gain=gain,
+        dd=float(10 ** logdd.flat[i]),
+        cd=float(10 ** logcd.flat[i]),
+        lambda_v=max(float(lam.flat[i]) * (1.0 - 1e-9), 0.0),
+    )
+
+
+def spec_from_scenario(sc: Scenario, source: str = "scenario") -> CertifySpec:
+    """The certify problem of a scenario's robot, follower, obstacles and law (module doc)."""
+    lo, hi = sc.robot.speed_limits
+    if lo <= 0.0:
+        raise SpecError(
+            f"{source}: robot.speed_limits: certify needs a minimum speed > 0 (Vr_min; the "
+            f"theorem divides by it) (got {list(sc.robot.speed_limits)})"
+        )
+    te = sc.robot.tracking_error
+    b = 0.0 if sc.path.kind == "none" else sc.tracking_turn_rate
+    data = {
+        "robot": {
+            "speed_min": lo,
+            "speed_max": hi,
+            "turn_rate_limit": sc.robot.turn_rate_limit,
+            "tracking_turn_rate_bound": b,
+            "speed_error": abs(te.speed),
+            "turn_rate_error": abs(te.turn_rate),
+        },
+        "obstacle": {"speed_max": obstacle_speed_max(sc)},
+        "safety_distance": sc.safety_distance,
+        "detection_radius": sc.avoidance.detection_radius,
+    }
+    try:
+        spec = parse_spec(data)
+    except SpecError as err:
+        raise SpecError(f"{source}: derived certify spec: {err}") from None
+    return spec.with_law(proof_constants(spec, sc.avoidance.gain))
+
+
+def is_scenario_source(source: str | Path) -> bool:
+    """True for a built-in scenario name or a YAML file with a scenario's top-level keys."""
+    path = Path(source)
+    if not path.exists():
+        return str(source) in builtin_names()
+    data = read_yaml(path, SpecError)
+    return isinstance(data, dict) and set(data) >= SCENARIO_KEYS
+
+
+def load_certify_input(source: str | Path) -> tuple[CertifySpec, Scenario | None]:
+    """A certify spec from a spec file, a scenario file or a built-in scenario name.
+
+    Returns the spec and the scenario it came from (None for a spec file); any problem
+    raises :class:`SpecError` with one line naming the field and the value.
+    """
+    if not is_scenario_source(source):
+        if not Path(source).exists():
+            raise SpecError(
+                f"{source}: no such file or built-in scenario "
+                f"(built-ins: {', '.join(builtin_names())})"
+            )
+        return load_spec(source), None
+    try:
+        sc = load_scenario(source)
+    except ScenarioError as err:
+        raise SpecError(str(err)) from None
+    return spec_from_scenario(sc, str(source)), sc
+
+
+def write_gain(path: str | Path, gain: float) -> Path:
+    """Set ``avoidance.gain`` (k, 1/s) in the scenario file ``path``, keeping comments.
+
+    The new file is validated as a scenario before it replaces the old one (atomically:
+    a temporary file in the same folder, then a rename), so a failure loses nothing.
+    """
+    from ruamel.yaml import YAML
+    from ruamel.yaml.util import load_yaml_guess_indent
+
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    data, indent, block_seq_indent = load_yaml_guess_indent(text)
+    if data.get("avoidance") is None:
+        data["avoidance"] = {}
+    data["avoidance"]["gain"] = float(gain)
+    yaml = YAML()
+    yaml.width = 4096  # never re-wrap the user's lines
+    if block_seq_indent is None:  # no block sequences: indent is the mappings' indent
+        yaml.indent(mapping=indent or 2, sequence=indent or 2, offset=0)
+    else:  # ruamel's documented use of its guesses
+        yaml.indent(mapping=block_seq_indent, sequence=indent, offset=block_seq_indent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            yaml.dump(data, fh)
+        load_scenario(tmp)  # the written file must still be a valid scenario
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def check_write_gain(source: str, scenario: Scenario | None, write: bool, design: bool) -> None:
+    """``--write-gain`` needs ``--design`` and a scenario file (not a spec, not a built-in)."""
+    if not write:
+        return
+    if not design:
+        raise SpecError("--write-gain: needs --design (it writes the designed gain)")
+    if scenario is None or not Path(source).is_file():
+        raise SpecError(
+            f"--write-gain: {source} is not a scenario file (a built-in or a certify spec "
+            "cannot be written back; copy the scenario to a file first)"
+        )
+
+
+def write_designed_gain(source: str, result: dict) -> dict:
+    """Write the reachability design's gain (the sound certificate's best k) into ``source``.
+
+    Returns ``{"file", "gain", "certificate"}`` for the report.
+    """
+    gain = float(result["design"]["reach"]["law"]["gain"])
+    write_gain(source, gain)
+    return {"file": str(source), "gain": gain, "certificate": "reach"}
