@@ -106,7 +106,7 @@ def test_write_gain_that_breaks_the_scenario_loses_nothing(tmp_path):
     path = tmp_path / "s.yaml"
     shutil.copy(FIRST_HOUR, path)
     original = path.read_bytes()
-    with pytest.raises(ScenarioError, match="avoidance.gain"):
+    with pytest.raises(ScenarioError, match=r"avoidance\.gain"):
         write_gain(path, -1.0)
     assert path.read_bytes() == original
     assert [p.name for p in tmp_path.iterdir()] == ["s.yaml"]

@@ -78,7 +78,7 @@ def test_trajectory_schema_carries_units_and_obstacles_count_from_zero(tmp_path)
     schema = pq.read_schema(path)
     names = schema.names
     assert {"obstacle0_x", "obstacle0_y", "obstacle1_x", "obstacle1_y"} <= set(names)
-    assert "obstacle_x" not in names and "obstacle2_x" not in names
+    assert "obstacle0_x" not in names and "obstacle2_x" not in names
     units = read_units(path)
     assert units["t"] == "s" and units["eta"] == "rad" and units["obstacle1_y"] == "m"
     assert units["speed"] == "m/s" and units["turn_rate"] == "rad/s"
