@@ -8,7 +8,7 @@
 #
 #   losavoid sweep examples/sweep-speed-gain.yaml --out out/speed-gain.parquet
 #   losavoid sweep-plot out/speed-gain.parquet --x obstacles.0.speed_ratio \
-#       --y avoidance.gain --metric collided
+#       --y avoidance.gain --metric safety_violation
 name: speed-ratio-x-gain
 base: thesis-4
 fixed:

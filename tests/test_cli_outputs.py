@@ -78,7 +78,7 @@ def test_trajectory_schema_carries_units_and_obstacles_count_from_zero(tmp_path)
     schema = pq.read_schema(path)
     names = schema.names
     assert {"obstacle0_x", "obstacle0_y", "obstacle1_x", "obstacle1_y"} <= set(names)
-    assert "obstacle0_x" not in names and "obstacle2_x" not in names
+    assert "obstacle_x" not in names and "obstacle2_x" not in names
     units = read_units(path)
     assert units["t"] == "s" and units["eta"] == "rad" and units["obstacle1_y"] == "m"
     assert units["speed"] == "m/s" and units["turn_rate"] == "rad/s"
@@ -151,3 +151,41 @@ def test_run_summary_records_warnings_as_json(tmp_path):
     res = runner.invoke(app, ["run", "thesis-1", "--out", str(tmp_path)])
     assert res.exit_code == 0
     assert json.loads((tmp_path / "summary.json").read_text())["warnings"] == []
+
+
+def test_summary_names_safety_violation_and_contact(hold_course):
+    from losavoid.scenario import scenario_from_dict
+
+    grazing = dict(hold_course, avoidance={"gain": 1.5, "detection_radius": 0.05})
+    grazing["obstacles"] = [{"start": {"x": 4.0, "y": 0.0}, "radius": 0.2}]
+    s = run_scenario(scenario_from_dict(grazing)).summary
+    assert "collided" not in s
+    assert s["contact"] is True and s["safety_violation"] is True and s["min_distance"] <= 0
+    near = dict(hold_course, avoidance={"gain": 1.5, "detection_radius": 0.05})
+    near["obstacles"] = [{"start": {"x": 4.0, "y": 0.2}}]
+    s = run_scenario(scenario_from_dict(near)).summary
+    assert s["contact"] is False and s["safety_violation"] is True
+    assert 0 < s["min_distance"] < 0.3
+
+
+def test_times_are_step_counts_times_dt_not_running_sums():
+    sc = load_scenario("thesis-2")  # dt = 0.01 s
+    run = run_scenario(sc)
+    s, traj = run.summary, run.trajectory
+    n_active = int(traj["active"].sum())
+    assert s["avoidance_time"] == n_active / 100  # the float nearest to the decimal
+    assert repr(s["avoidance_time"]) == repr(round(n_active * 0.01, 10))
+    for key in ("time_of_min_distance", "detection_time", "time_to_rejoin"):
+        if s[key] is not None:
+            assert repr(s[key]) == repr(round(s[key], 10)), (key, s[key])
+    t = traj["t"].to_numpy()
+    assert (t == np.arange(len(t)) / 100).all()
+
+
+def test_demo_table_has_both_outcomes(tmp_path):
+    from losavoid.cli import write_demo_index
+
+    sc = load_scenario("thesis-1")
+    md = write_demo_index(tmp_path, [("thesis-1", run_scenario(sc))]).read_text()
+    assert "| safety violation | contact |" in md
+    assert "collided" not in md

@@ -22,12 +22,12 @@ def test_run_writes_the_design_outputs(tmp_path):
     for key in (
         "min_distance",
         "time_of_min_distance",
-        "collided",
+        "safety_violation",
         "avoidance_time",
         "max_path_deviation",
     ):
         assert key in summary
-    assert summary["collided"] is False
+    assert summary["safety_violation"] is False
     traj = pd.read_parquet(out / "trajectory.parquet")
     for col in (
         "t",

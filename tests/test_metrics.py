@@ -26,7 +26,7 @@ steps = st.lists(
 def _streamed(seq) -> dict:
     acc = init_metrics()
     for k, (sep, active, dev) in enumerate(seq):
-        acc = update_metrics(acc, k * DT, sep, active, dev, DT, TOL)
+        acc = update_metrics(acc, k * DT, sep, active, dev, TOL)
     return {
         k: v[0]
         for k, v in finish_metrics(
@@ -53,7 +53,8 @@ def _reference(seq) -> dict:
     return {
         "min_distance": sep.min(),
         "time_of_min_distance": t[np.argmin(sep)],
-        "collided": sep.min() < SAFETY,
+        "safety_violation": sep.min() < SAFETY,
+        "contact": sep.min() <= 0.0,
         "avoidance_time": DT * len(on),
         "detection_time": t[on[0]] if len(on) else np.nan,
         "max_path_deviation": dev.max(),

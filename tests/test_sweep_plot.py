@@ -39,7 +39,7 @@ def results(tmp_path):
             "ratio": np.repeat([0.5, 1.0], n // 2),
             "gain": np.tile(np.repeat([1.0, 2.0], n // 4), 2),
             "noise": rng.uniform(0, 0.1, n),
-            "collided": rng.uniform(size=n) < np.repeat([0.1, 0.6], n // 2),
+            "safety_violation": rng.uniform(size=n) < np.repeat([0.1, 0.6], n // 2),
             "min_distance": rng.normal(1.0, 0.2, n),
             "time_to_rejoin": np.where(rng.uniform(size=n) < 0.5, np.nan, 3.0),
         }
@@ -51,7 +51,7 @@ def results(tmp_path):
 
 def test_summary_rates_means_and_missing(results):
     _, df = results
-    s = summarize(df, "ratio", "collided", y="gain")
+    s = summarize(df, "ratio", "safety_violation", y="gain")
     assert len(s) == 4 and set(s["kind"]) == {"rate"} and s["n"].sum() == len(df)
     assert ((s["lo"] <= s["value"]) & (s["value"] <= s["hi"])).all()
     t = summarize(df, "ratio", "time_to_rejoin")
@@ -64,7 +64,8 @@ def test_summary_rates_means_and_missing(results):
 def test_sweep_plot_command_writes_a_picture(results, tmp_path, extra):
     path, _ = results
     out = tmp_path / "p.png"
-    args = ["sweep-plot", str(path), "--x", "ratio", "--metric", "collided", "--out", str(out)]
+    args = ["sweep-plot", str(path), "--x", "ratio", "--metric", "safety_violation"]
+    args += ["--out", str(out)]
     res = CliRunner().invoke(app, [*args, *extra, "--csv", str(tmp_path / "s.csv")])
     assert res.exit_code == 0, res.output
     assert out.stat().st_size > 5000 and (tmp_path / "s.csv").is_file()
@@ -72,5 +73,6 @@ def test_sweep_plot_command_writes_a_picture(results, tmp_path, extra):
 
 def test_sweep_plot_names_an_unknown_column(results):
     path, _ = results
-    res = CliRunner().invoke(app, ["sweep-plot", str(path), "--x", "rate", "--metric", "collided"])
+    args = ["sweep-plot", str(path), "--x", "rate", "--metric", "safety_violation"]
+    res = CliRunner().invoke(app, args)
     assert res.exit_code == 2 and "--x: no column 'rate'" in res.output

@@ -36,9 +36,11 @@ def test_serial_result_has_one_row_per_trial_and_metadata(serial):
     assert list(df["trial"]) == list(range(plan_trials))
     for col in ("point", "replicate", "seed", "avoidance.gain", "obstacles.0.speed_ratio"):
         assert col in df.columns
-    for metric in ("min_distance", "collided", "avoidance_time", "time_to_rejoin"):
+    metrics = ("min_distance", "safety_violation", "contact", "avoidance_time", "time_to_rejoin")
+    for metric in metrics:
         assert metric in df.columns
-    assert df["collided"].dtype == bool and df["seed"].dtype == "uint64"
+    assert df["safety_violation"].dtype == bool and df["contact"].dtype == bool
+    assert df["seed"].dtype == "uint64"
     meta = read_sweep_metadata(serial)
     assert meta["n_trials"] == plan_trials and meta["spec"]["seed"] == 11
 

@@ -19,7 +19,7 @@ def results():
 def test_case_leaves_the_path_keeps_the_safety_distance_and_comes_back(results, i):
     scs, res = results
     m = {k: v[i] for k, v in res.metrics.items()}
-    assert not m["collided"]
+    assert not m["safety_violation"]
     assert m["min_distance"] >= scs[i].safety_distance
     assert m["avoidance_time"] > 1.0
     assert m["max_path_deviation"] > 0.5  # it really left the path around the obstacle
@@ -33,7 +33,7 @@ def test_without_avoidance_the_case_collides(results, i):
     data = scs[i].model_dump()
     data["avoidance"]["detection_radius"] = 1e-6
     sc = type(scs[i]).model_validate(data)
-    assert simulate(sc, record=False).metrics["collided"][0]
+    assert simulate(sc, record=False).metrics["safety_violation"][0]
 
 
 def test_moving_obstacle_cases_move(results):

@@ -91,10 +91,19 @@ def run(
     console.print(
         f"{sc.name}: min separation {s['min_distance']:.3f} m at "
         f"t = {s['time_of_min_distance']:.2f} s, "
-        f"{'[red]COLLISION[/]' if s['collided'] else '[green]no collision[/]'}"
+        f"{_verdict(s)}"
     )
     for p in paths:
         console.print(f"  wrote {p}")
+
+
+def _verdict(s: dict) -> str:
+    """The run's outcome in words: contact, safety violation, or kept the safety distance."""
+    if s["contact"]:
+        return "[red]CONTACT[/] (separation <= 0)"
+    if s["safety_violation"]:
+        return f"[red]SAFETY VIOLATION[/] (closer than {s['safety_distance']:g} m)"
+    return "[green]safety distance kept[/]"
 
 
 @app.command()
@@ -126,15 +135,16 @@ def write_demo_index(out: Path, rows: list, fmt: str = "png") -> Path:
     lines = [
         "# losavoid demo: the thesis's four cases",
         "",
-        "| case | min separation | at | collided | avoidance time | max path deviation "
-        "| final deviation | time to rejoin |",
-        "|---|---|---|---|---|---|---|---|",
+        "| case | min separation | at | safety violation | contact | avoidance time "
+        "| max path deviation | final deviation | time to rejoin |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in rows:
         s = r.summary
         lines.append(
             f"| {name} | {_fmt(s['min_distance'], 'm')} | "
-            f"{_fmt(s['time_of_min_distance'], 's')} | {s['collided']} | "
+            f"{_fmt(s['time_of_min_distance'], 's')} | {s['safety_violation']} | "
+            f"{s['contact']} | "
             f"{_fmt(s['avoidance_time'], 's')} | {_fmt(s['max_path_deviation'], 'm')} | "
             f"{_fmt(s['final_path_deviation'], 'm')} | "
             f"{_fmt(s['time_to_rejoin'], 's')} |"

@@ -88,7 +88,9 @@ def sweep_command(
 def sweep_plot_command(
     results: Annotated[Path, typer.Argument(help="Parquet file written by `losavoid sweep`")],
     x: Annotated[str, typer.Option("--x", help="parameter on the x axis")],
-    metric: Annotated[str, typer.Option(help="metric column (booleans: a rate)")] = "collided",
+    metric: Annotated[
+        str, typer.Option(help="metric column (booleans: a rate)")
+    ] = "safety_violation",
     y: Annotated[str | None, typer.Option("--y", help="second parameter")] = None,
     kind: Annotated[str, typer.Option(help="with --y: heatmap or lines")] = "heatmap",
     bins: Annotated[int | None, typer.Option(help="bin continuous parameters into N")] = None,

@@ -1,6 +1,6 @@
 """Summaries of sweep results: a metric's mean (or rate) per parameter value, with intervals.
 
-Booleans (``collided``) are summarised as a rate with the Wilson score
+Booleans (``safety_violation``, ``contact``) are summarised as a rate with the Wilson score
 interval; numbers as a mean with the Student-t interval (NaN values, e.g.
 ``time_to_rejoin`` of a robot that never rejoined, are left out and counted in
 ``n_missing``). Plotting lives in :mod:`losavoid.viz.sweep_plots`.

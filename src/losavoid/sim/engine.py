@@ -43,6 +43,7 @@ from losavoid.sim.metrics import (
     MetricParams,
     finish_metrics,
     init_metrics,
+    steps_to_seconds,
     update_metrics,
 )
 from losavoid.sim.models import (
@@ -493,7 +494,7 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                 speed, turn, active, _eta = supervisor_step(
                     speed_tr, turn_tr, meas_range, meas_bearing, active, law, trigger, limits
                 )
-            acc = update_metrics(acc, t, sep_min, active, deviation, dt, tol)
+            acc = update_metrics(acc, t, sep_min, active, deviation, tol)
             if traj is not None and rec >= 0:  # compiled out when nothing is recorded
                 los = los_angle(x, y, ox[near], oy[near])
                 row = traj[rec, k]
@@ -568,6 +569,7 @@ class SimResult:
         df["active"] = df["active"] > 0.5
         df["nearest"] = df["nearest"].astype(np.int64)
         df["heading"] = wrap_angle(df["heading"].to_numpy())
+        df["t"] = steps_to_seconds(np.arange(n), self.batch.dt[i])  # k dt, as metrics do
         return df
 
     def summary(self, i: int = 0) -> dict:

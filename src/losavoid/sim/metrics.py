@@ -7,14 +7,19 @@ reported metrics (all SI):
 * ``min_distance`` (m): minimum over time and obstacles of the separation
   from the robot's centre to the obstacle's surface (``d - radius``);
 * ``time_of_min_distance`` (s);
-* ``collided``: ``min_distance < safety_distance``;
-* ``avoidance_time`` (s): time with avoidance active;
+* ``safety_violation``: ``min_distance < safety_distance`` (closer than dsf);
+* ``contact``: ``min_distance <= 0`` (the robot's centre reached the obstacle's surface);
+* ``avoidance_time`` (s): time with avoidance active (steps with avoidance on times dt);
 * ``detection_time`` (s): first time avoidance was on (nan if never);
 * ``max_path_deviation`` (m): largest distance from the path;
 * ``final_path_deviation`` (m): distance from the path at the end;
 * ``time_to_rejoin`` (s): from the last release of avoidance until the robot is
   back within ``rejoin_tolerance`` of the path for good; 0 if it never left,
   nan if it is not back by the end (or avoidance is still on).
+
+Every time is a whole number of steps k times dt, computed from k as
+:func:`steps_to_seconds` does (``k / (1/dt)`` when ``1/dt`` is a whole number), so
+``avoidance_time`` is ``3.68``, not a running sum such as ``3.6799999999999655``.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from numba.extending import register_jitable
 class MetricParams(NamedTuple):
     """What the metrics are measured against (read with the accumulators by the engine)."""
 
-    safety_distance: float  # dsf (m): collided when the minimum separation is below it
+    safety_distance: float  # dsf (m): a safety violation when the minimum separation is below it
     rejoin_tolerance: float  # m: back on the path when within this
 
 
@@ -41,7 +46,7 @@ class Accumulators(NamedTuple):
 
     min_separation: float  # running minimum separation (m)
     time_of_min: float  # its time (s)
-    avoidance_time: float  # time with avoidance on (s)
+    avoidance_steps: float  # number of steps with avoidance on
     max_deviation: float  # largest path deviation (m)
     detection_time: float  # first time avoidance was on (s)
     release_time: float  # last time avoidance went off (s)
@@ -57,7 +62,7 @@ def init_metrics():
 
 
 @register_jitable
-def update_metrics(acc, t, separation, active, deviation, dt, tolerance):
+def update_metrics(acc, t, separation, active, deviation, tolerance):
     """Fold one step at time t (s) into the accumulators; returns the new record.
 
     Scalar arguments (one trial's step). The branches are on values that
@@ -67,7 +72,7 @@ def update_metrics(acc, t, separation, active, deviation, dt, tolerance):
     if separation < m_min:
         m_min, t_min = separation, t
     if active:
-        avoid += dt
+        avoid += 1.0
         if detect < 0.0:
             detect = t
     elif was_active > 0.5:
@@ -89,19 +94,40 @@ def update_metrics(acc, t, separation, active, deviation, dt, tolerance):
     )
 
 
+def steps_to_seconds(steps, dt):
+    """``steps`` whole steps of ``dt`` seconds, in seconds, as close to the decimal as floats go.
+
+    When ``1/dt`` is a whole number n (dt = 0.01, 0.02, 0.05, ...), ``steps / n`` is the
+    float nearest to the exact time; otherwise ``steps * dt``. Broadcasts.
+    """
+    steps, dt = np.asarray(steps, float), np.asarray(dt, float)
+    n = np.rint(1.0 / dt)
+    whole = np.abs(n * dt - 1.0) <= 1e-12
+    return np.where(whole, steps / np.where(whole, n, 1.0), steps * dt)
+
+
+def _steps(t, dt):
+    """Step index of a time t = k dt (s) taken in the engine (-1 stays -1: "never")."""
+    return np.where(t < 0, -1.0, np.rint(t / dt))
+
+
 def finish_metrics(acc: np.ndarray, safety_distance, dt, tolerance) -> dict[str, np.ndarray]:
     """Metrics (dict of (B,) arrays) from a (B,) structured array of :class:`Accumulators`."""
-    detect = np.where(acc["detection_time"] < 0, np.nan, acc["detection_time"])
-    release = acc["release_time"]
+    k_detect = _steps(acc["detection_time"], dt)
+    k_release = _steps(acc["release_time"], dt)
+    k_outside = _steps(acc["outside_time"], dt)
+    detect = np.where(k_detect < 0, np.nan, steps_to_seconds(k_detect, dt))
     final_ok = (acc["final_deviation"] <= tolerance) & (acc["active"] < 0.5)
-    rejoin = np.maximum(acc["outside_time"] + dt - release, 0.0)
+    rejoin = steps_to_seconds(np.maximum(k_outside + 1.0 - k_release, 0.0), dt)
     rejoin = np.where(np.isnan(detect), 0.0, rejoin)
     rejoin = np.where(final_ok, rejoin, np.nan)
+    separation = acc["min_separation"]
     return {
-        "min_distance": acc["min_separation"].copy(),
-        "time_of_min_distance": acc["time_of_min"].copy(),
-        "collided": acc["min_separation"] < safety_distance,
-        "avoidance_time": acc["avoidance_time"].copy(),
+        "min_distance": separation.copy(),
+        "time_of_min_distance": steps_to_seconds(_steps(acc["time_of_min"], dt), dt),
+        "safety_violation": separation < safety_distance,
+        "contact": separation <= 0.0,
+        "avoidance_time": steps_to_seconds(acc["avoidance_steps"], dt),
         "detection_time": detect,
         "max_path_deviation": acc["max_deviation"].copy(),
         "final_path_deviation": acc["final_deviation"].copy(),

@@ -176,6 +176,14 @@ def scene_limits(traj: pd.DataFrame, scenario: Scenario) -> tuple[float, float, 
     return x.min() - pad, x.max() + pad, y.min() - pad, y.max() + pad
 
 
+def _outcome(summary: dict) -> str:
+    if summary["contact"]:
+        return "CONTACT (separation <= 0)"
+    if summary["safety_violation"]:
+        return f"SAFETY VIOLATION (< {summary['safety_distance']:g} m)"
+    return "safety distance kept"
+
+
 def plot_run(
     traj: pd.DataFrame,
     scenario: Scenario,
@@ -239,7 +247,7 @@ def plot_run(
         title += (
             f": min separation {summary['min_distance']:.2f} m"
             f" at t = {summary['time_of_min_distance']:.1f} s,"
-            f" {'COLLISION' if summary['collided'] else 'no collision'}"
+            f" {_outcome(summary)}"
         )
     fig.suptitle(title, fontsize=12)
     return fig
