@@ -43,6 +43,9 @@ def test_serial_result_has_one_row_per_trial_and_metadata(serial):
     assert df["seed"].dtype == "uint64"
     meta = read_sweep_metadata(serial)
     assert meta["n_trials"] == plan_trials and meta["spec"]["seed"] == 11
+    units = meta["units"]  # units travel with the results
+    assert units["avoidance.gain"] == "1/s" and units["obstacles.0.speed_ratio"] == "-"
+    assert units["min_distance"] == "m" and units["avoidance_time"] == "s"
 
 
 def test_chunk_folder_is_removed_after_assembly(spec, serial):

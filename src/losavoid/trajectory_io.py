@@ -34,21 +34,6 @@ TRAJECTORY_COLUMNS: dict[str, tuple[str, str]] = {
 }
 _OBSTACLE = re.compile(r"obstacle(\d+)_([xy])")
 
-SUMMARY_UNITS: dict[str, str] = {
-    "min_distance": "m",
-    "time_of_min_distance": "s",
-    "safety_violation": "1",
-    "contact": "1",
-    "avoidance_time": "s",
-    "detection_time": "s",
-    "max_path_deviation": "m",
-    "final_path_deviation": "m",
-    "time_to_rejoin": "s",
-    "safety_distance": "m",
-    "detection_radius": "m",
-}
-"""Units of the metrics in ``summary.json`` and in sweep results ("1": dimensionless/bool)."""
-
 
 def column_unit(name: str) -> tuple[str, str]:
     """``(unit, description)`` of a trajectory column."""

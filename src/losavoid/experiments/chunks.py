@@ -140,6 +140,7 @@ class ChunkStore:
 def sweep_metadata(plan: SweepPlan) -> dict:
     """What is stored in the result file's schema metadata under ``losavoid.sweep``."""
     from losavoid import __version__
+    from losavoid.units import SUMMARY_UNITS, result_units
 
     return {
         "digest": plan.digest,
@@ -148,6 +149,7 @@ def sweep_metadata(plan: SweepPlan) -> dict:
         "n_trials": plan.n_trials,
         "n_points": plan.n_points,
         "parameters": [a.name for a in plan.axes],
+        "units": result_units([a.name for a in plan.axes] + list(SUMMARY_UNITS)),
         "losavoid_version": __version__,
         "seed_rule": "trial i: SeedSequence(seed, spawn_key=(i,)); draws from default_rng of it",
     }

@@ -13,6 +13,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from losavoid.units import parameter_name_unit
+
 _LABELS = {
     "safety_violation": "safety-violation rate (d < dsf)",
     "contact": "contact rate (d <= 0)",
@@ -25,48 +27,16 @@ _LABELS = {
     "time_to_rejoin": "time to rejoin (s)",
 }
 
-# sweep parameters (dotted scenario paths; "<i>" an obstacle index): a name and a unit
-_PARAMETERS = {
-    "duration": ("duration", "s"),
-    "dt": ("time step dt", "s"),
-    "safety_distance": ("safety distance dsf", "m"),
-    "robot.speed": ("robot speed", "m/s"),
-    "robot.turn_rate_limit": ("robot turn-rate limit", "rad/s"),
-    "robot.start.heading": ("robot start heading", "rad"),
-    "robot.tracking_error.speed": ("speed tracking error dv", "m/s"),
-    "robot.tracking_error.turn_rate": ("turn-rate tracking error dpsi", "rad/s"),
-    "avoidance.gain": ("avoidance gain k", "1/s"),
-    "avoidance.detection_radius": ("detection radius R", "m"),
-    "avoidance.release_radius": ("release radius", "m"),
-    "follower.turn_rate_limit": ("follower turn-rate bound b", "rad/s"),
-    "follower.heading_p": ("follower heading gain", "1/s"),
-    "sensor.bearing_noise": ("bearing noise (std)", "rad"),
-    "sensor.delay": ("sensor delay", "s"),
-    "obstacles.<i>.speed": ("obstacle <i> speed", "m/s"),
-    "obstacles.<i>.speed_ratio": ("obstacle <i> speed / robot speed", "-"),
-    "obstacles.<i>.heading": ("obstacle <i> heading", "rad"),
-    "obstacles.<i>.collision_time": ("obstacle <i> collision time", "s"),
-    "obstacles.<i>.miss_distance": ("obstacle <i> miss distance (left +)", "m"),
-    "obstacles.<i>.radius": ("obstacle <i> radius", "m"),
-    "obstacles.<i>.start.x": ("obstacle <i> start x", "m"),
-    "obstacles.<i>.start.y": ("obstacle <i> start y", "m"),
-}
-
 
 def parameter_label(path: str) -> str:
     """Axis label of a sweep parameter: its name and unit, e.g. ``avoidance gain k (1/s)``.
 
     Unknown paths are returned as they are.
     """
-    parts = path.split(".")
-    index = None
-    if len(parts) > 2 and parts[0] == "obstacles" and parts[1].isdigit():
-        index, parts[1] = parts[1], "<i>"
-    name_unit = _PARAMETERS.get(".".join(parts))
-    if name_unit is None:
+    known = parameter_name_unit(path)
+    if known is None:
         return path
-    name, unit = name_unit
-    name = name.replace("<i>", index) if index is not None else name
+    name, unit = known
     return name if unit == "-" else f"{name} ({unit})"
 
 
