@@ -20,3 +20,12 @@ for name in ("thesis-1", "thesis-2", "thesis-3", "thesis-4"):
     fig.savefig(out / f"{name}.png", dpi=70)
     plt.close(fig)
     print(f"wrote {out / name}.png")
+
+# the scenario docs/scenarios.md measures the follower's turn-rate bound b on
+example = Path(__file__).parents[1] / "examples" / "first-hour-l-path.yaml"
+sc = load_scenario(example)
+run = run_scenario(sc)
+fig = plot_run(run.trajectory, sc, run.summary)
+fig.savefig(out / "first-hour.png", dpi=70)
+plt.close(fig)
+print(f"wrote {out / 'first-hour.png'}")

@@ -1,4 +1,4 @@
-# Collision rate of the LOS-angle law over obstacle speed ratio x gain k.
+# Safety-violation rate of the LOS-angle law over obstacle speed ratio x gain k.
 #
 # Base: thesis case 4 (line y = x at 0.5 m/s, range_ahead trigger, R = 2 m,
 # dsf = 0.3 m, turn rate limit 2 rad/s). Every trial is an encounter: the
