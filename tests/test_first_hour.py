@@ -132,3 +132,15 @@ def test_times_on_the_grid_give_no_warning():
     sc = scenario_from_dict(_scenario(duration=4.98, sensor={"delay": 0.06}))
     assert scenario_warnings(sc) == []
     assert sc.delay_steps == 3 and sc.steps == 249
+
+
+def test_sweep_over_speed_refuses_a_value_outside_the_limits(tmp_path):
+    """Sweeps apply axes as columns; a speed beyond speed_limits is refused there too."""
+    spec = tmp_path / "sweep.yaml"
+    spec.write_text(
+        "name: speedy\nbase: thesis-4\naxes:\n  robot.speed: {values: [0.5, 0.9]}\n"
+        "trials: 2\nseed: 1\n"
+    )
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "r.parquet")])
+    assert res.exit_code == 2
+    assert "robot.speed" in res.output and "outside speed_limits [0.0, 0.7]" in res.output

@@ -11,6 +11,7 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from losavoid.clierrors import fail, warn
 from losavoid.scenario import ScenarioError, builtin_names, load_scenario
@@ -89,12 +90,13 @@ def run(
     )
     s = result.summary
     console.print(
-        f"{sc.name}: min separation {s['min_distance']:.3f} m at "
+        f"{escape(sc.name)}: min separation {s['min_distance']:.3f} m at "
         f"t = {s['time_of_min_distance']:.2f} s, "
-        f"{_verdict(s)}"
+        f"{_verdict(s)}",
+        highlight=False,
     )
     for p in paths:
-        console.print(f"  wrote {p}")
+        console.print(f"  wrote {escape(str(p))}", highlight=False)
 
 
 def _verdict(s: dict) -> str:
@@ -123,7 +125,9 @@ def demo(
         save_run(result, out / name, fmt=fmt.value, dpi=dpi)
         rows.append((name, result))
     write_demo_index(out, rows, fmt.value)
-    console.print(f"wrote {out / 'summary.md'} and {len(rows)} case folders")
+    console.print(
+        f"wrote {escape(str(out / 'summary.md'))} and {len(rows)} case folders", highlight=False
+    )
 
 
 def _fmt(x: float | None, unit: str) -> str:

@@ -184,7 +184,8 @@ def _apply_special(batch: Batch, base: Scenario, cols: dict[str, np.ndarray]) ->
         _require(trig["release_radius"] >= trig["detection_radius"])
     if "robot.speed" in cols:
         v = cols["robot.speed"]
-        _require(_pos(v))
+        lo, hi = r.speed_limits
+        _require(_pos(v) & (v >= lo) & (v <= hi))  # as Robot's validator: no silent clipping
         batch.path["cruise"] = v
     if "robot.turn_rate_limit" in cols:
         v = cols["robot.turn_rate_limit"]
