@@ -45,7 +45,7 @@ SPECS = {
             "obstacles.0.speed": {"uniform": {"low": 0.1, "high": 0.6}},
             "duration": {"values": [1.5, 2.0]},
             "sensor.bearing_noise": {"uniform": {"low": 0.0, "high": 0.05}},
-            "robot.speed": {"uniform": {"low": 0.3, "high": 0.8}},
+            "robot.speed": {"uniform": {"low": 0.3, "high": 0.7}},
         },
     },
     "hold-course-start": {
@@ -109,7 +109,7 @@ CASES = [
     ("sensor.bearing_noise", [*BAD, 0.02]),
     ("sensor.delay", [*BAD, 0.05]),
     ("duration", [*BAD, 0.001, 3.0]),  # dt 0.01 > 0.001
-    ("robot.speed", [*BAD, 0.4]),
+    ("robot.speed", [*BAD, 0.9, 0.4]),  # 0.9 > speed_limits max 0.7: refused by both
     ("robot.turn_rate_limit", [*BAD, 1.0]),
     ("robot.tracking_error.speed", [*BAD, 0.1]),
     ("follower.lookahead", [*BAD, 0.3]),
