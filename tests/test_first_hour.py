@@ -144,3 +144,12 @@ def test_sweep_over_speed_refuses_a_value_outside_the_limits(tmp_path):
     res = runner.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "r.parquet")])
     assert res.exit_code == 2
     assert "robot.speed" in res.output and "outside speed_limits [0.0, 0.7]" in res.output
+
+
+def test_no_follower_warning_when_there_is_no_path_to_follow(hold_course):
+    sc = scenario_from_dict(dict(hold_course, follower={"turn_rate_limit": 3.0}))
+    assert sc.path.kind == "none" and scenario_warnings(sc) == []
+    with_path = dict(hold_course, follower={"turn_rate_limit": 3.0})
+    with_path["path"] = {"kind": "line"}
+    (line,) = scenario_warnings(scenario_from_dict(with_path))
+    assert line.startswith("follower.turn_rate_limit: b = 3 rad/s (given)") and "b/k = 2" in line

@@ -309,7 +309,7 @@ def scenario_warnings(sc: Scenario) -> list[str]:
             f"using {sc.delay_steps * sc.dt:.10g} s ({sc.delay_steps} steps)"
         )
     ratio = sc.tracking_turn_rate / sc.avoidance.gain
-    if ratio > WIDE_TRACKING_RATIO:
+    if sc.path.kind != "none" and ratio > WIDE_TRACKING_RATIO:  # path none: no follower
         given = "the robot's turn_rate_limit" if sc.follower.turn_rate_limit is None else "given"
         out.append(
             f"follower.turn_rate_limit: b = {sc.tracking_turn_rate:g} rad/s ({given}) is large "
