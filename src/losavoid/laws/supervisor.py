@@ -2,7 +2,8 @@
 
 ``track_path`` (the follower's commands) and ``supervisor_step`` (trigger,
 law, limits) are the functions both the simulator's compiled kernel and the
-robot runtime call, in that order. ``Supervisor`` is their object face:
+robot runtime call, in that order. ``Supervisor`` is their object face
+(docs/architecture.md, "The Supervisor contract"):
 ``step(own_pose, measurement, t, state)`` returns ``(Command, state)`` with
 the state an explicit value. The follower's integrators freeze while the
 previous step's avoidance was on.

@@ -13,14 +13,31 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from losavoid.units import parameter_name_unit
+
 _LABELS = {
-    "collided": "collision rate",
-    "min_distance": "min distance (m)",
-    "time_of_min_distance": "time of min distance (s)",
+    "safety_violation": "safety-violation rate (d < dsf)",
+    "contact": "contact rate (d <= 0)",
+    "min_distance": "min separation (m)",
+    "time_of_min_distance": "time of min separation (s)",
     "avoidance_time": "avoidance time (s)",
+    "detection_time": "detection time (s)",
     "max_path_deviation": "max path deviation (m)",
+    "final_path_deviation": "final path deviation (m)",
     "time_to_rejoin": "time to rejoin (s)",
 }
+
+
+def parameter_label(path: str) -> str:
+    """Axis label of a sweep parameter: its name and unit, e.g. ``avoidance gain k (1/s)``.
+
+    Unknown paths are returned as they are.
+    """
+    known = parameter_name_unit(path)
+    if known is None:
+        return path
+    name, unit = known
+    return name if unit == "-" else f"{name} ({unit})"
 
 
 def _label(metric: str, kind: str) -> str:
@@ -48,17 +65,17 @@ def plot_sweep_summary(summary: pd.DataFrame, kind: str = "auto", title: str | N
         cmap = matplotlib.colormaps["viridis"]
         for j, (gval, part) in enumerate(groups):
             color = cmap(j / max(1, len(groups) - 1)) if y is not None else "C0"
-            label = None if y is None else f"{y} = {_fmt(gval)}"
+            label = None if y is None else f"{_fmt(gval)}"
             xs = part[x].to_numpy()
             ax.plot(xs, part["value"], "o-", color=color, label=label, ms=4)
             ax.fill_between(xs, part["lo"], part["hi"], color=color, alpha=0.18, lw=0)
-        ax.set_xlabel(x)
+        ax.set_xlabel(parameter_label(x))
         ax.set_ylabel(what)
         if stat == "rate":
             ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
         if y is not None:
-            ax.legend(fontsize=8, title=f"bands: {band}", title_fontsize=8)
+            ax.legend(fontsize=8, title=f"{parameter_label(y)}; bands: {band}", title_fontsize=8)
         else:
             ax.set_title(f"bands: {band}", fontsize=9)
     elif kind == "heatmap":
@@ -97,8 +114,8 @@ def plot_sweep_summary(summary: pd.DataFrame, kind: str = "auto", title: str | N
                 )
         ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs])
         ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
+        ax.set_xlabel(parameter_label(x))
+        ax.set_ylabel(parameter_label(y))
         fig.colorbar(im, ax=ax, label=what)
         ax.set_title(f"cells: value [{band}]", fontsize=9)
     else:
@@ -108,4 +125,4 @@ def plot_sweep_summary(summary: pd.DataFrame, kind: str = "auto", title: str | N
     return fig
 
 
-__all__ = ["plot_sweep_summary"]
+__all__ = ["parameter_label", "plot_sweep_summary"]
