@@ -124,10 +124,12 @@ def scenarios() -> None:
 # --- subcommands registered by other modules (one import + one app.command line each) ---
 from losavoid.certify.command import certify_command  # noqa: E402
 from losavoid.experiments.commands import sweep_command, sweep_plot_command  # noqa: E402
+from losavoid.experiments.compare_command import compare_command  # noqa: E402
 
 app.command("sweep")(sweep_command)
 app.command("sweep-plot")(sweep_plot_command)
 app.command("certify")(certify_command)
+app.command("compare")(compare_command)
 
 
 def main() -> None:  # pragma: no cover - console entry

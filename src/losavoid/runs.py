@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from losavoid.scenario import Scenario
-from losavoid.sim.engine import simulate
+from losavoid.sim.engine import ENGINE_METHODS, simulate
 
 
 @dataclass
@@ -28,7 +28,12 @@ class Run:
 
 def run_scenario(scenario: Scenario, seed: int = 0) -> Run:
     """Simulate one scenario (a batch of one) and keep its trajectory."""
-    result = simulate(scenario, seeds=seed, record=True)
+    if scenario.avoidance.method in ENGINE_METHODS:
+        result = simulate(scenario, seeds=seed, record=True)
+    else:  # a position-based baseline: the harness, same robot and loop
+        from losavoid.experiments.baselines.harness import simulate_scenarios
+
+        result = simulate_scenarios([scenario], seeds=seed, record=True)
     summary = {
         "name": scenario.name,
         "seed": seed,

@@ -13,6 +13,8 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from losavoid.laws.los import LosParams
+from losavoid.methods import avoidance_union, method_names
 from losavoid.yamlio import read_yaml
 
 NonNeg = Annotated[float, Field(ge=0.0)]
@@ -130,21 +132,10 @@ class Follower(_Model):
     integrator_limit: Pos = 5.0
 
 
-class Avoidance(_Model):
-    """The LOS law's gain k (1/s) and trigger."""
-
-    gain: Pos = 1.5
-    trigger: Literal["range", "range_ahead"] = "range"
-    detection_radius: Pos = 2.0
-    release_radius: Pos | None = None
-
-    @model_validator(mode="after")
-    def _release(self) -> Avoidance:
-        if self.release_radius is not None and self.release_radius < self.detection_radius:
-            raise ValueError(
-                f"release_radius {self.release_radius} < detection_radius {self.detection_radius}"
-            )
-        return self
+# ``avoidance``: the method's parameters, chosen by ``avoidance.method`` (default ``los``,
+# the thesis's law); every registered method's model (see losavoid.methods).
+Avoidance = LosParams
+AvoidanceParams = avoidance_union()
 
 
 class Obstacle(_Model):
@@ -203,7 +194,7 @@ class Scenario(_Model):
     robot: Robot
     path: Path_ = NoPath(kind="none")
     follower: Follower = Follower()
-    avoidance: Avoidance = Avoidance()
+    avoidance: AvoidanceParams = LosParams()
     safety_distance: NonNeg = 0.3
     obstacles: list[Obstacle] = Field(min_length=1)
     sensor: Sensor = Sensor()
@@ -229,7 +220,8 @@ def format_validation_error(err: ValidationError, source: str) -> str:
     loc = ".".join(
         p
         for p in loc.split(".")
-        if p not in ("none", "line", "circle", "waypoints") or p == loc.split(".")[0]
+        if p not in ("none", "line", "circle", "waypoints", *method_names())
+        or p == loc.split(".")[0]
     )
     msg = first["msg"].removeprefix("Value error, ")
     value = first.get("input")

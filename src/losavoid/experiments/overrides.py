@@ -93,7 +93,9 @@ def apply_overrides(tree, overrides: dict[str, Scalar]) -> dict:
     for i, params in derived.items():
         ob = cow.node(["obstacles", i])
         kind = ob.get("kind", "constant")
-        if kind != "constant" and ({"collision_time", "miss_distance"} & set(params)):
+        if kind != "constant" and (
+            {"collision_time", "miss_distance", "closest_approach"} & set(params)
+        ):
             raise SweepSpecError(
                 f"obstacles.{i}: collision_time needs a constant-velocity obstacle"
             )
@@ -123,10 +125,12 @@ def apply_overrides(tree, overrides: dict[str, Scalar]) -> dict:
         vel["x"], vel["y"] = speed * math.cos(heading), speed * math.sin(heading)
         if "collision_time" in params:
             _place_on_collision_course(out, i, params["collision_time"], params)
-        elif "miss_distance" in params:
-            raise SweepSpecError(
-                f"obstacles.{i}.miss_distance: needs obstacles.{i}.collision_time as well"
-            )
+        else:
+            for what in ("miss_distance", "closest_approach"):
+                if what in params:
+                    raise SweepSpecError(
+                        f"obstacles.{i}.{what}: needs obstacles.{i}.collision_time as well"
+                    )
     return out
 
 
@@ -137,10 +141,26 @@ def _place_on_collision_course(tree: dict, i: int, t_meet: float, params: dict) 
     psi = float(_get(start, "heading"))
     v, t_meet = float(_get(r, "speed")), float(t_meet)
     miss = float(params.get("miss_distance", 0.0))
-    px = x0 + v * t_meet * math.cos(psi) - miss * math.sin(psi)
-    py = y0 + v * t_meet * math.sin(psi) + miss * math.cos(psi)
     ob = tree["obstacles"][i]
     vel = ob["velocity"]
+    if "closest_approach" in params:
+        if "miss_distance" in params:
+            raise SweepSpecError(f"obstacles.{i}: give miss_distance or closest_approach, not both")
+        c = float(params["closest_approach"])
+        wx = float(vel["x"]) - v * math.cos(psi)  # relative velocity v_o - v_r
+        wy = float(vel["y"]) - v * math.sin(psi)
+        w = math.hypot(wx, wy)
+        if w < 1e-9:
+            raise SweepSpecError(
+                f"obstacles.{i}.closest_approach: the obstacle moves with the robot; "
+                "they never meet"
+            )
+        nx, ny = -wy / w, wx / w  # left normal of the relative velocity
+        px = x0 + v * t_meet * math.cos(psi) + c * nx
+        py = y0 + v * t_meet * math.sin(psi) + c * ny
+    else:
+        px = x0 + v * t_meet * math.cos(psi) - miss * math.sin(psi)
+        py = y0 + v * t_meet * math.sin(psi) + miss * math.cos(psi)
     ob["start"] = {"x": px - float(vel["x"]) * t_meet, "y": py - float(vel["y"]) * t_meet}
 
 

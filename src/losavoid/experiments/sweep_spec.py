@@ -40,6 +40,13 @@ order):
   ``P`` shifted by ``miss_distance`` to the robot's left (negative: right) at
   that same time, with its (possibly overridden) velocity. Sweeping heading,
   speed ratio and miss distance then spans encounters that stay encounters.
+* ``obstacles.<i>.closest_approach`` (m, signed; with ``collision_time``,
+  instead of ``miss_distance``): the start is placed so that, without
+  avoidance, the centres are closest at ``collision_time`` and that closest
+  distance is ``|closest_approach|``: at that time the obstacle sits
+  ``closest_approach`` along the left normal of the relative velocity
+  ``v_o - v_r`` from the robot. For a crossing obstacle this is the same as
+  shifting its timing along its own track.
 
 **Trials.** Grid axes span a Cartesian product of points (the last axis varies
 fastest); each point gets ``trials`` trials, so trial ``i`` belongs to point
@@ -66,7 +73,14 @@ from losavoid.yamlio import read_yaml
 
 Scalar = bool | int | float | str
 
-DERIVED_OBSTACLE_PARAMS = ("heading", "speed", "speed_ratio", "collision_time", "miss_distance")
+DERIVED_OBSTACLE_PARAMS = (
+    "heading",
+    "speed",
+    "speed_ratio",
+    "collision_time",
+    "miss_distance",
+    "closest_approach",
+)
 SPEED_KINDS = ("waypoints", "pursuit", "intercept")  # obstacle kinds moving at a `speed`
 DEFAULT_CHUNK_SIZE = 5000
 
@@ -179,7 +193,12 @@ class SweepSpec(_Strict):
 def format_validation_error(err: ValidationError, prefix: str = "") -> str:
     """One line: ``field.path: message (got value)`` for the first error."""
     e = err.errors()[0]
-    loc = ".".join(str(p) for p in e["loc"])
+    parts = [str(p) for p in e["loc"]]
+    if len(parts) > 1 and parts[0] == "avoidance":  # drop the method tag of the union
+        from losavoid.methods import method_names
+
+        parts = [parts[0]] + [p for p in parts[1:2] if p not in method_names()] + parts[2:]
+    loc = ".".join(parts)
     loc = f"{prefix}.{loc}" if prefix and loc else (prefix or loc)
     msg = e["msg"].removeprefix("Value error, ")
     got = ""

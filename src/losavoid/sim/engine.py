@@ -68,6 +68,8 @@ from losavoid.sim.models import (
 from losavoid.sim.noise import normal_pair, trial_keys, uniform
 from losavoid.sim.sensors import measured_bearing, range_to_surface
 
+# the avoidance methods this kernel runs (see losavoid.methods)
+ENGINE_METHODS = ("los", "los-ahead")
 # recorded trajectory columns (then obstacle j's x, y for every j)
 TRAJ_COLUMNS = (
     "t",
@@ -217,7 +219,7 @@ def _supervisors(scenarios: Sequence[Scenario]) -> list[Supervisor]:
     for s in scenarios:
         a = s.avoidance
         key = (id(s.path), id(s.follower), id(s.robot), s.dt)
-        key += (a.gain, a.trigger, a.detection_radius, a.release_radius)
+        key += (a.method, a.gain, a.trigger, a.detection_radius, a.release_radius)
         if key not in packed:
             packed[key] = supervisor_for(s)
         out.append(packed[key])
@@ -276,8 +278,17 @@ def follower_parameters(s: Scenario) -> np.ndarray:
 
 
 def supervisor_for(s: Scenario) -> Supervisor:
-    """The runtime ``Supervisor`` of a scenario's robot, path, follower and avoidance."""
+    """The runtime ``Supervisor`` of a scenario's robot, path, follower and avoidance.
+
+    Only the methods compiled in the engine have one (``losavoid.methods``:
+    ``runs_in == "engine"``); a position-based baseline raises ValueError.
+    """
     a, r = s.avoidance, s.robot
+    if a.method not in ENGINE_METHODS:
+        raise ValueError(
+            f"avoidance.method {a.method!r} is not compiled in the engine (engine methods: "
+            f"{', '.join(ENGINE_METHODS)}); baselines run in losavoid.experiments.baselines"
+        )
     release = a.release_radius if a.release_radius is not None else a.detection_radius
     waypoints = np.asarray(s.path.points, float) if s.path.kind == "waypoints" else None
     tracker = PathTracker(

@@ -1,0 +1,331 @@
+"""The harness that steps position-based baselines exactly as the engine steps the LOS laws.
+
+Same robot, same loop: the batch arrays of ``losavoid.sim.engine.Batch`` (built
+from the same scenarios), the path follower ``laws.supervisor.track_path``,
+the limits of ``laws.supervisor.supervisor_step`` (turn rate clipped to
+``+-turn_rate_limit``, speed to ``[speed_min, speed_max]``), the tracking
+disturbance ``sim.models.actual_commands``, the exact unicycle step
+``sim.models.unicycle_step``, the obstacle motions of ``sim.models``, the
+counter-based noise of ``sim.noise`` and the metrics of ``sim.metrics``. Those
+functions are plain numpy arithmetic, so here they run on arrays of every
+trial of the batch at once (one numpy operation per step for all trials).
+
+Sensor model: each obstacle within the detection radius (``d - radius <= R``,
+the same sensing range as the LOS laws) is seen; the direction to it carries
+the same Gaussian bearing noise as the LOS laws' bearing (the engine's normal
+draw for that step and obstacle), and its range and velocity are true. A
+method receives an :class:`Observation` holding only what it declares it
+senses. A sensor delay is not modelled here (a scenario with one is refused).
+
+Step k at ``t = k dt`` in the engine's order: sense, follower, method, limits,
+metrics (and trajectory row), then actuators and motion.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from losavoid.geometry import eta_from_los, wrap_angle
+from losavoid.laws.supervisor import C_CRUISE, C_SPEED_MAX, C_SPEED_MIN, C_TURN_LIMIT, track_path
+from losavoid.laws.tracking import F_HEADING_P
+from losavoid.methods import MethodParams, get_method
+from losavoid.paths import PATH_WAYPOINTS
+from losavoid.sim.engine import N_TRAJ, Batch, SimResult
+from losavoid.sim.metrics import N_ACC, finish_metrics, init_metrics, update_metrics
+from losavoid.sim.models import (
+    OBST_INTERCEPT,
+    OBST_PURSUIT,
+    OBST_SCHEDULE,
+    actual_commands,
+    intercept_velocity,
+    pursuit_velocity,
+    unicycle_step,
+)
+from losavoid.sim.noise import normal, trial_keys, uniform
+
+
+@numba.vectorize(["float64(uint64, uint64)"], cache=True)
+def _normal(key, counter):  # the engine's normal(key, counter), element-wise
+    return normal(key, counter)
+
+
+@numba.vectorize(["float64(uint64, uint64)"], cache=True)
+def _uniform(key, counter):  # the engine's uniform(key, counter), element-wise
+    return uniform(key, counter)
+
+
+@numba.njit(cache=True)
+def _fold_metrics(t, sep, active, deviation, dt, tolerance, acc_out):
+    """The engine's streaming metrics (``sim.metrics.update_metrics``) over recorded steps."""
+    for i in range(sep.shape[0]):
+        acc = init_metrics()
+        for k in range(sep.shape[1]):
+            acc = update_metrics(
+                acc, t[i, k], sep[i, k], active[i, k], deviation[i, k], dt[i], tolerance[i]
+            )
+        for a in range(N_ACC):
+            acc_out[i, a] = acc[a]
+
+
+@dataclass
+class Setup:
+    """What a baseline may know before the run: sizes, limits and its own parameters.
+
+    Arrays are (B,) per trial; ``safety`` is dsf (m); ``heading_gain`` the
+    follower's heading gain (1/s), used to map a desired velocity to a turn rate.
+    """
+
+    n: int
+    n_obs: int
+    dt: float
+    speed_min: np.ndarray
+    speed_max: np.ndarray
+    turn_limit: np.ndarray
+    heading_gain: np.ndarray
+    safety: np.ndarray
+    params: MethodParams
+
+
+@dataclass
+class Observation:
+    """One step's observation, holding only the fields the method senses (others None).
+
+    Always: own pose ``x, y, heading`` (m, rad), own ``speed`` (m/s) and the
+    follower's commands ``speed_nominal`` (m/s), ``turn_nominal`` (rad/s), all (B,).
+    ``position+velocity``: ``rel_pos`` (B, M, 2) obstacle centre minus robot (m),
+    ``obs_vel`` (B, M, 2) m/s, ``radius`` (B, M) m, ``visible`` (B, M) bool.
+    ``bearing``: body-frame ``bearing`` (B,) rad of the nearest seen obstacle
+    (nan when none).
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    speed_nominal: np.ndarray
+    turn_nominal: np.ndarray
+    rel_pos: np.ndarray | None = None
+    obs_vel: np.ndarray | None = None
+    radius: np.ndarray | None = None
+    visible: np.ndarray | None = None
+    bearing: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+
+
+def _observation(senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, radius, vis):
+    obs = Observation(x, y, heading, speed, v_nom, w_nom)
+    if senses == "position+velocity":
+        obs.rel_pos = np.stack([dx, dy], axis=-1)
+        obs.obs_vel = np.stack([ovx, ovy], axis=-1)
+        obs.radius, obs.visible = radius, vis
+    elif senses in ("bearing", "bearing+size"):
+        rng = np.where(vis, np.hypot(dx, dy) - radius, np.inf)
+        j = np.argmin(rng, axis=1)
+        rows = np.arange(len(x))
+        lam = np.arctan2(dy[rows, j], dx[rows, j])
+        obs.bearing = np.where(np.isfinite(rng[rows, j]), wrap_angle(lam - heading), np.nan)
+    return obs
+
+
+def simulate_harness(
+    batch: Batch,
+    params: MethodParams,
+    keys=0,
+    record: bool = True,
+    timing: dict | None = None,
+) -> SimResult:
+    """Run every trial of ``batch`` with the harness method ``params`` (one of its methods).
+
+    Returns the engine's :class:`~losavoid.sim.engine.SimResult` (metrics and,
+    with ``record``, every trial's trajectory). ``timing``, if given, receives
+    ``method_seconds`` (time inside the method's step) and ``robot_steps``.
+    """
+    entry = get_method(params.method)
+    if entry.runs_in != "harness":
+        raise ValueError(f"method {params.method!r} runs in the engine, not in the harness")
+    if np.any(batch.delay_steps > 0):
+        raise ValueError("sensor.delay: the baseline harness does not model a sensor delay")
+    if np.any(batch.path_kind == PATH_WAYPOINTS):
+        raise ValueError("path: the baseline harness follows line, circle or none paths")
+    dts = np.unique(batch.dt)
+    kinds = np.unique(batch.path_kind)
+    if len(dts) != 1 or len(kinds) != 1:
+        raise ValueError("the baseline harness needs one dt and one path kind per batch")
+    dt, pk = float(dts[0]), int(kinds[0])
+    b, m = batch.size, batch.obs0.shape[1]
+    keys = trial_keys(keys, b)
+    steps = int(batch.steps.max())
+    cp, fp, pp = batch.cp.T, batch.fp.T, batch.path_params.T
+    setup = Setup(
+        n=b,
+        n_obs=m,
+        dt=dt,
+        speed_min=cp[C_SPEED_MIN],
+        speed_max=cp[C_SPEED_MAX],
+        turn_limit=cp[C_TURN_LIMIT],
+        heading_gain=fp[F_HEADING_P],
+        safety=batch.safety,
+        params=params,
+    )
+    from losavoid.experiments.baselines import make_controller
+
+    controller = make_controller(params, setup)
+    rows = np.arange(b)
+    exists = np.arange(m)[None, :] < batch.n_obs[:, None]  # (B, M) padding mask
+    radius = batch.obs_radius
+    reach = np.full(b, params.detection_radius)
+    x, y, heading = batch.robot0[:, 0].copy(), batch.robot0[:, 1].copy(), batch.robot0[:, 2].copy()
+    cos_h, sin_h = np.cos(heading), np.sin(heading)
+    ox, oy = batch.obs0[:, :, 0].copy(), batch.obs0[:, :, 1].copy()
+    int_along, int_cross = np.zeros(b), np.zeros(b)
+    active = np.zeros(b, bool)
+    speed_act = cp[C_CRUISE].copy()
+    ovx, ovy = batch.obs_vel[:, :, 0].copy(), batch.obs_vel[:, :, 1].copy()
+    traj = np.zeros((b, steps + 1, N_TRAJ + 2 * m))
+    seconds = 0.0
+    n_o = np.maximum(batch.n_obs, 1).astype(np.uint64)
+    for k in range(steps + 1):
+        t = k * dt
+        dx, dy = ox - x[:, None], oy - y[:, None]
+        dist = np.hypot(dx, dy)
+        sep = np.where(exists, dist - radius, np.inf)
+        near = np.argmin(sep, axis=1)
+        sep_min = sep[rows, near]
+        vis = exists & (sep <= reach[:, None])
+        if np.any(batch.noise > 0.0):
+            c = np.uint64(k) * n_o[:, None] + np.arange(m, dtype=np.uint64)[None, :]
+            nz = batch.noise[:, None] * _normal(keys[:, None], c)
+            lam = np.arctan2(dy, dx) + nz
+            mdx, mdy = dist * np.cos(lam), dist * np.sin(lam)
+        else:
+            mdx, mdy = dx, dy
+        v_tr, w_tr, int_along, int_cross, deviation = track_path(
+            pk, pp, batch.wx, batch.wy, batch.n_wp, x, y, heading, t,
+            int_along, int_cross, cp, fp, dt, active,
+        )  # fmt: skip
+        v_tr, w_tr = np.broadcast_to(v_tr, (b,)), np.broadcast_to(w_tr, (b,))
+        obs = _observation(
+            entry.senses, x, y, heading, speed_act, v_tr, w_tr, mdx, mdy, ovx, ovy, radius, vis
+        )
+        t0 = time.perf_counter()
+        v_cmd, w_cmd, active = controller.step(obs)
+        seconds += time.perf_counter() - t0
+        active = np.asarray(active, bool) & np.ones(b, bool)
+        w_cmd = np.clip(w_cmd, -cp[C_TURN_LIMIT], cp[C_TURN_LIMIT])
+        v_cmd = np.clip(v_cmd, cp[C_SPEED_MIN], cp[C_SPEED_MAX])
+        if record:
+            lam_true = np.arctan2(dy[rows, near], dx[rows, near])
+            row = traj[:, k]
+            row[:, 0], row[:, 1], row[:, 2], row[:, 3] = t, x, y, heading
+            row[:, 4], row[:, 5], row[:, 6] = v_cmd, w_cmd, sep_min
+            row[:, 7], row[:, 8] = lam_true, eta_from_los(heading, lam_true)
+            row[:, 9], row[:, 10], row[:, 11] = active, deviation, near
+            row[:, N_TRAJ::2], row[:, N_TRAJ + 1 :: 2] = ox, oy
+        else:  # the metrics still need these columns
+            row = traj[:, k]
+            row[:, 0], row[:, 6], row[:, 9], row[:, 10] = t, sep_min, active, deviation
+        if k == steps:
+            break
+        if np.any(batch.bias):
+            u_v = np.where(batch.bias, 1.0, 0.0)
+            u_w = u_v.copy()
+        else:
+            u_v = u_w = np.zeros(b)
+        rnd = ~batch.bias & ((batch.speed_error > 0) | (batch.turn_error > 0))
+        if np.any(rnd):
+            c = np.uint64(2 * k)
+            u_v = np.where(rnd & (batch.speed_error > 0), 2.0 * _uniform(keys, c) - 1.0, u_v)
+            u_w = np.where(rnd & (batch.turn_error > 0), 2.0 * _uniform(keys, c + 1) - 1.0, u_w)
+        speed_act, w_act = actual_commands(
+            v_cmd, w_cmd, u_v, u_w, batch.speed_error, batch.turn_error
+        )
+        ovx, ovy = _obstacle_velocities(batch, ox, oy, x, y, speed_act, cos_h, sin_h, t)
+        ox, oy = ox + ovx * dt, oy + ovy * dt
+        x, y, heading, cos_h, sin_h = unicycle_step(
+            x, y, heading, cos_h, sin_h, speed_act, w_act, dt
+        )
+    if timing is not None:
+        timing["method_seconds"] = seconds
+        timing["robot_steps"] = b * (steps + 1)
+    acc = np.empty((b, N_ACC))
+    _fold_metrics(
+        traj[:, :, 0], traj[:, :, 6], traj[:, :, 9] > 0.5, traj[:, :, 10],
+        batch.dt, batch.tolerance, acc,
+    )  # fmt: skip
+    metrics = finish_metrics(acc, batch.safety, batch.dt, batch.tolerance)
+    recorded = np.arange(b) if record else np.zeros(0, np.int64)
+    return SimResult(batch=batch, metrics=metrics, recorded=recorded, traj=traj if record else
+                     traj[:0])  # fmt: skip
+
+
+def harness_batch(scenarios) -> Batch:
+    """The engine's batch arrays for scenarios whose method is a harness baseline.
+
+    ``Batch`` packs the engine's LOS parameter vector, which a baseline does
+    not use: it is packed from a plain ``los`` with the same detection radius.
+    """
+    from losavoid.laws.los import LosParams
+
+    swapped = [
+        s.model_copy(update={"avoidance": LosParams(detection_radius=s.avoidance.detection_radius)})
+        for s in scenarios
+    ]
+    return Batch.from_scenarios(swapped)
+
+
+def simulate_scenarios(scenarios, seeds=0, record: bool = True, timing: dict | None = None):
+    """Simulate scenarios of one method, in the engine or the harness as the method says.
+
+    ``seeds`` as for ``losavoid.sim.engine.simulate``. Returns a ``SimResult``.
+    """
+    from losavoid.sim.engine import simulate_batch
+
+    scenarios = list(scenarios)
+    methods = {s.avoidance.method for s in scenarios}
+    if len(methods) != 1:
+        raise ValueError(f"one method per call, got {sorted(methods)}")
+    params = scenarios[0].avoidance
+    if get_method(params.method).runs_in == "engine":
+        batch = Batch.from_scenarios(scenarios)
+        keys = trial_keys(seeds, batch.size)
+        if timing is not None:  # compile (or load) the kernel first: time the steps only
+            simulate_batch(batch.subset(np.array([0])), keys[:1], record=record)
+        t0 = time.perf_counter()
+        res = simulate_batch(batch, keys, record=record)
+        if timing is not None:
+            timing["method_seconds"] = time.perf_counter() - t0
+            timing["robot_steps"] = int(np.sum(batch.steps + 1))
+        return res
+    if len({s.avoidance for s in scenarios}) != 1:
+        raise ValueError("harness: every scenario of a batch needs the same method parameters")
+    batch = harness_batch(scenarios)
+    return simulate_harness(batch, params, trial_keys(seeds, batch.size), record, timing)
+
+
+def _obstacle_velocities(batch, ox, oy, x, y, speed, cos_h, sin_h, t):
+    """Every obstacle's velocity (m/s) over the coming step (``sim.models`` motions)."""
+    kind = batch.obs_kind
+    vx, vy = batch.obs_vel[:, :, 0].copy(), batch.obs_vel[:, :, 1].copy()
+    if np.any(kind == OBST_PURSUIT):
+        px, py = pursuit_velocity(ox, oy, x[:, None], y[:, None], batch.obs_speed)
+        vx, vy = np.where(kind == OBST_PURSUIT, px, vx), np.where(kind == OBST_PURSUIT, py, vy)
+    if np.any(kind == OBST_INTERCEPT):
+        rvx, rvy = (speed * cos_h)[:, None], (speed * sin_h)[:, None]
+        ix, iy = intercept_velocity(ox, oy, x[:, None], y[:, None], rvx, rvy, batch.obs_speed)
+        vx, vy = np.where(kind == OBST_INTERCEPT, ix, vx), np.where(kind == OBST_INTERCEPT, iy, vy)
+    if np.any(kind == OBST_SCHEDULE):  # segment j: the last start time <= t (first n_sched)
+        n = batch.sched_t.shape[2]
+        valid = np.arange(n)[None, None, :] < batch.n_sched[:, :, None]
+        j = np.sum(valid & (batch.sched_t <= t), axis=2) - 1
+        j = np.maximum(j, 0)
+        sx = np.take_along_axis(batch.sched_v[..., 0], j[..., None], 2)[..., 0]
+        sy = np.take_along_axis(batch.sched_v[..., 1], j[..., None], 2)[..., 0]
+        vx, vy = np.where(kind == OBST_SCHEDULE, sx, vx), np.where(kind == OBST_SCHEDULE, sy, vy)
+    return vx, vy
+
+
+__all__ = ["Observation", "Setup", "harness_batch", "simulate_harness", "simulate_scenarios"]
