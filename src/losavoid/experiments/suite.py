@@ -69,6 +69,7 @@ def base_scenario(method: str = "los") -> dict:
         "follower": {"speed_p": 0.5, "heading_p": 2.0, "lookahead": 0.5, "turn_rate_limit": 0.5},
         "avoidance": {"method": method, "detection_radius": DETECTION_RADIUS},
         "safety_distance": SAFETY_DISTANCE,
+        "sensor": {"bearing_noise": 0.0, "delay": 0.0},
         "obstacles": [
             {
                 "start": {"x": 6.0, "y": 0.0},
