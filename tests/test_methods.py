@@ -1,4 +1,4 @@
-"""The method registry: names, duplicates, suggestions, parameters, what each senses, lazy imports."""
+"""The method registry: names, duplicates, suggestions, parameters, senses, lazy imports."""
 
 import subprocess
 import sys

@@ -139,10 +139,15 @@ def _load_builtins() -> None:
             importlib.import_module(module)
 
 
+def _order(entry: MethodEntry) -> int:
+    module = entry.params.__module__
+    return BUILTIN_MODULES.index(module) if module in BUILTIN_MODULES else len(BUILTIN_MODULES)
+
+
 def method_names() -> list[str]:
-    """Registered method names, in registration order."""
+    """Registered method names: the built-ins in ``BUILTIN_MODULES`` order, then any others."""
     _load_builtins()
-    return list(_REGISTRY)
+    return [e.name for e in sorted(_REGISTRY.values(), key=_order)]
 
 
 def get_method(name: str) -> MethodEntry:
@@ -152,7 +157,7 @@ def get_method(name: str) -> MethodEntry:
         return _REGISTRY[name]
     close = difflib.get_close_matches(name, list(_REGISTRY), n=1)
     hint = f"; did you mean {close[0]!r}?" if close else ""
-    raise UnknownMethodError(f"unknown method {name!r}{hint} (known: {', '.join(_REGISTRY)})")
+    raise UnknownMethodError(f"unknown method {name!r}{hint} (known: {', '.join(method_names())})")
 
 
 def parse_method_list(text: str) -> list[str]:
@@ -177,7 +182,7 @@ def _default_method(value: Any) -> Any:
 def avoidance_union() -> Any:
     """The annotated type of ``Scenario.avoidance``: every method's model, tagged by ``method``."""
     _load_builtins()
-    models = tuple(e.params for e in _REGISTRY.values())
+    models = tuple(get_method(n).params for n in method_names())
     union = models[0] if len(models) == 1 else Union[models]  # noqa: UP007 (a runtime tuple)
     return Annotated[union, Field(discriminator="method"), BeforeValidator(_default_method)]
 

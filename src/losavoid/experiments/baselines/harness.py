@@ -30,12 +30,13 @@ import numba
 import numpy as np
 
 from losavoid.geometry import eta_from_los, wrap_angle
-from losavoid.laws.supervisor import C_CRUISE, C_SPEED_MAX, C_SPEED_MIN, C_TURN_LIMIT, track_path
-from losavoid.laws.tracking import F_HEADING_P
+from losavoid.laws.supervisor import Limits, track_path
+from losavoid.laws.tracking import FollowerGains
 from losavoid.methods import MethodParams, get_method
-from losavoid.paths import PATH_WAYPOINTS
+from losavoid.paths import PATH_WAYPOINTS, PathParams
+from losavoid.records import record_dtype, store
 from losavoid.sim.engine import N_TRAJ, Batch, SimResult
-from losavoid.sim.metrics import N_ACC, finish_metrics, init_metrics, update_metrics
+from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 from losavoid.sim.models import (
     OBST_INTERCEPT,
     OBST_PURSUIT,
@@ -67,8 +68,7 @@ def _fold_metrics(t, sep, active, deviation, dt, tolerance, acc_out):
             acc = update_metrics(
                 acc, t[i, k], sep[i, k], active[i, k], deviation[i, k], dt[i], tolerance[i]
             )
-        for a in range(N_ACC):
-            acc_out[i, a] = acc[a]
+        store(acc_out, i, acc)
 
 
 @dataclass
@@ -147,28 +147,35 @@ def simulate_harness(
     entry = get_method(params.method)
     if entry.runs_in != "harness":
         raise ValueError(f"method {params.method!r} runs in the engine, not in the harness")
-    if np.any(batch.delay_steps > 0):
+    if np.any(batch.sensor["delay_steps"] > 0):
         raise ValueError("sensor.delay: the baseline harness does not model a sensor delay")
-    if np.any(batch.path_kind == PATH_WAYPOINTS):
+    if np.any(batch.path["kind"] == PATH_WAYPOINTS):
         raise ValueError("path: the baseline harness follows line, circle or none paths")
     dts = np.unique(batch.dt)
-    kinds = np.unique(batch.path_kind)
+    kinds = np.unique(batch.path["kind"])
     if len(dts) != 1 or len(kinds) != 1:
         raise ValueError("the baseline harness needs one dt and one path kind per batch")
     dt, pk = float(dts[0]), int(kinds[0])
     b, m = batch.size, batch.obs0.shape[1]
     keys = trial_keys(keys, b)
     steps = int(batch.steps.max())
-    cp, fp, pp = batch.cp.T, batch.fp.T, batch.path_params.T
+    # the records with one array per field (the functions broadcast); the path kind a scalar
+    path = PathParams(pk, *(batch.path[f].copy() for f in PathParams._fields[1:]))
+    gains = FollowerGains(*(batch.follower[f].copy() for f in FollowerGains._fields))
+    limits = Limits(*(batch.limits[f].copy() for f in Limits._fields))
+    noise = batch.sensor["bearing_noise"]
+    act = batch.actuator
+    bias, dv, dw = act["bias"], act["speed_error"], act["turn_error"]
+    safety = batch.metric["safety_distance"].copy()
     setup = Setup(
         n=b,
         n_obs=m,
         dt=dt,
-        speed_min=cp[C_SPEED_MIN],
-        speed_max=cp[C_SPEED_MAX],
-        turn_limit=cp[C_TURN_LIMIT],
-        heading_gain=fp[F_HEADING_P],
-        safety=batch.safety,
+        speed_min=limits.speed_min,
+        speed_max=limits.speed_max,
+        turn_limit=limits.turn_rate_limit,
+        heading_gain=gains.heading_p,
+        safety=safety,
         params=params,
     )
     from losavoid.experiments.baselines import make_controller
@@ -178,12 +185,13 @@ def simulate_harness(
     exists = np.arange(m)[None, :] < batch.n_obs[:, None]  # (B, M) padding mask
     radius = batch.obs_radius
     reach = np.full(b, params.detection_radius)
-    x, y, heading = batch.robot0[:, 0].copy(), batch.robot0[:, 1].copy(), batch.robot0[:, 2].copy()
+    x, y = batch.robot["x"].copy(), batch.robot["y"].copy()
+    heading = batch.robot["heading"].copy()
     cos_h, sin_h = np.cos(heading), np.sin(heading)
     ox, oy = batch.obs0[:, :, 0].copy(), batch.obs0[:, :, 1].copy()
     int_along, int_cross = np.zeros(b), np.zeros(b)
     active = np.zeros(b, bool)
-    speed_act = cp[C_CRUISE].copy()
+    speed_act = path.cruise.copy()
     ovx, ovy = batch.obs_vel[:, :, 0].copy(), batch.obs_vel[:, :, 1].copy()
     traj = np.zeros((b, steps + 1, N_TRAJ + 2 * m))
     seconds = 0.0
@@ -196,16 +204,16 @@ def simulate_harness(
         near = np.argmin(sep, axis=1)
         sep_min = sep[rows, near]
         vis = exists & (sep <= reach[:, None])
-        if np.any(batch.noise > 0.0):
+        if np.any(noise > 0.0):
             c = np.uint64(k) * n_o[:, None] + np.arange(m, dtype=np.uint64)[None, :]
-            nz = batch.noise[:, None] * _normal(keys[:, None], c)
+            nz = noise[:, None] * _normal(keys[:, None], c)
             lam = np.arctan2(dy, dx) + nz
             mdx, mdy = dist * np.cos(lam), dist * np.sin(lam)
         else:
             mdx, mdy = dx, dy
         v_tr, w_tr, int_along, int_cross, deviation = track_path(
-            pk, pp, batch.wx, batch.wy, batch.n_wp, x, y, heading, t,
-            int_along, int_cross, cp, fp, dt, active,
+            path, batch.wx, batch.wy, batch.n_wp, x, y, heading, t,
+            int_along, int_cross, gains, limits, dt, active,
         )  # fmt: skip
         v_tr, w_tr = np.broadcast_to(v_tr, (b,)), np.broadcast_to(w_tr, (b,))
         obs = _observation(
@@ -215,8 +223,8 @@ def simulate_harness(
         v_cmd, w_cmd, active = controller.step(obs)
         seconds += time.perf_counter() - t0
         active = np.asarray(active, bool) & np.ones(b, bool)
-        w_cmd = np.clip(w_cmd, -cp[C_TURN_LIMIT], cp[C_TURN_LIMIT])
-        v_cmd = np.clip(v_cmd, cp[C_SPEED_MIN], cp[C_SPEED_MAX])
+        w_cmd = np.clip(w_cmd, -limits.turn_rate_limit, limits.turn_rate_limit)
+        v_cmd = np.clip(v_cmd, limits.speed_min, limits.speed_max)
         if record:
             lam_true = np.arctan2(dy[rows, near], dx[rows, near])
             row = traj[:, k]
@@ -230,19 +238,14 @@ def simulate_harness(
             row[:, 0], row[:, 6], row[:, 9], row[:, 10] = t, sep_min, active, deviation
         if k == steps:
             break
-        if np.any(batch.bias):
-            u_v = np.where(batch.bias, 1.0, 0.0)
-            u_w = u_v.copy()
-        else:
-            u_v = u_w = np.zeros(b)
-        rnd = ~batch.bias & ((batch.speed_error > 0) | (batch.turn_error > 0))
+        u_v = np.where(bias, 1.0, 0.0)
+        u_w = u_v.copy()
+        rnd = ~bias & ((dv > 0) | (dw > 0))
         if np.any(rnd):
             c = np.uint64(2 * k)
-            u_v = np.where(rnd & (batch.speed_error > 0), 2.0 * _uniform(keys, c) - 1.0, u_v)
-            u_w = np.where(rnd & (batch.turn_error > 0), 2.0 * _uniform(keys, c + 1) - 1.0, u_w)
-        speed_act, w_act = actual_commands(
-            v_cmd, w_cmd, u_v, u_w, batch.speed_error, batch.turn_error
-        )
+            u_v = np.where(rnd & (dv > 0), 2.0 * _uniform(keys, c) - 1.0, u_v)
+            u_w = np.where(rnd & (dw > 0), 2.0 * _uniform(keys, c + np.uint64(1)) - 1.0, u_w)
+        speed_act, w_act = actual_commands(v_cmd, w_cmd, u_v, u_w, dv, dw)
         ovx, ovy = _obstacle_velocities(batch, ox, oy, x, y, speed_act, cos_h, sin_h, t)
         ox, oy = ox + ovx * dt, oy + ovy * dt
         x, y, heading, cos_h, sin_h = unicycle_step(
@@ -251,12 +254,13 @@ def simulate_harness(
     if timing is not None:
         timing["method_seconds"] = seconds
         timing["robot_steps"] = b * (steps + 1)
-    acc = np.empty((b, N_ACC))
+    acc = np.empty(b, dtype=record_dtype(Accumulators))
+    tol = batch.metric["rejoin_tolerance"].copy()
     _fold_metrics(
         traj[:, :, 0], traj[:, :, 6], traj[:, :, 9] > 0.5, traj[:, :, 10],
-        batch.dt, batch.tolerance, acc,
+        batch.dt.copy(), tol, acc,
     )  # fmt: skip
-    metrics = finish_metrics(acc, batch.safety, batch.dt, batch.tolerance)
+    metrics = finish_metrics(acc, safety, batch.dt, tol)
     recorded = np.arange(b) if record else np.zeros(0, np.int64)
     return SimResult(batch=batch, metrics=metrics, recorded=recorded, traj=traj if record else
                      traj[:0])  # fmt: skip
