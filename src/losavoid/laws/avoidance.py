@@ -12,15 +12,55 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
 from numba.extending import register_jitable
 
-from losavoid.geometry import eta_from_bearing
+from losavoid.geometry import HALF_PI, eta_from_bearing, wrap_angle
+
+# orbit-side rules (LosLaw.side_mode)
+SIDE_LEFT = 0  # the thesis: obstacle always on the left
+SIDE_LOS_RATE = 1  # los-side: from the sign of the LOS rate at detection, latched
+SIDE_NEAR = 2  # los-near: the side with the smaller |eta| at detection, latched
 
 
 class LosLaw(NamedTuple):
-    """Parameters of the LOS law (read by ``losavoid.laws.supervisor.supervisor_step``)."""
+    """Parameters of the LOS law (read by ``losavoid.laws.supervisor.supervisor_step``).
+
+    ``side_mode`` picks the orbit-side rule (``SIDE_*``); ``rate_window`` (s)
+    is the time constant of the LOS-rate filter of ``los-side`` and
+    ``lookout`` (m) how far beyond the detection radius that filter already
+    reads bearings (0 for the other rules).
+    """
 
     gain: float  # k, 1/s
+    side_mode: int = SIDE_LEFT
+    rate_window: float = 0.5  # s
+    lookout: float = 0.0  # m
+
+
+@register_jitable
+def orbit_eta(eta_left, side):
+    """eta for orbit ``side`` (+1: obstacle on the left; -1: on the right), rad.
+
+    ``eta_R = wrap(psi_r - (lambda + pi/2)) = wrap(eta_L - pi)``.
+    """
+    return wrap_angle(eta_left - HALF_PI * (1.0 - side))
+
+
+@register_jitable
+def orbit_side(side_mode, rising, side_prev, eta_left, lam_rate):
+    """The orbit side (+1 left, -1 right): chosen when avoidance switches on, else kept.
+
+    ``rising`` is true at the step avoidance switches on; ``eta_left`` (rad) the
+    left-side eta then, ``lam_rate`` (rad/s) the filtered LOS rate. Broadcasts.
+    """
+    near = 1.0 - 2.0 * (np.abs(eta_left) > HALF_PI)
+    by_rate = 1.0 - 2.0 * (lam_rate < 0.0)
+    m_near = side_mode == SIDE_NEAR
+    m_rate = side_mode == SIDE_LOS_RATE
+    chosen = m_near * near + m_rate * by_rate + (1.0 - m_near - m_rate) * 1.0
+    fixed = side_mode == SIDE_LEFT
+    return fixed * 1.0 + (1.0 - fixed) * (rising * chosen + (1.0 - rising) * side_prev)
 
 
 @register_jitable

@@ -21,8 +21,11 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
+import numpy as np
+from numba.extending import register_jitable
 from pydantic import Field
 
+from losavoid.geometry import wrap_angle
 from losavoid.laws.los import LosFamilyParams
 from losavoid.methods import register_method
 
@@ -35,6 +38,30 @@ class LosSideParams(LosFamilyParams):
     rate_window: Annotated[
         float, Field(gt=0.0, description="s: time constant of the LOS-angle filter")
     ] = 0.5
+    lookout: Annotated[
+        float, Field(ge=0.0, description="m beyond detection_radius the filter starts reading")
+    ] = 1.0
 
 
-__all__ = ["LosSideParams"]
+@register_jitable
+def los_rate_filter(lam_f, rate_f, tracking, lam_meas, dt, window):
+    """One step of the fading-memory (alpha-beta) filter of the LOS angle and its rate.
+
+    ``lam_meas = psi_r + beta`` (rad) is this step's reading; ``tracking``
+    false starts the filter at it with rate 0. Gains ``alpha = 1 - theta^2``,
+    ``beta = (1 - theta)^2`` with ``theta = exp(-dt / window)``. Returns the
+    filtered angle (rad, not wrapped) and rate (rad/s).
+    """
+    theta = np.exp(-dt / window)
+    a, b = 1.0 - theta * theta, (1.0 - theta) * (1.0 - theta)
+    pred = lam_f + rate_f * dt
+    resid = wrap_angle(lam_meas - pred)
+    new_lam = pred + a * resid
+    new_rate = rate_f + b * resid / dt
+    return (
+        tracking * new_lam + (1.0 - tracking) * lam_meas,
+        tracking * new_rate + (1.0 - tracking) * 0.0,
+    )
+
+
+__all__ = ["LosSideParams", "los_rate_filter"]

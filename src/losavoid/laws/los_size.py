@@ -18,6 +18,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
+from numba.extending import register_jitable
 from pydantic import Field
 
 from losavoid.laws.los import LosFamilyParams
@@ -33,10 +34,28 @@ class LosSizeParams(LosFamilyParams):
     diameter: Annotated[float, Field(gt=0.0, description="assumed obstacle diameter D, m")] = 0.4
 
 
+@register_jitable
+def apparent_size(surface_range, radius):
+    """Apparent angular size (rad) of a disc of ``radius`` (m) whose surface is that far (m)."""
+    rho = np.maximum(surface_range + radius, radius)
+    return 2.0 * np.arcsin(np.minimum(radius / np.maximum(rho, 1e-12), 1.0))
+
+
+@register_jitable
+def range_from_size(size, diameter):
+    """The surface range (m) at which a ``diameter``-wide disc shows apparent ``size`` (rad).
+
+    A size of 0 or less (nothing seen) gives about ``1e300`` m: never within any radius.
+    """
+    half = np.minimum(np.maximum(0.5 * size, 0.0), 0.5 * np.pi)
+    r = 0.5 * diameter
+    return r / np.maximum(np.sin(half), 1e-300) - r
+
+
 def size_threshold(diameter: float, surface_range: float) -> float:
     """Apparent size (rad) of a ``diameter``-wide disc whose surface is ``surface_range`` m away."""
     r = 0.5 * diameter
     return float(2.0 * np.arcsin(r / (surface_range + r)))
 
 
-__all__ = ["LosSizeParams", "size_threshold"]
+__all__ = ["LosSizeParams", "apparent_size", "range_from_size", "size_threshold"]

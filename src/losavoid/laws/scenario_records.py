@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from losavoid.laws.avoidance import LosLaw
+from losavoid.laws.avoidance import SIDE_LEFT, SIDE_LOS_RATE, SIDE_NEAR, LosLaw
 from losavoid.laws.supervisor import Limits
 from losavoid.laws.tracking import FollowerGains
 from losavoid.laws.triggers import TRIGGER_KINDS, Trigger
@@ -18,7 +18,8 @@ from losavoid.paths import PATH_KINDS, PathParams
 from losavoid.scenario import Scenario
 
 # the avoidance methods the compiled laws cover (see losavoid.methods)
-ENGINE_METHODS = ("los", "los-ahead")
+ENGINE_METHODS = ("los", "los-ahead", "los-side", "los-near", "los-size")
+SIDE_MODES = {"los-side": SIDE_LOS_RATE, "los-near": SIDE_NEAR}
 
 
 def check_engine_method(s: Scenario) -> None:
@@ -32,16 +33,21 @@ def check_engine_method(s: Scenario) -> None:
 
 
 def los_law(s: Scenario) -> LosLaw:
-    """The LOS law's gain k (1/s)."""
+    """The LOS law's gain k (1/s) and orbit-side rule (``los-side``: its filter's settings)."""
     check_engine_method(s)
-    return LosLaw(s.avoidance.gain)
+    a = s.avoidance
+    mode = SIDE_MODES.get(a.method, SIDE_LEFT)
+    if a.method == "los-side":
+        return LosLaw(a.gain, mode, a.rate_window, a.lookout)
+    return LosLaw(a.gain, mode)
 
 
 def trigger(s: Scenario) -> Trigger:
     """Trigger kind and radii (m); no release radius means release at R."""
     a = s.avoidance
     release = a.release_radius if a.release_radius is not None else a.detection_radius
-    return Trigger(TRIGGER_KINDS[a.trigger], a.detection_radius, release)
+    diameter = a.diameter if a.method == "los-size" else 0.0
+    return Trigger(TRIGGER_KINDS[a.trigger], a.detection_radius, release, diameter)
 
 
 def limits(s: Scenario) -> Limits:

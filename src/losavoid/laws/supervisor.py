@@ -20,9 +20,11 @@ import numpy as np
 from numba.extending import register_jitable
 
 from losavoid.geometry import eta_from_bearing
-from losavoid.laws.avoidance import LosLaw, los_avoidance_turn_rate
+from losavoid.laws.avoidance import LosLaw, los_avoidance_turn_rate, orbit_eta, orbit_side
+from losavoid.laws.los_side import los_rate_filter
+from losavoid.laws.los_size import range_from_size
 from losavoid.laws.tracking import FollowerGains, path_follower
-from losavoid.laws.triggers import Trigger, trigger_on
+from losavoid.laws.triggers import TRIGGER_SIZE, Trigger, trigger_on
 from losavoid.paths import PATH_NONE, PathParams, path_errors
 
 
@@ -69,23 +71,31 @@ def track_path(
 
 
 @register_jitable
-def supervisor_step(speed_tr, turn_tr, meas_range, meas_bearing, active_prev, law, trigger, limits):
+def supervisor_step(
+    speed_tr, turn_tr, meas_range, meas_bearing, active_prev, law, trigger, limits, side_prev,
+    lam_rate,
+):  # fmt: skip
     """Tracking commands + the LOS law while triggered + limits -> the command.
 
     The law (a :class:`~losavoid.laws.avoidance.LosLaw`) sees only
     ``meas_bearing`` (rad, body frame); ``meas_range`` (m, ``inf`` when
     nothing is seen) feeds only the trigger (a
-    :class:`~losavoid.laws.triggers.Trigger`). All arguments but the records
-    are floats or arrays that broadcast. Returns ``(speed, turn_rate, active,
-    eta)`` in m/s, rad/s, bool, rad.
+    :class:`~losavoid.laws.triggers.Trigger`). The orbit side (+1: obstacle on
+    the left, the thesis; -1: on the right) is ``side_prev`` unless avoidance
+    switches on now, when ``law.side_mode`` chooses it (``lam_rate``, rad/s, is
+    the filtered LOS rate ``los-side`` uses). All arguments but the records are
+    floats or arrays that broadcast. Returns ``(speed, turn_rate, active, eta,
+    side)`` in m/s, rad/s, bool, rad, +-1.
     """
     active = trigger_on(trigger, meas_range, meas_bearing, active_prev)
-    eta = eta_from_bearing(meas_bearing)
+    eta_left = eta_from_bearing(meas_bearing)
+    side = orbit_side(law.side_mode, active > active_prev, side_prev, eta_left, lam_rate)
+    eta = orbit_eta(eta_left, side)
     turn = turn_tr + active * los_avoidance_turn_rate(eta, law.gain)
     limit = limits.turn_rate_limit
     turn = np.minimum(np.maximum(turn, -limit), limit)
     speed = np.minimum(np.maximum(speed_tr, limits.speed_min), limits.speed_max)
-    return speed, turn, active, eta
+    return speed, turn, active, eta, side
 
 
 @dataclass(frozen=True)
@@ -99,10 +109,15 @@ class Pose:
 
 @dataclass(frozen=True)
 class Measurement:
-    """What the law may see: body-frame bearing beta (rad) and, for the trigger, range (m)."""
+    """What the law may see: body-frame bearing beta (rad) and, for the trigger, range (m).
+
+    ``size`` (rad) is the obstacle's apparent angular size, read instead of the
+    range by the ``size`` trigger (``los-size``); nan when not measured.
+    """
 
     bearing: float
     range: float = np.inf
+    size: float = np.nan
 
 
 @dataclass(frozen=True)
@@ -115,12 +130,20 @@ class Command:
 
 @dataclass(frozen=True)
 class SupervisorState:
-    """Explicit supervisor state: trigger latch and follower integrators."""
+    """Explicit supervisor state: trigger latch, follower integrators, orbit side, LOS filter.
+
+    ``side`` is +1 (obstacle kept on the left) or -1; ``lam``, ``lam_rate`` (rad,
+    rad/s) the LOS-angle filter of ``los-side``, ``tracking`` whether it runs.
+    """
 
     active: bool = False
     int_along: float = 0.0
     int_cross: float = 0.0
     eta: float = 0.0
+    side: float = 1.0
+    lam: float = 0.0
+    lam_rate: float = 0.0
+    tracking: bool = False
 
 
 class Supervisor:
@@ -185,17 +208,33 @@ class Supervisor:
             self.dt,
             state.active,
         )
-        speed, turn, active, eta = supervisor_step(
-            speed_tr,
-            turn_tr,
-            measurement.range,
-            measurement.bearing,
-            state.active,
-            self._law,
-            self._trigger,
-            self._limits,
-        )
+        law, trig = self._law, self._trigger
+        meas_range = measurement.range
+        if trig.kind == TRIGGER_SIZE:  # a camera: the range the known-size obstacle would be at
+            size = measurement.size
+            meas_range = np.inf if not np.isfinite(size) else range_from_size(size, trig.diameter)
+        seen = meas_range <= max(trig.detection_radius, trig.release_radius) + law.lookout
+        lam, rate, tracking = state.lam, state.lam_rate, False
+        if seen and np.isfinite(measurement.bearing):
+            lam, rate = los_rate_filter(
+                lam, rate, state.tracking, own_pose.heading + measurement.bearing, self.dt,
+                law.rate_window,
+            )  # fmt: skip
+            tracking = True
+        speed, turn, active, eta, side = supervisor_step(
+            speed_tr, turn_tr, meas_range, measurement.bearing, state.active, law, trig,
+            self._limits, state.side, rate,
+        )  # fmt: skip
         return (
             Command(float(speed), float(turn)),
-            SupervisorState(bool(active), float(ia), float(ic), float(eta)),
+            SupervisorState(
+                bool(active),
+                float(ia),
+                float(ic),
+                float(eta),
+                float(side),
+                float(lam),
+                float(rate),
+                tracking,
+            ),
         )

@@ -8,6 +8,9 @@ trigger's whole state), so a batch of robots and a replay both work.
 * ``range_ahead``: as ``range``, and only while the obstacle is in front,
   ``|beta| < pi/2`` (beta the body-frame bearing). Avoidance releases as soon as
   the obstacle is abeam or behind, so the robot turns back to its path sooner.
+* ``size`` (``los-size``): as ``range``, on the range at which an obstacle of
+  the assumed ``diameter`` would show the measured apparent size (no range is
+  measured; see ``losavoid.laws.los_size``).
 
 Missing measurements are ``d = inf`` and never trigger.
 """
@@ -23,15 +26,17 @@ from losavoid.geometry import HALF_PI
 
 TRIGGER_RANGE = 0
 TRIGGER_RANGE_AHEAD = 1
-TRIGGER_KINDS = {"range": TRIGGER_RANGE, "range_ahead": TRIGGER_RANGE_AHEAD}
+TRIGGER_SIZE = 2  # los-size: the range a known-size obstacle of this apparent size would be at
+TRIGGER_KINDS = {"range": TRIGGER_RANGE, "range_ahead": TRIGGER_RANGE_AHEAD, "size": TRIGGER_SIZE}
 
 
 class Trigger(NamedTuple):
     """Trigger parameters (read by :func:`trigger_on`)."""
 
-    kind: int  # TRIGGER_RANGE or TRIGGER_RANGE_AHEAD
+    kind: int  # TRIGGER_RANGE, TRIGGER_RANGE_AHEAD or TRIGGER_SIZE
     detection_radius: float  # R, m
     release_radius: float  # m, >= R (= R: no hysteresis)
+    diameter: float = 0.0  # m: the obstacle diameter TRIGGER_SIZE assumes
 
 
 @register_jitable
@@ -44,7 +49,7 @@ def range_trigger(d, active_prev, detection_radius, release_radius):
 def avoidance_trigger(kind, d, bearing, active_prev, detection_radius, release_radius):
     """Trigger of either kind (code ``TRIGGER_RANGE`` or ``TRIGGER_RANGE_AHEAD``); returns bool."""
     in_range = range_trigger(d, active_prev, detection_radius, release_radius)
-    ahead = (np.abs(bearing) < HALF_PI) | (kind == TRIGGER_RANGE)
+    ahead = (np.abs(bearing) < HALF_PI) | (kind != TRIGGER_RANGE_AHEAD)
     return in_range & ahead
 
 

@@ -31,10 +31,12 @@ import pandas as pd
 import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.geometry import eta_from_los, los_angle, wrap_angle
 from losavoid.laws import scenario_records
-from losavoid.laws.avoidance import LosLaw
+from losavoid.laws.avoidance import SIDE_LOS_RATE, LosLaw
+from losavoid.laws.los_side import los_rate_filter
+from losavoid.laws.los_size import apparent_size, range_from_size
 from losavoid.laws.supervisor import Limits, supervisor_step, track_path
 from losavoid.laws.tracking import FollowerGains
-from losavoid.laws.triggers import Trigger
+from losavoid.laws.triggers import TRIGGER_SIZE, Trigger
 from losavoid.paths import PATH_NONE, PathParams
 from losavoid.records import load, record_array, record_dtype, store
 from losavoid.scenario import Scenario
@@ -58,7 +60,7 @@ from losavoid.sim.models import (
     unicycle_step,
     waypoints_to_schedule,
 )
-from losavoid.sim.noise import normal_pair, trial_keys, uniform
+from losavoid.sim.noise import normal, normal_pair, trial_keys, uniform
 from losavoid.sim.sensors import SensorParams, measured_bearing, range_to_surface
 
 
@@ -136,6 +138,8 @@ RECORDS = {
 
 # the avoidance methods this kernel runs (see losavoid.methods)
 ENGINE_METHODS = scenario_records.ENGINE_METHODS
+SIZE_SALT = np.uint64(0x5A17E5A17E5A17E5)  # los-size's noise: a key space of its own
+SQRT2 = np.sqrt(2.0)
 # recorded trajectory columns (then obstacle j's x, y for every j)
 TRAJ_COLUMNS = (
     "t",
@@ -407,8 +411,11 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
         pk = path.kind
         # polyline views made once, not every step
         wxi, wyi, nwp = polylines.wx[i], polylines.wy[i], polylines.n_points[i]
-        # beyond reach the trigger cannot fire
-        reach = max(trigger.detection_radius, trigger.release_radius)
+        # beyond reach the trigger cannot fire (and los-side's LOS filter reads nothing)
+        trig_reach = max(trigger.detection_radius, trigger.release_radius)
+        reach = trig_reach + law.lookout
+        by_size = trigger.kind == TRIGGER_SIZE
+        side, lam_f, lam_rate, tracking = 1.0, 0.0, 0.0, False
         active = False
         int_along = 0.0
         int_cross = 0.0
@@ -451,8 +458,17 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                 read_step = rb_step[read]
                 read_dx, read_dy = rb_dx[seen, read], rb_dy[seen, read]
                 read_heading = rb_heading[read]
+            if by_size and meas_range < np.inf:  # los-size: apparent size, not range
+                size = apparent_size(meas_range, o_radius[seen])
+                if sigma > 0.0:  # each of the two edges carries the bearing noise
+                    size += (
+                        SQRT2 * sigma * normal(key ^ SIZE_SALT, np.uint64(read_step * n_o + seen))
+                    )
+                meas_range = range_from_size(size, trigger.diameter)
             meas_bearing = 0.0
-            if meas_range <= reach:  # only then can the law use the bearing
+            if meas_range > reach:
+                tracking = False
+            else:  # only then can the law use the bearing
                 nz = 0.0
                 if sigma > 0.0:  # normal(key, c) of the reading's step, Box-Muller pairs reused
                     c = read_step * n_o + seen  # the trial's own count, not the padding
@@ -462,6 +478,11 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                         pair_cached = pair
                     nz = z1 if c & 1 else z0
                 meas_bearing = measured_bearing(read_dx, read_dy, read_heading, sigma, nz)
+                if law.side_mode == SIDE_LOS_RATE:
+                    lam_f, lam_rate = los_rate_filter(
+                        lam_f, lam_rate, tracking, read_heading + meas_bearing, dt, law.rate_window
+                    )
+                    tracking = True
             # supervisor: the same functions the robot runtime calls. Hold course is
             # track_path's first branch, taken here without the call: a call that takes
             # the polyline arrays costs their reference counting at every step.
@@ -487,14 +508,15 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
             # Beyond reach the trigger cannot fire, so the same call with "nothing seen" gives
             # the same command; with constant inputs the compiler folds the trigger away, and
             # the command waits on a predicted branch instead of on the range's square root.
-            if meas_range > reach:
-                speed, turn, active, _eta = supervisor_step(
-                    speed_tr, turn_tr, np.inf, 0.0, False, law, trigger, limits
+            if meas_range > trig_reach:
+                speed, turn, active, _eta, side = supervisor_step(
+                    speed_tr, turn_tr, np.inf, 0.0, False, law, trigger, limits, side, lam_rate
                 )
             else:
-                speed, turn, active, _eta = supervisor_step(
-                    speed_tr, turn_tr, meas_range, meas_bearing, active, law, trigger, limits
-                )
+                speed, turn, active, _eta, side = supervisor_step(
+                    speed_tr, turn_tr, meas_range, meas_bearing, active, law, trigger, limits,
+                    side, lam_rate,
+                )  # fmt: skip
             acc = update_metrics(acc, t, sep_min, active, deviation, dt, tol)
             if traj is not None and rec >= 0:  # compiled out when nothing is recorded
                 los = los_angle(x, y, ox[near], oy[near])
