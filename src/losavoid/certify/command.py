@@ -149,12 +149,21 @@ def certify_command(
         bool, typer.Option("--reach", help="compute the reachability certificate")
     ] = False,
     out: Annotated[Path | None, typer.Option(help="folder for pictures and certify.json")] = None,
+    variants: Annotated[
+        bool,
+        typer.Option("--variants", help="with --reach: the certified speed of each LOS method"),
+    ] = False,
 ) -> None:
     """Check the thesis's theorem for SPEC (printed and corrected); optionally design the gains
     and compute the sound worst-case reachability certificate."""
     try:
         s = load_spec(spec)
         result = run_certify(s, design, reach, out)
+        if variants and reach:
+            from losavoid.certify.variants import variant_certificates
+
+            r = result["reach"]
+            result["variants"] = variant_certificates(s, r["gain"], r["max_speed_all_entries_safe"])
     except SpecError as err:
         _fail(str(err))
     if out is not None:
@@ -203,3 +212,11 @@ def certify_command(
             )
         for p in r.get("pictures", []):
             console.print(f"  wrote {p}")
+    if "variants" in result:
+        t = Table(title="Certified all-entry obstacle speed per LOS method (reachability)")
+        for c in ("method", "Vo_max (m/s)", "certificate covers"):
+            t.add_column(c)
+        for v in result["variants"]:
+            speed = v["max_obstacle_speed"]
+            t.add_row(v["method"], "-" if speed is None else f"{speed:.4g}", v["covers"])
+        console.print(t)
