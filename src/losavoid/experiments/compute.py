@@ -17,7 +17,7 @@ from losavoid.experiments.overrides import build_scenario
 from losavoid.experiments.sweep_spec import SweepSpecError
 from losavoid.experiments.trials import SweepPlan, trial_parameters, trial_seeding
 from losavoid.scenario import Scenario
-from losavoid.sim.engine import Batch, simulate_batch
+from losavoid.sim.engine import ENGINE_METHODS, Batch, simulate_batch
 
 INDEX_COLUMNS = ("trial", "point", "replicate", "seed")
 _ENGINE_LOCK = threading.Lock()  # one engine call per process at a time (it is parallel itself)
@@ -85,7 +85,14 @@ def compute_chunk_full(
     keys, gens = trial_seeding(plan.spec.seed, trials, generators=bool(plan.random_axes))
     columns, overrides = trial_parameters(plan, trials, gens)
     base = _base_scenario(plan)
-    if plan.random_axes:  # every trial its own scenario
+    wanted = [t - a for t in plan.spec.record if a <= t < b]
+    first = _trial_scenario(base, overrides[0], a)
+    if first.avoidance.method not in ENGINE_METHODS:  # a position-based baseline: the harness
+        from losavoid.experiments.baselines.harness import simulate_scenarios
+
+        scenarios = [_trial_scenario(base, o, a + j) for j, o in enumerate(overrides)]
+        res = simulate_scenarios(scenarios, keys, record=bool(wanted))
+    elif plan.random_axes:  # every trial its own scenario
         batch = Batch.from_scenarios(
             [_trial_scenario(base, o, a + j) for j, o in enumerate(overrides)]
         )
@@ -98,13 +105,13 @@ def compute_chunk_full(
             else:
                 runs.append((_trial_scenario(base, overrides[j], a + j), 1))
         batch = _tiled_batch(runs)
-    wanted = [t - a for t in plan.spec.record if a <= t < b]
-    with _ENGINE_LOCK:
-        if engine_threads:
-            import numba
+    if first.avoidance.method in ENGINE_METHODS:
+        with _ENGINE_LOCK:
+            if engine_threads:
+                import numba
 
-            numba.set_num_threads(min(engine_threads, numba.config.NUMBA_NUM_THREADS))
-        res = simulate_batch(batch, keys, record=wanted or False)
+                numba.set_num_threads(min(engine_threads, numba.config.NUMBA_NUM_THREADS))
+            res = simulate_batch(batch, keys, record=wanted or False)
     traj = None
     if wanted:
         frames = []
