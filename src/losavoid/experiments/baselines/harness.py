@@ -142,7 +142,8 @@ def simulate_harness(
 
     Returns the engine's :class:`~losavoid.sim.engine.SimResult` (metrics and,
     with ``record``, every trial's trajectory). ``timing``, if given, receives
-    ``method_seconds`` (time inside the method's step) and ``robot_steps``.
+    ``method_seconds`` (time inside the method's step), ``loop_seconds`` (the
+    whole stepping loop) and ``robot_steps``.
     """
     entry = get_method(params.method)
     if entry.runs_in != "harness":
@@ -196,6 +197,7 @@ def simulate_harness(
     traj = np.zeros((b, steps + 1, N_TRAJ + 2 * m))
     seconds = 0.0
     n_o = np.maximum(batch.n_obs, 1).astype(np.uint64)
+    t_loop = time.perf_counter()
     for k in range(steps + 1):
         t = k * dt
         dx, dy = ox - x[:, None], oy - y[:, None]
@@ -253,6 +255,7 @@ def simulate_harness(
         )
     if timing is not None:
         timing["method_seconds"] = seconds
+        timing["loop_seconds"] = time.perf_counter() - t_loop
         timing["robot_steps"] = b * (steps + 1)
     acc = np.empty(b, dtype=record_dtype(Accumulators))
     tol = batch.metric["rejoin_tolerance"].copy()
@@ -301,7 +304,7 @@ def simulate_scenarios(scenarios, seeds=0, record: bool = True, timing: dict | N
         t0 = time.perf_counter()
         res = simulate_batch(batch, keys, record=record)
         if timing is not None:
-            timing["method_seconds"] = time.perf_counter() - t0
+            timing["method_seconds"] = timing["loop_seconds"] = time.perf_counter() - t0
             timing["robot_steps"] = int(np.sum(batch.steps + 1))
         return res
     if len({s.avoidance for s in scenarios}) != 1:
