@@ -53,7 +53,9 @@ def scenarios(method: str) -> list:
 
 
 def main() -> None:
-    print(f"{'method':10s} {'runs in':8s} {'closed loop us/step':>20s} {'method only us/step':>20s}")
+    print(
+        f"{'method':10s} {'runs in':8s} {'closed loop us/step':>20s} {'method only us/step':>20s}"
+    )
     for m in method_names():
         scs = scenarios(m)
         simulate_scenarios(scs[:2], record=False)  # warm-up: compile / import

@@ -39,7 +39,7 @@ import pyarrow as pa
 from losavoid.experiments.chunks import ChunkStore
 from losavoid.experiments.compare_io import atomic_savefig, atomic_write_bytes, atomic_write_text
 from losavoid.experiments.overrides import build_scenario
-from losavoid.experiments.suite import FAMILIES, encounter_label, write_suite
+from losavoid.experiments.suite import FAMILIES, ROBOT_SPEED, encounter_label, write_suite
 from losavoid.experiments.trials import load_plan, trial_parameters, trial_seeding
 from losavoid.methods import get_method
 
@@ -143,8 +143,7 @@ def run_compare(
     res = _label(res)
     ref = res[res.method == REFERENCE][["family", "trial", "progress"]]
     res = res.merge(ref.rename(columns={"progress": "progress_none"}), on=["family", "trial"])
-    cruise = 0.5
-    res["time_lost"] = (res["progress_none"] - res["progress"]) / cruise
+    res["time_lost"] = (res["progress_none"] - res["progress"]) / ROBOT_SPEED
     res = res[res.method.isin(run_methods)].reset_index(drop=True)
     buf = io.BytesIO()
     res.to_parquet(buf, index=False)
@@ -211,6 +210,41 @@ def encounter_table(res: pd.DataFrame) -> pd.DataFrame:
     return t.reindex(index=order, columns=list(dict.fromkeys(res["method"])))
 
 
+GROUPS = {
+    "crossing from the left": lambda e: e.str.startswith("crossing-left"),
+    "crossing from the right": lambda e: e.str.startswith("crossing-right"),
+    "head-on": lambda e: e == "head-on",
+    "static": lambda e: e == "static",
+    "overtaking": lambda e: e == "overtaking",
+    "overtaken": lambda e: e == "overtaken",
+    "pursuer": lambda e: e == "pursuer",
+}
+
+
+def group_table(res: pd.DataFrame) -> pd.DataFrame:
+    """Per method and encounter group: trials, collision rate and its Wilson 95% interval,
+    median minimum separation (m) and median max deviation (m)."""
+    rows = []
+    for m, g in res.groupby("method", sort=False):
+        for name, sel in GROUPS.items():
+            h = g[sel(g["encounter"])]
+            if not len(h):
+                continue
+            k, n = int(h["collided"].sum()), len(h)
+            lo, hi = wilson_interval(k, n)
+            rows.append(
+                {
+                    "method": m,
+                    "group": name,
+                    "trials": n,
+                    "collision rate [95% CI]": f"{k / n:.3f} [{lo:.3f}, {hi:.3f}]",
+                    "median min sep (m)": h["min_distance"].median(),
+                    "median max deviation (m)": h["max_path_deviation"].median(),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
 def _encounter_order(labels) -> list[str]:
     def key(s: str):
         fam = next(
@@ -266,10 +300,14 @@ def table_markdown(res: pd.DataFrame) -> str:
     }
     e = encounter_table(res).reset_index()
     efmt = {c: "{:.2f}" for c in e.columns if c != "encounter"}
+    g = group_table(res)
+    gfmt = {"median min sep (m)": f2, "median max deviation (m)": "{:.2f}"}
     return (
         _md_table(t, fmt)
         + "\n\nCollision rate by encounter type (share of trials with separation < dsf):\n\n"
         + _md_table(e, efmt)
+        + "\n\nBy encounter group:\n\n"
+        + _md_table(g, gfmt)
         + "\n"
     )
 
