@@ -8,7 +8,9 @@ disturbance ``sim.models.actual_commands``, the exact unicycle step
 ``sim.models.unicycle_step``, the obstacle motions of ``sim.models``, the
 counter-based noise of ``sim.noise`` and the metrics of ``sim.metrics``. Those
 functions are plain numpy arithmetic, so here they run on arrays of every
-trial of the batch at once (one numpy operation per step for all trials).
+trial of the batch at once (one numpy operation per step for all trials);
+the unicycle step, which branches on a straight step, is compiled in a loop
+over the trials.
 
 Sensor model: each obstacle within the detection radius (``d - radius <= R``,
 the same sensing range as the LOS laws) is seen; the direction to it carries
@@ -69,6 +71,18 @@ def _fold_metrics(t, sep, active, deviation, dt, tolerance, acc_out):
                 acc, t[i, k], sep[i, k], active[i, k], deviation[i, k], dt[i], tolerance[i]
             )
         store(acc_out, i, acc)
+
+
+@numba.njit(cache=True)
+def _unicycle_steps(x, y, heading, cos_h, sin_h, speed, turn_rate, dt):
+    """``sim.models.unicycle_step`` (scalar, with its straight-step branch) for every trial."""
+    n = x.shape[0]
+    out = np.empty((5, n))
+    for i in range(n):
+        r = unicycle_step(x[i], y[i], heading[i], cos_h[i], sin_h[i], speed[i], turn_rate[i], dt)
+        for j in range(5):
+            out[j, i] = r[j]
+    return out[0], out[1], out[2], out[3], out[4]
 
 
 @dataclass
@@ -250,7 +264,7 @@ def simulate_harness(
         speed_act, w_act = actual_commands(v_cmd, w_cmd, u_v, u_w, dv, dw)
         ovx, ovy = _obstacle_velocities(batch, ox, oy, x, y, speed_act, cos_h, sin_h, t)
         ox, oy = ox + ovx * dt, oy + ovy * dt
-        x, y, heading, cos_h, sin_h = unicycle_step(
+        x, y, heading, cos_h, sin_h = _unicycle_steps(
             x, y, heading, cos_h, sin_h, speed_act, w_act, dt
         )
     if timing is not None:
