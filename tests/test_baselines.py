@@ -133,3 +133,21 @@ def test_cbf_closed_form_and_osqp_agree_when_no_limit_binds():
     assert act1.all() and (act1 == act2).all()
     np.testing.assert_allclose(v1, v2, atol=1e-4)
     np.testing.assert_allclose(w1, w2, atol=1e-3)
+
+
+def test_losavoid_run_takes_a_baseline_method(tmp_path):
+    import json
+
+    import yaml
+    from typer.testing import CliRunner
+
+    from losavoid.cli import app
+
+    sc = base_scenario("cbf")
+    sc["obstacles"][0].update(start={"x": 6.0, "y": 0.05}, velocity={"x": 0.0, "y": 0.0})
+    path = tmp_path / "cbf.yaml"
+    path.write_text(yaml.safe_dump(sc))
+    done = CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path / "out")])
+    assert done.exit_code == 0, done.output
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["min_distance"] >= 0.3 and not summary["collided"]
