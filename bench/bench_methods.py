@@ -1,8 +1,10 @@
 """Per-step compute cost of every avoidance method, side by side in one run.
 
 The same encounters for every method (the standard suite's crossings at
-speed ratio 0.75, 2 deg bearing noise, 16 trials each); each method's batch is
-run once to warm up (compile, imports), then timed. Two figures per method, in
+speed ratio 0.75, 2 deg bearing noise, 4 per crossing type); the engine runs
+them 32 times over (its parallel loop needs that much work to hide its
+thread start-up). Each method is run once to warm up (compile, imports),
+then timed. Two figures per method, in
 microseconds per robot-step:
 
 * ``closed loop``: the whole step (sensing, follower, method, limits, motion,
@@ -13,8 +15,9 @@ microseconds per robot-step:
 * ``method only``: for the baselines, the time inside the method's own step
   (numpy for vo, cbf, apf; one pyrvo call per seen robot for orca).
 
-`none` in the harness is the harness's own cost. Figures are wall-clock on a
-shared machine: compare methods within one run, not across runs.
+`none` in the harness is the harness's own cost. Each figure is the fastest of
+three runs; they are wall-clock on a possibly shared machine: compare methods
+within one run, not across runs.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ from losavoid.experiments.suite import base_scenario, crossing_headings
 from losavoid.methods import get_method, method_names
 
 TRIALS = 16
+REPEATS = 3
+ENGINE_TILES = 32  # the engine runs each encounter this many times (same per-step work)
 
 
 def scenarios(method: str) -> list:
@@ -58,12 +63,18 @@ def main() -> None:
     )
     for m in method_names():
         scs = scenarios(m)
+        entry = get_method(m)
+        if entry.runs_in == "engine":  # enough work to hide the thread start-up
+            scs = scs * ENGINE_TILES
         simulate_scenarios(scs[:2], record=False)  # warm-up: compile / import
-        timing: dict = {}
-        simulate_scenarios(scs, seeds=3, record=False, timing=timing)
+        runs = []
+        for _ in range(REPEATS):  # the fastest of a few: the least disturbed by other load
+            timing: dict = {}
+            simulate_scenarios(scs, seeds=3, record=False, timing=timing)
+            runs.append(timing)
+        timing = min(runs, key=lambda r: r["loop_seconds"])
         wall = timing["loop_seconds"]
         steps = timing["robot_steps"]
-        entry = get_method(m)
         method_only = (
             f"{1e6 * timing['method_seconds'] / steps:20.3f}" if entry.runs_in == "harness" else
             f"{'-':>20s}"
