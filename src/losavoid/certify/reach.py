@@ -64,193 +64,119 @@ import numba
 import numpy as np
 
 import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
+from losavoid.certify.enclosure import (
+    N_SUPPORT,
+    TWO_PI,
+    ReachModel,
+    _sat,
+    _support_normals,
+    cell_enclosure,
+    crossing_radius,
+    row_columns,
+)
 from losavoid.certify.spec import CertifySpec
 
-TWO_PI = 2.0 * math.pi
 DEFAULT_STEP = 0.2  # s, abstraction step (bench: 0.1-0.35 s give similar certificates)
 
 
-# ------------------------------------------------------------------ interval helpers
-
-
-@numba.njit(cache=True, inline="always")
-def _sin_range(a, b):
-    """Exact (min, max) of sin over [a, b] (rad)."""
-    if b - a >= TWO_PI:
-        return -1.0, 1.0
-    sa, sb = math.sin(a), math.sin(b)
-    lo, hi = min(sa, sb), max(sa, sb)
-    # maxima at pi/2 + 2 pi n, minima at -pi/2 + 2 pi n
-    n = math.ceil((a - 0.5 * math.pi) / TWO_PI)
-    if 0.5 * math.pi + TWO_PI * n <= b:
-        hi = 1.0
-    n = math.ceil((a + 0.5 * math.pi) / TWO_PI)
-    if -0.5 * math.pi + TWO_PI * n <= b:
-        lo = -1.0
-    return lo, hi
-
-
-@numba.njit(cache=True, inline="always")
-def _cos_range(a, b):
-    """Exact (min, max) of cos over [a, b] (rad)."""
-    return _sin_range(a + 0.5 * math.pi, b + 0.5 * math.pi)
-
-
-@numba.njit(cache=True, inline="always")
-def _sat(x, lim):
-    return min(max(x, -lim), lim)
-
-
-@numba.njit(cache=True, inline="always")
-def _max_prod(v_min, v_max, s_lo, s_hi):
-    """max of v * s over v in [v_min, v_max] (v_min >= 0), s in [s_lo, s_hi]."""
-    return v_max * s_hi if s_hi >= 0.0 else v_min * s_hi
-
-
-@numba.njit(cache=True, inline="always")
-def _min_prod(v_min, v_max, s_lo, s_hi):
-    """min of v * s over v in [v_min, v_max] (v_min >= 0), s in [s_lo, s_hi]."""
-    return v_min * s_lo if s_lo >= 0.0 else v_max * s_lo
-
-
-# ------------------------------------------------------------------ one cell's enclosure
-
-
-@numba.njit(cache=True, inline="always")
-def _q_over_d(q, d_lo, d_hi, lower):
-    """Bound of q / d over d in [d_lo, d_hi] (d > 0): min if ``lower`` else max."""
-    if lower:
-        return q / d_lo if q < 0.0 else q / d_hi
-    return q / d_lo if q > 0.0 else q / d_hi
-
-
-@numba.njit(cache=True)
-def _eta_faces(el, eh, e_lo, e_hi, d_lo, d_hi, dt, k, b, dpsi, wmax, vmin, vmax, vo):
-    """New (el, eh) after ``dt`` given enclosures [e_lo, e_hi] x [d_lo, d_hi] of the sub-step.
-
-    Lower face: ``eta' >= omega_min(eta) + g_lo`` with ``g_lo = min (-Vr cos eta + w2)/d``.
-    Two valid bounds, the larger kept: (i) if ``-k eta - b <= wmax`` on the enclosure then
-    ``sat(-k eta - b) >= -k eta - b`` and the linear comparison system integrates exactly,
-    ``eta(t+dt) >= e^{-k dt} el + (1 - e^{-k dt}) (g_lo - b - dpsi) / k``; (ii) always,
-    ``eta(t+dt) >= el + dt (sat(-k e_hi - b) - dpsi + g_lo)`` (sat is decreasing in eta).
-    The upper face mirrors it.
-    """
-    c_lo, c_hi = _cos_range(e_lo, e_hi)
-    g_lo = _q_over_d(-_max_prod(vmin, vmax, c_lo, c_hi) - vo, d_lo, d_hi, True)
-    g_hi = _q_over_d(-_min_prod(vmin, vmax, c_lo, c_hi) + vo, d_lo, d_hi, False)
-    el_new = el + dt * (_sat(-k * e_hi - b, wmax) - dpsi + g_lo)
-    eh_new = eh + dt * (_sat(-k * e_lo + b, wmax) + dpsi + g_hi)
-    decay = math.exp(-k * dt)
-    gain = (1.0 - decay) / k
-    if -k * e_lo - b <= wmax:
-        el_new = max(el_new, decay * el + gain * (g_lo - b - dpsi))
-    if -k * e_hi + b >= -wmax:
-        eh_new = min(eh_new, decay * eh + gain * (g_hi + b + dpsi))
-    return el_new, eh_new
-
-
-@numba.njit(cache=True)
-def _cell_enclosure(dl, dh, el, eh, p, horizon):
-    """Face-lift the box [dl, dh] x [el, eh] (m, rad) for ``horizon`` s.
-
-    ``p`` = (k, b, dpsi, wmax, vmin, vmax, vo, R, d_floor, dt). Returns
-    (tube_min, dl, dh, el, eh, status) with status 0: box at the end of the step,
-    1: every trajectory left (d > R), 2: the box dipped below d_floor.
-
-    Each sub-step: (1) an a-priori enclosure from explicit speed bounds, (2) new eta faces
-    from it, (3) the eta range swept during the sub-step, ``[min(el, el'), max(eh, eh')]``
-    (each face bound is monotone in time), (4) new d faces from that range, (5) the eta faces
-    again with the tighter swept ranges, and the d faces again.
-    """
-    k, b, dpsi, wmax, vmin, vmax, vo, R, d_floor, dt0 = (
-        p[0],
-        p[1],
-        p[2],
-        p[3],
-        p[4],
-        p[5],
-        p[6],
-        p[7],
-        p[8],
-        p[9],
-    )
-    tube = dl
-    t = 0.0
-    md = vmax + vo
-    while t < horizon - 1e-12:
-        dt = min(dt0, horizon - t)
-        dlo_h = dl - dt * md
-        if dlo_h <= d_floor:
-            return 0.0, dl, dh, el, eh, 2
-        dhi_h = dh + dt * md
-        me = wmax + dpsi + (vmax + vo) / dlo_h
-        # pass 1 with the a-priori enclosure
-        el1, eh1 = _eta_faces(
-            el, eh, el - dt * me, eh + dt * me, dlo_h, dhi_h, dt, k, b, dpsi, wmax, vmin, vmax, vo
-        )
-        e_lo, e_hi = min(el, el1), max(eh, eh1)
-        s_lo, s_hi = _sin_range(e_lo, e_hi)
-        dl1 = dl + dt * (-_max_prod(vmin, vmax, s_lo, s_hi) - vo)
-        dh1 = dh + dt * (-_min_prod(vmin, vmax, s_lo, s_hi) + vo)
-        # pass 2 with the swept ranges of pass 1
-        d_lo, d_hi = min(dl, dl1), max(dh, dh1)
-        el2, eh2 = _eta_faces(el, eh, e_lo, e_hi, d_lo, d_hi, dt, k, b, dpsi, wmax, vmin, vmax, vo)
-        el2, eh2 = max(el1, el2), min(eh1, eh2)
-        s_lo, s_hi = _sin_range(min(el, el2), max(eh, eh2))
-        dl = max(dl1, dl + dt * (-_max_prod(vmin, vmax, s_lo, s_hi) - vo))
-        dh = min(dh1, dh + dt * (-_min_prod(vmin, vmax, s_lo, s_hi) + vo))
-        el, eh = el2, eh2
-        t += dt
-        if dl < tube:
-            tube = dl
-        if dl <= d_floor:
-            return 0.0, dl, dh, el, eh, 2
-        if dl > R:
-            return tube, dl, dh, el, eh, 1
-    return tube, dl, dh, el, eh, 0
+# ------------------------------------------------------------------ transitions and sweeps
 
 
 @numba.njit(cache=True, parallel=True)
-def _transitions(d_edges, eta_edges, p, horizon):
-    """Per cell: tube_min, target row range [i0, i1], column start j0 and count nj, status."""
+def _enclosures(d_edges, eta_edges, m, horizons):
+    """Per cell and horizon: tube_min, status, box (dl, dh, el, eh) and support values."""
     nd = d_edges.shape[0] - 1
     ne = eta_edges.shape[0] - 1
-    hd = d_edges[1] - d_edges[0]
-    he = eta_edges[1] - eta_edges[0]
-    d0 = d_edges[0]
-    e0 = eta_edges[0]
-    tube = np.empty((nd, ne))
-    rows = np.empty((nd, ne, 2), np.int32)
-    cols = np.empty((nd, ne, 2), np.int32)
-    status = np.empty((nd, ne), np.int8)
+    nq = horizons.shape[0]
+    tube = np.empty((nd, ne, nq))
+    status = np.empty((nd, ne, nq), np.int8)
+    box = np.empty((nd, ne, nq, 4))
+    hs = np.empty((nd, ne, nq, N_SUPPORT))
     for i in numba.prange(nd):
+        normals = np.empty((N_SUPPORT, 2))
+        dc = 0.5 * (d_edges[i] + d_edges[i + 1])
         for j in range(ne):
-            tm, dl, dh, el, eh, st = _cell_enclosure(
-                d_edges[i], d_edges[i + 1], eta_edges[j], eta_edges[j + 1], p, horizon
+            ec = 0.5 * (eta_edges[j] + eta_edges[j + 1])
+            _support_normals(dc, ec, normals)
+            cell_enclosure(
+                d_edges[i],
+                d_edges[i + 1],
+                eta_edges[j],
+                eta_edges[j + 1],
+                m,
+                horizons,
+                normals,
+                tube[i, j],
+                box[i, j],
+                hs[i, j],
+                status[i, j],
             )
-            tube[i, j] = tm
-            status[i, j] = st
-            i0 = int(math.floor((dl - d0) / hd))
-            i1 = int(math.floor((dh - d0) / hd))
-            if st == 0 and i0 < 0:
-                st = 2
-                status[i, j] = 2
-                tube[i, j] = 0.0
-            rows[i, j, 0] = max(i0, 0)
-            rows[i, j, 1] = min(i1, nd - 1)
-            j0 = int(math.floor((el - e0) / he))
-            j1 = int(math.floor((eh - e0) / he))
-            n = j1 - j0 + 1
-            cols[i, j, 0] = j0 % ne
-            cols[i, j, 1] = min(n, ne)
-    return tube, rows, cols, status
+            for q in range(nq):
+                if status[i, j, q] == 0 and box[i, j, q, 0] < d_edges[0]:
+                    status[i, j, q] = 2  # part of the image is below the grid
+                    tube[i, j, q] = 0.0
+    return tube, status, box, hs
 
 
 @numba.njit(cache=True)
-def _sparse_rows(V, levels):
-    """Per row, a sparse table of minima over the doubled (wrapped) row."""
+def _row_ranges(d_edges, box, status):
+    """Per cell and horizon, the first target row and the number of rows (0 unless status 0)."""
+    nd, ne, nq = status.shape
+    hd = d_edges[1] - d_edges[0]
+    first = np.zeros((nd, ne, nq), np.int32)
+    count = np.zeros((nd, ne, nq), np.int64)
+    for i in range(nd):
+        for j in range(ne):
+            for q in range(nq):
+                if status[i, j, q] == 0:
+                    i0 = max(int(math.floor((box[i, j, q, 0] - d_edges[0]) / hd)), 0)
+                    i1 = min(int(math.floor((box[i, j, q, 1] - d_edges[0]) / hd)), nd - 1)
+                    first[i, j, q] = i0
+                    count[i, j, q] = max(i1 - i0 + 1, 0)
+    return first, count
+
+
+@numba.njit(cache=True, parallel=True)
+def _lookups(d_edges, eta_edges, box, hs, first, offsets):
+    """The look-up list: per target row of each (cell, horizon), column start mod n_eta, count."""
+    nd = d_edges.shape[0] - 1
+    ne = eta_edges.shape[0] - 1
+    nq = box.shape[2]
+    he = eta_edges[1] - eta_edges[0]
+    e0 = eta_edges[0]
+    n_total = offsets[-1]
+    rows = np.empty(n_total, np.int16)
+    cols = np.empty(n_total, np.int16)
+    counts = np.empty(n_total, np.int16)
+    for i in numba.prange(nd):
+        normals = np.empty((N_SUPPORT, 2))
+        dc = 0.5 * (d_edges[i] + d_edges[i + 1])
+        for j in range(ne):
+            ec = 0.5 * (eta_edges[j] + eta_edges[j + 1])
+            _support_normals(dc, ec, normals)
+            for q in range(nq):
+                c = (i * ne + j) * nq + q
+                o0, o1 = offsets[c], offsets[c + 1]
+                if o1 == o0:
+                    continue
+                j_lo = int(math.floor((box[i, j, q, 2] - e0) / he))
+                j_hi = int(math.floor((box[i, j, q, 3] - e0) / he))
+                for o in range(o0, o1):
+                    r = first[i, j, q] + (o - o0)
+                    a0, a1 = row_columns(
+                        d_edges[r], d_edges[r + 1], j_lo, j_hi, e0, he, normals, hs[i, j, q]
+                    )
+                    rows[o] = r
+                    cols[o] = a0 % ne
+                    counts[o] = min(a1 - a0 + 1, ne) if a1 >= a0 else 0
+    return rows, cols, counts
+
+
+@numba.njit(cache=True)
+def _sparse_rows(V, tab):
+    """Fill ``tab`` with per-row sparse tables of minima over the doubled (wrapped) row."""
     nd, ne = V.shape
-    tab = np.empty((levels, nd, 2 * ne))
+    levels = tab.shape[0]
     for i in range(nd):
         for j in range(2 * ne):
             tab[0, i, j] = V[i, j % ne]
@@ -258,33 +184,98 @@ def _sparse_rows(V, levels):
             half = 1 << (lv - 1)
             for j in range(2 * ne - (1 << lv) + 1):
                 tab[lv, i, j] = min(tab[lv - 1, i, j], tab[lv - 1, i, j + half])
-    return tab
 
 
 @numba.njit(cache=True)
-def _sweep(V, tube, rows, cols, status, tab, log2):
-    """One Jacobi sweep of the Bellman operator; returns the new values and #changed."""
+def _entry_values(V, d_edges, eta_edges, m, horizons, tab, log2):
+    """Lower bounds (m) over the entry segments {R} x [eta_j, eta_{j+1}] from the fixpoint V.
+
+    Each segment is enclosed like a cell (a degenerate box at d = R) and looked up in V; as in
+    :func:`_sweep`, the best horizon counts. Sound for the same reason as the cell values.
+    """
     nd, ne = V.shape
-    out = np.empty_like(V)
-    changed = np.zeros(nd, np.int64)
+    nq = horizons.shape[0]
+    hd = d_edges[1] - d_edges[0]
+    he = eta_edges[1] - eta_edges[0]
+    e0 = eta_edges[0]
+    R = d_edges[-1]
+    out = np.empty(ne)
+    normals = np.empty((N_SUPPORT, 2))
+    tube = np.empty(nq)
+    box = np.empty((nq, 4))
+    hs = np.empty((nq, N_SUPPORT))
+    status = np.empty(nq, np.int8)
+    for j in range(ne):
+        ec = 0.5 * (eta_edges[j] + eta_edges[j + 1])
+        _support_normals(R, ec, normals)
+        cell_enclosure(
+            R, R, eta_edges[j], eta_edges[j + 1], m, horizons, normals, tube, box, hs, status
+        )
+        best = 0.0
+        for q in range(nq):
+            val = tube[q]
+            if status[q] == 2 or (status[q] == 0 and box[q, 0] < d_edges[0]):
+                val = 0.0
+            elif status[q] == 0:
+                i0 = max(int(math.floor((box[q, 0] - d_edges[0]) / hd)), 0)
+                i1 = min(int(math.floor((box[q, 1] - d_edges[0]) / hd)), nd - 1)
+                j_lo = int(math.floor((box[q, 2] - e0) / he))
+                j_hi = int(math.floor((box[q, 3] - e0) / he))
+                for r in range(i0, i1 + 1):
+                    a0, a1 = row_columns(
+                        d_edges[r], d_edges[r + 1], j_lo, j_hi, e0, he, normals, hs[q]
+                    )
+                    if a1 < a0:
+                        continue
+                    n = min(a1 - a0 + 1, ne)
+                    lv = log2[n]
+                    c0 = a0 % ne
+                    val = min(val, tab[lv, r, c0], tab[lv, r, c0 + n - (1 << lv)])
+            best = max(best, val)
+        out[j] = best
+    return out
+
+
+@numba.njit(cache=True)
+def _sweep(V, out, tube, status, offsets, rows, cols, counts, tab, log2):
+    """One Jacobi sweep of the Bellman operator into ``out``; returns the number changed.
+
+    Per cell, each horizon ``q`` gives a valid bound ``min(tube_q, min V over image_q)``; the
+    cell takes the largest (any choice of step per cell keeps ``U <= TU`` sound). Serial on
+    purpose: a sweep takes milliseconds, and on a loaded machine a parallel region per sweep
+    waits for the slowest thread (measured 3-4x slower with 2 threads).
+    """
+    nd, ne, nq = tube.shape
+    changed = 0
     for i in range(nd):
         for j in range(ne):
-            best = tube[i, j]
-            if status[i, j] == 0:
-                j0 = cols[i, j, 0]
-                n = cols[i, j, 1]
-                lv = log2[n]
-                j1 = j0 + n - (1 << lv)
-                for r in range(rows[i, j, 0], rows[i, j, 1] + 1):
-                    m = min(tab[lv, r, j0], tab[lv, r, j1])
-                    if m < best:
-                        best = m
+            best = 0.0
+            for q in range(nq):
+                val = tube[i, j, q]
+                if val <= best:
+                    continue
+                if status[i, j, q] == 0:
+                    c = (i * ne + j) * nq + q
+                    for o in range(offsets[c], offsets[c + 1]):
+                        n = counts[o]
+                        if n == 0:
+                            continue
+                        lv = log2[n]
+                        j0 = cols[o]
+                        r = rows[o]
+                        mv = min(tab[lv, r, j0], tab[lv, r, j0 + n - (1 << lv)])
+                        if mv < val:
+                            val = mv
+                            if val <= best:
+                                break
+                if val > best:
+                    best = val
             if best > V[i, j]:  # monotone: never above the previous iterate
                 best = V[i, j]
             out[i, j] = best
             if best < V[i, j]:
-                changed[i] += 1
-    return out, changed.sum()
+                changed += 1
+    return changed
 
 
 # ------------------------------------------------------------------ public API
@@ -310,11 +301,13 @@ class ReachResult:
     iterations: int
     seconds: float
     params: dict = field(default_factory=dict)
+    entry: np.ndarray | None = None
 
     @property
     def entry_value(self) -> np.ndarray:
-        """Guaranteed minimum separation (m) per entry-angle cell at d = R."""
-        return self.value[-1]
+        """Guaranteed minimum separation (m) per entry-angle cell at d = R (the top row's value
+        where no separate entry bound was computed)."""
+        return self.value[-1] if self.entry is None else self.entry
 
     @property
     def eta_centers(self) -> np.ndarray:
@@ -401,19 +394,29 @@ def default_d_min(spec: CertifySpec) -> float:
     return spec.reach.d_min if spec.reach.d_min is not None else 0.25 * spec.safety_distance
 
 
-def _model_parameters(spec: CertifySpec, gain: float, vo: float) -> list[float]:
-    """The kernels' model vector: k, b, dpsi, w_max, Vr_min, Vr_max, Vo, R (SI units)."""
+def model_record(
+    spec: CertifySpec,
+    gain: float,
+    vo: float,
+    d_floor: float = 0.0,
+    substep: float = 0.025,
+    wrap_guard: bool = True,
+) -> ReachModel:
+    """The kernels' :class:`ReachModel` for this spec, gain k (1/s) and obstacle speed (m/s)."""
     r = spec.robot
-    return [
-        gain,
-        r.tracking_turn_rate_bound,
-        r.turn_rate_error,
-        r.turn_rate_limit,
-        r.speed_min,
-        r.speed_max,
-        vo,
-        spec.detection_radius,
-    ]
+    return ReachModel(
+        gain=float(gain),
+        tracking=r.tracking_turn_rate_bound,
+        turn_error=r.turn_rate_error,
+        turn_limit=r.turn_rate_limit,
+        speed_min=r.speed_min,
+        speed_max=r.speed_max,
+        obstacle_speed=float(vo),
+        radius=spec.detection_radius,
+        d_floor=float(d_floor),
+        substep=float(substep),
+        wrap_guard=bool(wrap_guard),
+    )
 
 
 def solve(
@@ -425,6 +428,8 @@ def solve(
     step: float | None = None,
     substep: float = 0.025,
     max_iterations: int = 100_000,
+    wrap_guard: bool = True,
+    steps=None,
 ) -> ReachResult:
     """Solve the certified value function for one gain k (1/s) and obstacle speed (m/s)."""
     t_start = time.perf_counter()
@@ -439,37 +444,55 @@ def solve(
     d_min = default_d_min(spec)
     if step is None:
         step = spec.reach.step if spec.reach.step is not None else DEFAULT_STEP
+    steps = [step] if steps is None else list(steps)
     d_edges = np.linspace(d_min, R, n_d + 1)
     eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)
-    p = np.array([*_model_parameters(spec, gain, vo), d_min, substep])
-    tube, rows, cols, status = _transitions(d_edges, eta_edges, p, step)
-    levels = int(math.floor(math.log2(n_eta))) + 1
-    log2 = np.zeros(n_eta + 1, np.int64)
-    for n in range(2, n_eta + 1):
+    m = model_record(spec, gain, vo, d_min, substep, wrap_guard)
+    horizons = np.asarray(sorted(set(steps)), float)
+    tube, status, box, hs = _enclosures(d_edges, eta_edges, m, horizons)
+    first, count = _row_ranges(d_edges, box, status)
+    offsets = np.zeros(count.size + 1, np.int64)
+    np.cumsum(count.ravel(), out=offsets[1:])
+    rows, cols, counts = _lookups(d_edges, eta_edges, box, hs, first, offsets)
+    del box, hs
+    n_max = int(counts.max()) if counts.size else 1
+    log2 = np.zeros(max(n_max, n_eta) + 1, np.int64)
+    for n in range(2, len(log2)):
         log2[n] = log2[n // 2] + 1
-    V = np.repeat(d_edges[:-1, None], n_eta, axis=1).astype(float)
-    V = np.minimum(V, tube)
+    tab = np.empty((int(log2[max(n_max, 1)]) + 1, n_d, 2 * n_eta))
+    V = np.minimum(np.repeat(d_edges[:-1, None], n_eta, axis=1), tube.max(axis=2))
+    V_new = np.empty_like(V)
     it = 0
     while it < max_iterations:
-        tab = _sparse_rows(V, levels)
-        V_new, changed = _sweep(V, tube, rows, cols, status, tab, log2)
+        _sparse_rows(V, tab)
+        changed = _sweep(V, V_new, tube, status, offsets, rows, cols, counts, tab, log2)
         it += 1
-        V = V_new
+        V, V_new = V_new, V
         if changed == 0:
             break
     else:  # pragma: no cover - the lattice is finite; this only guards pathological inputs
         raise RuntimeError(f"reachability did not reach its fixpoint in {max_iterations} sweeps")
+    _sparse_rows(V, tab)
+    entry = _entry_values(V, d_edges, eta_edges, m, horizons, tab, log2)
     return ReachResult(
         d_edges=d_edges,
         eta_edges=eta_edges,
         value=V,
+        entry=entry,
         safety_distance=spec.safety_distance,
         obstacle_speed=vo,
         gain=gain,
         step=step,
         iterations=it,
         seconds=time.perf_counter() - t_start,
-        params={"d_min": d_min, "substep": substep, "R": R},
+        params={
+            "d_min": d_min,
+            "substep": substep,
+            "R": R,
+            "wrap_guard": wrap_guard,
+            "crossing_radius": crossing_radius(m),
+            "lookups": int(offsets[-1]),
+        },
     )
 
 
@@ -562,8 +585,9 @@ def _interp(V, d0, hd, he, d, e):
 
 
 @numba.njit(cache=True)
-def _sl_sweep(V, d_nodes, e_nodes, p, dt):
-    k, b, dpsi, wmax, vmin, vmax, vo, R = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
+def _sl_sweep(V, d_nodes, e_nodes, m, dt):
+    k, b, dpsi, wmax = m.gain, m.tracking, m.turn_error, m.turn_limit
+    vmin, vmax, vo, R = m.speed_min, m.speed_max, m.obstacle_speed, m.radius
     nd, ne = V.shape
     hd = d_nodes[1] - d_nodes[0]
     he = e_nodes[1] - e_nodes[0]
@@ -616,11 +640,11 @@ def estimate(
     eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)
     d_nodes = np.linspace(d_min, spec.detection_radius, n_d)
     e_nodes = 0.5 * (eta_edges[1:] + eta_edges[:-1])
-    p = np.array(_model_parameters(spec, gain, vo))
+    m = model_record(spec, gain, vo, d_min)
     V = np.repeat(d_nodes[:, None], n_eta, axis=1)
     it = 0
     for it in range(1, max_iterations + 1):  # noqa: B007
-        V_new = _sl_sweep(V, d_nodes, e_nodes, p, dt)
+        V_new = _sl_sweep(V, d_nodes, e_nodes, m, dt)
         change = float(np.max(np.abs(V_new - V)))
         V = V_new
         if change < tol:
