@@ -1,8 +1,10 @@
-"""``losavoid certify SPEC [--json] [--design] [--reach --out DIR]``.
+"""``losavoid certify SPEC [--json] [--design] [--reach] [--falsify] [--out DIR]``.
 
 Prints the theorem's conditions (as printed and corrected, with margins), optionally the
-designed gains and the reachability certificate with its pictures; ``--json`` prints one JSON
-document instead of tables. A bad spec prints one line (field path and value), exit code 2.
+designed gains, the reachability certificate with its pictures and the time-varying
+falsifier's first violation with its witness trajectory; ``--json`` prints one JSON document
+instead of tables. Long stages show progress bars on stderr. A bad spec prints one line (field
+path and value), exit code 2.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from rich.table import Table
 from losavoid.certify import design as design_mod
 from losavoid.certify import reach as reach_mod
 from losavoid.certify import theorem
+from losavoid.certify.output import write_text_atomic
+from losavoid.certify.progress import StageProgress, configure_threads, stage, stage_progress
 from losavoid.certify.spec import CertifySpec, LawGains, SpecError, load_spec
 
 console = Console()
@@ -85,20 +89,94 @@ def _law_for_theorem(spec: CertifySpec, designs: dict) -> LawGains | None:
     return None
 
 
+def _gain_for_reach(spec: CertifySpec, designs: dict, law: LawGains) -> float:
+    if spec.law is not None:
+        return spec.law.gain
+    if "reach" in designs:
+        return designs["reach"].law["gain"]
+    return law.gain
+
+
+FALSIFY_SEARCH: dict = {}  # extra keyword arguments of adversary.attack_states (tests shrink it)
+
+
+def run_falsify(
+    spec: CertifySpec,
+    gain: float,
+    certified: float | None,
+    out: Path | None = None,
+    progress: StageProgress | None = None,
+    tol: float = 1e-3,
+) -> dict:
+    """The time-varying falsifier's first violation speed (m/s) and its witness (JSON-ready).
+
+    Brackets from the certified speed (or 0) upwards by doubling to ``Vr_min``, then bisects
+    (:func:`losavoid.certify.adversary.first_violation_speed`). The witness is replayed with
+    ``solve_ivp``; with ``out`` it is saved (``falsify_witness.json``, replayable) and plotted
+    (``falsify_witness.png``).
+    """
+    from losavoid.certify import adversary
+
+    cb = stage(progress, "falsify")
+    lo = certified if certified else 0.0
+    hi = max(2.0 * lo, 0.01)
+    top = spec.robot.speed_min
+    found = adversary.first_violation_speed(spec, gain, lo, min(hi, top), tol, cb, **FALSIFY_SEARCH)
+    while found["first_violation_speed"] is None and hi < top:
+        lo, hi = hi, min(2.0 * hi, top)
+        found = adversary.first_violation_speed(spec, gain, lo, hi, tol, cb, **FALSIFY_SEARCH)
+    witness = found["witness"]
+    replayed = adversary.replay(spec, witness)
+    report = {
+        "first_violation_speed": found["first_violation_speed"],
+        "clean_speed": found["clean_speed"],
+        "runs": found["runs"],
+        "witness": witness.to_dict(),
+        "witness_replay": {
+            "integrator": "scipy solve_ivp DOP853, rtol 1e-10",
+            "min_distance": replayed["min_distance"],
+            "t_min": replayed["t_min"],
+            "violates": replayed["min_distance"] < spec.safety_distance,
+        },
+    }
+    if certified and found["first_violation_speed"]:
+        report["certified_over_violation"] = certified / found["first_violation_speed"]
+    if out is not None:
+        from losavoid.viz.certify_plots import plot_attack
+
+        path = write_text_atomic(out / "falsify_witness.json", json.dumps(witness.to_dict()))
+        pic = plot_attack(
+            replayed,
+            out / "falsify_witness.png",
+            spec.safety_distance,
+            f"falsifier witness: Vo = {witness.obstacle_speed:.4g} m/s, eta0 = "
+            f"{witness.eta0:.3f} rad, min {replayed['min_distance']:.4f} m",
+        )
+        report["files"] = [str(path), str(pic)]
+    return report
+
+
 def run_certify(
     spec: CertifySpec,
     do_design: bool = False,
     do_reach: bool = False,
     out: Path | None = None,
     refine: bool = True,
+    do_falsify: bool = False,
+    progress: StageProgress | None = None,
 ) -> dict:
     """Everything the command reports, as a JSON-ready dict (pictures written to ``out``)."""
-    result: dict = {}
+    result: dict = {"threads": configure_threads()}
     designs: dict = {}
     if do_design:
-        for v in ("as_printed", "corrected"):
+        cb = stage(progress, "design")
+        for n, v in enumerate(("as_printed", "corrected")):
+            if cb is not None:
+                cb(f"theorem {v.replace('_', ' ')}", n, 3)
             designs[v] = design_mod.design_theorem(spec, v, "vo_max")
-        designs["reach"] = design_mod.design_reach(spec)
+        designs["reach"] = design_mod.design_reach(spec, progress=stage(progress, "design reach"))
+        if cb is not None:
+            cb("done", 3, 3)
         result["design"] = {k: d.to_dict() for k, d in designs.items()}
     law = _law_for_theorem(spec, designs)
     if law is None:
@@ -106,18 +184,19 @@ def run_certify(
     rep = theorem.evaluate(spec, law).to_dict()
     result.update(rep)
     result["law"] = law.model_dump()
+    gain = _gain_for_reach(spec, designs, law)
+    vmax_all = None
     if do_reach:
-        gain = (
-            spec.law.gain
-            if spec.law is not None
-            else designs["reach"].law["gain"]
-            if "reach" in designs
-            else law.gain
-        )
         n_d, n_eta = spec.reach.n_d, spec.reach.n_eta
         res = reach_mod.solve(spec, gain)
         vmax_all, _ = reach_mod.max_safe_obstacle_speed(
-            spec, gain, n_d, n_eta, hi=spec.robot.speed_min, tol=1e-3
+            spec,
+            gain,
+            n_d,
+            n_eta,
+            hi=spec.robot.speed_min,
+            tol=1e-3,
+            progress=stage(progress, "reach"),
         )
         summary = res.summary()
         summary["max_speed_all_entries_safe"] = vmax_all
@@ -138,6 +217,8 @@ def run_certify(
                 str(plot_entry_guarantee(res, out / "reach_entry.png")),
             ]
         result["reach"] = summary
+    if do_falsify:
+        result["falsify"] = run_falsify(spec, gain, vmax_all, out, progress)
     return theorem._clean(result)
 
 
@@ -148,18 +229,27 @@ def certify_command(
     reach: Annotated[
         bool, typer.Option("--reach", help="compute the reachability certificate")
     ] = False,
+    falsify: Annotated[
+        bool,
+        typer.Option(
+            "--falsify", help="search the smallest obstacle speed with a violation (witness saved)"
+        ),
+    ] = False,
     out: Annotated[Path | None, typer.Option(help="folder for pictures and certify.json")] = None,
+    progress: Annotated[
+        bool, typer.Option("--progress/--no-progress", help="progress bars on stderr")
+    ] = True,
 ) -> None:
-    """Check the thesis's theorem for SPEC (printed and corrected); optionally design the gains
-    and compute the sound worst-case reachability certificate."""
+    """Check the thesis's theorem for SPEC (printed and corrected); optionally design the gains,
+    compute the sound worst-case reachability certificate and falsify it."""
     try:
         s = load_spec(spec)
-        result = run_certify(s, design, reach, out)
+        with stage_progress(progress and (design or reach or falsify)) as sp:
+            result = run_certify(s, design, reach, out, do_falsify=falsify, progress=sp)
     except SpecError as err:
         _fail(str(err))
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "certify.json").write_text(json.dumps(result, indent=2))
+        write_text_atomic(out / "certify.json", json.dumps(result, indent=2))
     if json_out:
         typer.echo(json.dumps(result, indent=2))
         return
@@ -202,4 +292,19 @@ def certify_command(
                 highlight=False,
             )
         for p in r.get("pictures", []):
+            console.print(f"  wrote {p}")
+    if "falsify" in result:
+        f = result["falsify"]
+        w = f["witness"]
+        if f["first_violation_speed"] is None:
+            console.print(f"[bold]falsify:[/] no violation up to {_num(f['clean_speed'])} m/s")
+        else:
+            console.print(
+                f"[bold]falsify:[/] first violation at Vo = {_num(f['first_violation_speed'])} "
+                f"m/s (clean at {_num(f['clean_speed'])}); witness eta0 = {w['eta0']:.4f} rad, "
+                f"min {w['min_distance']:.4f} m at t = {w['t_min']:.1f} s (replayed: "
+                f"{f['witness_replay']['min_distance']:.4f} m), {f['runs']} runs",
+                highlight=False,
+            )
+        for p in f.get("files", []):
             console.print(f"  wrote {p}")

@@ -225,11 +225,17 @@ def design_reach(
     final: tuple[int, int] | None = None,
     tol: float = 1e-3,
     refine_evals: int = 6,
+    progress=None,
 ) -> DesignResult:
-    """Maximise the reachability-certified Vo_max (all entry angles safe) over k (1/s)."""
+    """Maximise the reachability-certified Vo_max (all entry angles safe) over k (1/s).
+
+    ``progress(description, done, total)`` after each gain's bisection (total: the scan, the
+    refinement budget and the final re-certification).
+    """
     t0 = time.perf_counter()
     n_eval = 0
     cache: dict[float, float] = {}
+    total = n_scan + refine_evals + 1
 
     def vo_of(logk: float) -> float:
         nonlocal n_eval
@@ -239,6 +245,8 @@ def design_reach(
             cache[key] = reach.max_safe_obstacle_speed(
                 spec, 10**logk, coarse[0], coarse[1], hi=spec.robot.speed_min, tol=tol
             )[0]
+            if progress is not None:
+                progress(f"k = {10**logk:.3g} 1/s", min(n_eval, total - 1), total)
         return cache[key]
 
     grid = np.linspace(math.log10(k_range[0]), math.log10(k_range[1]), n_scan)
@@ -257,6 +265,8 @@ def design_reach(
     vo_final, _ = reach.max_safe_obstacle_speed(
         spec, 10**best_logk, final[0], final[1], hi=spec.robot.speed_min, tol=tol
     )
+    if progress is not None:
+        progress(f"k = {10**best_logk:.3g} 1/s re-certified", total, total)
     return DesignResult(
         certificate="reach",
         objective="vo_max",

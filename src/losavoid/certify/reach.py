@@ -504,29 +504,43 @@ def max_safe_obstacle_speed(
     hi: float | None = None,
     tol: float = 1e-3,
     step: float | None = None,
+    progress=None,
 ) -> tuple[float, ReachResult | None]:
     """Largest Vo_max (m/s, within ``tol``) for which every entry angle is certified safe.
 
     Bisection is valid because enlarging Vo_max enlarges every enclosure, so the certified
     value cannot increase. Returns the speed and its (safe) solve, or (0, None) if even a
-    static obstacle is not certified.
+    static obstacle is not certified. ``progress(description, done, total)`` after each solve.
     """
-    lo_res = solve(spec, gain, 0.0, n_d, n_eta, step)
+    hi = hi if hi is not None else spec.robot.speed_max
+    total = 2 + max(0, math.ceil(math.log2(max(hi, tol) / tol)))
+    done = [0]
+
+    def run(vo: float) -> ReachResult:
+        res = solve(spec, gain, vo, n_d, n_eta, step)
+        done[0] += 1
+        if progress is not None:
+            verdict = "safe" if res.all_entries_safe else "not safe"
+            progress(f"Vo = {vo:.4f} m/s {verdict}", done[0], total)
+        return res
+
+    lo_res = run(0.0)
     if not lo_res.all_entries_safe:
         return 0.0, None
-    hi = hi if hi is not None else spec.robot.speed_max
     best, best_res = 0.0, lo_res
-    hi_res = solve(spec, gain, hi, n_d, n_eta, step)
+    hi_res = run(hi)
     if hi_res.all_entries_safe:
         return hi, hi_res
     lo = 0.0
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        res = solve(spec, gain, mid, n_d, n_eta, step)
+        res = run(mid)
         if res.all_entries_safe:
             lo, best, best_res = mid, mid, res
         else:
             hi = mid
+    if progress is not None:
+        progress(f"Vo_max = {best:.4f} m/s", total, total)
     return best, best_res
 
 

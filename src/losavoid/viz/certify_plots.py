@@ -16,6 +16,48 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 
+def _save(fig, path: Path) -> None:
+    """Save atomically (temporary name, then rename) and close the figure."""
+    from losavoid.certify.output import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+
+
+def plot_attack(replayed: dict, path: str | Path, safety_distance: float, title: str) -> Path:
+    """The falsifier's witness in the plane (robot, obstacle, closest pair) and d(t).
+
+    ``replayed`` is :func:`losavoid.certify.adversary.replay`'s output (m, s, rad).
+    """
+    path = Path(path)
+    t, rob, obs = replayed["t"], replayed["robot"], replayed["obstacle"]
+    d = np.hypot(obs[:, 0] - rob[:, 0], obs[:, 1] - rob[:, 1])
+    k = int(np.argmin(d))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
+    ax.plot(rob[:, 0], rob[:, 1], color="C0", lw=0.8, label="robot")
+    ax.plot(obs[:, 0], obs[:, 1], color="C3", lw=1.2, label="obstacle")
+    ax.plot(rob[0, 0], rob[0, 1], "o", color="C0", ms=4)
+    ax.plot(obs[0, 0], obs[0, 1], "o", color="C3", ms=4, label="start")
+    ax.plot([rob[k, 0], obs[k, 0]], [rob[k, 1], obs[k, 1]], "k-", lw=1.0, label="closest")
+    ax.add_patch(
+        plt.Circle((obs[k, 0], obs[k, 1]), safety_distance, fill=False, ls="--", color="k")
+    )
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(fontsize=8, loc="best")
+    bx.plot(t, d, color="C0")
+    bx.axhline(safety_distance, color="k", ls="--", lw=0.8, label="dsf")
+    bx.plot(t[k], d[k], "r.", ms=8, label=f"min {replayed['min_distance']:.4f} m")
+    bx.set_xlabel("t (s)")
+    bx.set_ylabel("separation d (m)")
+    bx.legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path)
+    return path
+
+
 def plot_value_heatmap(res, path: str | Path, title: str | None = None) -> Path:
     """Heatmap of the certified worst-case minimum separation (m) over (eta, d), dsf level set."""
     path = Path(path)
@@ -40,8 +82,7 @@ def plot_value_heatmap(res, path: str | Path, title: str | None = None) -> Path:
         title or f"certified value, k = {res.gain:.3g} 1/s, Vo_max = {res.obstacle_speed:.3g} m/s"
     )
     ax.legend(loc="lower left", fontsize=8)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
     return path
 
 
@@ -82,6 +123,5 @@ def plot_entry_guarantee(
     ax.set_xlim(-math.pi, math.pi)
     ax.set_title(title or res.headline())
     ax.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
     return path
