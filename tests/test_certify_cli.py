@@ -147,3 +147,33 @@ def test_reach_writes_pictures_and_headline(tmp_path):
     assert "Vo_max" in r["headline"] and "every entry angle" in r["headline_max_speed"]
     assert r["convergence"]["coarse"] == [20, 36]
     assert "reachability" in res.output
+
+
+def test_falsify_reports_first_violation_and_a_replayable_witness(tmp_path, monkeypatch):
+    from losavoid.certify import adversary, command
+    from losavoid.certify.spec import parse_spec
+
+    monkeypatch.setitem(command.FALSIFY_SEARCH, "n_angles", 4)
+    small = {"duration": 30.0, "estimate_grid": (30, 54), "ce_starts": 1, "ce_iterations": 2}
+    for key, val in {**small, "ce_population": 12}.items():
+        monkeypatch.setitem(command.FALSIFY_SEARCH, key, val)
+    data = {
+        **SPEC,
+        "robot": {**SPEC["robot"], "tracking_turn_rate_bound": 0.2, "turn_rate_error": 0.05},
+        "law": {**SPEC["law"], "gain": 1.0},
+    }
+    out = tmp_path / "o"
+    res = runner.invoke(
+        app, ["certify", str(_write(tmp_path, data)), "--falsify", "--json", "--out", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    f = json.loads(res.stdout)["falsify"]
+    v = f["first_violation_speed"]
+    assert v is not None and f["clean_speed"] < v <= f["clean_speed"] + 1e-3 + 1e-12
+    assert f["witness_replay"]["violates"]
+    saved = json.loads((out / "falsify_witness.json").read_text())
+    assert saved["obstacle_speed"] == f["witness"]["obstacle_speed"]
+    rep = adversary.replay(parse_spec(data), adversary.Attack.from_dict(saved))
+    assert rep["min_distance"] < data["safety_distance"]
+    assert (out / "falsify_witness.png").stat().st_size > 0
+    assert json.loads((out / "certify.json").read_text())["falsify"]["runs"] == f["runs"]
