@@ -173,17 +173,73 @@ def _lookups(d_edges, eta_edges, box, hs, first, offsets):
 
 
 @numba.njit(cache=True)
+def _sparse_row(V, tab, i):
+    """Refill row i of ``tab``: a sparse table of minima over the doubled (wrapped) row."""
+    ne = V.shape[1]
+    for j in range(2 * ne):
+        tab[0, i, j] = V[i, j % ne]
+    for lv in range(1, tab.shape[0]):
+        half = 1 << (lv - 1)
+        for j in range(2 * ne - (1 << lv) + 1):
+            tab[lv, i, j] = min(tab[lv - 1, i, j], tab[lv - 1, i, j + half])
+
+
+@numba.njit(cache=True)
 def _sparse_rows(V, tab):
-    """Fill ``tab`` with per-row sparse tables of minima over the doubled (wrapped) row."""
-    nd, ne = V.shape
-    levels = tab.shape[0]
+    """Fill every row of ``tab`` (see :func:`_sparse_row`)."""
+    for i in range(V.shape[0]):
+        _sparse_row(V, tab, i)
+
+
+@numba.njit(cache=True)
+def _sweep(V, tube, status, offsets, rows, cols, counts, tab, log2, row):
+    """One in-place sweep of the Bellman operator, rows in increasing d; returns #changed.
+
+    Each row is computed from the current values (rows below already updated in this sweep:
+    values flow from where the minimum is reached up to earlier states), then written and its
+    sparse table refreshed. Per cell, each horizon ``q`` gives a valid bound ``min(tube_q, min
+    V over image_q)``; the cell takes the largest (any choice of step per cell keeps ``U <=
+    TU`` sound). A sweep that changes nothing is the check ``V = TV``. Serial on purpose: on a
+    loaded machine a parallel region per sweep waits for the slowest thread (measured 3-4x
+    slower with 2 threads).
+    """
+    nd, ne, nq = tube.shape
+    changed = 0
     for i in range(nd):
-        for j in range(2 * ne):
-            tab[0, i, j] = V[i, j % ne]
-        for lv in range(1, levels):
-            half = 1 << (lv - 1)
-            for j in range(2 * ne - (1 << lv) + 1):
-                tab[lv, i, j] = min(tab[lv - 1, i, j], tab[lv - 1, i, j + half])
+        n_row = 0
+        for j in range(ne):
+            best = 0.0
+            for q in range(nq):
+                val = tube[i, j, q]
+                if val <= best:
+                    continue
+                if status[i, j, q] == 0:
+                    c = (i * ne + j) * nq + q
+                    for o in range(offsets[c], offsets[c + 1]):
+                        n = counts[o]
+                        if n == 0:
+                            continue
+                        lv = log2[n]
+                        j0 = cols[o]
+                        r = rows[o]
+                        mv = min(tab[lv, r, j0], tab[lv, r, j0 + n - (1 << lv)])
+                        if mv < val:
+                            val = mv
+                            if val <= best:
+                                break
+                if val > best:
+                    best = val
+            if best < V[i, j]:  # monotone: never above the previous iterate
+                row[j] = best
+                n_row += 1
+            else:
+                row[j] = V[i, j]
+        if n_row > 0:
+            for j in range(ne):
+                V[i, j] = row[j]
+            _sparse_row(V, tab, i)
+            changed += n_row
+    return changed
 
 
 @numba.njit(cache=True)
@@ -234,48 +290,6 @@ def _entry_values(V, d_edges, eta_edges, m, horizons, tab, log2):
             best = max(best, val)
         out[j] = best
     return out
-
-
-@numba.njit(cache=True)
-def _sweep(V, out, tube, status, offsets, rows, cols, counts, tab, log2):
-    """One Jacobi sweep of the Bellman operator into ``out``; returns the number changed.
-
-    Per cell, each horizon ``q`` gives a valid bound ``min(tube_q, min V over image_q)``; the
-    cell takes the largest (any choice of step per cell keeps ``U <= TU`` sound). Serial on
-    purpose: a sweep takes milliseconds, and on a loaded machine a parallel region per sweep
-    waits for the slowest thread (measured 3-4x slower with 2 threads).
-    """
-    nd, ne, nq = tube.shape
-    changed = 0
-    for i in range(nd):
-        for j in range(ne):
-            best = 0.0
-            for q in range(nq):
-                val = tube[i, j, q]
-                if val <= best:
-                    continue
-                if status[i, j, q] == 0:
-                    c = (i * ne + j) * nq + q
-                    for o in range(offsets[c], offsets[c + 1]):
-                        n = counts[o]
-                        if n == 0:
-                            continue
-                        lv = log2[n]
-                        j0 = cols[o]
-                        r = rows[o]
-                        mv = min(tab[lv, r, j0], tab[lv, r, j0 + n - (1 << lv)])
-                        if mv < val:
-                            val = mv
-                            if val <= best:
-                                break
-                if val > best:
-                    best = val
-            if best > V[i, j]:  # monotone: never above the previous iterate
-                best = V[i, j]
-            out[i, j] = best
-            if best < V[i, j]:
-                changed += 1
-    return changed
 
 
 # ------------------------------------------------------------------ public API
@@ -430,8 +444,16 @@ def solve(
     max_iterations: int = 100_000,
     wrap_guard: bool = True,
     steps=None,
+    start: np.ndarray | None = None,
 ) -> ReachResult:
-    """Solve the certified value function for one gain k (1/s) and obstacle speed (m/s)."""
+    """Solve the certified value function for one gain k (1/s) and obstacle speed (m/s).
+
+    ``steps`` (s): abstraction steps, each cell takes the best (default: ``step`` alone).
+    ``start``: values to iterate down from instead of ``d_i``; any start gives a sound
+    result (the fixpoint check ``V = TV`` is what certifies), and a start above this speed's
+    greatest fixpoint, such as the fixpoint of a slower obstacle on the same grid (values are
+    monotone in Vo_max), gives the same values in fewer sweeps.
+    """
     t_start = time.perf_counter()
     if gain is None:
         if spec.law is None:
@@ -461,18 +483,18 @@ def solve(
         log2[n] = log2[n // 2] + 1
     tab = np.empty((int(log2[max(n_max, 1)]) + 1, n_d, 2 * n_eta))
     V = np.minimum(np.repeat(d_edges[:-1, None], n_eta, axis=1), tube.max(axis=2))
-    V_new = np.empty_like(V)
+    if start is not None:  # a warm start from above (e.g. a slower obstacle's fixpoint)
+        V = np.minimum(V, start)
+    row = np.empty(n_eta)
+    _sparse_rows(V, tab)
     it = 0
     while it < max_iterations:
-        _sparse_rows(V, tab)
-        changed = _sweep(V, V_new, tube, status, offsets, rows, cols, counts, tab, log2)
+        changed = _sweep(V, tube, status, offsets, rows, cols, counts, tab, log2, row)
         it += 1
-        V, V_new = V_new, V
         if changed == 0:
             break
     else:  # pragma: no cover - the lattice is finite; this only guards pathological inputs
         raise RuntimeError(f"reachability did not reach its fixpoint in {max_iterations} sweeps")
-    _sparse_rows(V, tab)
     entry = _entry_values(V, d_edges, eta_edges, m, horizons, tab, log2)
     return ReachResult(
         d_edges=d_edges,
@@ -516,8 +538,10 @@ def max_safe_obstacle_speed(
     total = 2 + max(0, math.ceil(math.log2(max(hi, tol) / tol)))
     done = [0]
 
+    warm: list[np.ndarray | None] = [None]
+
     def run(vo: float) -> ReachResult:
-        res = solve(spec, gain, vo, n_d, n_eta, step)
+        res = solve(spec, gain, vo, n_d, n_eta, step, start=warm[0])
         done[0] += 1
         if progress is not None:
             verdict = "safe" if res.all_entries_safe else "not safe"
@@ -528,6 +552,7 @@ def max_safe_obstacle_speed(
     if not lo_res.all_entries_safe:
         return 0.0, None
     best, best_res = 0.0, lo_res
+    warm[0] = lo_res.value
     hi_res = run(hi)
     if hi_res.all_entries_safe:
         return hi, hi_res
@@ -537,6 +562,7 @@ def max_safe_obstacle_speed(
         res = run(mid)
         if res.all_entries_safe:
             lo, best, best_res = mid, mid, res
+            warm[0] = res.value  # above every faster obstacle's fixpoint
         else:
             hi = mid
     if progress is not None:
