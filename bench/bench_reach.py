@@ -18,7 +18,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from losavoid.certify import design, falsify, reach  # noqa: E402
+from losavoid.certify import adversary, design, falsify, reach  # noqa: E402
 from losavoid.certify.spec import load_spec  # noqa: E402
 
 QUICK = "--quick" in sys.argv
@@ -74,9 +74,15 @@ def main() -> int:
     res = reach.solve(spec, k, spec.obstacle.speed_max, 400, 720)
     t_solve = time.perf_counter() - t0
     print(f"reachability solve 400 x 720 (k = {k:.4g} 1/s, Vo = {spec.obstacle.speed_max} m/s):")
-    line("wall time (s) [target < 60]", f"{t_solve:.2f}  ({res.iterations} sweeps)")
+    line("wall time (s) [target < 10]", f"{t_solve:.2f}  ({res.iterations} sweeps)")
     line("headline", res.headline())
     out["solve_400x720_seconds"] = t_solve
+    t0 = time.perf_counter()
+    v_bis, _ = reach.max_safe_obstacle_speed(spec, k, 400, 720, hi=spec.robot.speed_min, tol=1e-3)
+    t_bis = time.perf_counter() - t0
+    line("whole Vo bisection at 400 x 720, tol 1e-3 (s) [target < 60]", f"{t_bis:.1f}")
+    line("  certified all-entry Vo_max (m/s)", f"{v_bis:.4g}")
+    out["bisection_400x720_seconds"] = t_bis
 
     # --- convergence under refinement
     conv = reach.convergence_study(spec, k, spec.obstacle.speed_max, (400, 720))
@@ -121,12 +127,39 @@ def main() -> int:
         ce_population=8,
     )
     line(
-        "falsifier: largest clean speed / first violation (m/s)",
+        "simulator falsifier (speed, tracking held per run): clean / first violation (m/s)",
         f"{thr['clean_speed']} / {thr['violation_speed']}",
     )
     line("witness", thr["witness"])
     if thr["violation_speed"]:
         line("gap violation / certified", f"{thr['violation_speed'] / v_cert:.3g} x")
+    # time-varying falsifier on the model (speed, tracking, turn error, heading in time)
+    t_adv = time.perf_counter()
+    tv = adversary.first_violation_speed(spec, k, v_cert, min(2.0 * v_cert, 0.2), tol=1e-3)
+    t_adv = time.perf_counter() - t_adv
+    rep = adversary.replay(spec, tv["witness"])
+    line(
+        "time-varying falsifier: clean / first violation (m/s)",
+        f"{tv['clean_speed']} / {tv['first_violation_speed']}  [{tv['runs']} runs, {t_adv:.0f} s]",
+    )
+    line(
+        "  witness (eta0 rad, min m, replayed min m, t_min s)",
+        f"{tv['witness'].eta0:.4f}, {tv['witness'].min_distance:.4f}, "
+        f"{rep['min_distance']:.4f}, {rep['t_min']:.1f}",
+    )
+    if tv["first_violation_speed"]:
+        line(
+            "certified / time-varying first violation (target >= 0.85)",
+            f"{v_cert / tv['first_violation_speed']:.3f}",
+        )
+    out["time_varying_falsifier"] = {
+        "first_violation_speed": tv["first_violation_speed"],
+        "clean_speed": tv["clean_speed"],
+        "runs": tv["runs"],
+        "seconds": t_adv,
+        "witness": tv["witness"].to_dict(),
+        "witness_replay_min_distance": rep["min_distance"],
+    }
     lo_e, hi_e = v_cert, 0.2
     while hi_e - lo_e > 2e-3:  # non-sound estimate of the true threshold (bisection)
         mid = 0.5 * (lo_e + hi_e)
@@ -180,7 +213,7 @@ def main() -> int:
     path.parent.mkdir(exist_ok=True)
     path.write_text(json.dumps(out, indent=2, default=str))
     print(f"wrote {path}")
-    return 0 if t_solve < 60 else 1
+    return 0 if t_solve < 10 and t_bis < 60 else 1
 
 
 if __name__ == "__main__":

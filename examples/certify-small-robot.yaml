@@ -12,7 +12,7 @@ obstacle:
 safety_distance: 0.3            # dsf, m
 detection_radius: 2.0           # R, m
 law:
-  gain: 1.2                     # k, 1/s
+  gain: 0.997                   # k, 1/s (the reachability design's best: certify --design)
   dd: 0.5                       # rad
   cd: 0.3                       # rad
   lambda_v: 0.1                 # 1/s

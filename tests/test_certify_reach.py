@@ -153,3 +153,23 @@ def test_certificate_below_non_sound_estimate():
     assert est.iterations < 5000
     assert est.entry_value.mean() >= cert.entry_value.mean()
     assert np.mean(est.value >= cert.value - 0.02) > 0.95
+
+
+def test_entry_segments_at_least_the_top_row_and_warm_start_same_fixpoint():
+    spec = _spec(vo=0.02)
+    slow = reach.solve(spec, gain=1.0, obstacle_speed=0.01, n_d=40, n_eta=72)
+    cold = reach.solve(spec, gain=1.0, n_d=40, n_eta=72)
+    warm = reach.solve(spec, gain=1.0, n_d=40, n_eta=72, start=slow.value)
+    assert np.array_equal(cold.value, warm.value)
+    assert warm.iterations <= cold.iterations
+    assert np.all(cold.entry_value >= cold.value[-1] - 1e-12)
+    assert np.all(cold.entry_value <= spec.detection_radius + 1e-12)
+
+
+def test_model_record_names_the_spec_fields():
+    spec = _spec(vo=0.03)
+    m = reach.model_record(spec, 1.5, 0.03, 0.1, 0.02)
+    assert m.gain == 1.5 and m.obstacle_speed == 0.03 and m.d_floor == 0.1
+    assert (m.speed_min, m.speed_max, m.turn_limit) == (0.2, 0.5, 2.0)
+    assert (m.tracking, m.turn_error, m.radius, m.substep) == (0.2, 0.05, 2.0, 0.02)
+    assert m.wrap_guard

@@ -76,7 +76,14 @@ from losavoid.certify.enclosure import (
 )
 from losavoid.certify.spec import CertifySpec
 
-DEFAULT_STEP = 0.2  # s, abstraction step (bench: 0.1-0.35 s give similar certificates)
+DEFAULT_STEP = 0.2  # s, abstraction step on grids coarser than FINE_ETA cells in eta
+FINE_STEP = 0.15  # s, from FINE_ETA cells (400 x 720, Vo = 0.0344: best of 0.1-0.3 s)
+FINE_ETA = 720
+
+
+def default_step(n_eta: int) -> float:
+    """The abstraction step (s) for a grid: shorter steps pay only once cells are small."""
+    return FINE_STEP if n_eta >= FINE_ETA else DEFAULT_STEP
 
 
 # ------------------------------------------------------------------ transitions and sweeps
@@ -465,7 +472,7 @@ def solve(
     R = spec.detection_radius
     d_min = default_d_min(spec)
     if step is None:
-        step = spec.reach.step if spec.reach.step is not None else DEFAULT_STEP
+        step = spec.reach.step if spec.reach.step is not None else default_step(n_eta)
     steps = [step] if steps is None else list(steps)
     d_edges = np.linspace(d_min, R, n_d + 1)
     eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)
