@@ -173,3 +173,15 @@ def test_model_record_names_the_spec_fields():
     assert (m.speed_min, m.speed_max, m.turn_limit) == (0.2, 0.5, 2.0)
     assert (m.tracking, m.turn_error, m.radius, m.substep) == (0.2, 0.05, 2.0, 0.02)
     assert m.wrap_guard
+
+
+def test_bisection_reports_progress_and_is_monotone():
+    spec = _spec()
+    seen = []
+    vo, res = reach.max_safe_obstacle_speed(
+        spec, 1.0, 80, 144, tol=8e-3, progress=lambda s, a, b: seen.append((s, a, b))
+    )
+    done = [a for _, a, _ in seen]
+    assert done == sorted(done) and seen[-1][1] == seen[-1][2]
+    assert all("Vo" in s for s, _, _ in seen[:-1])
+    assert res is not None and res.obstacle_speed == vo and vo > 0

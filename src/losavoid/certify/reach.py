@@ -1,15 +1,15 @@
 """Worst-case reachability of the closed loop in the (d, eta) plane: a sound certificate.
 
-Model (THEORY.md, SI units, radians, CCW positive), avoidance active while ``d <= R``::
+Model (SI units, radians, CCW positive), avoidance active while ``d <= R``::
 
     d'   = -Vr sin(eta) + w1
     eta' = omega + (-Vr cos(eta) + w2) / d
-    omega in [sat(-k eta - b) - dpsi, sat(-k eta + b) + dpsi],  sat = clip to +-turn_rate_limit
+    omega in [sat(-k wrap(eta) - b) - dpsi, sat(-k wrap(eta) + b) + dpsi]
 
-with ``(w1, w2) = Vo (sin phi, cos phi)``, ``|w| <= Vo_max`` (any obstacle heading ``phi``
-relative to the robot), ``Vr in [Vr_min, Vr_max]`` and the tracking term ``|psi_tr'| <= b``
-inside the saturation and the actuator error ``|dpsi|`` outside it, all chosen by an adversary
-as arbitrary measurable functions of time. The encounter ends when ``d > R``.
+with ``|w| <= Vo_max`` (any obstacle heading), ``Vr in [Vr_min, Vr_max]``, the tracking term
+``|psi_tr'| <= b`` inside the saturation and the actuator error ``|dpsi|`` outside it, all
+chosen by an adversary as arbitrary measurable functions of time; ``wrap`` to ``[-pi, pi)``.
+The encounter ends when ``d > R``.
 
 Value function: ``V(s) = inf_adversary min_{0 <= t <= t_exit} d(t)``, the worst-case minimum
 future separation (m). A state is *certified safe* when ``V >= dsf``.
@@ -17,39 +17,26 @@ future separation (m). A state is *certified safe* when ``V >= dsf``.
 Scheme: a cell abstraction solved by minimax dynamic programming (monotone, sound).
 
 * Cells ``C = [d_i, d_{i+1}] x [eta_j, eta_{j+1}]`` on ``[d_min, R] x [-pi, pi)``.
-* For every cell, an enclosure of all trajectories over one abstraction step ``T`` is
-  computed once by *face lifting* with sub-steps ``dt`` (25 ms): each face of the box moves
-  with a worst-case bound (min or max over all controls) of its coordinate's derivative over an
-  a-priori enclosure built from explicit speed bounds (``|d'| <= Vr_max + Vo_max``,
-  ``|eta'| <= turn_rate_limit + dpsi + (Vr_max + Vo_max)/d``). The ``eta`` faces keep the law's
-  contraction: while ``-k eta - b <= turn_rate_limit`` on the enclosure, ``sat(x) >= x`` gives
-  ``eta' >= -k eta + g_lo`` (``g_lo`` the min of the remaining terms), whose comparison system
-  is solved exactly, ``eta(t+dt) >= e^{-k dt} el + (1 - e^{-k dt}) g_lo / k``; otherwise, or if
-  tighter, the saturated bound ``el + dt (sat(-k e_hi - b) - dpsi + g_lo)`` (the upper face
-  mirrors this). Each face bound is monotone in time, so the ``eta`` range swept during the
-  sub-step is ``[min(el, el'), max(eh, eh')]``; the ``d`` faces use it (``d'`` does not depend
-  on ``d``), and a second pass recomputes the faces with the tighter swept ranges. Interval
-  bounds of ``sin``/``cos``, of the monotone saturation and of ``Vr s`` are exact; the bound of
-  ``q / d`` uses the sign of ``q``.
-* ``tube_min(C)`` is the lowest lower ``d`` face over the sub-steps (``d`` moves at least
-  linearly between sub-steps, so it bounds ``d(t)`` on the whole step), and the final box
-  ``B(C)`` contains ``x(T)``. Sub-stepping stops early when the whole box is beyond ``R``
-  (every trajectory has ended) or dips below ``d_min`` (the cell gets value 0).
-* Bellman operator: ``(TV)(C) = min(tube_min(C), min{V(C') : C' meets B(C)})``, with cells
-  beyond ``R`` worth ``+inf`` (those trajectories ended, with a cost already ``>= tube_min``)
-  and cells below ``d_min`` worth 0.
+* For every cell, a polygon enclosing all trajectories after one abstraction step ``T`` and
+  the lowest ``d`` on the way (``tube_min``) are computed once
+  (:func:`losavoid.certify.enclosure.cell_enclosure`: face lifting of the box plus six support
+  lines, the law's jump at ``+-pi`` modelled).
+* Bellman operator: ``(TV)(C) = min(tube_min(C), min{V(C') : C' may meet the polygon})``, with
+  cells beyond ``R`` worth ``+inf`` (those trajectories ended, with a cost already
+  ``>= tube_min``) and cells below ``d_min`` worth 0. With several steps per cell the best
+  bound counts.
 
 Soundness. If ``U <= T U`` then ``U(C) <= inf_{s in C} V(s)``: following any trajectory from
 ``s`` step by step, ``U(C) <= min(tube mins so far, U(C_n))`` for every ``n``, hence ``U(C)``
-is below ``d(t)`` at every ``t`` before the exit. The solver iterates ``V <- T V`` from
-``V_0(C) = d_i`` (an over-estimate) down to the fixpoint, reached exactly in finitely many
-sweeps because every value is one of finitely many numbers; the last sweep changing nothing
-*is* the check ``V = T V``. Values are lower bounds over whole cells, so no interpolation can
-over-estimate. The price is conservatism: each abstraction step may look up one cell further
-than the true image (an extra adversarial speed of about ``h / T``), which refinement shrinks
-(:func:`convergence_study` reports it), and boxes decouple the obstacle's two velocity
-components (its disk becomes a square) and the robot speed's two effects, which refinement
-does not remove. :func:`estimate` (a non-sound semi-Lagrangian value) measures that slack.
+is below ``d(t)`` at every ``t`` before the exit. The solver iterates ``V <- min(V, T V)`` in
+place (rows in increasing ``d``) from ``V_0(C) = d_i`` (or a warm start above the fixpoint)
+down to the fixpoint, reached exactly in finitely many sweeps because every value is one of
+finitely many numbers; the last sweep changing nothing *is* the check ``V = T V``. Values are
+lower bounds over whole cells, so no interpolation can over-estimate. Entry values bound the
+segments ``{R} x [eta_j, eta_{j+1}]`` the same way. The price is conservatism: each step may
+look up one cell beyond the true image (an extra adversarial speed of about ``h / T``), which
+refinement shrinks (:func:`convergence_study` reports it). :func:`estimate` (a non-sound
+semi-Lagrangian value) measures the slack.
 
 Analysis returns data (:class:`ReachResult`); plots are in ``losavoid.viz.certify_plots``.
 """
@@ -308,8 +295,8 @@ class ReachResult:
 
     ``value[i, j]`` (m) is a lower bound of the worst-case minimum future separation over the
     whole cell ``[d_edges[i], d_edges[i+1]] x [eta_edges[j], eta_edges[j+1]]`` (0 means
-    "may reach below d_min"). ``entry_value[j]`` = ``value[-1, j]``: the guarantee for an
-    obstacle detected at ``d = R`` with entry angle in cell j.
+    "may reach below d_min"). ``entry_value[j]``: the guarantee for an obstacle detected at
+    ``d = R`` with entry angle in cell j (``entry``, the segment bound, where computed).
     """
 
     d_edges: np.ndarray
@@ -557,11 +544,15 @@ def max_safe_obstacle_speed(
 
     lo_res = run(0.0)
     if not lo_res.all_entries_safe:
+        if progress is not None:
+            progress("not even a static obstacle is certified", total, total)
         return 0.0, None
     best, best_res = 0.0, lo_res
     warm[0] = lo_res.value
     hi_res = run(hi)
     if hi_res.all_entries_safe:
+        if progress is not None:
+            progress(f"Vo_max >= {hi:.4f} m/s", total, total)
         return hi, hi_res
     lo = 0.0
     while hi - lo > tol:
