@@ -64,13 +64,17 @@ from losavoid.certify.enclosure import (
 from losavoid.certify.spec import CertifySpec
 
 DEFAULT_STEP = 0.2  # s, abstraction step on grids coarser than FINE_ETA cells in eta
-FINE_STEP = 0.15  # s, from FINE_ETA cells (400 x 720, Vo = 0.0344: best of 0.1-0.3 s)
+DEFAULT_SUBSTEP = 0.025  # s, face-lifting sub-step there
+FINE_STEP = 0.15  # s, from FINE_ETA cells (400 x 720: certified 0.0344 against 0.0336 m/s
+FINE_SUBSTEP = 0.0125  # s  with 0.2 s / 25 ms; 0.2 s / 6.25 ms also 0.0344, 1.7x slower)
 FINE_ETA = 720
 
 
-def default_step(n_eta: int) -> float:
-    """The abstraction step (s) for a grid: shorter steps pay only once cells are small."""
-    return FINE_STEP if n_eta >= FINE_ETA else DEFAULT_STEP
+def default_step(n_eta: int) -> tuple[float, float]:
+    """(abstraction step, sub-step) in s for a grid: short steps pay once cells are small."""
+    if n_eta >= FINE_ETA:
+        return FINE_STEP, FINE_SUBSTEP
+    return DEFAULT_STEP, DEFAULT_SUBSTEP
 
 
 # ------------------------------------------------------------------ transitions and sweeps
@@ -434,7 +438,7 @@ def solve(
     n_d: int | None = None,
     n_eta: int | None = None,
     step: float | None = None,
-    substep: float = 0.025,
+    substep: float | None = None,
     max_iterations: int = 100_000,
     wrap_guard: bool = True,
     steps=None,
@@ -442,7 +446,9 @@ def solve(
 ) -> ReachResult:
     """Solve the certified value function for one gain k (1/s) and obstacle speed (m/s).
 
-    ``steps`` (s): abstraction steps, each cell takes the best (default: ``step`` alone).
+    ``step``/``substep`` (s): abstraction step and face-lifting sub-step (default: the spec's
+    ``reach.step``, else :func:`default_step` of the grid). ``steps`` (s): several abstraction
+    steps, each cell takes the best (default: ``step`` alone).
     ``start``: values to iterate down from instead of ``d_i``; any start gives a sound
     result (the fixpoint check ``V = TV`` is what certifies), and a start above this speed's
     greatest fixpoint, such as the fixpoint of a slower obstacle on the same grid (values are
@@ -458,8 +464,11 @@ def solve(
     n_eta = n_eta or spec.reach.n_eta
     R = spec.detection_radius
     d_min = default_d_min(spec)
+    auto_step, auto_substep = default_step(n_eta)
     if step is None:
-        step = spec.reach.step if spec.reach.step is not None else default_step(n_eta)
+        step = spec.reach.step if spec.reach.step is not None else auto_step
+    if substep is None:
+        substep = auto_substep
     steps = [step] if steps is None else list(steps)
     d_edges = np.linspace(d_min, R, n_d + 1)
     eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)
