@@ -92,3 +92,25 @@ def test_threads_sized_to_the_machine():
     assert numba.get_num_threads() == n
     assert configure_threads(limit=1) == 1 and numba.get_num_threads() == 1
     configure_threads()
+
+
+def test_stage_progress_bars():
+    import io
+
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from losavoid.certify.progress import StageProgress, stage_progress
+
+    with stage_progress(True) as sp:  # pytest's stderr is not a terminal: no bars
+        assert sp is None
+    buf = io.StringIO()
+    prog = Progress(console=Console(file=buf, force_terminal=True, width=100))
+    with prog:
+        cb = StageProgress(prog).callback("reach")
+        cb("Vo = 0.0100 m/s safe", 1, 4)
+        cb("Vo = 0.0200 m/s not safe", 4, 4)
+        (task,) = prog.tasks
+        assert task.completed == 4 and task.total == 4 and task.finished
+        assert task.description == "reach: Vo = 0.0200 m/s not safe"
+    assert "reach" in buf.getvalue()

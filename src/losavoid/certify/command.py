@@ -23,15 +23,16 @@ from losavoid.certify import reach as reach_mod
 from losavoid.certify import theorem
 from losavoid.certify.output import write_text_atomic
 from losavoid.certify.progress import StageProgress, configure_threads, stage, stage_progress
-from losavoid.certify.spec import CertifySpec, LawGains, SpecError, load_spec
+from losavoid.certify.scenario_spec import (
+    check_write_gain,
+    load_certify_input,
+    write_designed_gain,
+)
+from losavoid.certify.spec import CertifySpec, LawGains, SpecError
+from losavoid.clierrors import fail as _fail
 
 console = Console()
 err_console = Console(stderr=True)
-
-
-def _fail(message: str) -> None:
-    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
-    raise typer.Exit(2)
 
 
 def _num(x) -> str:
@@ -54,7 +55,7 @@ def _margin(cond: str, side: dict) -> float:
 
 def conditions_table(report: dict) -> Table:
     """Rich table: each condition, printed vs corrected, holds, margin."""
-    t = Table(title="Theorem conditions (THEORY.md): as printed vs corrected")
+    t = Table(title="Theorem conditions (docs/theory.md): as printed vs corrected")
     for c in ("cond", "version", "lhs", "rhs", "margin", "holds"):
         t.add_column(c, justify="right" if c in ("lhs", "rhs", "margin") else "left")
     for c in theorem.CONDITIONS:
@@ -223,7 +224,10 @@ def run_certify(
 
 
 def certify_command(
-    spec: Annotated[Path, typer.Argument(help="robot/law spec YAML (see docs/certify.md)")],
+    spec: Annotated[
+        str,
+        typer.Argument(help="certify spec YAML, or a scenario file or built-in name"),
+    ],
     json_out: Annotated[bool, typer.Option("--json", help="print JSON instead of tables")] = False,
     design: Annotated[bool, typer.Option("--design", help="search the gains")] = False,
     reach: Annotated[
@@ -236,6 +240,10 @@ def certify_command(
         ),
     ] = False,
     out: Annotated[Path | None, typer.Option(help="folder for pictures and certify.json")] = None,
+    write_gain: Annotated[
+        bool,
+        typer.Option(help="with --design and a scenario file: set its avoidance.gain"),
+    ] = False,
     progress: Annotated[
         bool, typer.Option("--progress/--no-progress", help="progress bars on stderr")
     ] = True,
@@ -243,9 +251,12 @@ def certify_command(
     """Check the thesis's theorem for SPEC (printed and corrected); optionally design the gains,
     compute the sound worst-case reachability certificate and falsify it."""
     try:
-        s = load_spec(spec)
+        s, scenario = load_certify_input(spec)
+        check_write_gain(spec, scenario, write_gain, design)
         with stage_progress(progress and (design or reach or falsify)) as sp:
             result = run_certify(s, design, reach, out, do_falsify=falsify, progress=sp)
+        if write_gain:
+            result["wrote_gain"] = write_designed_gain(spec, result)
     except SpecError as err:
         _fail(str(err))
     if out is not None:
@@ -279,6 +290,9 @@ def certify_command(
             gains = ", ".join(f"{k}={_num(v)}" for k, v in (d["law"] or {}).items()) or "none"
             t.add_row(name, _num(d["value"]), _num(d["grid_value"]), gains, d["method"])
         console.print(t)
+    if "wrote_gain" in result:
+        w = result["wrote_gain"]
+        console.print(f"wrote avoidance.gain = {w['gain']:.4g} 1/s to {w['file']}", highlight=False)
     if "reach" in result:
         r = result["reach"]
         console.print(f"[bold]reachability:[/] {r['headline']}", highlight=False)

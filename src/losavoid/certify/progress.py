@@ -56,11 +56,14 @@ class StageProgress:
 
 @contextmanager
 def stage_progress(enabled: bool = True) -> Iterator[StageProgress | None]:
-    """A :class:`StageProgress` on stderr (transient bars), or None when disabled."""
-    if not enabled:
+    """A :class:`StageProgress` on stderr, or None when disabled or stderr is not a terminal
+    (so logs and captured output stay clean)."""
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    if not enabled or not console.is_terminal:
         yield None
         return
-    from rich.console import Console
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -74,7 +77,7 @@ def stage_progress(enabled: bool = True) -> Iterator[StageProgress | None]:
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
-        console=Console(stderr=True),
+        console=console,
     )
     with prog:
         yield StageProgress(prog)
