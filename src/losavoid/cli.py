@@ -5,7 +5,6 @@ Bad input ends with one line on stderr naming the field and value, exit code 2.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -44,16 +43,20 @@ def run(
     seed: Annotated[int, typer.Option(help="seed of the noise and tracking disturbance")] = 0,
 ) -> None:
     """Simulate one scenario; write summary.json, trajectory.parquet and run.png to OUT."""
-    from losavoid.runs import run_scenario, save_run
+    from losavoid.outputs import OutputError, check_folder_target, output_lock
+    from losavoid.runs import RUN_FILES, NonFiniteError, run_scenario, save_run
 
     try:
         sc = load_scenario(scenario)
     except ScenarioError as err:
         fail(str(err))
-    result = run_scenario(sc, seed=seed)
     try:
-        paths = save_run(result, out, animate=animate or mp4, video="mp4" if mp4 else "gif")
-    except RuntimeError as err:
+        with output_lock(out):  # held from before the simulation to the folder swap
+            check_folder_target(out, RUN_FILES)
+            result = run_scenario(sc, seed=seed)
+            video = "mp4" if mp4 else "gif"
+            paths = save_run(result, out, animate=animate or mp4, video=video, locked=True)
+    except (OutputError, NonFiniteError, RuntimeError) as err:
         fail(str(err))
     s = result.summary
     console.print(
@@ -70,14 +73,19 @@ def demo(out: Annotated[Path, typer.Option(help="output folder")] = Path("out"))
     """Run the thesis's four cases (Figures 3.2-3.5); write pictures and OUT/summary.md."""
     from rich.progress import track
 
+    from losavoid.outputs import OutputError, output_lock
     from losavoid.runs import run_scenario, save_run
 
     rows = []
-    for name in track(THESIS_CASES, description="thesis cases", console=console):
-        result = run_scenario(load_scenario(name))
-        save_run(result, out / name)
-        rows.append((name, result))
-    write_demo_index(out, rows)
+    try:
+        with output_lock(out):
+            for name in track(THESIS_CASES, description="thesis cases", console=console):
+                result = run_scenario(load_scenario(name))
+                save_run(result, out / name)
+                rows.append((name, result))
+            write_demo_index(out, rows)
+    except (OutputError, OSError) as err:
+        fail(str(err))
     console.print(f"wrote {out / 'summary.md'} and {len(rows)} case folders")
 
 
@@ -106,9 +114,11 @@ def write_demo_index(out: Path, rows: list) -> Path:
     lines.append("")
     for name, r in rows:
         lines += [f"## {name}", "", r.scenario.description, "", f"![{name}]({name}/run.png)", ""]
-    path = out / "summary.md"
-    path.write_text("\n".join(lines))
-    (out / "summary.json").write_text(json.dumps({n: r.summary for n, r in rows}, indent=2))
+    from losavoid.atomic import write_text
+    from losavoid.runs import dumps_strict
+
+    path = write_text(out / "summary.md", "\n".join(lines))
+    write_text(out / "summary.json", dumps_strict({n: r.summary for n, r in rows}))
     return path
 
 

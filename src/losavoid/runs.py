@@ -3,18 +3,36 @@
 ``run_scenario`` returns data; ``save_run`` writes ``summary.json``,
 ``trajectory.parquet`` and ``run.png`` (and ``run.gif`` when asked) into a
 folder. Every figure can be redrawn from the saved files.
+
+A run whose state becomes NaN or infinite (a pursuer at 1e300 m/s) raises
+:class:`NonFiniteError` naming the first bad step. A run's folder is written
+whole: under a staging name, swapped in when every file is there (see
+:mod:`losavoid.outputs`), under a lock on the folder, so it never mixes two runs.
+``summary.json`` is strict JSON: a value that is not finite is ``null``.
 """
 
 from __future__ import annotations
 
-import json
+import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
+from losavoid.atomic import dumps_strict
+from losavoid.outputs import check_folder_target, output_lock, staged_folder
 from losavoid.scenario import Scenario
 from losavoid.sim.engine import simulate
+
+# what a run folder holds; anything else in it makes save_run refuse (it would be lost)
+RUN_FILES = frozenset(
+    {"summary.json", "scenario.json", "trajectory.parquet", "run.png", "run.gif", "run.mp4"}
+)
+
+
+class NonFiniteError(ArithmeticError):
+    """The simulated state became NaN or infinite; the message is one line."""
 
 
 @dataclass
@@ -26,9 +44,32 @@ class Run:
     summary: dict
 
 
+def first_non_finite(traj: pd.DataFrame) -> str | None:
+    """``t = T s (step K): COLUMN = VALUE`` for the first non-finite value, or None."""
+    cols = [c for c in traj.columns if traj[c].dtype.kind == "f"]
+    values = traj[cols].to_numpy()
+    bad = ~np.isfinite(values)
+    if not bad.any():
+        return None
+    step = int(np.flatnonzero(bad.any(axis=1))[0])
+    col = cols[int(np.flatnonzero(bad[step])[0])]
+    t = traj["t"].iloc[step]
+    return f"t = {t:.6g} s (step {step}): {col} = {values[step, cols.index(col)]}"
+
+
 def run_scenario(scenario: Scenario, seed: int = 0) -> Run:
-    """Simulate one scenario (a batch of one) and keep its trajectory."""
+    """Simulate one scenario (a batch of one) and keep its trajectory.
+
+    Raises :class:`NonFiniteError` if any recorded state is NaN or infinite.
+    """
     result = simulate(scenario, seeds=seed, record=True)
+    traj = result.trajectory(0)
+    where = first_non_finite(traj)
+    if where:
+        raise NonFiniteError(
+            f"{scenario.name}: the simulation became non-finite at {where} "
+            "(speeds or positions too large for float64?)"
+        )
     summary = {
         "name": scenario.name,
         "seed": seed,
@@ -36,29 +77,37 @@ def run_scenario(scenario: Scenario, seed: int = 0) -> Run:
         "detection_radius": scenario.avoidance.detection_radius,
         **result.summary(0),
     }
-    return Run(scenario, result.trajectory(0), summary)
+    return Run(scenario, traj, summary)
 
 
-def save_run(run: Run, out: Path, animate: bool = False, video: str = "gif") -> list[Path]:
-    """Write the run's files into ``out`` (created); returns the paths written."""
-    from losavoid.viz.plots import plot_run
+def save_run(
+    run: Run, out: Path, animate: bool = False, video: str = "gif", *, locked: bool = False
+) -> list[Path]:
+    """Write the run's files into the folder ``out`` (replaced whole); returns the paths.
 
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    summary_path = out / "summary.json"
-    summary_path.write_text(json.dumps(run.summary, indent=2) + "\n")
-    (out / "scenario.json").write_text(run.scenario.model_dump_json(indent=2) + "\n")
-    traj_path = out / "trajectory.parquet"
-    run.trajectory.to_parquet(traj_path, index=False)
-    fig = plot_run(run.trajectory, run.scenario, run.summary)
-    png = out / "run.png"
-    fig.savefig(png, dpi=100)
+    ``locked``: the caller already holds :func:`~losavoid.outputs.output_lock` on ``out``.
+    Raises :class:`~losavoid.outputs.OutputError` (one line) when ``out`` cannot be written.
+    """
     import matplotlib.pyplot as plt
 
-    plt.close(fig)
-    written += [summary_path, traj_path, png]
-    if animate:
-        from losavoid.viz.animate import animate_run
+    from losavoid.viz.plots import plot_run
 
-        written.append(animate_run(run.trajectory, run.scenario, out / f"run.{video}"))
-    return written
+    out = Path(out)
+    with contextlib.nullcontext() if locked else output_lock(out):
+        check_folder_target(out, RUN_FILES)
+        with staged_folder(out) as stage:
+            (stage / "summary.json").write_text(dumps_strict(run.summary))
+            (stage / "scenario.json").write_text(run.scenario.model_dump_json(indent=2) + "\n")
+            run.trajectory.to_parquet(stage / "trajectory.parquet", index=False)
+            fig = plot_run(run.trajectory, run.scenario, run.summary)
+            try:
+                fig.savefig(stage / "run.png", dpi=100)
+            finally:
+                plt.close(fig)
+            names = ["summary.json", "trajectory.parquet", "run.png"]
+            if animate:
+                from losavoid.viz.animate import animate_run
+
+                animate_run(run.trajectory, run.scenario, stage / f"run.{video}")
+                names.append(f"run.{video}")
+    return [out / n for n in names]

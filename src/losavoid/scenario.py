@@ -11,9 +11,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ConfigDict, Field, ValidationError, model_validator
 
-from losavoid.yamlio import read_yaml
+from losavoid.limits import run_size_problem
+from losavoid.nobool import NoBoolNumbers
+from losavoid.yamlio import read_yaml, shorten
 
 NonNeg = Annotated[float, Field(ge=0.0)]
 Pos = Annotated[float, Field(gt=0.0)]
@@ -23,7 +25,7 @@ class ScenarioError(ValueError):
     """A scenario that cannot be loaded; the message is one line naming field and value."""
 
 
-class _Model(BaseModel):
+class _Model(NoBoolNumbers):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
@@ -214,6 +216,9 @@ class Scenario(_Model):
     def _steps(self) -> Scenario:
         if self.dt > self.duration:
             raise ValueError(f"dt {self.dt} > duration {self.duration}")
+        too_big = run_size_problem(self.duration, self.dt, self.sensor.delay, len(self.obstacles))
+        if too_big:
+            raise ValueError(too_big)
         return self
 
     @property
@@ -236,7 +241,7 @@ def format_validation_error(err: ValidationError, source: str) -> str:
     shown = (
         ""
         if isinstance(value, dict) or (value is None and first["type"] == "missing")
-        else (f" (got {value!r})")
+        else (f" (got {shorten(value)})")
     )
     more = len(err.errors()) - 1
     tail = f"; and {more} more error(s)" if more else ""
@@ -269,7 +274,11 @@ def builtin_path(name: str) -> Path:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a scenario from a YAML file or a built-in name (``losavoid scenarios`` lists them)."""
     path = Path(name_or_path)
-    if not path.exists():
+    try:
+        exists = path.exists()
+    except (OSError, ValueError) as err:  # a name too long, a NUL byte
+        raise ScenarioError(f"{shorten(str(name_or_path))}: cannot read: {err}") from None
+    if not exists:
         if str(name_or_path) in builtin_names():
             path = builtin_path(str(name_or_path))
         else:

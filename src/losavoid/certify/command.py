@@ -152,14 +152,22 @@ def certify_command(
 ) -> None:
     """Check the thesis's theorem for SPEC (printed and corrected); optionally design the gains
     and compute the sound worst-case reachability certificate."""
+    from losavoid.atomic import dumps_strict, write_text
+    from losavoid.outputs import OutputError, check_folder_target, os_problem
+
     try:
+        if out is not None:
+            check_folder_target(out)
         s = load_spec(spec)
         result = run_certify(s, design, reach, out)
-    except SpecError as err:
+        if out is not None:
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+                write_text(out / "certify.json", dumps_strict(result))
+            except OSError as err:
+                raise os_problem(err, out) from None
+    except (SpecError, OutputError) as err:
         _fail(str(err))
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "certify.json").write_text(json.dumps(result, indent=2))
     if json_out:
         typer.echo(json.dumps(result, indent=2))
         return

@@ -25,12 +25,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ConfigDict, Field, ValidationError, model_validator
 
-from losavoid.yamlio import read_yaml
+from losavoid.limits import reach_grid_problem
+from losavoid.nobool import NoBoolNumbers
+from losavoid.yamlio import read_yaml, shorten
 
 
-class _Strict(BaseModel):
+class _Strict(NoBoolNumbers):
     model_config = ConfigDict(extra="forbid")
 
 
@@ -76,6 +78,13 @@ class ReachOptions(_Strict):
     d_min: float | None = Field(None, gt=0.0, description="lowest d of the grid, m")
     step: float | None = Field(None, gt=0.0, description="abstraction time step, s")
 
+    @model_validator(mode="after")
+    def _fits(self) -> ReachOptions:
+        too_big = reach_grid_problem(self.n_d, self.n_eta)
+        if too_big:
+            raise ValueError(too_big)
+        return self
+
 
 class CertifySpec(_Strict):
     """A robot/law certification problem."""
@@ -117,7 +126,7 @@ def _format_error(err: ValidationError) -> str:
     msg = first["msg"]
     if isinstance(value, dict):
         return f"{loc}: {msg}"
-    return f"{loc}: {msg} (value: {value!r})"
+    return f"{loc}: {msg} (value: {shorten(value)})"
 
 
 def parse_spec(data: Any) -> CertifySpec:

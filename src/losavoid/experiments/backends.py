@@ -10,6 +10,8 @@ import contextlib
 import multiprocessing as mp
 import os
 import signal
+import threading
+import time
 from collections.abc import Iterator
 
 import pyarrow as pa
@@ -22,9 +24,17 @@ from losavoid.experiments.trials import SweepPlan
 _POOL_PLAN: SweepPlan | None = None
 
 
-def _pool_init(plan: SweepPlan) -> None:
+def _exit_with_parent(parent: int, period: float = 0.5) -> None:
+    """End this worker process when its parent is gone (killed with SIGKILL, say)."""
+    while os.getppid() == parent:
+        time.sleep(period)
+    os._exit(1)
+
+
+def _pool_init(plan: SweepPlan, parent: int) -> None:
     global _POOL_PLAN
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True).start()
     _POOL_PLAN = plan
 
 
@@ -44,7 +54,9 @@ def _run_pool(plan, pending, processes) -> Iterator[Done]:
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ctx = mp.get_context("spawn")
-    pool = ProcessPoolExecutor(processes, mp_context=ctx, initializer=_pool_init, initargs=(plan,))
+    pool = ProcessPoolExecutor(
+        processes, mp_context=ctx, initializer=_pool_init, initargs=(plan, os.getpid())
+    )
     todo = list(pending)[::-1]
     running: set = set()
     try:

@@ -6,6 +6,7 @@ ends with exit code 130 and leaves only complete chunks (``--resume`` goes on).
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 from typing import Annotated
 
@@ -19,6 +20,11 @@ _out = Console()
 def _fail(message: str, code: int = 2) -> None:
     _err.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
     raise typer.Exit(code)
+
+
+def _terminate(signum, frame) -> None:
+    """SIGTERM: stop like Ctrl-C (workers ended, complete chunks kept)."""
+    raise KeyboardInterrupt
 
 
 def sweep_command(
@@ -48,9 +54,12 @@ def sweep_command(
     for name, value in (("--workers", workers), ("--processes", processes)):
         if value is not None and value < 1:
             _fail(f"{name}: must be >= 1 (got {value})")
+    from losavoid.outputs import OutputError, check_file_target
+
     try:
+        check_file_target(out)
         plan = load_plan(spec)
-    except SweepSpecError as err:
+    except (SweepSpecError, OutputError) as err:
         _fail(str(err))
     store = ChunkStore(out, plan)
     _out.print(
@@ -58,6 +67,7 @@ def sweep_command(
         f"{plan.n_trials} trials in {plan.n_chunks} chunk(s)",
         highlight=False,
     )
+    previous = signal.signal(signal.SIGTERM, _terminate)  # stop workers, keep chunks
     try:
         res = run_sweep(
             plan,
@@ -67,7 +77,10 @@ def sweep_command(
             scheduler=scheduler,
             resume=resume,
             progress=progress,
+            note=lambda line: _err.print(f"note: {line}", highlight=False, soft_wrap=True),
         )
+    except OutputError as err:
+        _fail(str(err))
     except SweepSpecError as err:
         msg = str(err)
         _fail(msg if msg.startswith(str(spec)) else f"{spec}: {msg}")
@@ -79,9 +92,12 @@ def sweep_command(
             highlight=False,
         )
         raise typer.Exit(130) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     rate = f", {res.trials_per_second:,.0f} trials/s" if res.computed_trials else ""
     _out.print(
-        f"wrote {res.path} ({res.n_trials} rows; computed {res.computed_trials} trials "
+        f"wrote {res.path} (sweep {plan.digest}, {res.n_trials} rows; "
+        f"computed {res.computed_trials} trials "
         f"in {res.seconds:.1f} s{rate})",
         highlight=False,
     )
@@ -121,8 +137,13 @@ def sweep_plot_command(
     name = meta.get("spec", {}).get("name", results.stem)
     title = f"{name}: {len(df):,} trials" if meta else results.stem
     fig = plot_sweep_summary(summary, kind=kind, title=title)
+    from losavoid.atomic import save_figure, write_text
+
     out = out or results.with_suffix(".png")
-    fig.savefig(out, dpi=130)
-    if csv is not None:
-        summary.to_csv(csv, index=False)
+    try:
+        save_figure(fig, out, dpi=130)
+        if csv is not None:
+            write_text(csv, summary.to_csv(index=False))
+    except OSError as err:
+        _fail(f"{err.filename or out}: cannot write: {err.strerror or err}")
     _out.print(f"wrote {out}", highlight=False)

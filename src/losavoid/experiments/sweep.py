@@ -64,6 +64,7 @@ from losavoid.experiments.trials import (
     trial_seed,
     trial_seeding,
 )
+from losavoid.outputs import check_file_target, output_lock
 
 # ----------------------------------------------------------------------------- driver
 
@@ -100,6 +101,7 @@ def run_sweep(
     on_chunk: ProgressHook | None = None,
     retries: int = 3,
     base_dir: str | Path | None = None,
+    note: Callable[[str], None] | None = None,
 ) -> SweepResult:
     """Run a sweep into ``out`` (Parquet, one row per trial).
 
@@ -108,7 +110,13 @@ def run_sweep(
     (address) or ``workers`` (Dask LocalCluster); else ``processes`` local
     processes (default one per core; 1 = this process). ``on_chunk`` is called
     after each chunk is safely written. Raises KeyboardInterrupt after leaving
-    only complete chunks behind.
+    only complete chunks behind. ``note`` receives one line per chunk dropped on
+    resume (torn, planted, foreign) or discarded without resume.
+
+    ``out`` is locked for the whole call (:func:`losavoid.outputs.output_lock`): a
+    second sweep onto it raises :class:`~losavoid.outputs.OutputError` at once, so
+    a result file is always one whole sweep's. Unwritable targets (a folder, a
+    read-only or full disk) raise OutputError too, with one line.
     """
     if isinstance(spec, str | Path):
         plan = load_plan(spec)
@@ -118,7 +126,28 @@ def run_sweep(
         plan = spec
     out = Path(out)
     t0 = time.perf_counter()
-    store = ChunkStore(out, plan)
+    check_file_target(out)
+    with output_lock(out):
+        return _run_locked(
+            plan,
+            out,
+            t0,
+            processes,
+            workers,
+            scheduler,
+            client,
+            resume,
+            progress,
+            on_chunk,
+            retries,
+            note,
+        )
+
+
+def _run_locked(
+    plan, out, t0, processes, workers, scheduler, client, resume, progress, on_chunk, retries, note
+) -> SweepResult:
+    store = ChunkStore(out, plan, note)
     if resume and not store.dir.exists() and out.is_file():
         meta = read_sweep_metadata(out)
         if meta and meta.get("digest") == plan.digest:

@@ -60,9 +60,11 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from losavoid.yamlio import read_yaml
+from losavoid.limits import linspace_problem, sweep_size_problem
+from losavoid.nobool import NoBoolNumbers
+from losavoid.yamlio import read_yaml, shorten
 
 Scalar = bool | int | float | str
 
@@ -75,7 +77,7 @@ class SweepSpecError(ValueError):
     """A sweep file is invalid; the message is one line naming the field."""
 
 
-class _Strict(BaseModel):
+class _Strict(NoBoolNumbers):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
@@ -131,7 +133,16 @@ class Axis(_Strict):
             )
         if self.values is not None and not self.values:
             raise ValueError("empty axis: 'values' must list at least one value")
+        if self.linspace is not None and (too_long := linspace_problem(self.linspace[2])):
+            raise ValueError(f"linspace: {too_long}")
         return self
+
+    @property
+    def grid_size(self) -> int:
+        """Number of grid values (1 for a distribution), without building them."""
+        if self.values is not None:
+            return len(self.values)
+        return self.linspace[2] if self.linspace is not None else 1
 
     @property
     def kind(self) -> Literal["grid", "uniform", "normal", "choice"]:
@@ -170,6 +181,9 @@ class SweepSpec(_Strict):
         both = sorted(set(self.fixed) & set(self.axes))
         if both:
             raise ValueError(f"parameter {both[0]!r} is both fixed and an axis")
+        too_big = sweep_size_problem([a.grid_size for a in self.axes.values()], self.trials)
+        if too_big:
+            raise ValueError(too_big)
         return self
 
 
@@ -186,7 +200,7 @@ def format_validation_error(err: ValidationError, prefix: str = "") -> str:
     if e["type"] not in ("missing", "value_error") and "input" in e:
         val = e["input"]
         if not isinstance(val, dict | list):
-            got = f" (got {val!r})"
+            got = f" (got {shorten(val)})"
     more = len(err.errors()) - 1
     tail = f" [+{more} more error{'s' if more > 1 else ''}]" if more else ""
     return f"{loc}: {msg}{got}{tail}"

@@ -22,7 +22,7 @@ from losavoid.geometry import bearing_from_los
 @register_jitable
 def range_to_surface(dx, dy, radius):
     """Range (m) from the robot's centre to the surface of an obstacle at offset (dx, dy) m."""
-    return np.sqrt(dx * dx + dy * dy) - radius  # no hypot: ranges never overflow
+    return np.hypot(dx, dy) - radius  # hypot: no overflow of dx * dx beyond 1e154 m
 
 
 @register_jitable

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import matplotlib
 
+from losavoid.atomic import save_figure
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
@@ -40,7 +42,7 @@ def plot_value_heatmap(res, path: str | Path, title: str | None = None) -> Path:
         title or f"certified value, k = {res.gain:.3g} 1/s, Vo_max = {res.obstacle_speed:.3g} m/s"
     )
     ax.legend(loc="lower left", fontsize=8)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return path
 
@@ -82,6 +84,6 @@ def plot_entry_guarantee(
     ax.set_xlim(-math.pi, math.pi)
     ax.set_title(title or res.headline())
     ax.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return path

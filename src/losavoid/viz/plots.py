@@ -100,7 +100,7 @@ def plot_snapshot(
         ax.add_patch(
             plt.Circle(
                 (px, py),
-                r + scenario.avoidance.detection_radius,
+                drawable_radius(r + scenario.avoidance.detection_radius, limits),
                 fill=False,
                 ls=":",
                 color="gray",
@@ -110,7 +110,7 @@ def plot_snapshot(
         ax.add_patch(
             plt.Circle(
                 (px, py),
-                r + scenario.safety_distance,
+                drawable_radius(r + scenario.safety_distance, limits),
                 fill=True,
                 color=OBSTACLE_COLOR,
                 alpha=0.15,
@@ -118,7 +118,9 @@ def plot_snapshot(
             )
         )
         if r > 0:
-            ax.add_patch(plt.Circle((px, py), r, color=OBSTACLE_COLOR, alpha=0.5))
+            ax.add_patch(
+                plt.Circle((px, py), drawable_radius(r, limits), color=OBSTACLE_COLOR, alpha=0.5)
+            )
     active = bool(upto["active"].iloc[-1])
     ax.set_title(f"t = {t:.1f} s" + ("  (avoiding)" if active else ""), fontsize=10)
     ax.set_aspect("equal")
@@ -128,6 +130,15 @@ def plot_snapshot(
     ax.grid(alpha=0.3)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
+
+
+def drawable_radius(r: float, limits: tuple[float, float, float, float] | None) -> float:
+    """A circle's radius (m) capped at 10 view spans: it looks the same, and a radius of
+    1e300 m would stall the renderer."""
+    if limits is None:
+        return r
+    span = max(limits[1] - limits[0], limits[3] - limits[2], 1e-9)
+    return min(r, 10.0 * span)
 
 
 def _intervals(t: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
@@ -143,7 +154,8 @@ def scene_limits(traj: pd.DataFrame, scenario: Scenario) -> tuple[float, float, 
         xs.append(traj[cx].to_numpy())
         ys.append(traj[cy].to_numpy())
     x, y = np.concatenate(xs), np.concatenate(ys)
-    pad = scenario.avoidance.detection_radius * 0.6
+    data_span = max(float(np.ptp(x)), float(np.ptp(y)), 1.0)
+    pad = min(scenario.avoidance.detection_radius * 0.6, data_span)  # huge radii: not the view
     return x.min() - pad, x.max() + pad, y.min() - pad, y.max() + pad
 
 
