@@ -36,9 +36,9 @@ fixed: {duration: 20.0}
 axes:
   avoidance.gain: {values: [1.0, 2.0]}
   obstacles.0.heading: {uniform: {low: -3.14, high: 3.14}}
-trials: 150
+trials: 400
 seed: SEED
-chunk_size: 30
+chunk_size: 40
 """
 
 OFFSET = 1.5  # s between the two starts

@@ -14,6 +14,7 @@ The repeated concurrency check (two sweeps on one --out) is bench/concurrent_swe
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import resource
@@ -545,34 +546,34 @@ def _certify_out_file(d):
     return clean_error(run("certify", c, "--out", f, cwd=d), quick=10.0)
 
 
-def _readonly(d: Path) -> Path:
+@contextlib.contextmanager
+def read_only_folder(d: Path):
+    """A folder nobody may write in, root included (``chattr +i``; else mode 555)."""
     ro = d / "ro"
     ro.mkdir()
-    os.chmod(d, 0o755)
-    os.chmod(ro, 0o555)
-    return ro
+    immutable = subprocess.run(["chattr", "+i", str(ro)], capture_output=True).returncode == 0
+    if not immutable:
+        os.chmod(ro, 0o555)
+    try:
+        yield ro
+    finally:
+        if immutable:
+            subprocess.run(["chattr", "-i", str(ro)], capture_output=True)
+        os.chmod(ro, 0o755)
 
 
-NOBODY = 65534
-
-
-@case(4, "run --out in a read-only folder (as an unprivileged user)")
+@case(4, "run --out in a read-only folder")
 def _run_readonly(d):
     p = _write(d, "s.yaml", SCENARIO)
-    os.chmod(p, 0o644)
-    ro = _readonly(d)
-    res = run("run", p, "--out", ro / "o", cwd=d, user=NOBODY)
-    return clean_error(res, quick=8.0)
+    with read_only_folder(d) as ro:
+        return clean_error(run("run", p, "--out", ro / "o", cwd=d), quick=8.0)
 
 
-@case(4, "sweep --out in a read-only folder (as an unprivileged user)")
+@case(4, "sweep --out in a read-only folder")
 def _sweep_readonly(d):
-    for n, t in (("tiny.yaml", SCENARIO), ("w.yaml", SWEEP)):
-        os.chmod(_write(d, n, t), 0o644)
-    ro = _readonly(d)
-    res = run(
-        "sweep", d / "w.yaml", "--out", ro / "r.parquet", "--processes", "1", cwd=d, user=NOBODY
-    )
+    _sweep_files(d)
+    with read_only_folder(d) as ro:
+        res = run("sweep", d / "w1.yaml", "--out", ro / "r.parquet", "--processes", "1", cwd=d)
     return clean_error(res, quick=8.0)
 
 
@@ -769,7 +770,7 @@ def _kill_case(d: Path, sig: int) -> str | None:
     time.sleep(3.0)
     left = _orphans(p.pid)
     for pid in left:
-        with __import__("contextlib").suppress(ProcessLookupError):
+        with contextlib.suppress(ProcessLookupError):
             os.kill(pid, signal.SIGKILL)
     return f"{len(left)} orphaned worker process(es)" if left else None
 

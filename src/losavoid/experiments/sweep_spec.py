@@ -203,7 +203,7 @@ def format_validation_error(err: ValidationError, prefix: str = "") -> str:
             got = f" (got {shorten(val)})"
     more = len(err.errors()) - 1
     tail = f" [+{more} more error{'s' if more > 1 else ''}]" if more else ""
-    return f"{loc}: {msg}{got}{tail}"
+    return f"{loc}: {msg}{got}{tail}" if loc else f"{msg}{got}{tail}"
 
 
 def parse_spec(data: Any, source: str = "sweep") -> SweepSpec:
