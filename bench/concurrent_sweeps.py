@@ -70,16 +70,12 @@ def _specs(d: Path) -> dict[int, Path]:
 
 def references(d: Path) -> dict[int, pd.DataFrame]:
     """Each seed's result, from one sweep running alone."""
+    from losavoid.experiments.sweep import run_sweep
+
     refs = {}
     for seed, spec in _specs(d).items():
         out = d / f"ref{seed}.parquet"
-        subprocess.run(
-            _cmd(spec, out),
-            check=True,
-            capture_output=True,
-            cwd=d,
-            env={**os.environ, "MPLBACKEND": "Agg"},
-        )
+        run_sweep(spec, out, processes=1)
         refs[seed] = pd.read_parquet(out)
     return refs
 

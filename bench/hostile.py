@@ -7,6 +7,7 @@ assembles a wrong chunk. Prints one line per case and a table per class.
 
     .venv/bin/python bench/hostile.py            # all classes
     .venv/bin/python bench/hostile.py 1 4        # some classes
+    .venv/bin/python bench/hostile.py 4 read-only  # cases of class 4 named "...read-only..."
     PYTHONPATH=/path/to/other/src .venv/bin/python bench/hostile.py   # another tree
 
 The repeated concurrency check (two sweeps on one --out) is bench/concurrent_sweeps.py.
@@ -294,8 +295,7 @@ def _tiny_dt(d):
 
 @case(2, "run: sensor.delay 1e7 s")
 def _big_delay(d):
-    p = _scenario_with(d, "obstacles:", "sensor: {delay: 1.0e7}\nduration: 3.0e7\nobstacles:")
-    p.write_text(p.read_text().replace("duration: 3.0\n", "", 1))
+    p = _scenario_with(d, "obstacles:", "sensor: {delay: 1.0e7}\nobstacles:")
     return clean_error(run("run", p, "--out", d / "o", cwd=d), mentions=("delay",))
 
 
@@ -349,8 +349,10 @@ def _strict_json(path: Path) -> str | None:
     return None
 
 
-def _physics_case(d: Path, old: str, new: str, *, blows_up: bool) -> str | None:
-    p = _scenario_with(d, old, new)
+def _physics_case(
+    d: Path, old: str, new: str, *, blows_up: bool, path: Path | None = None
+) -> str | None:
+    p = path or _scenario_with(d, old, new)
     res = run("run", p, "--out", d / "o", cwd=d)
     rc, _out, err, _secs = res
     if rc is None:
@@ -382,10 +384,25 @@ def _fast_pursuer(d):
     )
 
 
-@case(3, "robot speed limit 1e300, cruise 1e300 m/s")
+@case(3, "positions near 1e308 (robot at 1.7e308 m, obstacle at -1.7e308 m)")
+def _near_max(d):
+    return _physics_case_2(d)
+
+
+def _physics_case_2(d: Path) -> str | None:
+    text = SCENARIO.replace("robot: {start: {x: 0.0,", "robot: {start: {x: 1.7e308,")
+    text = text.replace("{start: {x: 1.0, y: 0.05}}", "{start: {x: -1.7e308, y: 0.05}}")
+    text = text.replace(
+        "path: {kind: line, start: {x: 0.0,", "path: {kind: line, start: {x: 1.7e308,"
+    )
+    _write(d, "big.yaml", text)
+    return _physics_case(d, "name: tiny", "name: tiny", blows_up=True, path=d / "big.yaml")
+
+
+@case(3, "robot cruising at 1e300 m/s (large but finite)")
 def _fast_robot(d):
     return _physics_case(
-        d, "speed: 0.5}", "speed: 1.0e300, speed_limits: [0.0, 1.0e300]}", blows_up=True
+        d, "speed: 0.5}", "speed: 1.0e300, speed_limits: [0.0, 1.0e300]}", blows_up=False
     )
 
 
@@ -799,11 +816,12 @@ def _discard(d):
 # ----------------------------------------------------------------------------- main
 
 
-def main(classes: list[int]) -> int:
+def main(classes: list[int], only: list[str]) -> int:
     table = []
     for cls in classes:
         failed = 0
-        for name, fn in CASES[cls]:
+        chosen = [(n, f) for n, f in CASES[cls] if not only or any(o in n for o in only)]
+        for name, fn in chosen:
             d = Path(tempfile.mkdtemp(prefix="hostile-"))
             t0 = time.perf_counter()
             try:
@@ -819,7 +837,7 @@ def main(classes: list[int]) -> int:
                 + (f": {why}" if why else ""),
                 flush=True,
             )
-        table.append((cls, len(CASES[cls]), failed))
+        table.append((cls, len(chosen), failed))
     print("\n| class | cases | failed |\n|---|---|---|")
     for cls, n, f in table:
         print(f"| {cls} | {n} | {f} |")
@@ -827,4 +845,6 @@ def main(classes: list[int]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main([int(a) for a in sys.argv[1:]] or [1, 2, 3, 4, 5]))
+    numbers = [int(a) for a in sys.argv[1:] if a.isdigit()]
+    words = [a for a in sys.argv[1:] if not a.isdigit()]
+    sys.exit(main(numbers or [1, 2, 3, 4, 5], words))

@@ -15,7 +15,7 @@ from pydantic import ConfigDict, Field, ValidationError, model_validator
 
 from losavoid.limits import run_size_problem
 from losavoid.nobool import NoBoolNumbers
-from losavoid.yamlio import read_yaml, shorten
+from losavoid.yamlio import clip, read_yaml, shorten
 
 NonNeg = Annotated[float, Field(ge=0.0)]
 Pos = Annotated[float, Field(gt=0.0)]
@@ -245,7 +245,8 @@ def format_validation_error(err: ValidationError, source: str) -> str:
     )
     more = len(err.errors()) - 1
     tail = f"; and {more} more error(s)" if more else ""
-    return f"{source}: {loc or '<root>'}: {msg}{shown}{tail}"
+    where = f"{loc}: " if loc else ""  # a check of the whole file names its fields itself
+    return f"{source}: {where}{msg}{shown}{tail}"
 
 
 def scenario_from_dict(data: object, source: str = "scenario") -> Scenario:
@@ -283,7 +284,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             path = builtin_path(str(name_or_path))
         else:
             raise ScenarioError(
-                f"{name_or_path}: no such file or built-in scenario "
+                f"{clip(str(name_or_path), 200)}: no such file or built-in scenario "
                 f"(built-ins: {', '.join(builtin_names())})"
             )
     data = read_yaml(path, ScenarioError)

@@ -123,7 +123,7 @@ def _format_error(err: ValidationError) -> str:
     first = err.errors()[0]
     loc = ".".join(str(p) for p in first["loc"]) or "<root>"
     value = first.get("input")
-    msg = first["msg"]
+    msg = first["msg"].removeprefix("Value error, ")
     if isinstance(value, dict):
         return f"{loc}: {msg}"
     return f"{loc}: {msg} (value: {shorten(value)})"
