@@ -302,7 +302,7 @@ def _big_delay(d):
 @case(2, "sweep: trials 1e15")
 def _big_trials(d):
     _write(d, "tiny.yaml", SCENARIO)
-    p = _write(d, "w.yaml", SWEEP.replace("trials: 20", "trials: 1.0e15"))
+    p = _write(d, "w.yaml", SWEEP.replace("trials: 20", "trials: 1000000000000000"))
     res = run("sweep", p, "--out", d / "r.parquet", "--processes", "1", cwd=d)
     return clean_error(res, mentions=("trials",))
 
@@ -310,7 +310,9 @@ def _big_trials(d):
 @case(2, "sweep: linspace of 1e12 points")
 def _big_linspace(d):
     _write(d, "tiny.yaml", SCENARIO)
-    p = _write(d, "w.yaml", SWEEP.replace("{values: [1.0, 2.0]}", "{linspace: [1.0, 2.0, 1.0e12]}"))
+    p = _write(
+        d, "w.yaml", SWEEP.replace("{values: [1.0, 2.0]}", "{linspace: [1.0, 2.0, 1000000000000]}")
+    )
     res = run("sweep", p, "--out", d / "r.parquet", "--processes", "1", cwd=d)
     return clean_error(res, mentions=("linspace",))
 

@@ -278,7 +278,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     try:
         exists = path.exists()
     except (OSError, ValueError) as err:  # a name too long, a NUL byte
-        raise ScenarioError(f"{shorten(str(name_or_path))}: cannot read: {err}") from None
+        reason = getattr(err, "strerror", None) or str(err)
+        raise ScenarioError(f"{clip(str(name_or_path), 200)}: cannot read: {reason}") from None
     if not exists:
         if str(name_or_path) in builtin_names():
             path = builtin_path(str(name_or_path))

@@ -133,7 +133,7 @@ def _check_expanded_size(root: Node) -> None:
         size[key] = total
 
 
-def _decode(raw: bytes, path: Path, error: type[Exception]) -> str:
+def _decode(raw: bytes, path: str, error: type[Exception]) -> str:
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError as err:
@@ -151,18 +151,19 @@ def read_yaml(path: str | Path, error: type[Exception]) -> object:
     ``{path}: too large: ...`` and ``{path}: not valid YAML at line N: {problem}``.
     """
     path = Path(path)
+    name = clip(str(path), 200)
     try:
         with open(path, "rb") as f:
             raw = f.read(MAX_FILE_BYTES + 1)
     except OSError as err:
-        raise error(f"{path}: cannot read: {err.strerror or err}") from None
+        raise error(f"{name}: cannot read: {err.strerror or err}") from None
     except ValueError as err:  # e.g. a NUL byte in the path
-        raise error(f"{shorten(str(path))}: cannot read: {err}") from None
+        raise error(f"{name}: cannot read: {err}") from None
     if len(raw) > MAX_FILE_BYTES:
         raise error(
-            f"{path}: too large: more than {MAX_FILE_BYTES:,} bytes (input files are a few kB)"
+            f"{name}: too large: more than {MAX_FILE_BYTES:,} bytes (input files are a few kB)"
         )
-    return parse_yaml(_decode(raw, path, error), str(path), error)
+    return parse_yaml(_decode(raw, name, error), name, error)
 
 
 def parse_yaml(text: str, source: str, error: type[Exception]) -> object:
