@@ -10,7 +10,7 @@ assembles a wrong chunk. Prints one line per case and a table per class.
     .venv/bin/python bench/hostile.py 4 read-only  # cases of class 4 named "...read-only..."
     PYTHONPATH=/path/to/other/src .venv/bin/python bench/hostile.py   # another tree
 
-The repeated concurrency check (two sweeps on one --out) is bench/concurrent_sweeps.py.
+The repeated concurrency check (two sweeps on one --out) is bench/bench_concurrent_sweeps.py.
 """
 
 from __future__ import annotations
@@ -622,7 +622,7 @@ def _sweep_full(d):
 @case(4, "two sweeps, seeds 1 and 2, 1.5 s apart on one --out (3 times)")
 def _two_sweeps(d):
     sys.path.insert(0, str(Path(__file__).parent))
-    from concurrent_sweeps import one_round, references
+    from bench_concurrent_sweeps import one_round, references
 
     refs = references(d)
     for rep in range(3):

@@ -190,10 +190,10 @@ def test_a_killed_sweep_leaves_no_worker_processes(tmp_path):
 
 
 def test_two_sweeps_on_one_out_never_mix(tmp_path):
-    """Two rounds of bench/concurrent_sweeps.py (the bench runs 20)."""
+    """Two rounds of bench/bench_concurrent_sweeps.py (the bench runs 20)."""
     sys.path.insert(0, str(BENCH))
     try:
-        from concurrent_sweeps import one_round, references
+        from bench_concurrent_sweeps import one_round, references
     finally:
         sys.path.remove(str(BENCH))
     refs = references(tmp_path)

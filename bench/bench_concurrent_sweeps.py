@@ -6,7 +6,7 @@ its own: either nothing ran over it afterwards and the file is its result, or th
 process exited 0 after it (a whole result replacing a whole result). The reference
 results are computed first, one sweep at a time.
 
-    .venv/bin/python bench/concurrent_sweeps.py [ROUNDS]     # default 20
+    .venv/bin/python bench/bench_concurrent_sweeps.py [ROUNDS]     # default 20
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ chunk_size: 40
 """
 
 OFFSET = 1.5  # s between the two starts
+EXIT_CODES: list[tuple[int, int]] = []  # per round: (seed 1's, seed 2's)
 
 
 def _cmd(spec: Path, out: Path) -> list[str]:
@@ -103,6 +104,7 @@ def one_round(d: Path, refs: dict[int, pd.DataFrame], rep: int) -> str | None:
                 ended[seed] = time.perf_counter()
         time.sleep(0.05)
     results = {seed: (p.returncode, *p.communicate()) for seed, p in procs.items()}
+    EXIT_CODES.append(tuple(results[s][0] for s in (1, 2)))
     for seed, (rc, _o, err) in results.items():
         if "Traceback" in err:
             return f"seed {seed}: traceback: {err.strip().splitlines()[-1][:120]}"
@@ -139,8 +141,15 @@ def main(rounds: int) -> int:
         for rep in range(rounds):
             why = one_round(d, refs, rep)
             bad += why is not None
-            print(f"round {rep + 1}: {'ok' if why is None else 'FAIL: ' + why}", flush=True)
-        print(f"{rounds - bad} of {rounds} rounds safe ({time.perf_counter() - t0:.0f} s)")
+            codes = EXIT_CODES[-1] if len(EXIT_CODES) > rep else None
+            status = "ok" if why is None else "FAIL: " + why
+            print(f"round {rep + 1}: {status} (exit codes {codes})", flush=True)
+        refused = sum(2 in codes for codes in EXIT_CODES)
+        print(
+            f"{rounds - bad} of {rounds} rounds safe ({time.perf_counter() - t0:.0f} s); "
+            f"in {refused} the second sweep was refused while the first ran, in "
+            f"{sum(codes == (0, 0) for codes in EXIT_CODES)} both wrote a whole file in turn"
+        )
     return 1 if bad else 0
 
 
