@@ -1,4 +1,4 @@
-# Collision rate of the LOS-angle law over obstacle speed ratio x gain k.
+# Safety-violation rate of the LOS-angle law over obstacle speed ratio x gain k.
 #
 # Base: thesis case 4 (line y = x at 0.5 m/s, range_ahead trigger, R = 2 m,
 # dsf = 0.3 m, turn rate limit 2 rad/s). Every trial is an encounter: the
@@ -8,7 +8,7 @@
 #
 #   losavoid sweep examples/sweep-speed-gain.yaml --out out/speed-gain.parquet
 #   losavoid sweep-plot out/speed-gain.parquet --x obstacles.0.speed_ratio \
-#       --y avoidance.gain --metric collided
+#       --y avoidance.gain --metric safety_violation
 name: speed-ratio-x-gain
 base: thesis-4
 fixed:

@@ -5,7 +5,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from losavoid.sim.metrics import finish_metrics, init_metrics, update_metrics
+from losavoid.records import record_array
+from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 
 DT = 0.1
 TOL = 0.2
@@ -25,9 +26,12 @@ steps = st.lists(
 def _streamed(seq) -> dict:
     acc = init_metrics()
     for k, (sep, active, dev) in enumerate(seq):
-        acc = update_metrics(acc, k * DT, sep, active, dev, DT, TOL)
+        acc = update_metrics(acc, k * DT, sep, active, dev, TOL)
     return {
-        k: v[0] for k, v in finish_metrics(np.array([acc]), SAFETY, np.array([DT]), TOL).items()
+        k: v[0]
+        for k, v in finish_metrics(
+            record_array(Accumulators, [acc]), SAFETY, np.array([DT]), TOL
+        ).items()
     }
 
 
@@ -49,7 +53,8 @@ def _reference(seq) -> dict:
     return {
         "min_distance": sep.min(),
         "time_of_min_distance": t[np.argmin(sep)],
-        "collided": sep.min() < SAFETY,
+        "safety_violation": sep.min() < SAFETY,
+        "contact": sep.min() <= 0.0,
         "avoidance_time": DT * len(on),
         "detection_time": t[on[0]] if len(on) else np.nan,
         "max_path_deviation": dev.max(),

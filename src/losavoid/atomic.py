@@ -91,15 +91,6 @@ def write_parquet(table, path: str | Path) -> Path:
     return Path(path)
 
 
-def save_figure(fig, path: str | Path, **kwargs) -> Path:
-    """``fig.savefig`` to ``path`` atomically (the format from the suffix unless given)."""
-    path = Path(path)
-    kwargs.setdefault("format", path.suffix.lstrip(".") or None)
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, **kwargs)
-    return path
-
-
 def strict_json(value: object) -> object:
     """``value`` with every non-finite float replaced by None (JSON ``null``)."""
     if isinstance(value, float | np.floating):

@@ -1,4 +1,4 @@
-"""Run one scenario and save what DESIGN.md's "Run outputs" names.
+"""Run one scenario and save what docs/scenarios.md, "Outputs", names.
 
 ``run_scenario`` returns data; ``save_run`` writes ``summary.json``,
 ``trajectory.parquet`` and ``run.png`` (and ``run.gif`` when asked) into a
@@ -22,12 +22,13 @@ import pandas as pd
 
 from losavoid.atomic import dumps_strict
 from losavoid.outputs import check_folder_target, output_lock, staged_folder
-from losavoid.scenario import Scenario
+from losavoid.scenario import Scenario, scenario_warnings
 from losavoid.sim.engine import simulate
 
 # what a run folder holds; anything else in it makes save_run refuse (it would be lost)
 RUN_FILES = frozenset(
-    {"summary.json", "scenario.json", "trajectory.parquet", "run.png", "run.gif", "run.mp4"}
+    {"summary.json", "scenario.json", "trajectory.parquet", "run.gif", "run.mp4"}
+    | {f"run.{fmt}" for fmt in ("png", "pdf", "svg")}
 )
 
 
@@ -76,21 +77,39 @@ def run_scenario(scenario: Scenario, seed: int = 0) -> Run:
         "safety_distance": scenario.safety_distance,
         "detection_radius": scenario.avoidance.detection_radius,
         **result.summary(0),
+        "warnings": scenario_warnings(scenario),
     }
     return Run(scenario, traj, summary)
 
 
 def save_run(
-    run: Run, out: Path, animate: bool = False, video: str = "gif", *, locked: bool = False
+    run: Run,
+    out: Path,
+    animate: bool = False,
+    video: str = "gif",
+    fmt: str = "png",
+    dpi: int = 100,
+    progress: bool = False,
+    *,
+    locked: bool = False,
 ) -> list[Path]:
     """Write the run's files into the folder ``out`` (replaced whole); returns the paths.
 
+    The figure is ``run.{fmt}`` (png, pdf or svg) at ``dpi``; ``animate`` adds
+    ``run.{video}`` (gif or mp4), with a progress bar when ``progress``.
     ``locked``: the caller already holds :func:`~losavoid.outputs.output_lock` on ``out``.
     Raises :class:`~losavoid.outputs.OutputError` (one line) when ``out`` cannot be written.
     """
     import matplotlib.pyplot as plt
 
+    from losavoid.trajectory_io import write_trajectory
+    from losavoid.viz.figures import save_figure
     from losavoid.viz.plots import plot_run
+
+    if animate:
+        from losavoid.viz.animate import animate_run, check_animation_format
+
+        check_animation_format(f"run.{video}")  # a missing writer fails before any file
 
     out = Path(out)
     with contextlib.nullcontext() if locked else output_lock(out):
@@ -98,16 +117,14 @@ def save_run(
         with staged_folder(out) as stage:
             (stage / "summary.json").write_text(dumps_strict(run.summary))
             (stage / "scenario.json").write_text(run.scenario.model_dump_json(indent=2) + "\n")
-            run.trajectory.to_parquet(stage / "trajectory.parquet", index=False)
+            write_trajectory(run.trajectory, stage / "trajectory.parquet")
             fig = plot_run(run.trajectory, run.scenario, run.summary)
             try:
-                fig.savefig(stage / "run.png", dpi=100)
+                save_figure(fig, stage / f"run.{fmt}", dpi=dpi)
             finally:
                 plt.close(fig)
-            names = ["summary.json", "trajectory.parquet", "run.png"]
+            names = ["summary.json", "trajectory.parquet", f"run.{fmt}"]
             if animate:
-                from losavoid.viz.animate import animate_run
-
-                animate_run(run.trajectory, run.scenario, stage / f"run.{video}")
+                animate_run(run.trajectory, run.scenario, stage / f"run.{video}", progress=progress)
                 names.append(f"run.{video}")
     return [out / n for n in names]

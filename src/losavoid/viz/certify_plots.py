@@ -11,7 +11,7 @@ from pathlib import Path
 
 import matplotlib
 
-from losavoid.atomic import save_figure
+from losavoid.viz.figures import save_figure
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
