@@ -5,7 +5,6 @@ Bad input ends with one line on stderr naming the field and value, exit code 2.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -66,7 +65,8 @@ def run(
     dpi: DpiOption = 100,
 ) -> None:
     """Simulate one scenario; write summary.json, trajectory.parquet and run.png to OUT."""
-    from losavoid.runs import run_scenario, save_run
+    from losavoid.outputs import OutputError, check_folder_target, output_lock
+    from losavoid.runs import RUN_FILES, NonFiniteError, run_scenario, save_run
     from losavoid.viz.animate import check_animation_format
 
     video = "mp4" if mp4 else "gif"
@@ -76,18 +76,24 @@ def run(
         sc = load_scenario(scenario)
     except (ScenarioError, RuntimeError) as err:
         fail(str(err))
-    result = run_scenario(sc, seed=seed)
-    for line in result.summary["warnings"]:
-        warn(line)
-    paths = save_run(
-        result,
-        out,
-        animate=animate or mp4,
-        video=video,
-        fmt=fmt.value,
-        dpi=dpi,
-        progress=True,
-    )
+    try:
+        with output_lock(out):  # held from before the simulation to the folder swap
+            check_folder_target(out, RUN_FILES)
+            result = run_scenario(sc, seed=seed)
+            for line in result.summary["warnings"]:
+                warn(line)
+            paths = save_run(
+                result,
+                out,
+                animate=animate or mp4,
+                video=video,
+                fmt=fmt.value,
+                dpi=dpi,
+                progress=True,
+                locked=True,
+            )
+    except (OutputError, NonFiniteError, RuntimeError) as err:
+        fail(str(err))
     s = result.summary
     console.print(
         f"{escape(sc.name)}: min separation {s['min_distance']:.3f} m at "
@@ -117,14 +123,19 @@ def demo(
     """Run the thesis's four cases (Figures 3.2-3.5); write pictures and OUT/summary.md."""
     from rich.progress import track
 
+    from losavoid.outputs import OutputError, output_lock
     from losavoid.runs import run_scenario, save_run
 
     rows = []
-    for name in track(THESIS_CASES, description="thesis cases", console=console):
-        result = run_scenario(load_scenario(name))
-        save_run(result, out / name, fmt=fmt.value, dpi=dpi)
-        rows.append((name, result))
-    write_demo_index(out, rows, fmt.value)
+    try:
+        with output_lock(out):
+            for name in track(THESIS_CASES, description="thesis cases", console=console):
+                result = run_scenario(load_scenario(name))
+                save_run(result, out / name, fmt=fmt.value, dpi=dpi)
+                rows.append((name, result))
+            write_demo_index(out, rows, fmt.value)
+    except (OutputError, OSError) as err:
+        fail(str(err))
     console.print(
         f"wrote {escape(str(out / 'summary.md'))} and {len(rows)} case folders", highlight=False
     )
@@ -156,9 +167,10 @@ def write_demo_index(out: Path, rows: list, fmt: str = "png") -> Path:
     lines.append("")
     for name, r in rows:
         lines += [f"## {name}", "", r.scenario.description, "", f"![{name}]({name}/run.{fmt})", ""]
-    path = out / "summary.md"
-    path.write_text("\n".join(lines))
-    (out / "summary.json").write_text(json.dumps({n: r.summary for n, r in rows}, indent=2))
+    from losavoid.atomic import dumps_strict, write_text
+
+    path = write_text(out / "summary.md", "\n".join(lines))
+    write_text(out / "summary.json", dumps_strict({n: r.summary for n, r in rows}))
     return path
 
 

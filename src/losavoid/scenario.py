@@ -11,11 +11,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ConfigDict, Field, ValidationError, model_validator
 
 from losavoid.laws.los import LosParams
+from losavoid.limits import run_size_problem
 from losavoid.methods import avoidance_union, method_names
-from losavoid.yamlio import read_yaml
+from losavoid.nobool import NoBoolNumbers
+from losavoid.yamlio import clip, read_yaml, shorten
 
 NonNeg = Annotated[float, Field(ge=0.0)]
 Pos = Annotated[float, Field(gt=0.0)]
@@ -25,7 +27,7 @@ class ScenarioError(ValueError):
     """A scenario that cannot be loaded; the message is one line naming field and value."""
 
 
-class _Model(BaseModel):
+class _Model(NoBoolNumbers):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
@@ -256,6 +258,9 @@ class Scenario(_Model):
     def _steps(self) -> Scenario:
         if self.dt > self.duration:
             raise ValueError(f"dt {self.dt} > duration {self.duration}")
+        too_big = run_size_problem(self.duration, self.dt, self.sensor.delay, len(self.obstacles))
+        if too_big:
+            raise ValueError(too_big)
         return self
 
     @property
@@ -327,11 +332,12 @@ def format_validation_error(err: ValidationError, source: str) -> str:
     shown = (
         ""
         if isinstance(value, dict) or (value is None and first["type"] == "missing")
-        else (f" (got {value!r})")
+        else (f" (got {shorten(value)})")
     )
     more = len(err.errors()) - 1
     tail = f"; and {more} more error(s)" if more else ""
-    return f"{source}: {loc or '<root>'}: {msg}{shown}{tail}"
+    where = f"{loc}: " if loc else ""  # a check of the whole file names its fields itself
+    return f"{source}: {where}{msg}{shown}{tail}"
 
 
 def scenario_from_dict(data: object, source: str = "scenario") -> Scenario:
@@ -360,12 +366,17 @@ def builtin_path(name: str) -> Path:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a scenario from a YAML file or a built-in name (``losavoid scenarios`` lists them)."""
     path = Path(name_or_path)
-    if not path.exists():
+    try:
+        exists = path.exists()
+    except (OSError, ValueError) as err:  # a name too long, a NUL byte
+        reason = getattr(err, "strerror", None) or str(err)
+        raise ScenarioError(f"{clip(str(name_or_path), 200)}: cannot read: {reason}") from None
+    if not exists:
         if str(name_or_path) in builtin_names():
             path = builtin_path(str(name_or_path))
         else:
             raise ScenarioError(
-                f"{name_or_path}: no such file or built-in scenario "
+                f"{clip(str(name_or_path), 200)}: no such file or built-in scenario "
                 f"(built-ins: {', '.join(builtin_names())})"
             )
     data = read_yaml(path, ScenarioError)

@@ -9,14 +9,14 @@ radians, counter-clockwise positive.
 from __future__ import annotations
 
 import json
-import os
 import re
-import tempfile
 from pathlib import Path
 
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from losavoid.atomic import atomic_open
 
 TRAJECTORY_COLUMNS: dict[str, tuple[str, str]] = {
     "t": ("s", "time of the step, k dt"),
@@ -62,14 +62,8 @@ def trajectory_table(df: pd.DataFrame) -> pa.Table:
 def write_trajectory(df: pd.DataFrame, path: str | Path) -> Path:
     """Write the trajectory Parquet file atomically (temporary name, then rename)."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        pq.write_table(trajectory_table(df), tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "wb") as fh:
+        pq.write_table(trajectory_table(df), fh)
     return path
 
 

@@ -254,7 +254,12 @@ def certify_command(
 ) -> None:
     """Check the thesis's theorem for SPEC (printed and corrected); optionally design the gains,
     compute the sound worst-case reachability certificate and falsify it."""
+    from losavoid.atomic import dumps_strict, write_text
+    from losavoid.outputs import OutputError, check_folder_target, os_problem
+
     try:
+        if out is not None:
+            check_folder_target(out)
         s, scenario = load_certify_input(spec)
         check_write_gain(spec, scenario, write_gain, design)
         with stage_progress(progress and (design or reach or falsify)) as sp:
@@ -266,10 +271,14 @@ def certify_command(
             result["variants"] = variant_certificates(s, r["gain"], r["max_speed_all_entries_safe"])
         if write_gain:
             result["wrote_gain"] = write_designed_gain(spec, result)
-    except SpecError as err:
+        if out is not None:
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+                write_text(out / "certify.json", dumps_strict(result))
+            except OSError as err:
+                raise os_problem(err, out) from None
+    except (SpecError, OutputError) as err:
         _fail(str(err))
-    if out is not None:
-        write_text_atomic(out / "certify.json", json.dumps(result, indent=2))
     if json_out:
         typer.echo(json.dumps(result, indent=2))
         return

@@ -6,6 +6,7 @@ ends with exit code 130 and leaves only complete chunks (``--resume`` goes on).
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 from typing import Annotated
 
@@ -17,6 +18,11 @@ from losavoid.viz.figures import FigureFormat, save_figure
 
 _err = Console(stderr=True)
 _out = Console()
+
+
+def _terminate(signum, frame) -> None:
+    """SIGTERM: stop like Ctrl-C (workers ended, complete chunks kept)."""
+    raise KeyboardInterrupt
 
 
 def sweep_command(
@@ -46,9 +52,12 @@ def sweep_command(
     for name, value in (("--workers", workers), ("--processes", processes)):
         if value is not None and value < 1:
             _fail(f"{name}: must be >= 1 (got {value})")
+    from losavoid.outputs import OutputError, check_file_target
+
     try:
+        check_file_target(out)
         plan = load_plan(spec)
-    except SweepSpecError as err:
+    except (SweepSpecError, OutputError) as err:
         _fail(str(err))
     store = ChunkStore(out, plan)
     _out.print(
@@ -56,6 +65,7 @@ def sweep_command(
         f"{plan.n_trials} trials in {plan.n_chunks} chunk(s)",
         highlight=False,
     )
+    previous = signal.signal(signal.SIGTERM, _terminate)  # stop workers, keep chunks
     try:
         res = run_sweep(
             plan,
@@ -65,7 +75,10 @@ def sweep_command(
             scheduler=scheduler,
             resume=resume,
             progress=progress,
+            note=lambda line: _err.print(f"note: {line}", highlight=False, soft_wrap=True),
         )
+    except OutputError as err:
+        _fail(str(err))
     except SweepSpecError as err:
         msg = str(err)
         _fail(msg if msg.startswith(str(spec)) else f"{spec}: {msg}")
@@ -77,9 +90,12 @@ def sweep_command(
             highlight=False,
         )
         raise typer.Exit(130) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     rate = f", {res.trials_per_second:,.0f} trials/s" if res.computed_trials else ""
     _out.print(
-        f"wrote {res.path} ({res.n_trials} rows; computed {res.computed_trials} trials "
+        f"wrote {res.path} (sweep {plan.digest}, {res.n_trials} rows; "
+        f"computed {res.computed_trials} trials "
         f"in {res.seconds:.1f} s{rate})",
         highlight=False,
     )
@@ -130,7 +146,12 @@ def sweep_plot_command(
     name = meta.get("spec", {}).get("name", results.stem)
     title = f"{name}: {len(df):,} trials" if meta else results.stem
     fig = plot_sweep_summary(summary, kind=kind, title=title)
-    save_figure(fig, out, dpi=dpi)
-    if csv is not None:
-        summary.to_csv(csv, index=False)
+    from losavoid.atomic import write_text
+
+    try:
+        save_figure(fig, out, dpi=dpi)
+        if csv is not None:
+            write_text(csv, summary.to_csv(index=False))
+    except OSError as err:
+        _fail(f"{err.filename or out}: cannot write: {err.strerror or err}")
     _out.print(f"wrote {out}", highlight=False)

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import matplotlib
 
+from losavoid.viz.figures import save_figure
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
@@ -18,10 +20,7 @@ import numpy as np
 
 def _save(fig, path: Path) -> None:
     """Save atomically (temporary name, then rename) and close the figure."""
-    from losavoid.certify.output import atomic_path
-
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
