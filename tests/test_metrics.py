@@ -79,3 +79,24 @@ def test_rejoin_time_counts_from_the_last_release():
     assert m["detection_time"] == 0.0
     assert m["time_to_rejoin"] == pytest.approx(0.3, abs=1e-12)  # off at t = 0.2; last out at 0.4
     assert np.isnan(_streamed(seq[:-2])["time_to_rejoin"])  # still off the path at the end
+
+
+def test_a_large_batch_is_finished_block_by_block_to_the_same_metrics():
+    from losavoid.sim import metrics
+
+    rng = np.random.default_rng(3)
+    n = metrics._BLOCK * 2 + 7
+    acc = np.zeros(n, record_array(Accumulators, [init_metrics()]).dtype)
+    acc["min_separation"] = rng.uniform(-0.1, 2.0, n)
+    acc["time_of_min"] = rng.integers(0, 100, n) * DT
+    acc["detection_time"] = np.where(rng.random(n) < 0.5, -1.0, rng.integers(0, 50, n) * DT)
+    acc["release_time"] = rng.integers(0, 100, n) * DT
+    acc["outside_time"] = rng.integers(0, 100, n) * DT
+    acc["final_deviation"] = rng.uniform(0, 0.3, n)
+    acc["max_deviation"] = rng.uniform(0, 0.5, n)
+    dt = np.full(n, DT)
+    whole = metrics._finish_block(acc, SAFETY, dt, TOL)
+    blocks = finish_metrics(acc, SAFETY, dt, TOL)
+    assert list(blocks) == list(whole)
+    for name, values in whole.items():
+        np.testing.assert_array_equal(blocks[name], values, err_msg=name)

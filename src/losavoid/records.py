@@ -9,7 +9,7 @@ never by index. The same record serves three places:
   floats;
 * the compiled engine: numba compiles a NamedTuple as a tuple held in
   registers, so a law reads ``p.gain`` as cheaply as a local variable;
-* a batch of trials: a numpy structured array with one field per record field
+* a batch of trials: a numpy structured (packed) array with one field per record field
   (:func:`record_dtype`), i.e. one named column per parameter, which a sweep
   fills column by column (``batch.law["gain"][:] = gains``). The engine turns
   row ``i`` back into the record once per trial with :func:`load`.
@@ -31,9 +31,14 @@ _DTYPES = {float: np.float64, int: np.int64, bool: np.bool_}
 
 @cache
 def record_dtype(cls: type) -> np.dtype:
-    """The aligned structured dtype of a NamedTuple record: one field per record field."""
+    """The structured dtype of a NamedTuple record: one field per record field.
+
+    Packed (no padding): a record with a ``bool`` field costs 1 byte for it, not 8, in a
+    batch of a million trials; the kernel reads a row once per trial, so alignment does
+    not matter for speed.
+    """
     ann = get_type_hints(cls)
-    return np.dtype([(name, _DTYPES[ann[name]]) for name in cls._fields], align=True)
+    return np.dtype([(name, _DTYPES[ann[name]]) for name in cls._fields], align=False)
 
 
 def record_array(cls: type, rows) -> np.ndarray:

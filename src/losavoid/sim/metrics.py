@@ -111,8 +111,45 @@ def _steps(t, dt):
     return np.where(t < 0, -1.0, np.rint(t / dt))
 
 
+_BLOCK = 1 << 16  # trials per block of finish_metrics: its temporaries stay small
+
+
+def _part(x, s: slice):
+    return x[s] if np.ndim(x) else x
+
+
 def finish_metrics(acc: np.ndarray, safety_distance, dt, tolerance) -> dict[str, np.ndarray]:
-    """Metrics (dict of (B,) arrays) from a (B,) structured array of :class:`Accumulators`."""
+    """Metrics (dict of (B,) arrays) from a (B,) structured array of :class:`Accumulators`.
+
+    ``safety_distance``, ``dt``, ``tolerance``: floats or (B,) arrays. A large
+    batch is finished block by block into the output arrays, so the temporaries
+    of the step-to-seconds arithmetic never hold B floats each.
+    """
+    b = len(acc)
+    if b > _BLOCK:
+        out: dict[str, np.ndarray] = {}
+        for a in range(0, b, _BLOCK):
+            s = slice(a, a + _BLOCK)
+            part = _finish_block(
+                acc[s], _part(safety_distance, s), _part(dt, s), _part(tolerance, s)
+            )
+            if not out:
+                out = {k: np.empty(b, v.dtype) for k, v in part.items() if k not in _VIEWS}
+            for name, values in out.items():
+                values[s] = part[name]
+        out.update({name: acc[field] for name, field in _VIEWS.items()})
+        return {name: out[name] for name in part}  # the same order as one block's
+    return _finish_block(acc, safety_distance, dt, tolerance)
+
+
+_VIEWS = {
+    "min_distance": "min_separation",
+    "max_path_deviation": "max_deviation",
+    "final_path_deviation": "final_deviation",
+}
+
+
+def _finish_block(acc: np.ndarray, safety_distance, dt, tolerance) -> dict[str, np.ndarray]:
     k_detect = _steps(acc["detection_time"], dt)
     k_release = _steps(acc["release_time"], dt)
     k_outside = _steps(acc["outside_time"], dt)
