@@ -18,6 +18,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from losavoid.certify import barrier as barrier_mod
 from losavoid.certify import design as design_mod
 from losavoid.certify import reach as reach_mod
 from losavoid.certify import theorem
@@ -200,6 +201,9 @@ def run_certify(
             progress=stage(progress, "reach"),
         )
         summary = res.summary()
+        summary["max_speed_cell_abstraction"] = vmax_all
+        summary["barrier"] = barrier_mod.run(spec, gain, vmax_all, stage(progress, "barrier"))
+        vmax_all = max(vmax_all, summary["barrier"]["max_speed"])
         summary["max_speed_all_entries_safe"] = vmax_all
         summary["headline_max_speed"] = (
             f"every entry angle is safe for Vo_max = {vmax_all:.4g} m/s"
