@@ -18,10 +18,10 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from losavoid.atomic import write_text
 from losavoid.certify import design as design_mod
 from losavoid.certify import reach as reach_mod
 from losavoid.certify import theorem
-from losavoid.certify.output import write_text_atomic
 from losavoid.certify.progress import StageProgress, configure_threads, stage, stage_progress
 from losavoid.certify.scenario_spec import (
     check_write_gain,
@@ -145,7 +145,8 @@ def run_falsify(
     if out is not None:
         from losavoid.viz.certify_plots import plot_attack
 
-        path = write_text_atomic(out / "falsify_witness.json", json.dumps(witness.to_dict()))
+        out.mkdir(parents=True, exist_ok=True)
+        path = write_text(out / "falsify_witness.json", json.dumps(witness.to_dict()))
         pic = plot_attack(
             replayed,
             out / "falsify_witness.png",
@@ -254,7 +255,7 @@ def certify_command(
 ) -> None:
     """Check the thesis's theorem for SPEC (printed and corrected); optionally design the gains,
     compute the sound worst-case reachability certificate and falsify it."""
-    from losavoid.atomic import dumps_strict, write_text
+    from losavoid.atomic import dumps_strict
     from losavoid.outputs import OutputError, check_folder_target, os_problem
 
     try:

@@ -36,8 +36,8 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
+from losavoid.atomic import write_bytes, write_text
 from losavoid.experiments.chunks import ChunkStore
-from losavoid.experiments.compare_io import atomic_savefig, atomic_write_bytes, atomic_write_text
 from losavoid.experiments.overrides import build_scenario
 from losavoid.experiments.suite import FAMILIES, ROBOT_SPEED, encounter_label, write_suite
 from losavoid.experiments.trials import load_plan, trial_parameters, trial_seeding
@@ -147,7 +147,7 @@ def run_compare(
     res = res[res.method.isin(run_methods)].reset_index(drop=True)
     buf = io.BytesIO()
     res.to_parquet(buf, index=False)
-    atomic_write_bytes(out / "results.parquet", buf.getvalue())
+    write_bytes(out / "results.parquet", buf.getvalue())
     shown = res[res.method.isin(list(dict.fromkeys([*methods])))] if methods else res
     write_report(shown, out, title=f"suite `{suite}`")
     return res
@@ -318,7 +318,7 @@ def write_report(res: pd.DataFrame, out: Path, title: str = "") -> list[Path]:
     """``table.md``, ``collision-vs-speed-ratio.png`` and ``collision-by-encounter.png``."""
     out = Path(out)
     head = f"# Encounter benchmark{': ' + title if title else ''}\n\n"
-    paths = [atomic_write_text(out / "table.md", head + table_markdown(res))]
+    paths = [write_text(out / "table.md", head + table_markdown(res))]
     paths += plot_report(res, out)
     return paths
 
@@ -329,6 +329,8 @@ def plot_report(res: pd.DataFrame, out: Path) -> list[Path]:
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
+
+    from losavoid.viz.figures import save_figure
 
     methods = list(dict.fromkeys(res["method"]))
     fig, ax = plt.subplots(figsize=(7, 4.2))
@@ -341,7 +343,7 @@ def plot_report(res: pd.DataFrame, out: Path) -> list[Path]:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()
-    p1 = atomic_savefig(fig, out / "collision-vs-speed-ratio.png", dpi=110)
+    p1 = save_figure(fig, out / "collision-vs-speed-ratio.png", dpi=110)
     plt.close(fig)
     t = encounter_table(res)
     fig, ax = plt.subplots(figsize=(1.0 + 0.75 * len(methods), 0.9 + 0.32 * len(t)))
@@ -354,7 +356,7 @@ def plot_report(res: pd.DataFrame, out: Path) -> list[Path]:
                     color="white" if v > 0.6 else "black")  # fmt: skip
     fig.colorbar(im, ax=ax, label="collision rate")
     fig.tight_layout()
-    p2 = atomic_savefig(fig, out / "collision-by-encounter.png", dpi=110)
+    p2 = save_figure(fig, out / "collision-by-encounter.png", dpi=110)
     plt.close(fig)
     return [p1, p2]
 

@@ -192,7 +192,7 @@ def write_suite(suite: str, methods: list[str], folder: str | Path) -> dict[tupl
 
     Returns ``{(family, method): sweep file}``. Files are written atomically.
     """
-    from losavoid.experiments.compare_io import atomic_write_text
+    from losavoid.atomic import write_text
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -202,10 +202,10 @@ def write_suite(suite: str, methods: list[str], folder: str | Path) -> dict[tupl
         for fam, spec in family_specs(suite).items():
             b = _pursuer_base(base) if fam == "pursuer" else base
             base_name = f"base-{fam}-{method}.yaml" if fam == "pursuer" else f"base-{method}.yaml"
-            atomic_write_text(folder / base_name, yaml.safe_dump(b, sort_keys=False))
+            write_text(folder / base_name, yaml.safe_dump(b, sort_keys=False))
             data = {"name": f"{spec['name']}-{method}", "base": base_name, **spec}
             path = folder / f"{fam}--{method}.yaml"
-            atomic_write_text(path, yaml.safe_dump(data, sort_keys=False))
+            write_text(path, yaml.safe_dump(data, sort_keys=False))
             out[(fam, method)] = path
     return out
 
