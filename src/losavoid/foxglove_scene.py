@@ -1,0 +1,464 @@
+"""Foxglove channels for one scenario: a 3D scene, transforms and plots, to MCAP and/or live.
+
+``SceneLog`` declares every channel when it is created (a bad MCAP path or a
+port in use fails there, before anything runs) and logs one step at a time:
+
+============================  =====================  ==========================================
+topic                         schema                 content
+============================  =====================  ==========================================
+``/scene/robot``              foxglove.SceneUpdate   robot footprint (box) and heading arrow
+``/scene/obstacles``          foxglove.SceneUpdate   obstacle discs (radius) and safety rings
+``/scene/path``               foxglove.SceneUpdate   the reference path (re-sent every
+                                                     ``static_period`` s for late viewers)
+``/scene/detection``          foxglove.SceneUpdate   detection circle of radius R on the robot
+``/scene/los``                foxglove.SceneUpdate   line-of-sight ray robot -> nearest obstacle
+``/tf``                       foxglove.FrameTransforms  ``world`` -> ``robot``, ``obstacle_j``
+``/robot/pose``               foxglove.PoseInFrame   robot pose in ``world``
+``/losavoid/state``           JSON (schema given)    t, d, eta, lambda, active, commands, pose
+============================  =====================  ==========================================
+
+Conventions: frame ``world`` is the scenario's plane (x east, y north, metres,
+z up); headings and angles in radians, CCW positive from +x. Message log
+times are ``time_origin_ns + t`` (t in seconds from the scenario's start).
+
+An MCAP file is written to a temporary name beside the target and renamed
+into place by ``close()``, so a reader never sees half a file under the
+final name. ``log_json`` adds extra JSON channels (created on first use; the
+robot runtime logs its link state and raw measurements that way).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import foxglove
+import numpy as np
+from foxglove.channels import (
+    FrameTransformsChannel,
+    PoseInFrameChannel,
+    SceneUpdateChannel,
+)
+from foxglove.messages import (
+    ArrowPrimitive,
+    Color,
+    CubePrimitive,
+    CylinderPrimitive,
+    FrameTransform,
+    FrameTransforms,
+    LinePrimitive,
+    LinePrimitiveLineType,
+    Point3,
+    Pose,
+    PoseInFrame,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    Timestamp,
+    Vector3,
+)
+
+from losavoid.paths import PATH_KINDS, path_polyline
+from losavoid.scenario import Scenario
+
+WORLD = "world"
+ROBOT_FRAME = "robot"
+TOPIC_ROBOT = "/scene/robot"
+TOPIC_OBSTACLES = "/scene/obstacles"
+TOPIC_PATH = "/scene/path"
+TOPIC_DETECTION = "/scene/detection"
+TOPIC_LOS = "/scene/los"
+TOPIC_TF = "/tf"
+TOPIC_POSE = "/robot/pose"
+TOPIC_STATE = "/losavoid/state"
+SCENE_TOPICS = (TOPIC_ROBOT, TOPIC_OBSTACLES, TOPIC_PATH, TOPIC_DETECTION, TOPIC_LOS)
+TOPICS = (*SCENE_TOPICS, TOPIC_TF, TOPIC_POSE, TOPIC_STATE)
+
+# robot footprint drawn as a box (m): a small differential-drive base
+FOOTPRINT_LENGTH = 0.30
+FOOTPRINT_WIDTH = 0.22
+_N_CIRCLE = 72  # segments of a drawn circle
+
+STATE_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "title": "losavoid.State",
+    "description": "One control step. SI units: m, s, rad, m/s, rad/s; angles CCW positive.",
+    "properties": {
+        "t": {"type": "number", "description": "time from the scenario's start, s"},
+        "x": {"type": "number", "description": "robot x in world, m"},
+        "y": {"type": "number", "description": "robot y in world, m"},
+        "heading": {"type": "number", "description": "robot heading psi_r, rad"},
+        "d": {"type": "number", "description": "distance to the nearest obstacle's surface, m"},
+        "eta": {"type": "number", "description": "eta = wrap(psi_r - (lambda - pi/2)), rad"},
+        "lambda": {"type": "number", "description": "line-of-sight angle, rad"},
+        "active": {"type": "boolean", "description": "collision avoidance engaged"},
+        "active_level": {"type": "number", "description": "active as 0/1 for plots"},
+        "cmd_speed": {"type": "number", "description": "commanded speed, m/s"},
+        "cmd_turn_rate": {"type": "number", "description": "commanded turn rate, rad/s"},
+        "nearest": {"type": "integer", "description": "index of the nearest obstacle"},
+    },
+}
+
+
+class SceneLogError(RuntimeError):
+    """A sink could not be opened (MCAP path, WebSocket port)."""
+
+
+def _color(r: float, g: float, b: float, a: float = 1.0) -> Color:
+    return Color(r=r, g=g, b=b, a=a)
+
+
+GREY = _color(0.55, 0.55, 0.55, 0.8)
+BLUE = _color(0.15, 0.45, 0.9)
+RED = _color(0.9, 0.15, 0.15)
+ORANGE = _color(1.0, 0.55, 0.0, 0.9)
+GREEN = _color(0.1, 0.7, 0.3, 0.9)
+DARK = _color(0.2, 0.2, 0.2, 0.9)
+
+
+def _yaw(heading: float) -> Quaternion:
+    """Rotation about +z by ``heading`` rad."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * heading), w=math.cos(0.5 * heading))
+
+
+def _pose(x: float, y: float, heading: float = 0.0, z: float = 0.0) -> Pose:
+    return Pose(position=Vector3(x=x, y=y, z=z), orientation=_yaw(heading))
+
+
+def _circle(cx: float, cy: float, r: float, color: Color, thickness: float = 0.02) -> LinePrimitive:
+    a = np.linspace(0.0, 2.0 * np.pi, _N_CIRCLE + 1)
+    pts = [
+        Point3(x=float(cx + r * c), y=float(cy + r * s), z=0.01)
+        for c, s in zip(np.cos(a), np.sin(a), strict=True)
+    ]
+    return LinePrimitive(
+        type=LinePrimitiveLineType.LineStrip,
+        pose=_pose(0.0, 0.0),
+        thickness=thickness,
+        points=pts,
+        color=color,
+    )
+
+
+def scenario_path_points(scenario: Scenario) -> np.ndarray:
+    """Points (N, 2, m) that draw the scenario's path (a line runs as far as the robot can go)."""
+    from losavoid.sim.engine import path_parameters
+
+    kind = PATH_KINDS[scenario.path.kind]
+    params = path_parameters(scenario)
+    if scenario.path.kind == "waypoints":
+        pts = np.asarray(scenario.path.points, float)
+        return path_polyline(kind, params, pts[:, 0], pts[:, 1])
+    reach = scenario.robot.speed_limits[1] * scenario.duration
+    extent = max(reach, 1.0) * 1.1 + float(params[3])
+    empty = np.zeros(0)
+    return path_polyline(kind, params, empty, empty, extent=extent)
+
+
+class SceneLog:
+    """Foxglove channels of one scenario, logged to an MCAP file and/or a live WebSocket server.
+
+    ``mcap_path``: file to write (parents created; written atomically on ``close``).
+    ``live_port``: serve the Foxglove WebSocket protocol on ``live_host:live_port`` (0 picks a
+    free port: read ``port`` after). ``time_origin_ns``: epoch ns of t = 0 (default: now).
+    ``static_period``: s of scenario time between re-sends of the path.
+    Use as a context manager or call ``close()``.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        mcap_path: str | os.PathLike | None = None,
+        live_port: int | None = None,
+        *,
+        live_host: str = "127.0.0.1",
+        time_origin_ns: int | None = None,
+        static_period: float = 1.0,
+        json_topics: Sequence[str] = (),
+    ):
+        if mcap_path is None and live_port is None:
+            raise SceneLogError("SceneLog: give mcap_path, live_port or both")
+        self.scenario = scenario
+        self.origin_ns = time.time_ns() if time_origin_ns is None else int(time_origin_ns)
+        self.static_period = float(static_period)
+        self.counts: dict[str, int] = {}
+        self._context = foxglove.Context()
+        self._closed = False
+        self._writer = None
+        self._server = None
+        self._mcap_final: Path | None = None
+        self._mcap_tmp: Path | None = None
+        self._next_static = -math.inf
+        self._radii = [float(o.radius) for o in scenario.obstacles]
+        self._path = scenario_path_points(scenario)
+
+        ctx = self._context
+        self._scene = {topic: SceneUpdateChannel(topic, context=ctx) for topic in SCENE_TOPICS}
+        self._tf = FrameTransformsChannel(TOPIC_TF, context=ctx)
+        self._pose_channel = PoseInFrameChannel(TOPIC_POSE, context=ctx)
+        self._state = foxglove.Channel(TOPIC_STATE, schema=STATE_SCHEMA, context=ctx)
+        self._json: dict[str, foxglove.Channel] = {}
+        for topic in json_topics:
+            self._json_channel(topic)
+        try:
+            if mcap_path is not None:
+                final = Path(mcap_path)
+                final.parent.mkdir(parents=True, exist_ok=True)
+                tmp = final.with_name(f".{final.name}.{os.getpid()}.part")
+                self._writer = foxglove.open_mcap(tmp, allow_overwrite=True, context=ctx)
+                self._mcap_final, self._mcap_tmp = final, tmp
+            if live_port is not None:
+                try:
+                    self._server = foxglove.start_server(
+                        name=f"losavoid {scenario.name}",
+                        host=live_host,
+                        port=int(live_port),
+                        context=ctx,
+                    )
+                except Exception as err:
+                    raise SceneLogError(
+                        f"live_port: cannot serve on {live_host}:{live_port} ({err})"
+                    ) from err
+        except BaseException:
+            self._abort()
+            raise
+
+    # --- sinks ---
+    @property
+    def port(self) -> int | None:
+        """The live server's TCP port (None without a live server)."""
+        return None if self._server is None else int(self._server.port)
+
+    @property
+    def mcap_path(self) -> Path | None:
+        """The MCAP file's final name (None without one)."""
+        return self._mcap_final
+
+    def _abort(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+        if self._mcap_tmp is not None:
+            self._mcap_tmp.unlink(missing_ok=True)
+        if self._server is not None:
+            self._server.stop()
+            self._server = None
+        self._closed = True
+
+    def close(self) -> Path | None:
+        """Finish the MCAP file (rename into place) and stop the server; returns the MCAP path."""
+        if self._closed:
+            return self._mcap_final
+        self._closed = True
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+            os.replace(self._mcap_tmp, self._mcap_final)
+        if self._server is not None:
+            self._server.stop()
+            self._server = None
+        return self._mcap_final
+
+    def __enter__(self) -> SceneLog:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close()
+
+    # --- logging ---
+    def _stamp(self, t: float) -> tuple[int, Timestamp]:
+        ns = self.origin_ns + round(float(t) * 1e9)
+        return ns, Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
+
+    def _count(self, topic: str) -> None:
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def _json_channel(self, topic: str) -> foxglove.Channel:
+        if not topic.startswith("/") or topic in TOPICS:
+            raise ValueError(f"topic: {topic!r} must start with '/' and not be one of {TOPICS}")
+        ch = self._json.get(topic)
+        if ch is None:
+            ch = foxglove.Channel(topic, message_encoding="json", context=self._context)
+            self._json[topic] = ch
+        return ch
+
+    def log_json(self, topic: str, t: float, payload: Mapping[str, Any]) -> None:
+        """Log a JSON object on ``topic`` at scenario time ``t`` (s); the channel is made once."""
+        ch = self._json_channel(topic)
+        ns, _ = self._stamp(t)
+        ch.log(dict(payload), log_time=ns)
+        self._count(topic)
+
+    def _update(self, topic: str, ns: int, entities: list[SceneEntity]) -> None:
+        self._scene[topic].log(SceneUpdate(entities=entities), log_time=ns)
+        self._count(topic)
+
+    def log_step(
+        self,
+        t: float,
+        robot_pose: Sequence[float],
+        obstacle_xy: Sequence[Sequence[float]] | np.ndarray,
+        d: float,
+        eta: float,
+        active: bool,
+        cmd_speed: float,
+        cmd_turn_rate: float,
+        *,
+        nearest: int = 0,
+        los: float | None = None,
+    ) -> None:
+        """Log one step: robot pose ``(x, y, heading)`` (m, rad), obstacle centres (M, 2) in m,
+        distance ``d`` to the nearest obstacle's surface (m), ``eta`` (rad), avoidance ``active``,
+        the commanded speed (m/s) and turn rate (rad/s, CCW positive), the nearest obstacle's
+        index and the line-of-sight angle ``los`` (rad; computed from the poses when None).
+        """
+        if self._closed:
+            raise RuntimeError("SceneLog is closed")
+        x, y, heading = (float(v) for v in robot_pose)
+        obs = np.asarray(obstacle_xy, dtype=float).reshape(-1, 2)
+        ns, stamp = self._stamp(t)
+        sc = self.scenario
+        j = min(max(int(nearest), 0), len(obs) - 1) if len(obs) else 0
+        if los is None and len(obs):
+            los = math.atan2(obs[j, 1] - y, obs[j, 0] - x)
+
+        robot = SceneEntity(
+            timestamp=stamp,
+            frame_id=WORLD,
+            id="robot",
+            cubes=[
+                CubePrimitive(
+                    pose=_pose(x, y, heading, 0.05),
+                    size=Vector3(x=FOOTPRINT_LENGTH, y=FOOTPRINT_WIDTH, z=0.1),
+                    color=RED if active else BLUE,
+                )
+            ],
+            arrows=[
+                ArrowPrimitive(
+                    pose=_pose(x, y, heading, 0.12),
+                    shaft_length=0.3,
+                    shaft_diameter=0.03,
+                    head_length=0.1,
+                    head_diameter=0.08,
+                    color=DARK,
+                )
+            ],
+        )
+        self._update(TOPIC_ROBOT, ns, [robot])
+
+        obstacles = []
+        for k, (ox, oy) in enumerate(obs):
+            r = self._radii[k] if k < len(self._radii) else 0.0
+            drawn = max(r, 0.05)
+            obstacles.append(
+                SceneEntity(
+                    timestamp=stamp,
+                    frame_id=WORLD,
+                    id=f"obstacle_{k}",
+                    cylinders=[
+                        CylinderPrimitive(
+                            pose=_pose(float(ox), float(oy), 0.0, 0.1),
+                            size=Vector3(x=2 * drawn, y=2 * drawn, z=0.2),
+                            bottom_scale=1.0,
+                            top_scale=1.0,
+                            color=DARK,
+                        )
+                    ],
+                    lines=[_circle(float(ox), float(oy), r + sc.safety_distance, RED, 0.015)],
+                )
+            )
+        self._update(TOPIC_OBSTACLES, ns, obstacles)
+
+        if t >= self._next_static:
+            self._next_static = t + self.static_period
+            pts = [Point3(x=float(px), y=float(py), z=0.0) for px, py in self._path]
+            lines = (
+                [LinePrimitive(pose=_pose(0.0, 0.0), thickness=0.02, points=pts, color=GREY)]
+                if len(pts) >= 2
+                else []
+            )
+            self._update(
+                TOPIC_PATH,
+                ns,
+                [SceneEntity(timestamp=stamp, frame_id=WORLD, id="path", lines=lines)],
+            )
+
+        radius = sc.avoidance.detection_radius
+        detection = SceneEntity(
+            timestamp=stamp,
+            frame_id=WORLD,
+            id="detection",
+            lines=[_circle(x, y, radius, ORANGE if active else GREEN)],
+        )
+        self._update(TOPIC_DETECTION, ns, [detection])
+
+        rays = []
+        if len(obs):
+            end = Point3(x=float(obs[j, 0]), y=float(obs[j, 1]), z=0.05)
+            rays.append(
+                LinePrimitive(
+                    pose=_pose(0.0, 0.0),
+                    thickness=0.03 if active else 0.015,
+                    points=[Point3(x=x, y=y, z=0.05), end],
+                    color=RED if active else GREY,
+                )
+            )
+        self._update(
+            TOPIC_LOS, ns, [SceneEntity(timestamp=stamp, frame_id=WORLD, id="los", lines=rays)]
+        )
+
+        transforms = [
+            FrameTransform(
+                timestamp=stamp,
+                parent_frame_id=WORLD,
+                child_frame_id=ROBOT_FRAME,
+                translation=Vector3(x=x, y=y, z=0.0),
+                rotation=_yaw(heading),
+            )
+        ]
+        transforms += [
+            FrameTransform(
+                timestamp=stamp,
+                parent_frame_id=WORLD,
+                child_frame_id=f"obstacle_{k}",
+                translation=Vector3(x=float(ox), y=float(oy), z=0.0),
+                rotation=_yaw(0.0),
+            )
+            for k, (ox, oy) in enumerate(obs)
+        ]
+        self._tf.log(FrameTransforms(transforms=transforms), log_time=ns)
+        self._count(TOPIC_TF)
+
+        self._pose_channel.log(
+            PoseInFrame(timestamp=stamp, frame_id=WORLD, pose=_pose(x, y, heading)), log_time=ns
+        )
+        self._count(TOPIC_POSE)
+
+        state = {
+            "t": float(t),
+            "x": x,
+            "y": y,
+            "heading": heading,
+            "d": _finite(d),
+            "eta": _finite(eta),
+            "lambda": _finite(los),
+            "active": bool(active),
+            "active_level": 1.0 if active else 0.0,
+            "cmd_speed": _finite(cmd_speed),
+            "cmd_turn_rate": _finite(cmd_turn_rate),
+            "nearest": j,
+        }
+        self._state.log(state, log_time=ns)
+        self._count(TOPIC_STATE)
+
+
+def _finite(v: float | None) -> float | None:
+    """JSON has no NaN: non-finite numbers are logged as null."""
+    if v is None:
+        return None
+    v = float(v)
+    return v if math.isfinite(v) else None

@@ -1,0 +1,85 @@
+"""SceneLog: every channel lands in the MCAP with schema and count; the file appears atomically."""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+
+import pytest
+from mcap.reader import make_reader
+
+from losavoid.foxglove_scene import (
+    TOPIC_PATH,
+    TOPIC_STATE,
+    TOPICS,
+    SceneLog,
+    SceneLogError,
+)
+from losavoid.scenario import load_scenario
+
+
+def read_mcap(path):
+    """{topic: (schema name, encoding, [decoded JSON or raw bytes])}."""
+    out = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages():
+            name = schema.name if schema else None
+            entry = out.setdefault(channel.topic, (name, channel.message_encoding, []))
+            data = message.data
+            entry[2].append(json.loads(data) if channel.message_encoding == "json" else data)
+    return out
+
+
+def test_every_channel_with_schema_and_count(tmp_path):
+    sc = load_scenario("thesis-2")
+    target = tmp_path / "sub" / "log.mcap"
+    n = 250  # 2.5 s at 10 ms: the path goes out at t = 0, 1, 2
+    with SceneLog(sc, target, time_origin_ns=0, static_period=1.0) as log:
+        for k in range(n):
+            t = k * 0.01
+            log.log_step(t, (t, t, 0.785), [(5.0, 5.0)], 6.0 - t, 0.1 * k, k > 100, 0.5, -0.2)
+            assert not target.exists(), "the final name appears only on close"
+        log.log_json("/robot/link", 0.5, {"rtt_ms": 3.0})
+    assert target.exists() and not list(target.parent.glob(".*.part"))
+    got = read_mcap(target)
+    assert set(got) == {*TOPICS, "/robot/link"}
+    for topic in TOPICS:
+        expect = 3 if topic == TOPIC_PATH else n
+        assert len(got[topic][2]) == expect == log.counts[topic], topic
+    assert got["/scene/robot"][0] == "foxglove.SceneUpdate"
+    assert got["/tf"][0] == "foxglove.FrameTransforms"
+    assert got["/robot/pose"][0] == "foxglove.PoseInFrame"
+    name, encoding, states = got[TOPIC_STATE]
+    assert (name, encoding) == ("losavoid.State", "json")
+    assert [s["active"] for s in states] == [k > 100 for k in range(n)]
+    assert states[10]["d"] == pytest.approx(6.0 - 0.1)
+    assert states[-1]["lambda"] == pytest.approx(math.atan2(5 - 2.49, 5 - 2.49))
+    assert got["/robot/link"][2] == [{"rtt_ms": 3.0}]
+
+
+def test_log_times_follow_scenario_time(tmp_path):
+    sc = load_scenario("thesis-2")
+    with SceneLog(sc, tmp_path / "a.mcap", time_origin_ns=10**18) as log:
+        for t in (0.0, 0.5, 1.25):
+            log.log_step(t, (0, 0, 0), [(5, 5)], float("nan"), 0.0, False, 0.5, 0.0)
+    with open(tmp_path / "a.mcap", "rb") as f:
+        times = [m.log_time for _, c, m in make_reader(f).iter_messages() if c.topic == TOPIC_STATE]
+    assert times == [10**18, 10**18 + 500_000_000, 10**18 + 1_250_000_000]
+    assert read_mcap(tmp_path / "a.mcap")[TOPIC_STATE][2][0]["d"] is None  # NaN -> null
+
+
+def test_bad_sinks_fail_at_start(tmp_path):
+    sc = load_scenario("thesis-2")
+    with pytest.raises(SceneLogError):
+        SceneLog(sc)
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        with pytest.raises(SceneLogError, match="live_port"):
+            SceneLog(sc, tmp_path / "x.mcap", live_port=port)
+    assert not list(tmp_path.iterdir()), "a failed start leaves no file behind"
+    with SceneLog(sc, tmp_path / "y.mcap") as log, pytest.raises(ValueError, match="topic"):
+        log.log_json("no-slash", 0.0, {})
