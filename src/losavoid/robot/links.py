@@ -196,8 +196,12 @@ class _Threaded:
         except queue.Empty:
             return None
 
-    def close(self) -> None:
-        """Stop the threads (each within ~POLL s) and release the device."""
+    def close(self, drain: float = 0.5) -> None:
+        """Send what is queued (up to ``drain`` s), stop the threads, release the device."""
+        end = time.monotonic() + drain
+        while self._state == "connected" and not self._tx.empty() and time.monotonic() < end:
+            time.sleep(0.005)
+        time.sleep(0.01 if self._state == "connected" else 0.0)  # the last write in flight
         self._stop.set()
         self._state = "closed"
         for th in self._threads:

@@ -15,15 +15,16 @@ time is the wall-clock instant of that ``t``. Topics:
 ``/losavoid/telem``    firmware telemetry (``protocol.Telem`` in SI units and names)
 ``/losavoid/loop``     period (s) of each control tick and whether it overran
 ``/losavoid/event``    arm, estop, fault, stale pose, start, end (kind and detail)
-``/scene``             ``foxglove.SceneUpdate``: robot (arrow), obstacles (spheres),
-                       detection and safety circles, the path and the robot's track,
-                       frame ``world``; Foxglove's 3D panel draws it
+``/losavoid/scenario`` the scenario's JSON (once, at t = 0), so a log replays on its own
 =====================  ==============================================================
 
-The scenario is stored as metadata ``scenario`` (its JSON), so a log replays
-on its own. The file is written as ``NAME.partial`` and renamed when closed;
-it is flushed every ``flush_interval`` s so a killed runtime leaves a
-readable prefix (``read_log`` reads a truncated file up to its last record).
+The 3D view (robot, obstacle, path, detection circle, line of sight: frame
+``world``), transforms and a ``/losavoid/state`` plot channel are the shared
+``losavoid.foxglove_scene`` channels, so a simulated run and a robot run
+look alike in Foxglove. The file is written under a temporary name and
+renamed when closed; it is flushed every ``flush_interval`` s so a killed
+runtime leaves a readable prefix (``recover_partial`` moves it into place;
+``read_log`` reads a truncated file up to its last whole record).
 """
 
 from __future__ import annotations
@@ -32,7 +33,6 @@ import contextlib
 import json
 import math
 import os
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,7 +46,7 @@ TOPICS = (
     "/losavoid/loop",
     "/losavoid/event",
 )
-SCENE_TOPIC = "/scene"
+SCENARIO_TOPIC = "/losavoid/scenario"  # the scenario's JSON, once at t = 0
 SCENE_PERIOD = 0.1  # s between scene updates (the 3D view); data topics log every record
 _NUM = {"type": "number"}
 
@@ -98,7 +98,11 @@ SCHEMAS = {
                 "last_seq",
             )
         }
-        | {"state": {"type": "string"}, "fault": {"type": "string"}, "rejected": {"type": "object"}},
+        | {
+            "state": {"type": "string"},
+            "fault": {"type": "string"},
+            "rejected": {"type": "object"},
+        },
     ),
     "/losavoid/loop": _schema("losavoid.Loop", {"period": _NUM, "overrun": {"type": "boolean"}}),
     "/losavoid/event": _schema(
@@ -113,51 +117,43 @@ def _finite(x: float) -> float | None:
 
 
 class LogWriter:
-    """Writes a run's MCAP log (module docstring); ``close()`` finishes and renames it."""
+    """Writes a run's MCAP log (module docstring); ``close()`` finishes and renames it.
 
-    def __init__(
-        self, path: str | Path, scenario=None, supervisor=None, flush_interval: float = 1.0
-    ):
-        import foxglove
-        from foxglove.channels import SceneUpdateChannel
+    The 3D scene, transforms and the ``/losavoid/state`` plot channel come from
+    the shared ``losavoid.foxglove_scene.SceneLog`` (drawn every
+    ``SCENE_PERIOD`` s); the runtime's own records go on the JSON topics above.
+    """
+
+    def __init__(self, path: str | Path, scenario, flush_interval: float = 1.0):
+        from losavoid.foxglove_scene import SceneLog
 
         self.path = Path(path)
-        self.partial = self.path.with_name(self.path.name + ".partial")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.ctx = foxglove.Context()
-        self.writer = foxglove.open_mcap(self.partial, allow_overwrite=True, context=self.ctx)
-        self.channels = {
-            topic: foxglove.Channel(topic, schema=SCHEMAS[topic], context=self.ctx)
-            for topic in TOPICS
-        }
-        self.scene = SceneUpdateChannel(SCENE_TOPIC, context=self.ctx)
-        self.wall0 = time.time()
+        self.scene = SceneLog(scenario, mcap_path=self.path, json_topics=(*TOPICS, SCENARIO_TOPIC))
         self.flush_interval = flush_interval
         self._last_flush = 0.0
         self._last_scene = -math.inf
-        self._track: list[tuple[float, float]] = []
-        self.scenario = scenario
-        self._static: list = []
-        if scenario is not None:
-            self.writer.write_metadata("scenario", {"json": scenario.model_dump_json()})
-        if supervisor is not None:
-            self._static = _static_entities(supervisor)
+        self.scene.log_json(SCENARIO_TOPIC, 0.0, {"json": scenario.model_dump_json()})
         self.closed = False
-
-    def _ns(self, t: float) -> int:
-        return int((self.wall0 + t) * 1e9)
 
     def write(self, topic: str, t: float, record: dict) -> None:
         """Log ``record`` (a JSON object; ``t`` is added) on ``topic`` at runtime time ``t`` s."""
         if self.closed:
             return
-        self.channels[topic].log({"t": t, **record}, log_time=self._ns(t))
+        if topic not in SCHEMAS:
+            raise ValueError(f"topic: {topic!r} is not one of {TOPICS}")
+        self.scene.log_json(topic, t, {"t": t, **{k: _clean(v) for k, v in record.items()}})
         if t - self._last_flush >= self.flush_interval:
             self._last_flush = t
-            self.writer.flush()
+            self._flush()
+
+    def _flush(self) -> None:
+        writer = getattr(self.scene, "_writer", None)  # SceneLog has no public flush yet
+        if writer is not None:
+            with contextlib.suppress(Exception):
+                writer.flush()
 
     def pose(self, t: float, bodies: list) -> None:
-        """All bodies of one motion-capture reading (``mocap.BodyPose`` objects)."""
+        """All new bodies of one motion-capture reading (``mocap.BodyPose`` objects)."""
         self.write(
             "/losavoid/pose",
             t,
@@ -176,31 +172,33 @@ class LogWriter:
             },
         )
 
-    def measurement(self, t: float, m: dict) -> None:
-        """One measurement (keys of the ``/losavoid/measurement`` schema); draws the scene."""
-        self.write("/losavoid/measurement", t, {k: _clean(v) for k, v in m.items()})
-        self._track.append((m["x"], m["y"]))
-        if t - self._last_scene >= SCENE_PERIOD:
+    def measurement(self, t: float, m: dict, command=None) -> None:
+        """One measurement (``/losavoid/measurement`` keys); draws the scene every SCENE_PERIOD."""
+        self.write("/losavoid/measurement", t, m)
+        if t - self._last_scene >= SCENE_PERIOD and math.isfinite(m.get("d", math.inf)):
             self._last_scene = t
-            self._draw(t, m)
+            speed, turn = (command.speed, command.turn_rate) if command is not None else (0, 0)
+            self.scene.log_step(
+                t,
+                (m["x"], m["y"], m["heading"]),
+                [(m["ox"], m["oy"])],
+                m["range"],
+                m.get("eta", 0.0),
+                bool(m.get("active", False)),
+                speed,
+                turn,
+                los=m["lambda"],
+            )
 
     def event(self, t: float, kind: str, detail: str = "") -> None:
-        """A run event: start, arm, estop, fault, stale, end."""
+        """A run event: start, ready, arm, estop, end."""
         self.write("/losavoid/event", t, {"kind": kind, "detail": detail})
-
-    def _draw(self, t: float, m: dict) -> None:
-        from foxglove.messages import SceneUpdate
-
-        entities = [*self._static, *_moving_entities(self, t, m)]
-        self.scene.log(SceneUpdate(entities=entities), log_time=self._ns(t))
 
     def close(self) -> None:
         """Finish the MCAP file and move it to its final name."""
-        if self.closed:
-            return
-        self.closed = True
-        self.writer.close()
-        os.replace(self.partial, self.path)
+        if not self.closed:
+            self.closed = True
+            self.scene.close()
 
 
 def _clean(v):
@@ -209,105 +207,6 @@ def _clean(v):
     if isinstance(v, np.bool_):
         return bool(v)
     return v
-
-
-def _color(name: str, a: float = 1.0):
-    from foxglove.messages import Color
-
-    rgb = {
-        "robot": (0.12, 0.47, 0.71),
-        "obstacle": (0.84, 0.15, 0.16),
-        "path": (0.4, 0.4, 0.4),
-        "detect": (0.95, 0.6, 0.1),
-    }[name]
-    return Color(r=rgb[0], g=rgb[1], b=rgb[2], a=a)
-
-
-def _yaw_pose(x: float, y: float, yaw: float = 0.0):
-    from foxglove.messages import Pose, Quaternion, Vector3
-
-    return Pose(
-        position=Vector3(x=x, y=y, z=0.0),
-        orientation=Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
-    )
-
-
-def _line(points, color, loop: bool = False, thickness: float = 0.03):
-    from foxglove.messages import LinePrimitive, LinePrimitiveLineType, Point3
-
-    kind = LinePrimitiveLineType.LineLoop if loop else LinePrimitiveLineType.LineStrip
-    return LinePrimitive(
-        type=kind,
-        pose=_yaw_pose(0.0, 0.0),
-        thickness=thickness,
-        points=[Point3(x=float(px), y=float(py), z=0.0) for px, py in points],
-        color=color,
-    )
-
-
-def _circle(cx: float, cy: float, r: float, n: int = 48) -> list[tuple[float, float]]:
-    a = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
-    return list(zip(cx + r * np.cos(a), cy + r * np.sin(a), strict=True))
-
-
-def _static_entities(supervisor) -> list:
-    """The supervisor's reference path as a line in frame ``world``."""
-    from foxglove.messages import SceneEntity
-
-    from losavoid.paths import path_polyline
-
-    sv = supervisor
-    pts = path_polyline(sv.path_kind, sv.path_params, sv.wx, sv.wy, extent=15.0)
-    if len(pts) < 2:
-        return []
-    return [SceneEntity(frame_id="world", id="path", lines=[_line(pts, _color("path", 0.8))])]
-
-
-def _moving_entities(log: LogWriter, t: float, m: dict) -> list:
-    from foxglove.messages import ArrowPrimitive, SceneEntity, SpherePrimitive, Vector3
-
-    sc = log.scenario
-    entities = [
-        SceneEntity(
-            frame_id="world",
-            id="robot",
-            arrows=[
-                ArrowPrimitive(
-                    pose=_yaw_pose(m["x"], m["y"], m["heading"]),
-                    shaft_length=0.25,
-                    shaft_diameter=0.08,
-                    head_length=0.12,
-                    head_diameter=0.16,
-                    color=_color("robot"),
-                )
-            ],
-            lines=[_line(log._track[::5] + log._track[-1:], _color("robot", 0.8), thickness=0.02)],
-        )
-    ]
-    ox, oy = m.get("ox"), m.get("oy")
-    if ox is not None and oy is not None and math.isfinite(ox) and math.isfinite(oy):
-        radius = sc.obstacles[0].radius if sc is not None else 0.0
-        detect = sc.avoidance.detection_radius + radius if sc is not None else 1.0
-        safety = (sc.safety_distance + radius) if sc is not None else 0.3
-        size = max(2 * radius, 0.15)
-        entities.append(
-            SceneEntity(
-                frame_id="world",
-                id="obstacle",
-                spheres=[
-                    SpherePrimitive(
-                        pose=_yaw_pose(ox, oy),
-                        size=Vector3(x=size, y=size, z=size),
-                        color=_color("obstacle"),
-                    )
-                ],
-                lines=[
-                    _line(_circle(ox, oy, detect), _color("detect", 0.9), loop=True),
-                    _line(_circle(ox, oy, safety), _color("obstacle", 0.9), loop=True),
-                ],
-            )
-        )
-    return entities
 
 
 @dataclass
@@ -345,7 +244,7 @@ _FIELDS = {
 def read_log(path: str | Path) -> RunLog:
     """Read a runtime log (a ``.partial`` or truncated one up to its last whole record)."""
     from mcap.exceptions import McapError
-    from mcap.records import Channel, Message, Metadata
+    from mcap.records import Channel, Message
     from mcap.stream_reader import StreamReader
 
     out = RunLog()
@@ -359,8 +258,8 @@ def read_log(path: str | Path) -> RunLog:
                     name = _FIELDS.get(channels.get(rec.channel_id, ""))
                     if name is not None:
                         getattr(out, name).append(json.loads(rec.data))
-                elif isinstance(rec, Metadata) and rec.name == "scenario":
-                    out.scenario_json = rec.metadata.get("json")
+                    elif channels.get(rec.channel_id) == SCENARIO_TOPIC:
+                        out.scenario_json = json.loads(rec.data)["json"]
         except (McapError, EOFError, ValueError, OSError) as err:
             if isinstance(err, FileNotFoundError):
                 raise
@@ -369,11 +268,10 @@ def read_log(path: str | Path) -> RunLog:
 
 
 def recover_partial(path: str | Path) -> Path | None:
-    """After a killed runtime: move ``NAME.partial`` to ``NAME`` (its readable prefix is kept)."""
+    """After a killed runtime: move its temporary file to ``path`` (the readable prefix)."""
     path = Path(path)
-    partial = path.with_name(path.name + ".partial")
-    if partial.exists():
+    parts = sorted(path.parent.glob(f".{path.name}.*.part"), key=lambda p: p.stat().st_mtime)
+    if parts:
         with contextlib.suppress(OSError):
-            os.replace(partial, path)
-            return path
+            os.replace(parts[-1], path)
     return path if path.exists() else None

@@ -154,7 +154,9 @@ class RunStats:
         if self.latencies:
             out |= {
                 f"latency_{k}": float(v)
-                for k, v in zip(("p50", "p99", "max"), _pcts(np.asarray(self.latencies)), strict=True)
+                for k, v in zip(
+                    ("p50", "p99", "max"), _pcts(np.asarray(self.latencies)), strict=True
+                )
             }
         return out
 
@@ -389,7 +391,7 @@ class Runtime:
                 "active": self.state.active,
                 "deviation": abs(float(e_cross)) if sv.path_kind else 0.0,
             }
-            self.log.measurement(t, m)
+            self.log.measurement(t, m, cmd)
             self.log.write(
                 "/losavoid/command",
                 t,

@@ -1,0 +1,146 @@
+"""CLI commands of the robot: ``robot``, ``sil``, ``replay`` (``register_robot_commands``).
+
+Bad input (a URL, a device, a key file, a scenario) ends with one line naming
+it and exit code 2; a run that ends in an e-stop exits 1.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def _fail(message: str, code: int = 2):
+    from losavoid.cli import fail
+
+    fail(message, code)
+
+
+def _scenario(name: str):
+    from losavoid.scenario import ScenarioError, load_scenario
+
+    try:
+        return load_scenario(name)
+    except ScenarioError as err:
+        _fail(str(err))
+
+
+def _key(path: Path | None) -> bytes | None:
+    if path is None:
+        return None
+    from losavoid.robot.protocol import load_key
+
+    try:
+        return load_key(str(path))
+    except ValueError as err:
+        _fail(str(err))
+
+
+def _positive(name: str, value: float) -> None:
+    if not value > 0:
+        _fail(f"--{name}: must be > 0 (got {value})")
+
+
+def robot_command(
+    scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
+    mocap: Annotated[
+        str, typer.Option(help="pose source URL: udp://HOST:PORT, natnet://HOST, vicon://HOST, ...")
+    ],
+    link: Annotated[
+        str,
+        typer.Option(
+            help="robot link URL: serial:///dev/X?baud=N, xbee:///dev/X?dest=ADDR, udp://"
+        ),
+    ],
+    key_file: Annotated[
+        Path | None, typer.Option(help="shared key (hex text) to sign frames with")
+    ] = None,
+    rate: Annotated[float, typer.Option(help="control rate, Hz")] = 50.0,
+    start_delay: Annotated[float, typer.Option(help="s of standing still before ARM")] = 5.0,
+    ttl: Annotated[float, typer.Option(help="s a velocity command stays valid")] = 0.2,
+    max_pose_age: Annotated[float, typer.Option(help="s after which a pose is stale")] = 0.2,
+    duration: Annotated[
+        float | None, typer.Option(help="s of control (default: the scenario's)")
+    ] = None,
+    log: Annotated[Path | None, typer.Option(help="MCAP log to write")] = None,
+    stats: Annotated[Path | None, typer.Option(help="JSON file for the run's figures")] = None,
+) -> None:
+    """Drive a robot through a scenario: motion capture in, signed velocity commands out.
+
+    Stands still for --start-delay s, ARMs, then runs the scenario's controller
+    at --rate Hz until its duration; e-stops on Ctrl-C, a stale pose, lost
+    telemetry or any fault.
+    """
+    from losavoid.robot.links import LinkError, open_link
+    from losavoid.robot.mocap import PoseSourceError, open_pose_source
+    from losavoid.robot.runtime import CommandLink, Runtime, RuntimeConfig
+
+    sc = _scenario(scenario)
+    key = _key(key_file)
+    for name, value in (("rate", rate), ("ttl", ttl), ("max-pose-age", max_pose_age)):
+        _positive(name, value)
+    if start_delay < 0:
+        _fail(f"--start-delay: must be >= 0 (got {start_delay})")
+    config = RuntimeConfig(
+        rate=rate, start_delay=start_delay, ttl=ttl, max_pose_age=max_pose_age, duration=duration
+    )
+    try:
+        poses = open_pose_source(mocap)
+    except PoseSourceError as err:
+        _fail(f"--mocap: {err}")
+    try:
+        raw = open_link(link)
+    except LinkError as err:
+        poses.close()
+        _fail(f"--link: {err}")
+    writer = None
+    try:
+        if log is not None:
+            from losavoid.robot.log import LogWriter
+
+            writer = LogWriter(log, sc)
+        runtime = Runtime(sc, poses, CommandLink(raw, key), config, log=writer)
+        result = runtime.run()
+    finally:
+        raw.close()
+        poses.close()
+        if writer is not None:
+            writer.close()
+    figures = {
+        "status": result.status,
+        "reason": result.reason,
+        **result.figures(rate),
+        "min_range": result.min_range if result.min_range != float("inf") else None,
+        "pc_rejected": dict(runtime.link.receiver.counts),
+        "sent": dict(runtime.link.sent),
+    }
+    if stats is not None:
+        from losavoid.robot.sil import write_json
+
+        write_json(stats, figures)
+    typer.echo(
+        f"{sc.name}: {result.status}{' (' + result.reason + ')' if result.reason else ''}; "
+        f"{result.ticks} ticks, {result.overruns} overruns"
+        + (
+            f", jitter p99 {figures['jitter_p99'] * 1e3:.2f} ms, "
+            f"latency p99 {figures['latency_p99'] * 1e3:.2f} ms"
+            if "latency_p99" in figures
+            else ""
+        )
+    )
+    if result.status != "completed":
+        raise typer.Exit(1)
+
+
+def register_robot_commands(app: typer.Typer) -> None:
+    """Add ``robot`` (and the rig's commands) to the ``losavoid`` app."""
+    app.command("robot")(robot_command)
+    from losavoid.robot.sil import replay_command, sil_command
+
+    app.command("sil")(sil_command)
+    app.command("replay")(replay_command)
+
+
+__all__ = ["register_robot_commands", "robot_command"]

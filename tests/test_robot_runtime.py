@@ -1,0 +1,138 @@
+"""The runtime loop against a fake robot over a real pty and loopback UDP."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from losavoid.robot import protocol
+from losavoid.robot.links import open_link
+from losavoid.robot.log import LogWriter, read_log
+from losavoid.robot.mocap import UdpPoseSource
+from losavoid.robot.runtime import CommandLink, Refused, Runtime, RuntimeConfig, measure
+from losavoid.scenario import load_scenario
+from robot_fakes import FakeRobot
+
+KEY = bytes(range(32))
+
+
+def _rig(tmp_path, config, key=KEY, log=True, **robot):
+    sc = load_scenario("thesis-2")
+    poses = UdpPoseSource("127.0.0.1", 0)
+    fake = FakeRobot(poses.port, start=(0.0, 0.0, math.pi / 4), key=key, **robot)
+    link = CommandLink(open_link(f"serial://{fake.device}"), key)
+    writer = LogWriter(tmp_path / "log.mcap", sc) if log else None
+    rt = Runtime(sc, poses, link, config, log=writer)
+    return rt, fake, poses, link, writer
+
+
+def _close(fake, poses, link, writer):
+    link.link.close()
+    poses.close()
+    fake.close()
+    if writer is not None:
+        writer.close()
+
+
+def test_runtime_arms_after_the_delay_then_drives_and_logs(tmp_path):
+    cfg = RuntimeConfig(rate=50, start_delay=0.3, duration=1.0)
+    rt, fake, *rest = _rig(tmp_path, cfg)
+    try:
+        stats = rt.run()
+    finally:
+        _close(fake, *rest)
+    assert stats.status == "completed", stats.reason
+    kinds = [type(f.message).__name__ for f in fake.frames]
+    first_cmd = kinds.index("CmdVel")
+    assert "Arm" in kinds[:first_cmd]  # no motion before ARM
+    assert kinds[-1] == "Estop"  # the run ends latched
+    assert kinds.count("CmdVel") >= 40  # ~50 Hz for 1 s
+    assert 0.3 < math.hypot(fake.x, fake.y) < 0.8  # about 0.5 m/s for 1 s
+    assert fake.receiver.counts["tag"] == 0
+    log = read_log(tmp_path / "log.mcap")
+    assert not log.truncated
+    assert log.scenario().name == "thesis-2"
+    assert len(log.commands) == kinds.count("CmdVel") - 1  # the final zero command is not logged
+    assert log.telem and log.poses and log.measurements
+    assert [e["kind"] for e in log.events][:3] == ["start", "ready", "arm"]
+    figs = stats.figures(50)
+    assert figs["latency_p50"] < 0.1 and figs["jitter_p50"] < 0.01
+
+
+def test_stale_poses_stop_the_robot(tmp_path):
+    cfg = RuntimeConfig(rate=50, start_delay=0.2, duration=5.0, max_pose_age=0.1)
+    rt, fake, *rest = _rig(tmp_path, cfg, log=False)
+    import threading
+
+    threading.Timer(0.8, lambda: setattr(fake, "mocap", False)).start()
+    try:
+        stats = rt.run()
+    finally:
+        _close(fake, *rest)
+    assert stats.status == "estop"
+    assert "robot pose" in stats.reason and "old" in stats.reason
+    assert stats.t_end < 2.0
+    assert type(fake.frames[-1].message).__name__ == "Estop"
+
+
+def test_lost_telemetry_is_a_fault(tmp_path):
+    cfg = RuntimeConfig(rate=50, start_delay=0.2, duration=5.0, telem_timeout=0.2)
+    rt, fake, *rest = _rig(tmp_path, cfg, log=False)
+    import threading
+
+    threading.Timer(0.8, lambda: setattr(fake, "telem", False)).start()
+    try:
+        stats = rt.run()
+    finally:
+        _close(fake, *rest)
+    assert stats.status == "estop" and "no telemetry" in stats.reason
+
+
+def test_wrong_key_never_arms(tmp_path):
+    """The firmware rejects every frame signed with another key: the runtime gives up, e-stopped."""
+    cfg = RuntimeConfig(rate=50, start_delay=0.1, duration=5.0, arm_timeout=0.3)
+    rt, fake, poses, link, writer = _rig(tmp_path, cfg, log=False)
+    link.sender.key = bytes(32)
+    link.receiver.key = bytes(32)
+    try:
+        stats = rt.run()
+    finally:
+        _close(fake, poses, link, writer)
+    assert stats.status == "estop"
+    assert fake.frames == []
+    assert fake.receiver.counts["tag"] > 5
+
+
+def test_motion_before_arm_is_refused():
+    class Sink:
+        sent = []
+
+        def send(self, data):
+            self.sent.append(data)
+
+    link = CommandLink(Sink(), None)
+    with pytest.raises(Refused):
+        link.cmd_vel(0.5, 0.0, 0.2)
+    assert Sink.sent == [] and link.sent["refused"] == 1
+    link.arm()
+    link.cmd_vel(0.5, 0.0, 0.2)
+    link.estop()
+    with pytest.raises(Refused):
+        link.cmd_vel(0.5, 0.0, 0.2)
+    rx = protocol.Receiver()
+    kinds = [type(f.message).__name__ for f in rx.feed(b"".join(Sink.sent))]
+    assert kinds == ["Arm", "CmdVel", "Estop", "Estop", "Estop"]
+
+
+def test_measure_bearing_convention():
+    """An obstacle dead ahead has bearing 0; one on the left (CCW) a positive bearing."""
+    from losavoid.robot.mocap import BodyPose
+
+    robot = BodyPose("robot", 0.0, 0.0, 0.0, math.pi / 2, True, 0.0, 0.0)
+    ahead = BodyPose("obstacle_0", 0.0, 2.0, 0.0, 0.0, True, 0.0, 0.0)
+    left = BodyPose("obstacle_0", -2.0, 0.0, 0.0, 0.0, True, 0.0, 0.0)
+    m = measure(robot, [(ahead, 0.5)])
+    assert m["bearing"] == pytest.approx(0.0) and m["range"] == pytest.approx(1.5)
+    assert measure(robot, [(left, 0.0)])["bearing"] == pytest.approx(math.pi / 2)
+    assert measure(robot, [])["range"] == math.inf
