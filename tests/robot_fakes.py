@@ -6,6 +6,7 @@ behaviour (ARM, ESTOP, ttl) to test the PC side on its own.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import socket
@@ -96,10 +97,8 @@ class FakeRobot:
                     self.receiver.last_seq or 0,
                     tuple(min(65535, self.receiver.counts[r]) for r in protocol.REASONS),
                 )
-                try:
+                with contextlib.suppress(OSError):
                     os.write(self.master, self.sender.encode(msg, int(now * 1000)))
-                except OSError:
-                    pass
             next_t += self.dt
             self.stop.wait(max(0.0, next_t - time.monotonic()))
 
@@ -121,7 +120,5 @@ class FakeRobot:
         self.thread.join(1.0)
         self.sock.close()
         for fd in (self.master, self.slave):
-            try:
+            with contextlib.suppress(OSError):
                 os.close(fd)
-            except OSError:
-                pass

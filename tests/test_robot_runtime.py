@@ -10,7 +10,7 @@ from losavoid.robot import protocol
 from losavoid.robot.links import open_link
 from losavoid.robot.log import LogWriter, read_log
 from losavoid.robot.mocap import UdpPoseSource
-from losavoid.robot.runtime import CommandLink, Refused, Runtime, RuntimeConfig, measure
+from losavoid.robot.runtime import CommandLink, RefusedError, Runtime, RuntimeConfig, measure
 from losavoid.scenario import load_scenario
 from robot_fakes import FakeRobot
 
@@ -105,23 +105,23 @@ def test_wrong_key_never_arms(tmp_path):
 
 
 def test_motion_before_arm_is_refused():
-    class Sink:
-        sent = []
+    sent: list[bytes] = []
 
+    class Sink:
         def send(self, data):
-            self.sent.append(data)
+            sent.append(data)
 
     link = CommandLink(Sink(), None)
-    with pytest.raises(Refused):
+    with pytest.raises(RefusedError):
         link.cmd_vel(0.5, 0.0, 0.2)
-    assert Sink.sent == [] and link.sent["refused"] == 1
+    assert sent == [] and link.sent["refused"] == 1
     link.arm()
     link.cmd_vel(0.5, 0.0, 0.2)
     link.estop()
-    with pytest.raises(Refused):
+    with pytest.raises(RefusedError):
         link.cmd_vel(0.5, 0.0, 0.2)
     rx = protocol.Receiver()
-    kinds = [type(f.message).__name__ for f in rx.feed(b"".join(Sink.sent))]
+    kinds = [type(f.message).__name__ for f in rx.feed(b"".join(sent))]
     assert kinds == ["Arm", "CmdVel", "Estop", "Estop", "Estop"]
 
 

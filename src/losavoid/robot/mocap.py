@@ -249,7 +249,9 @@ class NatNetPoseSource(PoseSource):
         try:
             self.client.connect(timeout=timeout)
         except TimeoutError:
-            raise PoseSourceError(f"natnet://{host}: no server answered within {timeout:g} s")
+            raise PoseSourceError(
+                f"natnet://{host}: no server answered within {timeout:g} s"
+            ) from None
         except OSError as err:
             raise PoseSourceError(f"natnet://{host}: {err}") from None
         self.client.request_modeldef()

@@ -72,14 +72,14 @@ class RuntimeConfig:
     robot_body: str = ROBOT_BODY
 
 
-class Refused(RuntimeError):
+class RefusedError(RuntimeError):
     """A motion command before ARM (never sent)."""
 
 
 class CommandLink:
     """The firmware's side of the link: numbered (and signed) frames out, TELEM in.
 
-    Motion before ``arm()`` is refused (``Refused``), as an environment refuses
+    Motion before ``arm()`` is refused (``RefusedError``), as an environment refuses
     ``step`` before ``reset``; ``estop()`` disarms again.
     """
 
@@ -105,10 +105,10 @@ class CommandLink:
         return self._send(protocol.Arm())
 
     def cmd_vel(self, v: float, omega: float, ttl: float) -> int:
-        """Send CMD_VEL (m/s, rad/s, ttl s); its seq. Raises Refused before ``arm()``."""
+        """Send CMD_VEL (m/s, rad/s, ttl s); its seq. Raises RefusedError before ``arm()``."""
         if not self.armed:
             self.sent["refused"] += 1
-            raise Refused("CMD_VEL before ARM")
+            raise RefusedError("CMD_VEL before ARM")
         return self._send(protocol.CmdVel.from_si(v, omega, ttl))
 
     def heartbeat(self) -> int:
@@ -274,7 +274,7 @@ class Runtime:
             self._finish("completed", "")
         except KeyboardInterrupt:
             self._estop("interrupted")
-        except _Fault as err:
+        except _FaultError as err:
             self._estop(str(err))
         except BaseException as err:  # nothing gets past the e-stop
             self._estop(f"error: {type(err).__name__}: {err}")
@@ -306,11 +306,11 @@ class Runtime:
                     phase, t_phase = "hold", t
                     self._event("ready", "poses and telemetry")
                 elif t > cfg.wait_timeout:
-                    raise _Fault(why or "no telemetry from the firmware")
+                    raise _FaultError(why or "no telemetry from the firmware")
                 self.link.heartbeat()
             elif phase == "hold":
                 if why:
-                    raise _Fault(why)
+                    raise _FaultError(why)
                 self._check_telem(t, armed=False)
                 if t - t_phase >= cfg.start_delay:
                     self.link.arm()
@@ -321,16 +321,16 @@ class Runtime:
                     self.link.heartbeat()
             elif phase == "arming":
                 if why:
-                    raise _Fault(why)
+                    raise _FaultError(why)
                 if self.telem is not None and self.telem.state == protocol.State.ARMED:
                     phase = "control"
                 elif t - t_phase > cfg.arm_timeout:
-                    raise _Fault(f"firmware not ARMED {cfg.arm_timeout:g} s after ARM")
+                    raise _FaultError(f"firmware not ARMED {cfg.arm_timeout:g} s after ARM")
                 else:
                     self.link.heartbeat()
             if phase == "control":
                 if why:
-                    raise _Fault(why)
+                    raise _FaultError(why)
                 self._check_telem(t, armed=True)
                 ts = t - self.stats.t_arm
                 if ts > self.duration:
@@ -351,14 +351,14 @@ class Runtime:
 
     def _check_telem(self, t: float, armed: bool) -> None:
         if t - self.t_telem > self.config.telem_timeout:
-            raise _Fault(f"no telemetry for {t - self.t_telem:.3f} s")
+            raise _FaultError(f"no telemetry for {t - self.t_telem:.3f} s")
         if self.link.link.state == "lost":
-            raise _Fault("link lost")
+            raise _FaultError("link lost")
         state = self.telem.state
         if armed and state != protocol.State.ARMED:
             name = protocol.State(state).name
             fault = protocol.Fault(self.telem.fault).name
-            raise _Fault(f"firmware reports {name} (fault {fault})")
+            raise _FaultError(f"firmware reports {name} (fault {fault})")
 
     def _control(self, robot: BodyPose, obstacles: list, t: float, ts: float) -> None:
         m = measure(robot, obstacles)
@@ -424,7 +424,7 @@ class Runtime:
             self._event("estop", reason)
 
 
-class _Fault(RuntimeError):
+class _FaultError(RuntimeError):
     """A condition that ends the run with an e-stop."""
 
 
