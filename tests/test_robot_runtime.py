@@ -136,3 +136,22 @@ def test_measure_bearing_convention():
     assert m["bearing"] == pytest.approx(0.0) and m["range"] == pytest.approx(1.5)
     assert measure(robot, [(left, 0.0)])["bearing"] == pytest.approx(math.pi / 2)
     assert measure(robot, [])["range"] == math.inf
+
+
+def test_replay_reproduces_every_logged_command_and_draws(tmp_path):
+    from typer.testing import CliRunner
+
+    from losavoid.cli import app
+
+    cfg = RuntimeConfig(rate=50, start_delay=0.2, duration=1.0)
+    rt, fake, *rest = _rig(tmp_path, cfg)
+    try:
+        assert rt.run().status == "completed"
+    finally:
+        _close(fake, *rest)
+    res = CliRunner().invoke(app, ["replay", str(tmp_path / "log.mcap"), "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    n = len(read_log(tmp_path / "log.mcap").commands)
+    assert f"{n}/{n} commands reproduced" in res.output
+    assert (tmp_path / "run.png").stat().st_size > 10_000
+    assert (tmp_path / "speeds.png").stat().st_size > 10_000

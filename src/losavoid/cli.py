@@ -129,6 +129,10 @@ app.command("sweep")(sweep_command)
 app.command("sweep-plot")(sweep_plot_command)
 app.command("certify")(certify_command)
 
+from losavoid.robot.commands import register_robot_commands  # noqa: E402
+
+register_robot_commands(app)
+
 
 def main() -> None:  # pragma: no cover - console entry
     app()

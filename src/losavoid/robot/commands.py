@@ -73,7 +73,7 @@ def robot_command(
     at --rate Hz until its duration; e-stops on Ctrl-C, a stale pose, lost
     telemetry or any fault.
     """
-    from losavoid.robot.links import LinkError, open_link
+    from losavoid.robot.links import LinkError, open_link, parse_link_url
     from losavoid.robot.mocap import PoseSourceError, open_pose_source
     from losavoid.robot.runtime import CommandLink, Runtime, RuntimeConfig
 
@@ -86,6 +86,10 @@ def robot_command(
     config = RuntimeConfig(
         rate=rate, start_delay=start_delay, ttl=ttl, max_pose_age=max_pose_age, duration=duration
     )
+    try:
+        parse_link_url(link)  # a bad link URL fails before anything is opened
+    except LinkError as err:
+        _fail(f"--link: {err}")
     try:
         poses = open_pose_source(mocap)
     except PoseSourceError as err:

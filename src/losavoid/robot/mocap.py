@@ -330,8 +330,8 @@ def _open_udp(parts, options, url) -> PoseSource:
         port = parts.port
     except ValueError:
         port = None
-    if port is None or not 0 < port < 65536:
-        raise PoseSourceError(f"udp: bad port in {url} (expected udp://host:port, port 1-65535)")
+    if port is None or not 0 <= port < 65536:
+        raise PoseSourceError(f"udp: bad port in {url} (expected udp://host:port, port 0-65535)")
     return UdpPoseSource(parts.hostname or "0.0.0.0", port, url)
 
 

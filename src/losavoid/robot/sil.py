@@ -1,0 +1,375 @@
+"""The software-in-the-loop rig: virtual robot + runtime on one machine, with faults.
+
+``run_sil`` starts ``losavoid virtual-robot`` (the firmware core on a
+pseudo-terminal, publishing motion-capture datagrams) and ``losavoid robot``
+(the runtime) as separate processes, so the runtime can be SIGKILLed. Between
+them sit a fault-injecting pty proxy on the command link and a relay on the
+pose stream (``losavoid.robot.faults``). A fresh shared key is made for each
+run. The scenario runs to its end (or to the runtime's e-stop); then
+
+* ``DIR/log.mcap``: the runtime's log (Foxglove opens it);
+* ``DIR/summary.json``: the keys of ``losavoid run`` computed from the log,
+  the simulator's figures for the same scenario (``sim``), the runtime's
+  loop figures (``runtime``), and ``faults``: per fault its kind, time and
+  what was measured (``stop_latency`` s from the fault to both wheels at
+  rest, frames rejected by reason at the firmware and at the PC);
+* ``DIR/run.png`` (snapshots, d(t), eta(t), as for a simulated run) and
+  ``DIR/speeds.png`` (commanded vs achieved speed and turn rate).
+
+Fault times are scenario time (s after ARM, when the controller starts).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from losavoid.robot.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
+
+STARTUP_TIMEOUT = 60.0  # s for the virtual robot to print its link (imports on a loaded machine)
+
+
+def write_json(path: str | Path, data: dict) -> Path:
+    """Write ``data`` as JSON atomically (temp name + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        json.dump(data, fh, indent=2, default=_jsonable)
+        fh.write("\n")
+    os.replace(tmp, path)
+    return path
+
+
+def _jsonable(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if hasattr(x, "item"):
+        return x.item()
+    raise TypeError(f"{type(x).__name__} is not JSON serialisable")
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _losavoid(*args: str) -> list[str]:
+    return [sys.executable, "-m", "losavoid", *args]
+
+
+def _read_link_line(proc: subprocess.Popen, timeout: float) -> str:
+    """The ``link: /dev/pts/N`` line the virtual robot prints first."""
+    box: dict[str, str] = {}
+
+    def read() -> None:
+        for line in proc.stdout:
+            if line.startswith("link:"):
+                box["device"] = line.split(":", 1)[1].strip()
+                return
+
+    th = threading.Thread(target=read, daemon=True)
+    th.start()
+    th.join(timeout)
+    if "device" not in box:
+        err = proc.stderr.read() if proc.poll() is not None else ""
+        raise RuntimeError(
+            f"virtual-robot printed no 'link:' line within {timeout:g} s"
+            + (f": {err.strip().splitlines()[-1]}" if err.strip() else "")
+        )
+    return box["device"]
+
+
+def _stop(proc: subprocess.Popen | None, timeout: float = 5.0) -> None:
+    if proc is None or proc.poll() is not None:
+        return
+    proc.send_signal(signal.SIGTERM)
+    try:
+        proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout)
+
+
+def run_sil(
+    scenario_arg: str,
+    out: Path,
+    faults: list[Fault] = (),
+    rate: float = 50.0,
+    start_delay: float = 5.0,
+    ttl: float = 0.2,
+    duration: float | None = None,
+    seed: int = 0,
+    progress=None,
+) -> dict:
+    """Run the rig once (module docstring); returns the summary written to ``out``."""
+    from losavoid.scenario import load_scenario
+
+    scenario = load_scenario(scenario_arg)
+    out.mkdir(parents=True, exist_ok=True)
+    rig = Path(tempfile.mkdtemp(prefix="rig-", dir=out))
+    key_hex = secrets.token_hex(32)
+    key_file = rig / "key"
+    key_file.write_text(key_hex + "\n")
+    key = bytes.fromhex(key_hex)
+    runtime_port = _free_udp_port()
+    relay = PoseRelay(runtime_port)
+    robot_proc = runtime_proc = proxy = None
+    log_path = out / "log.mcap"
+    stats_path = rig / "runtime.json"
+    measured: list[dict] = []
+    try:
+        robot_proc = subprocess.Popen(
+            _losavoid(
+                "virtual-robot",
+                "--scenario",
+                scenario_arg,
+                "--mocap",
+                f"udp://127.0.0.1:{relay.port}",
+                "--key-file",
+                str(key_file),
+            ),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        device = _read_link_line(robot_proc, STARTUP_TIMEOUT)
+        proxy = LinkProxy(device, key, seed=seed)
+        args = [
+            "robot",
+            "--scenario",
+            scenario_arg,
+            "--mocap",
+            f"udp://127.0.0.1:{runtime_port}",
+            "--link",
+            f"serial://{proxy.device}",
+            "--key-file",
+            str(key_file),
+            "--rate",
+            str(rate),
+            "--start-delay",
+            str(start_delay),
+            "--ttl",
+            str(ttl),
+            "--log",
+            str(log_path),
+            "--stats",
+            str(stats_path),
+        ]
+        if duration is not None:
+            args += ["--duration", str(duration)]
+        runtime_proc = subprocess.Popen(
+            _losavoid(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        total = (duration if duration is not None else scenario.duration) + start_delay
+        measured = _drive(runtime_proc, proxy, relay, faults, total, progress)
+        runtime_proc.wait(timeout=total + STARTUP_TIMEOUT)
+        time.sleep(0.3)  # the last TELEM frames after the e-stop
+    finally:
+        _stop(runtime_proc)
+        _stop(robot_proc)
+        if proxy is not None:
+            proxy.close()
+        relay.close()
+    return _summarise(scenario, out, log_path, stats_path, proxy, measured, rate, ttl, runtime_proc)
+
+
+def _drive(runtime_proc, proxy: LinkProxy, relay: PoseRelay, faults, total, progress) -> list:
+    """Wait for ARM, fire each fault at its time, until the runtime exits; the fault records."""
+    pending = sorted(faults, key=lambda f: f.t)
+    fired: list[dict] = []
+    end = time.monotonic() + total + STARTUP_TIMEOUT
+    while runtime_proc.poll() is None and time.monotonic() < end:
+        time.sleep(0.005)
+        if proxy.t_arm is None:
+            continue
+        ts = time.monotonic() - proxy.t_arm
+        if progress is not None:
+            progress(ts)
+        while pending and ts >= pending[0].t:
+            f = pending.pop(0)
+            now = time.monotonic()
+            rec = {"kind": f.kind, "spec": f.label, "t": now - proxy.t_arm, "_t_mono": now}
+            if f.kind == "link-cut":
+                proxy.cut()
+            elif f.kind == "drop":
+                proxy.drop_p = f.p
+            elif f.kind == "corrupt":
+                proxy.corrupt_p = f.p
+            elif f.kind == "forge":
+                proxy.forge()
+            elif f.kind == "replay":
+                rec["injected"] = proxy.replay()
+            elif f.kind == "mocap-stop":
+                relay.stop_forwarding()
+            elif f.kind == "kill-runtime":
+                runtime_proc.send_signal(signal.SIGKILL)
+            fired.append(rec)
+    return fired
+
+
+def _rejected_at_robot(proxy: LinkProxy, t0: float) -> dict[str, int]:
+    """Firmware rejections (from its TELEM counters) since monotonic time ``t0``."""
+    from losavoid.robot.protocol import REASONS
+
+    before = [s for s in proxy.telem if s.t < t0]
+    base = before[-1].telem.rejected if before else (0,) * len(REASONS)
+    last = proxy.telem[-1].telem.rejected if proxy.telem else base
+    return {r: (b - a) % 65536 for r, a, b in zip(REASONS, base, last, strict=True)}
+
+
+def _fault_figures(rec: dict, proxy: LinkProxy, period: float, ttl: float) -> dict:
+    t0 = rec.pop("_t_mono")
+    rec["rejected_at_robot"] = _rejected_at_robot(proxy, t0)
+    if rec["kind"] in ("link-cut", "mocap-stop", "kill-runtime"):
+        stopped = proxy.wheels_stopped_after(t0)
+        rec["stop_latency"] = None if stopped is None else stopped - t0
+        last = proxy.last_command_before(t0)
+        rec["since_last_command"] = None if stopped is None or last is None else stopped - last
+        rec["ttl"] = ttl
+        rec["control_period"] = period
+    if rec["kind"] in ("drop", "corrupt"):
+        rec["frames"] = {"to_robot": proxy.counts.to_robot, "to_runtime": proxy.counts.to_runtime}
+    return rec
+
+
+def _summarise(scenario, out, log_path, stats_path, proxy, fired, rate, ttl, runtime_proc) -> dict:
+    from losavoid.robot.log import read_log, recover_partial
+    from losavoid.robot.replay import log_summary, plot_log
+
+    recover_partial(log_path)
+    summary: dict = {"name": scenario.name, "rig": True}
+    runtime = json.loads(stats_path.read_text()) if stats_path.exists() else {}
+    if log_path.exists():
+        log = read_log(log_path)
+        summary |= log_summary(log, scenario)
+        plot_log(log, scenario, out, summary)
+    else:
+        summary["error"] = "no log was written"
+    from losavoid.runs import run_scenario
+
+    sim = run_scenario(scenario).summary
+    summary["sim"] = {k: sim[k] for k in ("min_distance", "time_of_min_distance", "collided")}
+    if summary.get("min_distance") is not None and sim["min_distance"]:
+        summary["min_distance_vs_sim"] = summary["min_distance"] / sim["min_distance"] - 1.0
+    summary["runtime"] = runtime
+    summary["runtime_exit"] = None if runtime_proc is None else runtime_proc.returncode
+    summary["faults"] = [_fault_figures(r, proxy, 1.0 / rate, ttl) for r in fired]
+    summary["link"] = {"to_robot": proxy.counts.to_robot, "to_runtime": proxy.counts.to_runtime}
+    if proxy.telem:
+        summary["firmware_rejected"] = proxy.telem[-1].telem.rejected_by_reason
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def sil_command(
+    scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("out/sil"),
+    fault: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="KIND@T or KIND:P@T, T in s after ARM; kinds: link-cut, drop:P, corrupt:P, "
+            "forge, replay, mocap-stop, kill-runtime (repeatable)"
+        ),
+    ] = None,
+    rate: Annotated[float, typer.Option(help="control rate, Hz")] = 50.0,
+    start_delay: Annotated[float, typer.Option(help="s of standing still before ARM")] = 5.0,
+    ttl: Annotated[float, typer.Option(help="s a velocity command stays valid")] = 0.2,
+    duration: Annotated[
+        float | None, typer.Option(help="s of control (default: the scenario's)")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="seed of the drop/corrupt draws")] = 0,
+) -> None:
+    """Run a scenario in the software-in-the-loop rig (virtual robot + runtime), with faults.
+
+    Writes OUT/summary.json, OUT/log.mcap, OUT/run.png and OUT/speeds.png.
+    """
+    from rich.progress import Progress
+
+    from losavoid.robot.commands import _fail, _scenario
+
+    sc = _scenario(scenario)
+    try:
+        faults = [parse_fault(f) for f in fault or []]
+    except FaultSpecError as err:
+        _fail(str(err))
+    if not rate > 0 or not ttl > 0 or start_delay < 0:
+        _fail("--rate and --ttl must be > 0, --start-delay >= 0")
+    total = duration if duration is not None else sc.duration
+    with Progress(transient=True) as bar:
+        task = bar.add_task(f"sil {sc.name}", total=total)
+        try:
+            summary = run_sil(
+                scenario,
+                out,
+                faults,
+                rate,
+                start_delay,
+                ttl,
+                duration,
+                seed,
+                progress=lambda ts: bar.update(task, completed=min(ts, total)),
+            )
+        except RuntimeError as err:
+            _fail(str(err), 1)
+    md, sim = summary.get("min_distance"), summary["sim"]["min_distance"]
+    typer.echo(
+        f"{sc.name}: rig min separation {md if md is None else round(md, 3)} m, "
+        f"simulator {sim:.3f} m; runtime {summary['runtime'].get('status', 'killed')}"
+    )
+    for f in summary["faults"]:
+        lat = f.get("stop_latency")
+        extra = f", stop latency {lat * 1e3:.0f} ms" if lat is not None else ""
+        typer.echo(f"  {f['spec']} at {f['t']:.2f} s{extra}; rejected {f['rejected_at_robot']}")
+    typer.echo(f"  wrote {out / 'summary.json'}, {out / 'log.mcap'}, {out / 'run.png'}")
+
+
+def replay_command(
+    log: Annotated[Path, typer.Argument(help="MCAP log written by `losavoid robot --log`")],
+    out: Annotated[
+        Path | None, typer.Option(help="output folder (default: beside the log)")
+    ] = None,
+) -> None:
+    """Re-run the controller over a log; draw run.png (as a simulated run) and speeds.png.
+
+    Prints how many commands the replayed controller reproduces.
+    """
+    from losavoid.robot.commands import _fail
+    from losavoid.robot.log import read_log
+    from losavoid.robot.replay import log_summary, plot_log, replay_controller
+
+    if not log.exists():
+        _fail(f"{log}: no such file")
+    try:
+        data = read_log(log)
+    except (OSError, ValueError) as err:
+        _fail(f"{log}: not a readable MCAP log ({err})")
+    sc = data.scenario()
+    if sc is None or not data.measurements:
+        _fail(f"{log}: holds no scenario or no measurements (not a `losavoid robot` log?)")
+    out = out if out is not None else log.parent
+    out.mkdir(parents=True, exist_ok=True)
+    check = replay_controller(data, sc)
+    summary = log_summary(data, sc) | {"replay": check}
+    paths = plot_log(data, sc, out, summary)
+    write_json(out / "replay.json", summary)
+    typer.echo(
+        f"{sc.name}: {check['matched']}/{check['commands']} commands reproduced "
+        f"(max |dv| {check['max_speed_error']:.2e} m/s, |dw| {check['max_turn_error']:.2e} rad/s)"
+    )
+    for p in paths:
+        typer.echo(f"  wrote {p}")
