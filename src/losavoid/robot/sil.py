@@ -115,8 +115,14 @@ def run_sil(
     duration: float | None = None,
     seed: int = 0,
     progress=None,
+    robot_command: list[str] | None = None,
 ) -> dict:
-    """Run the rig once (module docstring); returns the summary written to ``out``."""
+    """Run the rig once (module docstring); returns the summary written to ``out``.
+
+    ``robot_command`` starts the robot side instead of ``losavoid virtual-robot``
+    (a lab's own rig): it gets ``--scenario S --mocap udp://127.0.0.1:P --key-file F``
+    and must print ``link: DEVICE`` first.
+    """
     from losavoid.scenario import load_scenario
 
     scenario = load_scenario(scenario_arg)
@@ -134,15 +140,15 @@ def run_sil(
     measured: list[dict] = []
     try:
         robot_proc = subprocess.Popen(
-            _losavoid(
-                "virtual-robot",
+            [
+                *(robot_command or _losavoid("virtual-robot")),
                 "--scenario",
                 scenario_arg,
                 "--mocap",
                 f"udp://127.0.0.1:{relay.port}",
                 "--key-file",
                 str(key_file),
-            ),
+            ],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
