@@ -53,10 +53,8 @@ def main() -> None:
     )
     for rate in (50.0, 200.0):
         base = bare_loop(rate, 2.0)
-        print(
-            f"{rate:6.0f} {'sleep':>8} | {ms(np.percentile(base, 50))} {ms(np.percentile(base, 99))}"
-            f" {ms(base.max())} |" + " " * 31 + "|"
-        )
+        p50, p99 = np.percentile(base, 50), np.percentile(base, 99)
+        print(f"{rate:6.0f} {'sleep':>8} | {ms(p50)} {ms(p99)} {ms(base.max())} |" + " " * 31 + "|")
         with tempfile.TemporaryDirectory() as tmp:
             s = run_sil(
                 "thesis-2",
