@@ -55,7 +55,7 @@ def test_runtime_arms_after_the_delay_then_drives_and_logs(tmp_path):
     assert log.scenario().name == "thesis-2"
     assert len(log.commands) == kinds.count("CmdVel") - 1  # the final zero command is not logged
     assert log.telem and log.poses and log.measurements
-    assert [e["kind"] for e in log.events][:3] == ["start", "ready", "arm"]
+    assert [e["kind"] for e in log.events][:4] == ["start", "ready", "arm", "armed"]
     figs = stats.figures(50)
     assert figs["latency_p50"] < 0.1 and figs["jitter_p50"] < 0.01
 

@@ -210,8 +210,6 @@ class LinkProxy:
                 for frame in self._frames("to_robot", data):
                     for f in self._cmd_rx.feed(frame):
                         self.sent.append((now, f))
-                        if isinstance(f.message, protocol.Arm) and self.t_arm is None:
-                            self.t_arm = now
                     out = self._fate("to_robot", frame)
                     if out is not None:
                         with self._lock, contextlib.suppress(OSError):
@@ -222,6 +220,9 @@ class LinkProxy:
                     for f in self._telem_rx.feed(frame):
                         if isinstance(f.message, protocol.Telem):
                             self.telem.append(TelemSample(now, f.message))
+                            armed = f.message.state == protocol.State.ARMED
+                            if armed and self.t_arm is None:
+                                self.t_arm = now  # scenario time 0, as the runtime's
                     out = self._fate("to_runtime", frame)
                     if out is not None:
                         with contextlib.suppress(OSError):

@@ -181,7 +181,7 @@ def plot_log(log: RunLog, scenario, out: Path, summary: dict) -> list[Path]:
     out = Path(out)
     written = []
     traj = log_trajectory(log)
-    t_arm = next((e["t"] for e in log.events if e["kind"] == "arm"), 0.0)
+    t_arm = next((e["t"] for e in log.events if e["kind"] == "armed"), 0.0)
     figures = []
     if len(traj) > 10:
         figures.append(("run.png", plot_run(traj, scenario, summary)))

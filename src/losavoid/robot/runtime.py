@@ -47,6 +47,7 @@ from losavoid.robot.mocap import BodyPose, PoseSource
 from losavoid.scenario import Scenario
 
 ROBOT_BODY = "robot"
+ARM_RETRY = 0.1  # s between ARM frames until the firmware reports ARMED
 OBSTACLE_PREFIX = "obstacle_"
 
 
@@ -138,7 +139,7 @@ class RunStats:
     overruns: int = 0
     status: str = "running"
     reason: str = ""
-    t_arm: float | None = None
+    t_arm: float | None = None  # s (runtime clock): the firmware first reported ARMED
     t_end: float | None = None
     min_range: float = math.inf
 
@@ -314,8 +315,7 @@ class Runtime:
                 self._check_telem(t, armed=False)
                 if t - t_phase >= cfg.start_delay:
                     self.link.arm()
-                    phase, t_phase = "arming", t
-                    self.stats.t_arm = t
+                    phase, t_phase, t_rearm = "arming", t, t
                     self._event("arm")
                 else:
                     self.link.heartbeat()
@@ -323,9 +323,14 @@ class Runtime:
                 if why:
                     raise _FaultError(why)
                 if self.telem is not None and self.telem.state == protocol.State.ARMED:
-                    phase = "control"
+                    phase = "control"  # scenario time starts now (the obstacle's too)
+                    self.stats.t_arm = self.t_telem
+                    self._event("armed")
                 elif t - t_phase > cfg.arm_timeout:
                     raise _FaultError(f"firmware not ARMED {cfg.arm_timeout:g} s after ARM")
+                elif t - t_rearm >= ARM_RETRY:
+                    t_rearm = t
+                    self.link.arm()  # the ARM frame may have been lost
                 else:
                     self.link.heartbeat()
             if phase == "control":
