@@ -29,7 +29,25 @@ def _num(x) -> float:
     return math.inf if x is None else float(x)
 
 
-def log_trajectory(log: RunLog) -> pd.DataFrame:
+def path_deviation(scenario, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Distance (m) from points (x, y) to the scenario's path (0 for ``path: none``)."""
+    p = scenario.path
+    if p.kind == "line":
+        c, s = np.cos(p.heading), np.sin(p.heading)
+        return np.abs(-(x - p.start.x) * s + (y - p.start.y) * c)
+    if p.kind == "circle":
+        return np.abs(np.hypot(x - p.center.x, y - p.center.y) - p.radius)
+    if p.kind == "waypoints":
+        pts = np.asarray(p.points, float)
+        a, b = pts[:-1], pts[1:]
+        ab = b - a
+        q = np.stack([x, y], axis=-1)[:, None, :]
+        u = np.clip(((q - a) * ab).sum(-1) / (ab * ab).sum(-1), 0.0, 1.0)
+        return np.linalg.norm(q - (a + u[..., None] * ab), axis=-1).min(axis=1)
+    return np.zeros_like(np.asarray(x, float))
+
+
+def log_trajectory(log: RunLog, scenario=None) -> pd.DataFrame:
     """The control ticks as a trajectory (see the module docstring)."""
     rows = []
     for m, c in zip(log.measurements, log.commands, strict=False):
@@ -45,20 +63,22 @@ def log_trajectory(log: RunLog) -> pd.DataFrame:
                 "lambda": m["lambda"],
                 "eta": m.get("eta", 0.0),
                 "active": bool(m.get("active", False)),
-                "path_deviation": m.get("deviation", 0.0),
                 "nearest": 0,
                 "obstacle_x": _num(m.get("ox")),
                 "obstacle_y": _num(m.get("oy")),
             }
         )
-    return pd.DataFrame(rows)
+    traj = pd.DataFrame(rows)
+    if scenario is not None and not traj.empty:
+        traj["path_deviation"] = path_deviation(scenario, traj["x"].to_numpy(), traj["y"].to_numpy())
+    return traj
 
 
 def log_summary(log: RunLog, scenario) -> dict:
     """``losavoid run``'s summary keys for a logged run (None where nothing was logged)."""
     from losavoid.sim.metrics import finish_metrics, init_metrics, update_metrics
 
-    traj = log_trajectory(log)
+    traj = log_trajectory(log, scenario)
     out = {
         "name": scenario.name,
         "safety_distance": scenario.safety_distance,
@@ -180,7 +200,7 @@ def plot_log(log: RunLog, scenario, out: Path, summary: dict) -> list[Path]:
 
     out = Path(out)
     written = []
-    traj = log_trajectory(log)
+    traj = log_trajectory(log, scenario)
     t_arm = next((e["t"] for e in log.events if e["kind"] == "armed"), 0.0)
     figures = []
     if len(traj) > 10:

@@ -41,7 +41,6 @@ import numpy as np
 
 from losavoid.geometry import bearing_from_los
 from losavoid.laws.supervisor import Measurement, Pose, Supervisor, SupervisorState
-from losavoid.paths import path_errors
 from losavoid.robot import protocol
 from losavoid.robot.mocap import BodyPose, PoseSource
 from losavoid.scenario import Scenario
@@ -53,9 +52,7 @@ OBSTACLE_PREFIX = "obstacle_"
 
 def make_supervisor(scenario: Scenario) -> Supervisor:
     """The scenario's supervisor, built the way the simulator builds it (the one place)."""
-    from losavoid.sim.engine import supervisor_for
-
-    return supervisor_for(scenario)
+    return Supervisor.from_scenario(scenario)
 
 
 @dataclass(frozen=True)
@@ -377,25 +374,7 @@ class Runtime:
         self.stats.latencies.append(latency)
         self.stats.min_range = min(self.stats.min_range, m["range"])
         if self.log is not None:
-            sv = self.supervisor
-            _, e_cross, *_ = path_errors(
-                sv.path_kind,
-                sv.path_params,
-                sv.wx,
-                sv.wy,
-                sv.n_points,
-                robot.x,
-                robot.y,
-                robot.yaw,
-                ts,
-                sv.cp[7],
-            )
-            m |= {
-                "ts": ts,
-                "eta": self.state.eta,
-                "active": self.state.active,
-                "deviation": abs(float(e_cross)) if sv.path_kind else 0.0,
-            }
+            m |= {"ts": ts, "eta": self.state.eta, "active": self.state.active}
             self.log.measurement(t, m, cmd)
             self.log.write(
                 "/losavoid/command",
