@@ -62,7 +62,7 @@ from foxglove.messages import (
     Vector3,
 )
 
-from losavoid.paths import PATH_KINDS, path_polyline
+from losavoid.paths import path_polyline
 from losavoid.scenario import Scenario
 
 WORLD = "world"
@@ -146,17 +146,16 @@ def _circle(cx: float, cy: float, r: float, color: Color, thickness: float = 0.0
 
 def scenario_path_points(scenario: Scenario) -> np.ndarray:
     """Points (N, 2, m) that draw the scenario's path (a line runs as far as the robot can go)."""
-    from losavoid.sim.engine import path_parameters
+    from losavoid.laws.scenario_records import path_params
 
-    kind = PATH_KINDS[scenario.path.kind]
-    params = path_parameters(scenario)
+    params = path_params(scenario)
     if scenario.path.kind == "waypoints":
         pts = np.asarray(scenario.path.points, float)
-        return path_polyline(kind, params, pts[:, 0], pts[:, 1])
+        return path_polyline(params, pts[:, 0], pts[:, 1])
     reach = scenario.robot.speed_limits[1] * scenario.duration
-    extent = max(reach, 1.0) * 1.1 + float(params[3])
+    extent = max(reach, 1.0) * 1.1 + float(params.s0)
     empty = np.zeros(0)
-    return path_polyline(kind, params, empty, empty, extent=extent)
+    return path_polyline(params, empty, empty, extent=extent)
 
 
 class SceneLog:

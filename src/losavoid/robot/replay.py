@@ -70,13 +70,16 @@ def log_trajectory(log: RunLog, scenario=None) -> pd.DataFrame:
         )
     traj = pd.DataFrame(rows)
     if scenario is not None and not traj.empty:
-        traj["path_deviation"] = path_deviation(scenario, traj["x"].to_numpy(), traj["y"].to_numpy())
+        traj["path_deviation"] = path_deviation(
+            scenario, traj["x"].to_numpy(), traj["y"].to_numpy()
+        )
     return traj
 
 
 def log_summary(log: RunLog, scenario) -> dict:
     """``losavoid run``'s summary keys for a logged run (None where nothing was logged)."""
-    from losavoid.sim.metrics import finish_metrics, init_metrics, update_metrics
+    from losavoid.records import record_array
+    from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 
     traj = log_trajectory(log, scenario)
     out = {
@@ -96,7 +99,7 @@ def log_summary(log: RunLog, scenario) -> dict:
             acc, row.t, row.d, row.active, row.path_deviation, dt, scenario.rejoin_tolerance
         )
     metrics = finish_metrics(
-        np.asarray([acc]), scenario.safety_distance, dt, scenario.rejoin_tolerance
+        record_array(Accumulators, [acc]), scenario.safety_distance, dt, scenario.rejoin_tolerance
     )
     for k, v in metrics.items():
         x = v[0].item()
