@@ -82,3 +82,18 @@ def test_sil_and_replay_bad_input(tmp_path):
     junk.write_bytes(b"not an mcap file")
     code, out = _invoke("replay", str(junk))
     assert code == 2 and len(out.strip().splitlines()) == 1
+
+
+def test_runtime_import_path_has_no_desktop_dependency():
+    """What `losavoid robot` imports on a single-board computer: no matplotlib, no pandas."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, losavoid.cli, losavoid.robot.runtime, losavoid.robot.log, "
+        "losavoid.robot.links, losavoid.robot.mocap, losavoid.foxglove_scene\n"
+        "bad = [m for m in ('pandas', 'matplotlib', 'losavoid.sim.engine') if m in sys.modules]\n"
+        "sys.exit(str(bad) if bad else 0)"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
