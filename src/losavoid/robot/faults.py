@@ -128,6 +128,7 @@ class LinkProxy:
         self.key = key
         self.rng = random.Random(seed)
         self.counts = ProxyCounts()
+        self.corrupted_at: list[tuple[float, str]] = []  # monotonic s, direction
         self.telem: list[TelemSample] = []
         self.sent: list[tuple[float, protocol.Frame]] = []  # genuine frames to the robot
         self.t_arm: float | None = None
@@ -194,6 +195,7 @@ class LinkProxy:
             i = self.rng.randrange(len(b) - 1)  # never the delimiter
             b[i] ^= 1 << self.rng.randrange(8)
             self.counts.add(direction, "corrupted")
+            self.corrupted_at.append((time.monotonic(), direction))
             return bytes(b)
         self.counts.add(direction, "passed")
         return frame
@@ -238,16 +240,16 @@ class LinkProxy:
             time.sleep(0.05)  # the other end is gone (runtime exited): keep serving the robot
             return b""
 
-    def wheels_stopped_after(self, t0: float, eps_mm_s: int = 1) -> float | None:
-        """Monotonic time of the first TELEM at or after ``t0`` with both wheels at rest."""
+    def wheels_stopped_after(self, t0: float, eps_mm_s: int = 1) -> tuple[float, float] | None:
+        """The first TELEM at or after ``t0`` with both wheels at rest: its receive time and
+        the time since the TELEM before it (the measurement's resolution), both s."""
+        prev = None
         for s in self.telem:
             tm = s.telem
-            if (
-                s.t >= t0
-                and abs(tm.speed_left_mm_s) <= eps_mm_s
-                and abs(tm.speed_right_mm_s) <= eps_mm_s
-            ):
-                return s.t
+            at_rest = abs(tm.speed_left_mm_s) <= eps_mm_s and abs(tm.speed_right_mm_s) <= eps_mm_s
+            if s.t >= t0 and at_rest:
+                return s.t, (s.t - prev if prev is not None else 0.0)
+            prev = s.t
         return None
 
     def last_command_before(self, t0: float) -> float | None:

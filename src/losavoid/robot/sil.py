@@ -116,6 +116,7 @@ def run_sil(
     seed: int = 0,
     progress=None,
     robot_command: list[str] | None = None,
+    plots: bool = True,
 ) -> dict:
     """Run the rig once (module docstring); returns the summary written to ``out``.
 
@@ -191,7 +192,9 @@ def run_sil(
         if proxy is not None:
             proxy.close()
         relay.close()
-    return _summarise(scenario, out, log_path, stats_path, proxy, measured, rate, ttl, runtime_proc)
+    return _summarise(
+        scenario, out, log_path, stats_path, proxy, measured, rate, ttl, runtime_proc, plots
+    )
 
 
 def _drive(runtime_proc, proxy: LinkProxy, relay: PoseRelay, faults, total, progress) -> list:
@@ -242,8 +245,16 @@ def _fault_figures(rec: dict, proxy: LinkProxy, period: float, ttl: float) -> di
     t0 = rec.pop("_t_mono")
     rec["rejected_at_robot"] = _rejected_at_robot(proxy, t0)
     if rec["kind"] in ("link-cut", "mocap-stop", "kill-runtime"):
-        stopped = proxy.wheels_stopped_after(t0)
+        before = [x for x in proxy.telem if x.t < t0]
+        tm = before[-1].telem if before else None
+        speed = (abs(tm.speed_left_mm_s) + abs(tm.speed_right_mm_s)) / 2000.0 if tm else 0.0
+        rec["speed_at_fault"] = speed
+        decel = firmware_deceleration()
+        rec["ramp_down"] = speed / decel if decel else 0.0
+        found = proxy.wheels_stopped_after(t0)
+        stopped, resolution = found if found is not None else (None, None)
         rec["stop_latency"] = None if stopped is None else stopped - t0
+        rec["resolution"] = resolution  # the TELEM interval: the stop happened within it
         last = proxy.last_command_before(t0)
         rec["since_last_command"] = None if stopped is None or last is None else stopped - last
         rec["ttl"] = ttl
@@ -253,7 +264,23 @@ def _fault_figures(rec: dict, proxy: LinkProxy, period: float, ttl: float) -> di
     return rec
 
 
-def _summarise(scenario, out, log_path, stats_path, proxy, fired, rate, ttl, runtime_proc) -> dict:
+def firmware_deceleration() -> float | None:
+    """The firmware's linear deceleration limit (m/s^2): its timeout ramp-down, or None."""
+    try:
+        from losavoid_fw.config import LIMITS
+    except ImportError:
+        return None
+    return float(LIMITS["linear.x.max_deceleration"])
+
+
+def ramp_down_time(fault: dict) -> float:
+    """s the firmware's ramp-down takes from the speed a fault found the robot at."""
+    return float(fault.get("ramp_down") or 0.0)
+
+
+def _summarise(
+    scenario, out, log_path, stats_path, proxy, fired, rate, ttl, runtime_proc, plots
+) -> dict:
     from losavoid.robot.log import read_log, recover_partial
     from losavoid.robot.replay import log_summary, plot_log
 
@@ -263,19 +290,27 @@ def _summarise(scenario, out, log_path, stats_path, proxy, fired, rate, ttl, run
     if log_path.exists():
         log = read_log(log_path)
         summary |= log_summary(log, scenario)
-        plot_log(log, scenario, out, summary)
+        if plots:
+            plot_log(log, scenario, out, summary)
     else:
         summary["error"] = "no log was written"
-    from losavoid.runs import run_scenario
+    if plots:  # the simulator's figures for the same scenario, to compare with
+        from losavoid.runs import run_scenario
 
-    sim = run_scenario(scenario).summary
-    summary["sim"] = {k: sim[k] for k in ("min_distance", "time_of_min_distance", "collided")}
-    if summary.get("min_distance") is not None and sim["min_distance"]:
-        summary["min_distance_vs_sim"] = summary["min_distance"] / sim["min_distance"] - 1.0
+        sim = run_scenario(scenario).summary
+        summary["sim"] = {k: sim[k] for k in ("min_distance", "time_of_min_distance", "collided")}
+        if summary.get("min_distance") is not None and sim["min_distance"]:
+            summary["min_distance_vs_sim"] = summary["min_distance"] / sim["min_distance"] - 1.0
     summary["runtime"] = runtime
     summary["runtime_exit"] = None if runtime_proc is None else runtime_proc.returncode
     summary["faults"] = [_fault_figures(r, proxy, 1.0 / rate, ttl) for r in fired]
     summary["link"] = {"to_robot": proxy.counts.to_robot, "to_runtime": proxy.counts.to_runtime}
+    if "t0_monotonic" in runtime and runtime.get("t_end") is not None:
+        # frames corrupted on their way to the runtime while it was still reading the link
+        until = runtime["t0_monotonic"] + runtime["t_end"] - 0.05
+        summary["link"]["corrupted_to_runtime_while_read"] = sum(
+            1 for t, d in proxy.corrupted_at if d == "to_runtime" and t <= until
+        )
     if proxy.telem:
         summary["firmware_rejected"] = proxy.telem[-1].telem.rejected_by_reason
     write_json(out / "summary.json", summary)

@@ -1,0 +1,91 @@
+"""The rig end to end: virtual robot and runtime as processes over a pty and loopback UDP.
+
+Faults are injected by the rig's proxy; every figure asserted here is measured by the rig
+(wheel speeds from the firmware's TELEM, time-stamped on this machine).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+from losavoid.robot.faults import parse_fault
+from losavoid.robot.sil import ramp_down_time, run_sil
+
+HERE = Path(__file__).parent
+# LOSAVOID_RIG_FAKE=1 runs the PC side against the tests' fake robot instead (debugging).
+ROBOT = (
+    [sys.executable, str(HERE / "fake_virtual_robot.py")]
+    if os.environ.get("LOSAVOID_RIG_FAKE")
+    else None
+)
+RATE, TTL = 50.0, 0.2
+PERIOD = 1.0 / RATE
+
+
+def _sil(tmp_path, faults, duration=3.0, seed=0, scenario="thesis-2", start_delay=0.5):
+    return run_sil(
+        scenario,
+        tmp_path,
+        [parse_fault(f) for f in faults],
+        rate=RATE,
+        start_delay=start_delay,
+        ttl=TTL,
+        duration=duration,
+        seed=seed,
+        robot_command=ROBOT,
+        plots=False,
+    )
+
+
+def _stop_bound(fault) -> float:
+    """ttl + one control period + the firmware's ramp-down from the speed at the fault, plus the
+    measurement's resolution (the TELEM interval in which the wheels were first seen at rest)."""
+    return TTL + PERIOD + ramp_down_time(fault) + fault["resolution"]
+
+
+@pytest.mark.parametrize("trial", range(3))
+def test_link_cut_stops_the_wheels_within_ttl_and_a_period(tmp_path, trial):
+    s = _sil(tmp_path, ["link-cut@1.0"], duration=2.5, seed=trial)
+    (f,) = s["faults"]
+    assert f["stop_latency"] is not None, "the wheels never stopped"
+    assert f["stop_latency"] <= _stop_bound(f), f
+    assert s["runtime"]["status"] == "estop"  # it saw the telemetry go silent
+
+
+def test_drops_and_corruption_never_act_on_a_bad_frame_and_the_run_completes(tmp_path):
+    s = _sil(tmp_path, ["drop:0.2@0", "corrupt:0.2@0", "forge@1.0", "replay@1.5"], duration=3.0)
+    assert s["runtime"]["status"] == "completed", s["runtime"]
+    link = s["link"]["to_robot"]
+    assert link["dropped"] > 10 and link["corrupted"] > 10
+    rej = s["firmware_rejected"]
+    # every corrupted frame was rejected by its framing or CRC (a flip that makes a 0x00 splits
+    # a frame in two, each rejected): none got through to be acted on
+    assert rej["crc"] + rej["sync"] + rej["length"] + rej["decode"] >= link["corrupted"]
+    assert rej["tag"] == 1  # the forged frame, and nothing else
+    assert rej["seq"] == 1  # the replayed frame
+    pc = s["runtime"]["pc_rejected"]
+    corrupted_to_pc = s["link"]["corrupted_to_runtime_while_read"]
+    assert pc["crc"] + pc["sync"] + pc["length"] + pc["decode"] >= corrupted_to_pc > 10
+    forge = next(f for f in s["faults"] if f["kind"] == "forge")
+    assert forge["rejected_at_robot"]["tag"] == 1
+
+
+def test_mocap_stop_stops_the_robot(tmp_path):
+    s = _sil(tmp_path, ["mocap-stop@1.0"], duration=3.0)
+    (f,) = s["faults"]
+    assert s["runtime"]["status"] == "estop" and "old" in s["runtime"]["reason"]
+    # stale after max_pose_age (0.2 s), then ESTOP: the firmware stops at once (ramp-down)
+    assert f["stop_latency"] is not None
+    assert f["stop_latency"] <= 0.2 + 2 * PERIOD + ramp_down_time(f) + f["resolution"], f
+
+
+def test_sigkill_of_the_runtime_leaves_the_firmware_to_stop_the_motors(tmp_path):
+    s = _sil(tmp_path, ["kill-runtime@1.0"], duration=3.0)
+    (f,) = s["faults"]
+    assert s["runtime_exit"] == -9
+    assert f["stop_latency"] is not None and f["stop_latency"] <= _stop_bound(f), f
+    assert s["control_ticks"] > 20  # the killed runtime's log prefix was recovered and read
