@@ -89,3 +89,27 @@ def test_sigkill_of_the_runtime_leaves_the_firmware_to_stop_the_motors(tmp_path)
     assert s["runtime_exit"] == -9
     assert f["stop_latency"] is not None and f["stop_latency"] <= _stop_bound(f), f
     assert s["control_ticks"] > 20  # the killed runtime's log prefix was recovered and read
+
+
+def test_thesis_case_3_in_the_rig_matches_the_simulator(tmp_path):
+    """Case 3 with the hand-pushed (wiggly) obstacle, controller starting at t = 5 s.
+
+    Run for 18 s of control: the closest approach is at about 15 s, so the minimum over the
+    run is the whole scenario's. All four cases, full length: bench/bench_robot_thesis.py.
+    """
+    s = run_sil(
+        "thesis-3-wiggly",
+        tmp_path,
+        rate=RATE,
+        start_delay=5.0,
+        ttl=TTL,
+        duration=18.0,
+        robot_command=ROBOT,
+    )
+    assert s["runtime"]["status"] == "completed", s["runtime"]
+    assert s["runtime"]["t_arm"] >= 5.0  # the controller started after the delay
+    assert not s["collided"]
+    assert s["min_distance"] > s["safety_distance"]
+    assert abs(s["min_distance_vs_sim"]) <= 0.10, (s["min_distance"], s["sim"])
+    assert s["detection_time"] is not None  # avoidance did trigger
+    assert (tmp_path / "run.png").stat().st_size > 10_000
