@@ -134,26 +134,28 @@ def replay_controller(log: RunLog, scenario) -> dict:
 
 
 def achieved_speeds(log: RunLog, body: str = "robot", window: float = 0.1) -> pd.DataFrame:
-    """Speed (m/s) and turn rate (rad/s) of ``body`` from its logged poses (central differences
-    over ``window`` s); t is runtime time (s)."""
+    """Speed (m/s) and turn rate (rad/s) of ``body`` from its logged poses: central differences
+    over ``window`` s of capture time; t is runtime time (s), the capture clock shifted by the
+    median offset between the two."""
     pts = [
-        (r["t"], b["x"], b["y"], b["yaw"])
+        (r["t"], b["capture_t"], b["x"], b["y"], b["yaw"])
         for r in log.poses
         for b in r["bodies"]
         if b["name"] == body and b["valid"]
     ]
     if len(pts) < 3:
         return pd.DataFrame(columns=["t", "speed", "turn_rate"])
-    t, x, y, yaw = (np.asarray(c, float) for c in zip(*pts, strict=True))
+    t_rx, tc, x, y, yaw = (np.asarray(c, float) for c in zip(*pts, strict=True))
     yaw = np.unwrap(yaw)
-    step = max(1, int(round(window / max(np.median(np.diff(t)), 1e-6) / 2)))
-    i = np.arange(step, len(t) - step)
-    span = t[i + step] - t[i - step]
+    step = max(1, int(round(window / max(np.median(np.diff(tc)), 1e-6) / 2)))
+    i = np.arange(step, len(tc) - step)
+    span = tc[i + step] - tc[i - step]
     ok = span > 0
     i, span = i[ok], span[ok]
     speed = np.hypot(x[i + step] - x[i - step], y[i + step] - y[i - step]) / span
     turn = (yaw[i + step] - yaw[i - step]) / span
-    return pd.DataFrame({"t": t[i], "speed": speed, "turn_rate": turn})
+    t = tc[i] + float(np.median(t_rx - tc))
+    return pd.DataFrame({"t": t, "speed": speed, "turn_rate": turn})
 
 
 def plot_speeds(log: RunLog, t_arm: float):
