@@ -24,8 +24,8 @@ bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python bench/run_all.py
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests bench
-	$(BIN)/ruff format --check src tests bench
+	$(BIN)/ruff check src tests bench firmware
+	$(BIN)/ruff format --check src tests bench firmware
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis

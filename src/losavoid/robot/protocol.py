@@ -322,16 +322,20 @@ class Receiver:
     def feed(self, data: bytes) -> list[Frame]:
         """Consume ``data`` (any chunking); return the frames accepted, oldest first."""
         out: list[Frame] = []
-        for b in data:
-            if b != 0:
-                if self._overflow:
-                    continue
-                if len(self._buf) >= self.max_encoded:
+        start, n = 0, len(data)
+        while start < n:
+            i = data.find(0, start)
+            if i < 0:
+                if not self._overflow:
+                    self._buf += data[start:]
+                    if len(self._buf) > self.max_encoded:
+                        self._overflow = True
+                        self._buf.clear()
+                break
+            if not self._overflow:
+                self._buf += data[start:i]
+                if len(self._buf) > self.max_encoded:
                     self._overflow = True
-                    self._buf.clear()
-                    continue
-                self._buf.append(b)
-                continue
             if self._overflow:
                 self.counts["length"] += 1
                 self._overflow = False
@@ -340,6 +344,7 @@ class Receiver:
                 if frame is not None:
                     out.append(frame)
             self._buf.clear()
+            start = i + 1
         return out
 
     def accept_packet(self, packet: bytes) -> Frame | None:

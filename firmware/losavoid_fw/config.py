@@ -1,0 +1,70 @@
+"""Every number the firmware uses, in one place (docs/robot.md's tables are checked against it).
+
+Units: m, s, rad, ms where the name says so. Limits carry the names of ROS 2's
+diff_drive_controller parameters; decelerations are positive magnitudes here.
+"""
+
+# Velocity, acceleration and jerk limits on the body twist (after every command).
+LIMITS = {
+    "linear.x.max_velocity": 0.8,  # m/s
+    "linear.x.min_velocity": -0.8,  # m/s (reverse)
+    "linear.x.max_acceleration": 1.5,  # m/s^2, speeding up
+    "linear.x.max_deceleration": 3.0,  # m/s^2, slowing down (also the timeout ramp-down)
+    "linear.x.max_jerk": 30.0,  # m/s^3 (not applied to the timeout ramp-down)
+    "angular.z.max_velocity": 4.0,  # rad/s (either sign)
+    "angular.z.max_acceleration": 12.0,  # rad/s^2
+    "angular.z.max_deceleration": 24.0,  # rad/s^2
+    "angular.z.max_jerk": 240.0,  # rad/s^3
+}
+
+# The two-stage watchdog (time since the last valid frame, on the firmware's own clock).
+WATCHDOG = {
+    "cmd_timeout_ms": 250,  # stage 1: a CMD_VEL with ttl 0 expires after this; then ramp to 0
+    "max_ttl_ms": 500,  # a longer ttl asked for by a CMD_VEL is cut to this
+    "fault_timeout_ms": 1000,  # stage 2: no valid frame at all while ARMED -> FAULT (latched)
+    "driver_timeout_ms": 300,  # Sabertooth packetized-serial timeout (its own watchdog)
+    "board_wdt_ms": 500,  # RP2040 hardware watchdog: resets a hung control loop
+}
+
+# Loop timing.
+LOOP = {
+    "control_period_ms": 10,  # wheel PID and limits, 100 Hz
+    "telem_period_ms": 20,  # TELEM frames, 50 Hz
+}
+
+# Drive geometry and encoders.
+ROBOT = {
+    "wheel_base": 0.30,  # m, distance between the wheel contact points
+    "wheel_radius": 0.05,  # m
+    "ticks_per_rev": 1440,  # encoder counts per wheel revolution (x4 decoding, after gearing)
+    "max_wheel_speed": 1.0,  # m/s, wheel rim speed at full duty (feed-forward scale)
+    "left_sign": 1,  # +1 or -1: flips a motor mounted the other way (duty and encoder)
+    "right_sign": 1,
+}
+
+# Per-wheel speed PID: duty = ff * setpoint + kp * e + ki * integral(e) + kd * de/dt.
+PID = {
+    "ff": 1.0,  # duty per m/s of setpoint (1 / max_wheel_speed)
+    "kp": 1.5,  # duty per m/s of error
+    "ki": 8.0,  # duty per m of integrated error
+    "kd": 0.0,  # duty per m/s^2
+    "i_limit": 0.3,  # |ki * integral| at most this (anti-windup), duty
+    "speed_filter": 0.5,  # measured speed low-pass weight of the newest sample (0 .. 1]
+}
+
+# Motor driver.
+DRIVER = {
+    "mode": "simplified",  # "simplified" or "packetized" (Sabertooth serial modes)
+    "address": 128,  # packetized-serial address (DIP switches 4-6)
+    "baud": 9600,
+}
+
+
+def merged(base, overrides):
+    """A copy of dict ``base`` with ``overrides`` applied; unknown keys raise KeyError."""
+    out = dict(base)
+    for k in overrides:
+        if k not in base:
+            raise KeyError("unknown setting: " + k)
+        out[k] = overrides[k]
+    return out

@@ -1,0 +1,220 @@
+"""The firmware core: state machine, two-stage watchdog, limits, PID; nothing board-specific.
+
+States: DISARMED (boot) -> ARMED on a valid ARM; ARMED -> ESTOP on ESTOP (latched); ARMED ->
+FAULT when no valid frame arrived for ``fault_timeout_ms`` (latched). ARM leaves ESTOP and
+FAULT. Only ARMED drives the wheels; CMD_VEL in any other state is ignored.
+
+Watchdog (times on the firmware's clock, stamped on receipt, never the sender's t_ms):
+
+1. a CMD_VEL holds for its ttl (``cmd_timeout_ms`` when the ttl is 0, at most ``max_ttl_ms``);
+   after that the twist ramps to zero under the deceleration limits, then the motors are
+   stopped (duty 0);
+2. no valid frame of any kind for ``fault_timeout_ms`` while ARMED: FAULT, duty 0 at once.
+
+Time is an integer ms count that does not wrap (the board loop accumulates ``ticks_diff``).
+"""
+
+from . import codec, config, control, sabertooth
+
+DISARMED = 0
+ARMED = 1
+ESTOP = 2
+FAULT = 3
+FAULT_NONE = 0
+FAULT_LINK = 1
+FAULT_DRIVER = 2
+STATE_NAMES = ("DISARMED", "ARMED", "ESTOP", "FAULT")
+
+
+class Firmware:
+    """One robot's firmware state. Feed it bytes and encoder counts; it returns duties."""
+
+    def __init__(self, key=None, limits=None, watchdog=None, robot=None, pid=None, loop=None):
+        self.limits = config.merged(config.LIMITS, limits or {})
+        self.watchdog = config.merged(config.WATCHDOG, watchdog or {})
+        self.robot = config.merged(config.ROBOT, robot or {})
+        self.pid_cfg = config.merged(config.PID, pid or {})
+        self.loop = config.merged(config.LOOP, loop or {})
+        self.rx = codec.Receiver(key)
+        self.mac = self.rx.mac
+        self.tx_seq = 0
+        self.lin, self.ang = control.limiter_pair(self.limits)
+        self.pid_left = control.WheelPid(self.pid_cfg)
+        self.pid_right = control.WheelPid(self.pid_cfg)
+        r = self.robot
+        self.m_per_tick = 2.0 * 3.141592653589793 * r["wheel_radius"] / r["ticks_per_rev"]
+        self.state = DISARMED
+        self.fault = FAULT_NONE
+        self.target_v = 0.0
+        self.target_w = 0.0
+        self.cmd_deadline = 0
+        self.last_valid = 0
+        self.last_control = None
+        self.ticks = (0, 0)
+        self.speed = [0.0, 0.0]
+        self.duty = (0.0, 0.0)
+        self.ignored = 0  # CMD_VEL frames that arrived while not ARMED
+
+    # --- frames in -------------------------------------------------------------------------
+    def feed(self, data, now_ms):
+        """Consume link bytes received at ``now_ms``; act on every accepted frame."""
+        for kind, values, _seq, _t in self.rx.feed(data):
+            self.handle(kind, values, now_ms)
+
+    def handle(self, kind, values, now_ms):
+        """Act on one accepted frame."""
+        self.last_valid = now_ms
+        if kind == codec.ARM:
+            self._zero()
+            self.state = ARMED
+            self.fault = FAULT_NONE
+        elif kind == codec.ESTOP:
+            self._zero()
+            self.state = ESTOP
+        elif kind == codec.CMD_VEL:
+            if self.state != ARMED:
+                self.ignored += 1
+                return
+            v_mm, w_mrad, ttl = values
+            wd = self.watchdog
+            ttl = wd["cmd_timeout_ms"] if ttl == 0 else min(ttl, wd["max_ttl_ms"])
+            self.target_v = v_mm / 1000.0
+            self.target_w = w_mrad / 1000.0
+            self.cmd_deadline = now_ms + ttl
+        # HEARTBEAT: only refreshes last_valid; TELEM from the PC is ignored
+
+    def _zero(self):
+        self.target_v = 0.0
+        self.target_w = 0.0
+        self.cmd_deadline = 0
+        self.lin.reset()
+        self.ang.reset()
+        self.pid_left.reset()
+        self.pid_right.reset()
+        self.duty = (0.0, 0.0)
+
+    # --- control step ----------------------------------------------------------------------
+    def command_live(self, now_ms):
+        """True while the last CMD_VEL's ttl has not run out."""
+        return now_ms < self.cmd_deadline
+
+    def update(self, now_ms, ticks_left, ticks_right):
+        """One control step at ``now_ms`` with the encoder counts; return duties (left, right)."""
+        r = self.robot
+        tl = ticks_left * r["left_sign"]
+        tr = ticks_right * r["right_sign"]
+        if self.last_control is None:
+            self.last_control = now_ms
+            self.ticks = (tl, tr)
+            return self.duty
+        dt = (now_ms - self.last_control) / 1000.0
+        if dt <= 0.0:
+            return self.duty
+        k = self.pid_cfg["speed_filter"]
+        for i, t in ((0, tl), (1, tr)):
+            raw = (t - self.ticks[i]) * self.m_per_tick / dt
+            self.speed[i] += k * (raw - self.speed[i])
+        self.ticks = (tl, tr)
+        self.last_control = now_ms
+        if self.state == ARMED and now_ms - self.last_valid >= self.watchdog["fault_timeout_ms"]:
+            self._zero()
+            self.state = FAULT
+            self.fault = FAULT_LINK
+        if self.state != ARMED:
+            self.duty = (0.0, 0.0)
+            return self.duty
+        if self.command_live(now_ms):
+            v = self.lin.step(self.target_v, dt)
+            w = self.ang.step(self.target_w, dt)
+        else:
+            v = self.lin.stop(dt)
+            w = self.ang.stop(dt)
+            if v == 0.0 and w == 0.0:  # ramp done: full stop, nothing held by the PID
+                self.pid_left.reset()
+                self.pid_right.reset()
+                self.duty = (0.0, 0.0)
+                return self.duty
+        left, right = control.mix(v, w, r["wheel_base"], r["max_wheel_speed"])
+        dl = self.pid_left.step(left, self.speed[0], dt)
+        dr = self.pid_right.step(right, self.speed[1], dt)
+        self.duty = (dl * r["left_sign"], dr * r["right_sign"])
+        return self.duty
+
+    # --- frames out ------------------------------------------------------------------------
+    def telem_values(self):
+        """TELEM payload values (the wire format's field order)."""
+
+        def i16(x):
+            return max(-32768, min(32767, int(round(x))))
+
+        counts = [c & 0xFFFF for c in self.rx.counts]
+        last = self.rx.last_seq if self.rx.last_seq is not None else 0
+        return (
+            self.ticks[0],
+            self.ticks[1],
+            i16(self.speed[0] * 1000.0),
+            i16(self.speed[1] * 1000.0),
+            i16(self.lin.v * 1000.0),
+            i16(self.ang.v * 1000.0),
+            self.state,
+            self.fault,
+            last,
+            counts[0],
+            counts[1],
+            counts[2],
+            counts[3],
+            counts[4],
+            counts[5],
+        )
+
+    def telem(self, now_ms):
+        """One TELEM frame (wire bytes), signed if a key is set."""
+        data = codec.encode(codec.TELEM, self.telem_values(), self.tx_seq, now_ms, self.mac)
+        self.tx_seq = (self.tx_seq + 1) % codec.SEQ_MOD
+        return data
+
+
+class Loop:
+    """Glue between a Firmware and a board: call :meth:`poll` as often as possible.
+
+    ``hal`` provides ``link`` (``read() -> bytes or None``, ``write(bytes)``), ``encoders``
+    (``read() -> (left, right)``), ``driver_port`` (``write(bytes)``) and ``wdt`` (``feed()``).
+    """
+
+    def __init__(self, fw, hal, driver=None):
+        self.fw = fw
+        self.hal = hal
+        self.driver = driver if driver is not None else sabertooth.Simplified()
+        self.next_control = None
+        self.next_telem = None
+        self.telem_dropped = 0
+        hal.driver_port.write(self.driver.start())
+
+    def poll(self, now_ms):
+        """Read the link, run the control step and send TELEM when due, feed the watchdog."""
+        fw = self.fw
+        data = self.hal.link.read()
+        if data:
+            fw.feed(data, now_ms)
+        if self.next_control is None:
+            self.next_control = now_ms
+            self.next_telem = now_ms
+        if now_ms >= self.next_control:
+            left, right = self.hal.encoders.read()
+            dl, dr = fw.update(now_ms, left, right)
+            if dl == 0.0 and dr == 0.0 and fw.state != ARMED:
+                self.hal.driver_port.write(self.driver.stop())
+            else:
+                self.hal.driver_port.write(self.driver.drive(dl, dr))
+            period = fw.loop["control_period_ms"]
+            self.next_control += period
+            if self.next_control <= now_ms:  # overrun: skip, do not burst
+                self.next_control = now_ms + period
+        if now_ms >= self.next_telem:
+            if not self.hal.link.write(fw.telem(now_ms)):
+                self.telem_dropped += 1
+            period = fw.loop["telem_period_ms"]
+            self.next_telem += period
+            if self.next_telem <= now_ms:
+                self.next_telem = now_ms + period
+        self.hal.wdt.feed()

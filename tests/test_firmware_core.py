@@ -1,0 +1,245 @@
+"""The firmware core on the host HAL: state machine, two-stage watchdog, limits, motor driver."""
+
+import itertools
+import math
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from losavoid.robot import protocol as proto
+from losavoid_fw import codec, config, control, core, hal_host, sabertooth
+
+KEY = b"0123456789abcdef0123456789abcdef"
+
+
+class Rig:
+    """Firmware + simulated Sabertooth and motors on a fake 1 ms clock; the PC is ``send``."""
+
+    def __init__(self, mode="simplified", key=KEY, **fw_kw):
+        self.clock = hal_host.FakeClock()
+        self.link = hal_host.MemoryLink()
+        self.fw = core.Firmware(key=key, **fw_kw)
+        self.hal = hal_host.HostHal(self.link, self.fw.robot, mode=mode, clock=self.clock)
+        timeout = self.fw.watchdog["driver_timeout_ms"]
+        self.loop = core.Loop(
+            self.fw, self.hal, sabertooth.make({"mode": mode, "address": 128}, timeout)
+        )
+        self.tx = proto.Sender(key=key)
+        self.telem = proto.Receiver(key=key)
+        self.duties = []
+
+    def send(self, message):
+        self.link.inbox += self.tx.encode(message, self.clock())
+
+    def run(self, ms, every=None, message=None):
+        """Run ``ms`` ms; send ``message`` every ``every`` ms if given. Returns wheel speeds."""
+        speeds = []
+        for t in range(ms):
+            if every and t % every == 0:
+                self.send(message)
+            self.loop.poll(self.clock())
+            speeds.append(self.hal.step_plant(0.001))
+            self.duties.append(self.hal.driver_port.output())
+            self.clock.advance(1)
+        return speeds
+
+    def telemetry(self):
+        frames = self.telem.feed(bytes(self.link.outbox))
+        self.link.outbox.clear()
+        return [f.message for f in frames]
+
+
+def test_boots_disarmed_stopped_and_ignores_motion_until_armed():
+    rig = Rig()
+    assert rig.hal.driver_port.duty == [0.0, 0.0]
+    rig.run(300, every=20, message=proto.CmdVel(400, 0, 0))
+    assert rig.fw.state == core.DISARMED
+    assert rig.fw.ignored == 15
+    assert rig.hal.left.v == 0.0 and rig.hal.right.v == 0.0
+    t = rig.telemetry()[-1]
+    assert t.state == proto.State.DISARMED
+
+
+def test_tracks_a_twist_then_ramps_down_after_ttl_then_faults():
+    rig = Rig()
+    rig.send(proto.Arm())
+    speeds = rig.run(1000, every=20, message=proto.CmdVel(500, 400, 0))
+    left, right = speeds[-1]
+    b = rig.fw.robot["wheel_base"]
+    assert left == pytest.approx(0.5 - 0.2 * b, abs=0.02)
+    assert right == pytest.approx(0.5 + 0.2 * b, abs=0.02)
+    # the last CMD_VEL went out at t = 980 of that run, 20 ms before this one starts
+    speeds = rig.run(1100)
+    ttl = config.WATCHDOG["cmd_timeout_ms"]
+    # stage 1: held until the ttl, then the setpoint ramps at the deceleration limit
+    assert rig.fw.state == core.FAULT or rig.fw.state == core.ARMED
+    v_hold = [0.5 * (a + b_) for a, b_ in speeds[: ttl - 30]]
+    assert min(v_hold) > 0.45
+    decel = config.LIMITS["linear.x.max_deceleration"]
+    period = config.LOOP["control_period_ms"]
+    stopped_by = ttl + math.ceil(0.5 / decel * 1000) + 2 * period  # after the last command
+    duties = rig.duties[-1100:]
+    first_zero = next(i for i, d in enumerate(duties) if d == (0.0, 0.0))
+    assert ttl - period < first_zero + 20 <= stopped_by
+    assert all(d == (0.0, 0.0) for d in duties[first_zero:])
+    assert speeds[first_zero + 200] == pytest.approx((0.0, 0.0), abs=0.01)
+    # stage 2: FAULT latched once the link has been silent for fault_timeout_ms
+    assert rig.fw.state == core.FAULT and rig.fw.fault == core.FAULT_LINK
+    t = rig.telemetry()[-1]
+    assert (t.state, t.fault) == (proto.State.FAULT, proto.Fault.LINK_SILENCE)
+    rig.run(200, every=20, message=proto.CmdVel(500, 0, 0))
+    assert rig.fw.state == core.FAULT  # latched: commands ignored
+    assert all(d == (0.0, 0.0) for d in rig.duties[-200:])
+    rig.send(proto.Arm())
+    rig.run(400, every=20, message=proto.CmdVel(300, 0, 0))
+    assert rig.fw.state == core.ARMED and rig.hal.left.v > 0.2
+
+
+def test_ttl_in_the_command_is_honoured_and_capped():
+    rig = Rig()
+    rig.send(proto.Arm())
+    rig.run(5)
+    rig.send(proto.CmdVel(300, 0, 100))
+    rig.run(99)
+    assert rig.fw.command_live(rig.clock())
+    rig.run(2)
+    assert not rig.fw.command_live(rig.clock())
+    rig.send(proto.CmdVel(300, 0, 60000))
+    t0 = rig.clock()
+    rig.run(1)
+    assert rig.fw.cmd_deadline - t0 == config.WATCHDOG["max_ttl_ms"]
+
+
+def test_estop_latches_until_arm():
+    rig = Rig()
+    rig.send(proto.Arm())
+    rig.run(500, every=20, message=proto.CmdVel(500, 0, 0))
+    rig.send(proto.Estop())
+    rig.run(1)
+    assert rig.fw.state == core.ESTOP and rig.hal.driver_port.duty == [0.0, 0.0]
+    rig.run(300, every=20, message=proto.CmdVel(500, 0, 0))
+    assert rig.fw.state == core.ESTOP and rig.hal.driver_port.duty == [0.0, 0.0]
+
+
+def test_heartbeat_keeps_armed_without_motion():
+    rig = Rig()
+    rig.send(proto.Arm())
+    rig.run(2000, every=100, message=proto.Heartbeat())
+    assert rig.fw.state == core.ARMED and rig.hal.left.v == 0.0
+
+
+def test_forged_and_replayed_frames_do_nothing_and_are_counted():
+    rig = Rig()
+    rig.send(proto.Arm())
+    rig.run(10)
+    forged = proto.encode(proto.CmdVel(800, 0, 0), 30000, 0, b"wrong-key-wrong-key-wrong-key!!!")
+    rig.link.inbox += forged
+    rig.run(100)
+    assert rig.fw.target_v == 0.0
+    replay = proto.encode(proto.Arm(), 0, 0, KEY)  # the first ARM again
+    rig.link.inbox += replay
+    rig.run(30)
+    t = rig.telemetry()[-1]
+    assert t.rejected_by_reason["tag"] == 1 and t.rejected_by_reason["seq"] == 1
+    assert t.last_seq == 0
+    rig.send(proto.CmdVel(300, 0, 0))  # the genuine sender continues at seq 1
+    rig.run(20)
+    assert rig.fw.target_v == 0.3
+
+
+def test_packetized_driver_timeout_stops_the_motors_if_the_firmware_goes_quiet():
+    rig = Rig(mode="packetized")
+    assert rig.hal.driver_port.timeout_ms == 300
+    rig.send(proto.Arm())
+    rig.run(500, every=20, message=proto.CmdVel(500, 0, 0))
+    assert rig.hal.driver_port.output()[0] > 0.3
+    # the firmware hangs (no more polls): the driver's own watchdog cuts the motors
+    deadline = rig.hal.driver_port.last_packet + 300
+    while rig.clock() < deadline - 1:
+        rig.clock.advance(1)
+        assert rig.hal.driver_port.output()[0] > 0.3
+    rig.clock.advance(1)
+    assert rig.hal.driver_port.output() == (0.0, 0.0) and rig.hal.driver_port.timed_out
+
+
+def test_sabertooth_bytes():
+    s = sabertooth.Simplified()
+    assert s.drive(0.0, 0.0) == bytes((64, 192))
+    assert s.drive(1.0, -1.0) == bytes((127, 129))
+    assert s.drive(-2.0, 2.0) == bytes((1, 255))
+    assert s.stop() == b"\x00"
+    p = sabertooth.Packetized(130, timeout_ms=250)
+    assert p.start()[:4] == bytes((130, 14, 3, (130 + 14 + 3) & 127))
+    assert p.drive(0.504, -1.0) == bytes((130, 0, 64, 66, 130, 5, 127, (130 + 5 + 127) & 127))
+    with pytest.raises(ValueError, match="address"):
+        sabertooth.Packetized(127)
+
+
+@given(st.floats(-1, 1), st.floats(-1, 1), st.sampled_from(["simplified", "packetized"]))
+def test_sim_sabertooth_decodes_what_the_encoder_sends(left, right, mode):
+    enc = sabertooth.make({"mode": mode, "address": 128}, 300)
+    sim = hal_host.SimSabertooth(mode)
+    sim.write(enc.start() + enc.drive(left, right))
+    step = 1 / 63 if mode == "simplified" else 1 / 127
+    out = sim.output()
+    assert out[0] == pytest.approx(left, abs=step / 2 + 1e-9)
+    assert out[1] == pytest.approx(right, abs=step / 2 + 1e-9)
+
+
+@given(
+    st.lists(st.floats(-2.0, 2.0), min_size=1, max_size=30),
+    st.sampled_from([0.005, 0.01, 0.02]),
+)
+def test_limiter_respects_velocity_acceleration_and_jerk(targets, dt):
+    lim = control.AxisLimiter(-0.8, 0.8, 1.5, 3.0, 30.0)
+    v_prev, a_prev = 0.0, 0.0
+    for target in targets:
+        for _ in range(20):
+            v = lim.step(target, dt)
+            a = (v - v_prev) / dt
+            assert -0.8 - 1e-12 <= v <= 0.8 + 1e-12
+            assert abs(a) <= 3.0 + 1e-9
+            if abs(v) > abs(v_prev) and v * v_prev >= 0:  # speeding up
+                assert abs(a) <= 1.5 + 1e-9
+            # the jerk limit holds except on the step that lands exactly on the target, or
+            # where an acceleration limit cut |a| (the acceleration limits win)
+            if v != min(0.8, max(-0.8, target)) and abs(a - a_prev) > 30.0 * dt + 1e-9:
+                assert abs(a) < abs(a_prev) and abs(a) == pytest.approx(1.5)
+            v_prev, a_prev = v, (a if v != min(0.8, max(-0.8, target)) else 0.0)
+
+
+def test_limiter_reaches_the_target_without_overshoot():
+    lim = control.AxisLimiter(-1, 1, 1.5, 3.0, 30.0)
+    vs = [lim.step(0.5, 0.01) for _ in range(200)]
+    assert vs[-1] == 0.5 and max(vs) <= 0.5
+    assert all(b >= a for a, b in itertools.pairwise(vs))
+
+
+@given(st.floats(-1, 1), st.floats(-5, 5))
+def test_mix_unmix_and_desaturation(v, w):
+    left, right = control.mix(v, w, 0.3, 0.6)
+    assert max(abs(left), abs(right)) <= 0.6 + 1e-12
+    v2, w2 = control.unmix(left, right, 0.3)
+    if max(abs(v - 0.15 * w), abs(v + 0.15 * w)) <= 0.6:
+        assert (v2, w2) == pytest.approx((v, w), abs=1e-9)
+    elif v2 != 0:
+        assert w2 / v2 == pytest.approx(w / v, rel=1e-6)  # same curvature
+
+
+def test_telemetry_reports_ticks_speeds_and_setpoint():
+    rig = Rig()
+    rig.send(proto.Arm())
+    rig.run(1000, every=20, message=proto.CmdVel(400, 0, 0))
+    t = rig.telemetry()[-1]
+    assert t.state == proto.State.ARMED and t.v_set_mm_s == 400
+    assert t.speed_left_mm_s == pytest.approx(400, abs=25)
+    m_per_tick = 2 * math.pi * config.ROBOT["wheel_radius"] / config.ROBOT["ticks_per_rev"]
+    assert t.ticks_left * m_per_tick == pytest.approx(rig.hal.left.position, abs=0.01)
+    assert t.last_seq == rig.tx.seq - 1
+
+
+def test_unknown_setting_is_refused():
+    with pytest.raises(KeyError, match="unknown setting"):
+        core.Firmware(limits={"linear.x.max_speed": 1.0})
+    assert codec.REASONS[codec.TAG] == "tag"
