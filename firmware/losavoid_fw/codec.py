@@ -68,11 +68,13 @@ def crc16_dnp(data):
 
 
 def cobs_encode(data):
-    """COBS encoding of ``data`` (no delimiter appended)."""
+    """COBS encoding of ``data`` (no delimiter appended), byte-identical to the cobs package."""
     out = bytearray(b"\x00")
     code_at = 0
     code = 1
-    for b in data:
+    n = len(data)
+    for i in range(n):
+        b = data[i]
         if b == 0:
             out[code_at] = code
             code_at = len(out)
@@ -83,10 +85,14 @@ def cobs_encode(data):
             code += 1
             if code == 0xFF:
                 out[code_at] = code
-                code_at = len(out)
-                out.append(0)
                 code = 1
-    out[code_at] = code
+                if i + 1 < n:  # a full block at the very end needs no empty block after it
+                    code_at = len(out)
+                    out.append(0)
+                else:
+                    code_at = -1
+    if code_at >= 0:
+        out[code_at] = code
     return bytes(out)
 
 
