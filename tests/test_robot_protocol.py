@@ -4,6 +4,7 @@ import struct
 
 import pytest
 from cobs import cobs
+from crc import Calculator, Crc16
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -37,6 +38,11 @@ keys = st.one_of(st.none(), st.binary(min_size=16, max_size=64))
 
 def test_crc16_dnp_check_value():
     assert proto.crc16_dnp(b"123456789") == 0xEA82
+
+
+@given(st.binary(max_size=200))
+def test_crc16_dnp_equals_the_crc_package(data):
+    assert proto.crc16_dnp(data) == Calculator(Crc16.DNP).checksum(data)
 
 
 def test_byte_layout_of_a_signed_cmd_vel():

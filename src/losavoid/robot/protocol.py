@@ -100,12 +100,31 @@ MAX_RAW = HEADER.size + max(s.size for s in PAYLOADS.values()) + TAG_LEN + CRC_L
 MIN_RAW = HEADER.size + CRC_LEN
 MAX_ENCODED = MAX_RAW + MAX_RAW // 254 + 1  # COBS worst case, without the delimiter
 
-_CRC = Calculator(Crc16.DNP.value, optimized=True)
+
+def _crc_table() -> tuple[tuple[int, ...], int, int]:
+    """The reflected lookup table of CRC-16/DNP, made by the ``crc`` package, with init, xorout.
+
+    For a reflected CRC that starts at 0 the checksum of one byte ``b`` is ``table[b] ^ xorout``,
+    so the package's own results are the table. Its per-byte register objects cost about
+    200 us per frame (bench/bench_frames.py); the table loop below costs a few us.
+    """
+    cfg = Crc16.DNP.value
+    if not (cfg.reverse_input and cfg.reverse_output and cfg.init_value == 0 and cfg.width == 16):
+        raise RuntimeError("crc package: CRC-16/DNP is no longer a reflected CRC starting at 0")
+    calc = Calculator(cfg)
+    table = tuple(calc.checksum(bytes((b,))) ^ cfg.final_xor_value for b in range(256))
+    return table, cfg.init_value, cfg.final_xor_value
+
+
+_TABLE, _CRC_INIT, _CRC_XOROUT = _crc_table()
 
 
 def crc16_dnp(data: bytes) -> int:
     """CRC-16/DNP of ``data`` (check value of b"123456789" is 0xEA82)."""
-    return _CRC.checksum(data)
+    c, t = _CRC_INIT, _TABLE
+    for b in data:
+        c = (c >> 8) ^ t[(c ^ b) & 0xFF]
+    return c ^ _CRC_XOROUT
 
 
 def _i16(x: float) -> int:
