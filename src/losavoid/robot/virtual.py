@@ -1,0 +1,389 @@
+"""The virtual robot: the real firmware core on the host HAL, a pseudo-terminal and motion capture.
+
+It runs ``losavoid_fw.core`` (the same file a board runs) on a pseudo-terminal link, drives two
+simulated DC-motor wheels through the simulated Sabertooth, integrates the unicycle motion the
+wheels produce and publishes its own pose and the obstacles' as LSMC datagrams
+(``losavoid.robot.mocap_udp``) on UDP, like a motion-capture system.
+
+Conventions: metres, seconds, radians, CCW positive; the pose is that of the wheel-axle
+centre. Scenario time (the obstacles' clock) starts when the firmware is first ARMED; until
+then obstacles hold their start positions, as the thesis's controller started at t = 5 s.
+
+Obstacles follow the simulator's models (``losavoid.sim.models``): constant velocity,
+waypoints, schedule, pursuit and intercept of the robot. ``wiggle`` (m) adds a smooth seeded
+lateral offset to every obstacle, like an obstacle pushed by hand (the thesis's case 3).
+
+If the PC side dies the virtual robot keeps running: the firmware's watchdog stops the wheels.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import select
+import signal
+import socket
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from losavoid.robot import mocap_udp
+from losavoid.scenario import Scenario
+from losavoid_fw import core, hal_host, sabertooth
+
+ROBOT_BODY = "robot"
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """The simulated robot. Wheel geometry comes from the firmware's ROBOT settings.
+
+    ``v_free`` (m/s): wheel rim speed at full duty, no load; ``tau`` (s): the motors'
+    mechanical time constant; ``substep`` (s): integration step of the motion.
+    """
+
+    v_free: float = 1.0
+    tau: float = 0.08
+    substep: float = 0.001
+    driver_mode: str = "simplified"
+
+
+@dataclass(frozen=True)
+class Wiggle:
+    """Smooth lateral noise: sum of ``terms`` sines, periods 3 .. 12 s, RMS ``amplitude`` (m)."""
+
+    amplitude: float = 0.0
+    seed: int = 0
+    terms: int = 4
+
+    def offsets(self, n: int) -> list[list[tuple[float, float, float]]]:
+        """Per obstacle, (amplitude m, angular frequency rad/s, phase rad) of each sine."""
+        import random
+
+        r = random.Random(self.seed)
+        out = []
+        a = self.amplitude * math.sqrt(2.0 / self.terms)
+        for _ in range(n):
+            out.append(
+                [
+                    (a, 2 * math.pi / r.uniform(3.0, 12.0), r.uniform(0, 2 * math.pi))
+                    for _ in range(self.terms)
+                ]
+            )
+        return out
+
+
+class Obstacles:
+    """The scenario's obstacles moved by the simulator's models, Euler-integrated."""
+
+    def __init__(self, scenario: Scenario, wiggle: Wiggle = Wiggle()):
+        from losavoid.sim import models  # the simulator's obstacle models (imported when used)
+
+        self.models = models
+        self.obs = list(scenario.obstacles)
+        self.pos = [[o.start.x, o.start.y] for o in self.obs]
+        self.vel = [[0.0, 0.0] for _ in self.obs]
+        self.schedules = []
+        for o in self.obs:
+            if o.kind == "schedule":
+                self.schedules.append((list(o.schedule_times), list(o.schedule_velocities)))
+            elif o.kind == "waypoints":
+                self.schedules.append(
+                    models.waypoints_to_schedule((o.start.x, o.start.y), o.waypoints, o.speed)
+                )
+            else:
+                self.schedules.append(None)
+        self.wiggle = wiggle.offsets(len(self.obs)) if wiggle.amplitude > 0 else None
+        self.t = 0.0
+
+    def _velocity(self, i: int, robot: tuple[float, float, float, float]) -> tuple[float, float]:
+        o = self.obs[i]
+        ox, oy = self.pos[i]
+        rx, ry, rvx, rvy = robot
+        if o.kind == "constant":
+            return o.velocity.x, o.velocity.y
+        if o.kind == "pursuit":
+            return self.models.pursuit_velocity(ox, oy, rx, ry, o.speed)
+        if o.kind == "intercept":
+            return self.models.intercept_velocity(ox, oy, rx, ry, rvx, rvy, o.speed)
+        times, vels = self.schedules[i]
+        j = 0
+        for k in range(1, len(times)):
+            if self.t >= times[k]:
+                j = k
+        return tuple(vels[min(j, len(vels) - 1)])
+
+    def step(self, dt: float, robot: tuple[float, float, float, float]) -> None:
+        """Advance scenario time by ``dt`` (s); ``robot`` = (x, y, vx, vy) for pursuit."""
+        for i in range(len(self.obs)):
+            vx, vy = self._velocity(i, robot)
+            self.vel[i] = [float(vx), float(vy)]
+            self.pos[i][0] += vx * dt
+            self.pos[i][1] += vy * dt
+        self.t += dt
+
+    def published(self) -> list[tuple[float, float, float]]:
+        """Positions (x, y) and yaw (direction of motion) as the capture system sees them."""
+        out = []
+        for i, (x, y) in enumerate(self.pos):
+            vx, vy = self.vel[i]
+            speed = math.hypot(vx, vy)
+            yaw = math.atan2(vy, vx) if speed > 0 else 0.0
+            if self.wiggle is not None:
+                off = sum(a * math.sin(w * self.t + p) for a, w, p in self.wiggle[i])
+                if speed > 0:
+                    x, y = x - off * vy / speed, y + off * vx / speed
+                else:
+                    off2 = sum(a * math.cos(w * self.t + p) for a, w, p in self.wiggle[i])
+                    x, y = x + off, y + off2
+            out.append((x, y, yaw))
+        return out
+
+
+@dataclass
+class RobotState:
+    """Pose (m, m, rad) and forward speed / turn rate (m/s, rad/s) of the axle centre."""
+
+    x: float
+    y: float
+    heading: float
+    v: float = 0.0
+    omega: float = 0.0
+
+
+@dataclass
+class VirtualRobot:
+    """Firmware + plant + motion-capture publisher. ``step_to(t)`` advances to time t (s).
+
+    Time is the caller's (``time.monotonic()`` in :func:`serve`, a fake clock in tests).
+    """
+
+    scenario: Scenario
+    link: object
+    key: bytes | None = None
+    plant: PlantParams = PlantParams()
+    wiggle: Wiggle = Wiggle()
+    t0: float = 0.0
+    fw: core.Firmware = field(init=False)
+    hal: hal_host.HostHal = field(init=False)
+    loop: core.Loop = field(init=False)
+    state: RobotState = field(init=False)
+    obstacles: Obstacles = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.now = self.t0
+        self.fw = core.Firmware(key=self.key)
+        self._clock_ms = lambda: int(round((self.now - self.t0) * 1000.0))
+        self.hal = hal_host.HostHal(
+            self.link,
+            self.fw.robot,
+            mode=self.plant.driver_mode,
+            clock=self._clock_ms,
+            v_free=self.plant.v_free,
+            tau=self.plant.tau,
+        )
+        driver = sabertooth.make(
+            {"mode": self.plant.driver_mode, "address": 128},
+            self.fw.watchdog["driver_timeout_ms"],
+        )
+        self.loop = core.Loop(self.fw, self.hal, driver)
+        s = self.scenario.robot.start
+        self.state = RobotState(s.x, s.y, s.heading)
+        self.obstacles = Obstacles(self.scenario, self.wiggle)
+        self.t_arm: float | None = None
+
+    def step_to(self, t: float) -> None:
+        """Run firmware and plant from the last time to ``t`` (s) in substeps."""
+        h = self.plant.substep
+        while self.now + 1e-12 < t:
+            dt = min(h, t - self.now)
+            self.now += dt
+            armed = self.t_arm is not None  # scenario time runs from the first ARM on
+            self.loop.poll(self._clock_ms())
+            if not armed and self.fw.state == core.ARMED:
+                self.t_arm = self.now
+            vl, vr = self.hal.step_plant(dt)
+            self._integrate(vl, vr, dt)
+            if armed:
+                st = self.state
+                robot = (st.x, st.y, st.v * math.cos(st.heading), st.v * math.sin(st.heading))
+                self.obstacles.step(dt, robot)
+
+    def _integrate(self, vl: float, vr: float, dt: float) -> None:
+        st = self.state
+        b = self.fw.robot["wheel_base"]
+        st.v = 0.5 * (vl + vr)
+        st.omega = (vr - vl) / b
+        mid = st.heading + 0.5 * st.omega * dt
+        st.x += st.v * math.cos(mid) * dt
+        st.y += st.v * math.sin(mid) * dt
+        st.heading = math.atan2(
+            math.sin(st.heading + st.omega * dt), math.cos(st.heading + st.omega * dt)
+        )
+
+    def mocap_frame(self, frame_no: int, capture_time: float) -> mocap_udp.MocapFrame:
+        """The capture frame of now: ``robot`` then ``obstacle_0``, ``obstacle_1``, ..."""
+        st = self.state
+        bodies = [mocap_udp.Body(ROBOT_BODY, True, st.x, st.y, 0.0, st.heading)]
+        for i, (x, y, yaw) in enumerate(self.obstacles.published()):
+            bodies.append(mocap_udp.Body(f"obstacle_{i}", True, x, y, 0.0, yaw))
+        return mocap_udp.MocapFrame(frame_no % 65536, capture_time, tuple(bodies))
+
+
+def parse_mocap_target(url: str) -> tuple[str, int]:
+    """``udp://HOST:PORT`` -> (host, port). Raises ValueError naming the URL."""
+    from urllib.parse import urlparse
+
+    u = urlparse(url)
+    if u.scheme != "udp":
+        raise ValueError(f"--mocap: {url!r}: scheme must be udp (udp://HOST:PORT)")
+    try:
+        port = u.port
+    except ValueError:
+        port = None
+    if not u.hostname or port is None or port == 0:
+        raise ValueError(f"--mocap: {url!r}: needs a host and a port 1 .. 65535")
+    return u.hostname, port
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (temp name + rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def serve(
+    robot: VirtualRobot,
+    link: hal_host.PtyLink,
+    target: tuple[str, int],
+    rate: float = 100.0,
+    stop: threading.Event | None = None,
+    duration: float | None = None,
+) -> dict:
+    """Run in real time until ``stop`` is set (or ``duration`` s): wake on link input, on the
+    firmware's next control/telemetry time and on the next capture frame. Returns counters.
+    """
+    stop = stop or threading.Event()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    period = 1.0 / rate
+    start = time.monotonic()
+    next_pub = start
+    frame_no = 0
+    sent = send_errors = 0
+    fw_period = robot.fw.loop["control_period_ms"] / 1000.0 / 2
+    try:
+        while not stop.is_set():
+            now = time.monotonic()
+            if duration is not None and now - start >= duration:
+                break
+            robot.step_to(now)
+            if now >= next_pub:
+                data = mocap_udp.encode(robot.mocap_frame(frame_no, now))
+                try:
+                    sock.sendto(data, target)
+                    sent += 1
+                except OSError:
+                    send_errors += 1  # nobody listening yet, or the PC side is gone
+                frame_no += 1
+                next_pub += period
+                if next_pub <= now:
+                    next_pub = now + period
+            wait = max(0.0, min(next_pub, now + fw_period) - time.monotonic())
+            select.select([link.master], [], [], wait)
+    finally:
+        sock.close()
+    return {"mocap_frames": sent, "mocap_send_errors": send_errors}
+
+
+def virtual_robot_command(
+    scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
+    mocap: Annotated[
+        str, typer.Option(help="where to send motion capture: udp://HOST:PORT (LSMC datagrams)")
+    ],
+    key_file: Annotated[
+        Path | None, typer.Option(help="shared key (hex text); frames must be signed with it")
+    ] = None,
+    pty_link: Annotated[
+        Path | None, typer.Option(help="also write the pseudo-terminal's path to this file")
+    ] = None,
+    rate: Annotated[float, typer.Option(help="motion-capture frames per second, Hz")] = 100.0,
+    wiggle: Annotated[
+        float, typer.Option(help="m RMS of smooth lateral noise on the obstacles (hand-pushed)")
+    ] = 0.0,
+    seed: Annotated[int, typer.Option(help="seed of the wiggle")] = 0,
+    driver: Annotated[
+        str, typer.Option(help="Sabertooth serial mode simulated: simplified or packetized")
+    ] = "simplified",
+    tau: Annotated[float, typer.Option(help="s, the motors' mechanical time constant")] = 0.08,
+) -> None:
+    """Run the firmware core as a virtual robot on a pseudo-terminal; publish motion capture.
+
+    Prints ``link: /dev/pts/N`` first (the device to give ``losavoid robot --link
+    serial:///dev/pts/N``); stops on SIGTERM or Ctrl-C. The robot starts at the scenario's
+    start pose; the obstacles start moving when the firmware is first ARMED.
+    """
+    from losavoid.cli import fail
+    from losavoid.robot.protocol import load_key
+    from losavoid.scenario import ScenarioError, load_scenario
+
+    try:
+        sc = load_scenario(scenario)
+    except ScenarioError as err:
+        fail(str(err))
+    try:
+        target = parse_mocap_target(mocap)
+    except ValueError as err:
+        fail(str(err))
+    key = None
+    if key_file is not None:
+        try:
+            key = load_key(str(key_file))
+        except ValueError as err:
+            fail(str(err))
+    if not rate > 0:
+        fail(f"--rate: must be > 0 (got {rate})")
+    if wiggle < 0:
+        fail(f"--wiggle: must be >= 0 (got {wiggle})")
+    if driver not in ("simplified", "packetized"):
+        fail(f"--driver: {driver!r} (expected simplified or packetized)")
+    if not tau > 0:
+        fail(f"--tau: must be > 0 (got {tau})")
+    link = hal_host.PtyLink()
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        robot = VirtualRobot(
+            sc,
+            link,
+            key,
+            PlantParams(tau=tau, driver_mode=driver),
+            Wiggle(wiggle, seed),
+            t0=time.monotonic(),
+        )
+        print(f"link: {link.slave_path}", flush=True)
+        if pty_link is not None:
+            write_atomic(pty_link, link.slave_path + "\n")
+        counts = serve(robot, link, target, rate, stop)
+    finally:
+        link.close()
+    fw = robot.fw
+    rejected = ", ".join(
+        f"{r} {c}"
+        for r, c in zip(
+            ("sync", "length", "crc", "tag", "seq", "decode"), fw.rx.counts, strict=True
+        )
+    )
+    print(
+        f"stopped: {core.STATE_NAMES[fw.state]}, {fw.rx.accepted} frames accepted, "
+        f"rejected: {rejected}; {counts['mocap_frames']} capture frames sent",
+        flush=True,
+    )
