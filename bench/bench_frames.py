@@ -4,8 +4,9 @@ Fuzz (exits 1 on any crash or any accepted bad frame):
 
 * signed link (host receiver, key set): >= 1,000,000 inputs: random garbage, bit flips, byte
   substitutions, truncations, insertions, deletions, two frames spliced, an immediate replay,
-  a frame signed with the wrong key. "Bad" = any accepted frame that is not the genuine one,
-  or the genuine one accepted twice.
+  a frame signed with the wrong key. "Bad" = any accepted frame that is not authentic (the
+  trial's genuine frame, or the other genuine frame a splice may rebuild whole), or more than
+  one frame accepted from one input.
 * differential: the firmware codec (run under CPython) gets a share of the same inputs and must
   accept and reject exactly what the host receiver does, with the same counters.
 * unsigned link (CRC only): single-bit flips of the raw frame (which CRC-16 always detects)
@@ -98,6 +99,7 @@ def fuzz_signed() -> tuple[int, int, dict[str, int], int, int]:
     by_kind: dict[str, int] = {}
     tx = proto.Sender(key=KEY)
     other = tx.encode(proto.Heartbeat(), 0)
+    other_frame = proto.unpack(cobs.decode(other[:-1]), KEY)
     t0 = time.perf_counter()
     for i in range(N_SIGNED):
         seq = tx.seq
@@ -111,8 +113,10 @@ def fuzz_signed() -> tuple[int, int, dict[str, int], int, int]:
             crashes += 1
             continue
         if frames:
-            genuine = proto.unpack(cobs.decode(good[:-1]), KEY)
-            if len(frames) > 1 or frames[0] != genuine:
+            # authentic frames: this trial's and, for a splice, the other genuine frame (a
+            # splice can rebuild it whole; the receiver was reset, so accepting it is right)
+            genuine = [proto.unpack(cobs.decode(good[:-1]), KEY), other_frame]
+            if len(frames) > 1 or frames[0] not in genuine:
                 bad += 1
         if i % N_DIFF_EVERY == 0:
             diff_n += 1
