@@ -41,10 +41,19 @@ def _sil(tmp_path, faults, duration=3.0, seed=0, scenario="thesis-2", start_dela
     )
 
 
-def _stop_bound(fault) -> float:
-    """ttl + one control period + the firmware's ramp-down from the speed at the fault, plus the
-    measurement's resolution (the TELEM interval in which the wheels were first seen at rest)."""
-    return TTL + PERIOD + ramp_down_time(fault) + fault["resolution"]
+def _setpoint_bound(f) -> float:
+    """The firmware's own stop: its wheel setpoint must be zero within ttl + one control period
+    + its ramp-down from the speed at the fault (deceleration limit), to within the TELEM
+    interval that resolves it."""
+    return TTL + PERIOD + ramp_down_time(f) + f["resolution"]
+
+
+def _wheel_lag(f) -> float:
+    """How long the measured wheels may trail a zero setpoint: the motors' settling time, five
+    mechanical time constants of the virtual robot's motors (a first-order lag within 1%)."""
+    from losavoid.robot.virtual import PlantParams
+
+    return 5.0 * PlantParams().tau
 
 
 @pytest.mark.parametrize("trial", range(3))
@@ -52,7 +61,8 @@ def test_link_cut_stops_the_wheels_within_ttl_and_a_period(tmp_path, trial):
     s = _sil(tmp_path, ["link-cut@1.0"], duration=2.5, seed=trial)
     (f,) = s["faults"]
     assert f["stop_latency"] is not None, "the wheels never stopped"
-    assert f["stop_latency"] <= _stop_bound(f), f
+    assert f["setpoint_zero_latency"] <= _setpoint_bound(f), f
+    assert f["stop_latency"] <= f["setpoint_zero_latency"] + _wheel_lag(f) + f["resolution"], f
     assert s["runtime"]["status"] == "estop"  # it saw the telemetry go silent
 
 
@@ -78,16 +88,20 @@ def test_mocap_stop_stops_the_robot(tmp_path):
     s = _sil(tmp_path, ["mocap-stop@1.0"], duration=3.0)
     (f,) = s["faults"]
     assert s["runtime"]["status"] == "estop" and "old" in s["runtime"]["reason"]
-    # stale after max_pose_age (0.2 s), then ESTOP: the firmware stops at once (ramp-down)
-    assert f["stop_latency"] is not None
-    assert f["stop_latency"] <= 0.2 + 2 * PERIOD + ramp_down_time(f) + f["resolution"], f
+    # the pose goes stale after max_pose_age (0.2 s), seen within a tick and a capture frame;
+    # the runtime sends ESTOP and the firmware ramps its setpoint to zero
+    bound = 0.2 + 2 * PERIOD + ramp_down_time(f) + f["resolution"]
+    assert f["setpoint_zero_latency"] <= bound, f
+    assert f["stop_latency"] <= f["setpoint_zero_latency"] + _wheel_lag(f) + f["resolution"], f
 
 
 def test_sigkill_of_the_runtime_leaves_the_firmware_to_stop_the_motors(tmp_path):
     s = _sil(tmp_path, ["kill-runtime@1.0"], duration=3.0)
     (f,) = s["faults"]
     assert s["runtime_exit"] == -9
-    assert f["stop_latency"] is not None and f["stop_latency"] <= _stop_bound(f), f
+    assert f["stop_latency"] is not None, "the wheels never stopped"
+    assert f["setpoint_zero_latency"] <= _setpoint_bound(f), f
+    assert f["stop_latency"] <= f["setpoint_zero_latency"] + _wheel_lag(f) + f["resolution"], f
     assert s["control_ticks"] > 20  # the killed runtime's log prefix was recovered and read
 
 

@@ -240,13 +240,19 @@ class LinkProxy:
             time.sleep(0.05)  # the other end is gone (runtime exited): keep serving the robot
             return b""
 
-    def wheels_stopped_after(self, t0: float, eps_mm_s: int = 1) -> tuple[float, float] | None:
-        """The first TELEM at or after ``t0`` with both wheels at rest: its receive time and
-        the time since the TELEM before it (the measurement's resolution), both s."""
+    def wheels_stopped_after(
+        self, t0: float, eps_mm_s: float = 1.0, setpoint: bool = False
+    ) -> tuple[float, float] | None:
+        """The first TELEM at or after ``t0`` with both wheels at rest (measured speeds within
+        ``eps_mm_s``; or, with ``setpoint``, the firmware's setpoint exactly zero): its receive
+        time and the time since the TELEM before it (the measurement's resolution), both s."""
         prev = None
         for s in self.telem:
             tm = s.telem
-            at_rest = abs(tm.speed_left_mm_s) <= eps_mm_s and abs(tm.speed_right_mm_s) <= eps_mm_s
+            if setpoint:
+                at_rest = tm.v_set_mm_s == 0 and tm.omega_set_mrad_s == 0
+            else:
+                at_rest = max(abs(tm.speed_left_mm_s), abs(tm.speed_right_mm_s)) <= eps_mm_s
             if s.t >= t0 and at_rest:
                 return s.t, (s.t - prev if prev is not None else 0.0)
             prev = s.t

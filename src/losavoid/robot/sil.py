@@ -40,6 +40,7 @@ import typer
 from losavoid.robot.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
 
 STARTUP_TIMEOUT = 60.0  # s for the virtual robot to print its link (imports on a loaded machine)
+SETTLE_TIMEOUT = 3.0  # s to wait, after the runtime has gone, for the wheels to come to rest
 
 
 def write_json(path: str | Path, data: dict) -> Path:
@@ -185,7 +186,7 @@ def run_sil(
         total = (duration if duration is not None else scenario.duration) + start_delay
         measured = _drive(runtime_proc, proxy, relay, faults, total, progress)
         runtime_proc.wait(timeout=total + STARTUP_TIMEOUT)
-        time.sleep(0.3)  # the last TELEM frames after the e-stop
+        _wait_for_rest(proxy, time.monotonic(), SETTLE_TIMEOUT)  # the robot's own stop, measured
     finally:
         _stop(runtime_proc)
         _stop(robot_proc)
@@ -195,6 +196,17 @@ def run_sil(
     return _summarise(
         scenario, out, log_path, stats_path, proxy, measured, rate, ttl, runtime_proc, plots
     )
+
+
+def _wait_for_rest(proxy: LinkProxy, t0: float, timeout: float) -> None:
+    """Keep the proxy reading TELEM until the wheels are at rest after ``t0`` (or ``timeout``)."""
+    end = t0 + timeout
+    eps = rest_threshold() * 1e3
+    while time.monotonic() < end:
+        if proxy.wheels_stopped_after(t0, eps) is not None:
+            time.sleep(0.1)  # a few more frames for the record
+            return
+        time.sleep(0.02)
 
 
 def _drive(runtime_proc, proxy: LinkProxy, relay: PoseRelay, faults, total, progress) -> list:
@@ -251,10 +263,24 @@ def _fault_figures(rec: dict, proxy: LinkProxy, period: float, ttl: float) -> di
         rec["speed_at_fault"] = speed
         decel = firmware_deceleration()
         rec["ramp_down"] = speed / decel if decel else 0.0
-        found = proxy.wheels_stopped_after(t0)
+        eps = rest_threshold()
+        found = proxy.wheels_stopped_after(t0, eps * 1e3)
         stopped, resolution = found if found is not None else (None, None)
         rec["stop_latency"] = None if stopped is None else stopped - t0
         rec["resolution"] = resolution  # the TELEM interval: the stop happened within it
+        rec["rest_threshold"] = eps
+        zero = proxy.wheels_stopped_after(t0, setpoint=True)
+        rec["setpoint_zero_latency"] = None if zero is None else zero[0] - t0
+        rec["wheels"] = [  # TELEM around the stop: s after the fault, wheel speeds m/s, state
+            [
+                round(x.t - t0, 4),
+                x.telem.speed_left_mm_s / 1e3,
+                x.telem.speed_right_mm_s / 1e3,
+                x.telem.state,
+            ]
+            for x in proxy.telem
+            if -0.05 <= x.t - t0 <= (rec["stop_latency"] or 1.0) + 0.05
+        ]
         last = proxy.last_command_before(t0)
         rec["since_last_command"] = None if stopped is None or last is None else stopped - last
         rec["ttl"] = ttl
@@ -271,6 +297,17 @@ def firmware_deceleration() -> float | None:
     except ImportError:
         return None
     return float(LIMITS["linear.x.max_deceleration"])
+
+
+def rest_threshold() -> float:
+    """m/s below which a wheel counts as at rest: one encoder count per firmware control period
+    (the speed the encoders can resolve), from the firmware's config; 0.001 without it."""
+    try:
+        from losavoid_fw.config import LOOP, ROBOT
+    except ImportError:
+        return 0.001
+    count = 2.0 * math.pi * ROBOT["wheel_radius"] / ROBOT["ticks_per_rev"]  # m per count
+    return count / (LOOP["control_period_ms"] / 1000.0)
 
 
 def ramp_down_time(fault: dict) -> float:
