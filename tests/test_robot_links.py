@@ -210,7 +210,15 @@ def test_xbee_transmit_status_names_are_counted():
     link = XBeeLink.__new__(XBeeLink)
     from collections import Counter
 
-    link.stats, link.last_status = Counter(), ""
+    from losavoid.robot.links import MAX_TX_FAILURES
+
+    link.stats, link.last_status, link.tx_failures = Counter(), "", 0
+    link._state, link._device, link._on_error, link.last_error = "connected", object(), None, ""
     link._status(back.transmit_status.description)
     assert link.stats["tx_status_no_acknowledgement_received"] == 1
     assert link.last_status == "No acknowledgement received"
+    for _ in range(MAX_TX_FAILURES - 1):
+        link._status(back.transmit_status.description)
+    assert link.state == "lost"  # undelivered frames in a row: the runtime e-stops on this
+    link._status(TransmitStatus.SUCCESS.description)
+    assert link.state == "connected" and link.tx_failures == 0

@@ -121,6 +121,8 @@ def robot_command(
         "t_arm": result.t_arm,
         "min_range": result.min_range if result.min_range != float("inf") else None,
         "pc_rejected": dict(runtime.link.receiver.counts),
+        "link_stats": dict(getattr(raw, "stats", {})),  # XBee: tx_status_* per radio status
+        "link_last_error": getattr(raw, "last_error", ""),
         "sent": dict(runtime.link.sent),
     }
     if stats is not None:

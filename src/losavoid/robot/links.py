@@ -42,6 +42,7 @@ DEFAULT_BAUD = 115200
 XBEE_DEFAULT_BAUD = 9600
 SEND_QUEUE = 64  # frames; when full the oldest is dropped (the newest command matters)
 POLL = 0.05  # s: how often reader threads look at their stop flag
+MAX_TX_FAILURES = 10  # XBee unicast: this many undelivered frames in a row -> state "lost"
 
 
 class LinkError(ValueError):
@@ -350,6 +351,7 @@ class XBeeLink(_Threaded):
         super().__init__(url or f"xbee://{path}?dest={dest}&baud={baud}")
         self.path, self.baud, self.dest = path, baud, dest
         self.last_status = ""
+        self.tx_failures = 0  # unicast frames in a row without a successful transmit status
         self._device = device
         self._remote = None
         self._open_device()
@@ -389,7 +391,7 @@ class XBeeLink(_Threaded):
             if data is None:
                 continue
             dev = self._device
-            if dev is None or self._state != "connected":
+            if dev is None:
                 self.stats["tx_dropped_lost"] += 1
                 continue
             try:
@@ -408,9 +410,20 @@ class XBeeLink(_Threaded):
                 self._lose("write", err)
 
     def _status(self, description: str) -> None:
+        """Count a transmit status; ``MAX_TX_FAILURES`` failures in a row mean the link is lost
+        (the runtime e-stops on that), the next success that it is back."""
         self.last_status = description
         key = "".join(c if c.isalnum() else "_" for c in description.lower()).strip("_")
         self.stats[f"tx_status_{key}"] += 1
+        if key == "success":
+            self.tx_failures = 0
+            if self._state == "lost" and self._device is not None:
+                self._state = "connected"
+        else:
+            self.tx_failures += 1
+            if self.tx_failures >= MAX_TX_FAILURES and self._state == "connected":
+                self._state = "lost"
+                self._error("delivery", f"{self.tx_failures} unicast frames not delivered")
 
     def _lose(self, where: str, err: BaseException) -> None:
         dev, self._device = self._device, None
