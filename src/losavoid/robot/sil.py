@@ -193,9 +193,12 @@ def run_sil(
         if proxy is not None:
             proxy.close()
         relay.close()
-    return _summarise(
+    summary = _summarise(
         scenario, out, log_path, stats_path, proxy, measured, rate, ttl, runtime_proc, plots
     )
+    summary["seed"] = seed
+    write_json(out / "summary.json", summary)
+    return summary
 
 
 def _wait_for_rest(proxy: LinkProxy, t0: float, timeout: float) -> None:
@@ -322,7 +325,7 @@ def _summarise(
     from losavoid.robot.replay import log_summary, plot_log
 
     recover_partial(log_path)
-    summary: dict = {"name": scenario.name, "rig": True}
+    summary: dict = {"name": scenario.name, "rig": True, "seed": None}
     runtime = json.loads(stats_path.read_text()) if stats_path.exists() else {}
     if log_path.exists():
         log = read_log(log_path)
@@ -350,7 +353,6 @@ def _summarise(
         )
     if proxy.telem:
         summary["firmware_rejected"] = proxy.telem[-1].telem.rejected_by_reason
-    write_json(out / "summary.json", summary)
     return summary
 
 
