@@ -30,7 +30,7 @@ def main() -> None:
         rig, sim = s["min_distance"], s["sim"]["min_distance"]
         print(
             f"{name:16s} {rig:9.3f} m {sim:9.3f} m {s['min_distance_vs_sim']:+7.1%}  "
-            f"{s['runtime']['status']}, collided {s['collided']}"
+            f"{s['runtime']['status']} {s['runtime'].get('reason', '')}, collided {s['collided']}"
         )
     if "--no-cuts" in sys.argv:
         return
@@ -51,7 +51,8 @@ def main() -> None:
         (f,) = s["faults"]
         bound = TTL + 1 / RATE + f["ramp_down"]
         print(
-            f"  trial {trial}: stop latency {f['stop_latency'] * 1e3:6.1f} ms "
+            f"  trial {trial}: setpoint zero {f['setpoint_zero_latency'] * 1e3:6.1f} ms, "
+            f"wheels at rest {f['stop_latency'] * 1e3:6.1f} ms "
             f"(resolution {f['resolution'] * 1e3:4.1f} ms; bound ttl + period + ramp "
             f"{bound * 1e3:6.1f} ms; speed at the cut {f['speed_at_fault']:.2f} m/s)"
         )
