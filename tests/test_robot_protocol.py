@@ -194,3 +194,14 @@ def test_load_key(tmp_path):
         proto.load_key(str(f))
     with pytest.raises(ValueError, match="does not exist"):
         proto.load_key(str(tmp_path / "missing"))
+
+
+def test_a_restarted_sender_resumes_after_the_receivers_last_seq():
+    rx = proto.Receiver(key=KEY)
+    first = proto.Sender(key=KEY, seq=65000)
+    for i in range(600):  # wraps past 65535
+        rx.feed(first.encode(proto.Heartbeat(), i))
+    restarted = proto.Sender(key=KEY)
+    assert rx.feed(restarted.encode(proto.Heartbeat(), 0)) == []  # seq 0 is behind
+    restarted.resume_after(rx.last_seq)
+    assert [f.seq for f in rx.feed(restarted.encode(proto.Heartbeat(), 0))] == [64]

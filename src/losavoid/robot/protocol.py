@@ -404,6 +404,11 @@ class Sender:
     key: bytes | None = None
     seq: int = 0
 
+    def resume_after(self, last_seq: int) -> None:
+        """Number the next frame ``last_seq + 1``: a restarted sender continues after what the
+        receiver accepted last (the firmware reports it in TELEM's ``last_seq``)."""
+        self.seq = (last_seq + 1) % SEQ_MOD
+
     def encode(self, message: Message, t_ms: int) -> bytes:
         """Wire bytes of ``message`` with the next seq and sender clock ``t_ms`` (ms)."""
         data = encode(message, self.seq, t_ms, self.key)
