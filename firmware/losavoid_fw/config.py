@@ -22,6 +22,8 @@ WATCHDOG = {
     "cmd_timeout_ms": 250,  # stage 1: a CMD_VEL with ttl 0 expires after this; then ramp to 0
     "max_ttl_ms": 500,  # a longer ttl asked for by a CMD_VEL is cut to this
     "fault_timeout_ms": 1000,  # stage 2: no valid frame at all while ARMED -> FAULT (latched)
+    "rest_speed_mm_s": 10,  # after the ramp-down the PID brakes until both wheels are below this
+    "rest_max_ms": 300,  # ... or for at most this long; then duty 0
     "driver_timeout_ms": 300,  # Sabertooth packetized-serial timeout (its own watchdog)
     "board_wdt_ms": 500,  # RP2040 hardware watchdog: resets a hung control loop
 }
@@ -42,10 +44,12 @@ ROBOT = {
     "right_sign": 1,
 }
 
-# Per-wheel speed PID: duty = ff * setpoint + kp * e + ki * integral(e) + kd * de/dt.
+# Per-wheel speed PID: duty = ff * setpoint + ff_accel * d(setpoint)/dt + kp * e
+#                              + ki * integral(e) + kd * de/dt.
 PID = {
     "ff": 1.0,  # duty per m/s of setpoint (1 / max_wheel_speed)
-    "kp": 1.5,  # duty per m/s of error
+    "ff_accel": 0.08,  # duty per m/s^2 of setpoint change (the motor time constant / max speed)
+    "kp": 3.0,  # duty per m/s of error
     "ki": 8.0,  # duty per m of integrated error
     "kd": 0.0,  # duty per m/s^2
     "i_limit": 0.3,  # |ki * integral| at most this (anti-windup), duty

@@ -12,8 +12,9 @@ class AxisLimiter:
     Each step moves the output ``v`` towards the target: the acceleration is the largest that
     still stops exactly at the target under the jerk limit (``sqrt(2 j |e|)``), at most the
     acceleration limit (the deceleration limit when |v| shrinks), and changes by at most
-    ``jerk * dt`` per step, except where that would break an acceleration limit (those win, as
-    in diff_drive_controller's order). ``stop`` ramps to 0 under the deceleration limit alone.
+    ``jerk * dt`` per step, except where that would break an acceleration or the velocity limit
+    (those win, as in diff_drive_controller's order). ``stop`` ramps to 0 under the
+    deceleration limit alone.
     """
 
     def __init__(self, v_min, v_max, a_max, d_max, j_max):
@@ -50,7 +51,10 @@ class AxisLimiter:
         if (target - v) * sgn <= 0.0:  # reached or passed the target: land on it
             v = target
             a = 0.0
-        self.v = min(self.v_max, max(self.v_min, v))
+        clamped = min(self.v_max, max(self.v_min, v))
+        if clamped != v:  # the velocity limit wins too; keep the state's acceleration true
+            a = (clamped - self.v) / dt
+        self.v = clamped
         self.a = a
         return self.v
 
@@ -108,10 +112,15 @@ def unmix(left, right, wheel_base):
 
 
 class WheelPid:
-    """Speed PID with feed-forward and a clamped integral; output duty in [-1, 1]."""
+    """Speed PID with speed and acceleration feed-forward and a clamped integral.
+
+    The acceleration feed-forward (duty per m/s^2 of setpoint change) cancels the motor's lag
+    while the setpoint ramps, so the wheels follow a ramp-down closely. Output duty in [-1, 1].
+    """
 
     def __init__(self, pid):
         self.ff = pid["ff"]
+        self.ff_accel = pid["ff_accel"]
         self.kp = pid["kp"]
         self.ki = pid["ki"]
         self.kd = pid["kd"]
@@ -121,6 +130,7 @@ class WheelPid:
     def reset(self):
         self.integral = 0.0
         self.prev_error = 0.0
+        self.prev_setpoint = None
 
     def step(self, setpoint, measured, dt):
         """Duty for wheel speed ``setpoint`` given ``measured`` (m/s) over ``dt`` (s)."""
@@ -131,5 +141,9 @@ class WheelPid:
             self.integral = min(cap, max(-cap, self.integral))
         d = (e - self.prev_error) / dt if dt > 0 else 0.0
         self.prev_error = e
-        u = self.ff * setpoint + self.kp * e + self.ki * self.integral + self.kd * d
+        prev = self.prev_setpoint if self.prev_setpoint is not None else setpoint
+        accel = (setpoint - prev) / dt if dt > 0 else 0.0
+        self.prev_setpoint = setpoint
+        u = self.ff * setpoint + self.ff_accel * accel + self.kp * e
+        u += self.ki * self.integral + self.kd * d
         return min(1.0, max(-1.0, u))

@@ -7,8 +7,8 @@ FAULT. Only ARMED drives the wheels; CMD_VEL in any other state is ignored.
 Watchdog (times on the firmware's clock, stamped on receipt, never the sender's t_ms):
 
 1. a CMD_VEL holds for its ttl (``cmd_timeout_ms`` when the ttl is 0, at most ``max_ttl_ms``);
-   after that the twist ramps to zero under the deceleration limits, then the motors are
-   stopped (duty 0);
+   after that the twist ramps to zero under the deceleration limits, the wheel PID brakes to
+   rest (``rest_speed_mm_s``, at most ``rest_max_ms``), then the motors are stopped (duty 0);
 2. no valid frame of any kind for ``fault_timeout_ms`` while ARMED: FAULT, duty 0 at once.
 
 Time is an integer ms count that does not wrap (the board loop accumulates ``ticks_diff``).
@@ -53,6 +53,7 @@ class Firmware:
         self.ticks = (0, 0)
         self.speed = [0.0, 0.0]
         self.duty = (0.0, 0.0)
+        self.rest_since = None
         self.ignored = 0  # CMD_VEL frames that arrived while not ARMED
 
     # --- frames in -------------------------------------------------------------------------
@@ -92,6 +93,7 @@ class Firmware:
         self.pid_left.reset()
         self.pid_right.reset()
         self.duty = (0.0, 0.0)
+        self.rest_since = None
 
     # --- control step ----------------------------------------------------------------------
     def command_live(self, now_ms):
@@ -124,16 +126,25 @@ class Firmware:
             self.duty = (0.0, 0.0)
             return self.duty
         if self.command_live(now_ms):
+            self.rest_since = None
             v = self.lin.step(self.target_v, dt)
             w = self.ang.step(self.target_w, dt)
         else:
             v = self.lin.stop(dt)
             w = self.ang.stop(dt)
-            if v == 0.0 and w == 0.0:  # ramp done: full stop, nothing held by the PID
-                self.pid_left.reset()
-                self.pid_right.reset()
-                self.duty = (0.0, 0.0)
-                return self.duty
+            if v == 0.0 and w == 0.0:
+                # ramp done: the PID brakes on a zero setpoint until both wheels are at rest
+                # (or for rest_max_ms), then full stop: duty 0, nothing held by the PID
+                if self.rest_since is None:
+                    self.rest_since = now_ms
+                wd = self.watchdog
+                rest = wd["rest_speed_mm_s"] / 1000.0
+                still = abs(self.speed[0]) < rest and abs(self.speed[1]) < rest
+                if still or now_ms - self.rest_since >= wd["rest_max_ms"]:
+                    self.pid_left.reset()
+                    self.pid_right.reset()
+                    self.duty = (0.0, 0.0)
+                    return self.duty
         left, right = control.mix(v, w, r["wheel_base"], r["max_wheel_speed"])
         dl = self.pid_left.step(left, self.speed[0], dt)
         dr = self.pid_right.step(right, self.speed[1], dt)

@@ -369,9 +369,9 @@ def virtual_robot_command(
             Wiggle(wiggle, seed),
             t0=time.monotonic(),
         )
-        print(f"link: {link.slave_path}", flush=True)
-        if pty_link is not None:
+        if pty_link is not None:  # before the link line: a reader of either finds both
             write_atomic(pty_link, link.slave_path + "\n")
+        print(f"link: {link.slave_path}", flush=True)
         counts = serve(robot, link, target, rate, stop)
     finally:
         link.close()
