@@ -22,7 +22,7 @@ WATCHDOG = {
     "cmd_timeout_ms": 250,  # stage 1: a CMD_VEL with ttl 0 expires after this; then ramp to 0
     "max_ttl_ms": 500,  # a longer ttl asked for by a CMD_VEL is cut to this
     "fault_timeout_ms": 1000,  # stage 2: no valid frame at all while ARMED -> FAULT (latched)
-    "rest_speed_mm_s": 10,  # after the ramp-down the PID brakes until both wheels are below this
+    "rest_speed_mm_s": 15,  # after the ramp-down the PID brakes until both wheels are below this
     "rest_max_ms": 300,  # ... or for at most this long; then duty 0
     "driver_timeout_ms": 300,  # Sabertooth packetized-serial timeout (its own watchdog)
     "board_wdt_ms": 500,  # RP2040 hardware watchdog: resets a hung control loop
@@ -53,7 +53,7 @@ PID = {
     "ki": 8.0,  # duty per m of integrated error
     "kd": 0.0,  # duty per m/s^2
     "i_limit": 0.3,  # |ki * integral| at most this (anti-windup), duty
-    "speed_filter": 0.5,  # measured speed low-pass weight of the newest sample (0 .. 1]
+    "speed_window": 2,  # control steps the wheel speed is measured over (counts / time)
 }
 
 # Motor driver.

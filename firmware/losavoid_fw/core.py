@@ -51,6 +51,7 @@ class Firmware:
         self.last_valid = 0
         self.last_control = None
         self.ticks = (0, 0)
+        self.history = []
         self.speed = [0.0, 0.0]
         self.duty = (0.0, 0.0)
         self.rest_since = None
@@ -108,14 +109,21 @@ class Firmware:
         if self.last_control is None:
             self.last_control = now_ms
             self.ticks = (tl, tr)
+            self.history = [(now_ms, tl, tr)]
             return self.duty
         dt = (now_ms - self.last_control) / 1000.0
         if dt <= 0.0:
             return self.duty
-        k = self.pid_cfg["speed_filter"]
-        for i, t in ((0, tl), (1, tr)):
-            raw = (t - self.ticks[i]) * self.m_per_tick / dt
-            self.speed[i] += k * (raw - self.speed[i])
+        # wheel speed: counts over the last speed_window control steps (exactly 0 once a wheel
+        # has made no count for that long)
+        h = self.history
+        h.append((now_ms, tl, tr))
+        if len(h) > self.pid_cfg["speed_window"] + 1:
+            h.pop(0)
+        t0, l0, r0 = h[0]
+        span = (now_ms - t0) / 1000.0
+        self.speed[0] = (tl - l0) * self.m_per_tick / span
+        self.speed[1] = (tr - r0) * self.m_per_tick / span
         self.ticks = (tl, tr)
         self.last_control = now_ms
         if self.state == ARMED and now_ms - self.last_valid >= self.watchdog["fault_timeout_ms"]:
