@@ -7,8 +7,8 @@ FAULT. Only ARMED drives the wheels; CMD_VEL in any other state is ignored.
 Watchdog (times on the firmware's clock, stamped on receipt, never the sender's t_ms):
 
 1. a CMD_VEL holds for its ttl (``cmd_timeout_ms`` when the ttl is 0, at most ``max_ttl_ms``);
-   after that the twist ramps to zero under the deceleration limits, then the motors are
-   stopped (duty 0);
+   after that the twist ramps to zero under the deceleration limits, the wheel PID brakes to
+   rest (``rest_speed_mm_s``, at most ``rest_max_ms``), then the motors are stopped (duty 0);
 2. no valid frame of any kind for ``fault_timeout_ms`` while ARMED: FAULT, duty 0 at once.
 
 Time is an integer ms count that does not wrap (the board loop accumulates ``ticks_diff``).
@@ -51,8 +51,10 @@ class Firmware:
         self.last_valid = 0
         self.last_control = None
         self.ticks = (0, 0)
+        self.history = []
         self.speed = [0.0, 0.0]
         self.duty = (0.0, 0.0)
+        self.rest_since = None
         self.ignored = 0  # CMD_VEL frames that arrived while not ARMED
 
     # --- frames in -------------------------------------------------------------------------
@@ -92,6 +94,7 @@ class Firmware:
         self.pid_left.reset()
         self.pid_right.reset()
         self.duty = (0.0, 0.0)
+        self.rest_since = None
 
     # --- control step ----------------------------------------------------------------------
     def command_live(self, now_ms):
@@ -106,14 +109,21 @@ class Firmware:
         if self.last_control is None:
             self.last_control = now_ms
             self.ticks = (tl, tr)
+            self.history = [(now_ms, tl, tr)]
             return self.duty
         dt = (now_ms - self.last_control) / 1000.0
         if dt <= 0.0:
             return self.duty
-        k = self.pid_cfg["speed_filter"]
-        for i, t in ((0, tl), (1, tr)):
-            raw = (t - self.ticks[i]) * self.m_per_tick / dt
-            self.speed[i] += k * (raw - self.speed[i])
+        # wheel speed: counts over the last speed_window control steps (exactly 0 once a wheel
+        # has made no count for that long)
+        h = self.history
+        h.append((now_ms, tl, tr))
+        if len(h) > self.pid_cfg["speed_window"] + 1:
+            h.pop(0)
+        t0, l0, r0 = h[0]
+        span = (now_ms - t0) / 1000.0
+        self.speed[0] = (tl - l0) * self.m_per_tick / span
+        self.speed[1] = (tr - r0) * self.m_per_tick / span
         self.ticks = (tl, tr)
         self.last_control = now_ms
         if self.state == ARMED and now_ms - self.last_valid >= self.watchdog["fault_timeout_ms"]:
@@ -124,16 +134,25 @@ class Firmware:
             self.duty = (0.0, 0.0)
             return self.duty
         if self.command_live(now_ms):
+            self.rest_since = None
             v = self.lin.step(self.target_v, dt)
             w = self.ang.step(self.target_w, dt)
         else:
             v = self.lin.stop(dt)
             w = self.ang.stop(dt)
-            if v == 0.0 and w == 0.0:  # ramp done: full stop, nothing held by the PID
-                self.pid_left.reset()
-                self.pid_right.reset()
-                self.duty = (0.0, 0.0)
-                return self.duty
+            if v == 0.0 and w == 0.0:
+                # ramp done: the PID brakes on a zero setpoint until both wheels are at rest
+                # (or for rest_max_ms), then full stop: duty 0, nothing held by the PID
+                if self.rest_since is None:
+                    self.rest_since = now_ms
+                wd = self.watchdog
+                rest = wd["rest_speed_mm_s"] / 1000.0
+                still = abs(self.speed[0]) < rest and abs(self.speed[1]) < rest
+                if still or now_ms - self.rest_since >= wd["rest_max_ms"]:
+                    self.pid_left.reset()
+                    self.pid_right.reset()
+                    self.duty = (0.0, 0.0)
+                    return self.duty
         left, right = control.mix(v, w, r["wheel_base"], r["max_wheel_speed"])
         dl = self.pid_left.step(left, self.speed[0], dt)
         dr = self.pid_right.step(right, self.speed[1], dt)
