@@ -155,3 +155,22 @@ def test_replay_reproduces_every_logged_command_and_draws(tmp_path):
     assert f"{n}/{n} commands reproduced" in res.output
     assert (tmp_path / "run.png").stat().st_size > 10_000
     assert (tmp_path / "speeds.png").stat().st_size > 10_000
+
+
+def test_a_restarted_runtime_continues_after_the_firmwares_last_seq(tmp_path):
+    """Two runs against one robot: the second numbers its frames after the first's."""
+    cfg = RuntimeConfig(rate=50, start_delay=0.1, duration=0.3)
+    sc = load_scenario("thesis-2")
+    poses = UdpPoseSource("127.0.0.1", 0)
+    fake = FakeRobot(poses.port, start=(0.0, 0.0, math.pi / 4), key=KEY)
+    try:
+        for _ in range(2):
+            link = CommandLink(open_link(f"serial://{fake.device}"), KEY)
+            assert Runtime(sc, poses, link, cfg).run().status == "completed"
+            link.link.close()
+        assert fake.receiver.counts["seq"] <= 3  # at most the frames sent before the first TELEM
+        kinds = [type(f.message).__name__ for f in fake.frames]
+        assert kinds.count("Arm") == 2 and kinds.count("Estop") == 6
+    finally:
+        poses.close()
+        fake.close()

@@ -236,6 +236,8 @@ class Runtime:
         for frame in self.link.poll():
             msg = frame.message
             if isinstance(msg, protocol.Telem):
+                if self.telem is None:  # continue after what the firmware accepted last
+                    self.link.sender.resume_after(msg.last_seq)  # (a restarted runtime)
                 self.telem, self.t_telem = msg, t
                 if self.log is not None:
                     self.log.write("/losavoid/telem", t, telem_record(msg))
