@@ -19,14 +19,14 @@ from losavoid.robot.sil import run_sil
 CASES = ("thesis-1", "thesis-2", "thesis-3-wiggly", "thesis-4")
 TRIALS = 5
 TTL, RATE = 0.2, 50.0
+OUT = Path("out/bench-robot")  # each case's summary.json, log.mcap and figures are kept here
 
 
 def main() -> None:
     cases = [a for a in sys.argv[1:] if not a.startswith("-")] or CASES
     print(f"{'case':16s} {'rig min sep':>11s} {'sim min sep':>11s} {'diff':>7s}  status")
     for name in cases:
-        with tempfile.TemporaryDirectory() as tmp:
-            s = run_sil(name, Path(tmp), rate=RATE, start_delay=5.0, ttl=TTL)
+        s = run_sil(name, OUT / name, rate=RATE, start_delay=5.0, ttl=TTL)
         rig, sim = s["min_distance"], s["sim"]["min_distance"]
         print(
             f"{name:16s} {rig:9.3f} m {sim:9.3f} m {s['min_distance_vs_sim']:+7.1%}  "
