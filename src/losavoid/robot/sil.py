@@ -25,6 +25,7 @@ import json
 import math
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -73,24 +74,25 @@ def _losavoid(*args: str) -> list[str]:
     return [sys.executable, "-m", "losavoid", *args]
 
 
-def _read_link_line(proc: subprocess.Popen, timeout: float) -> str:
-    """The ``link: /dev/pts/N`` line the virtual robot prints first."""
+def _read_link_line(proc: subprocess.Popen, timeout: float, errors: Path) -> str:
+    """The ``link: /dev/pts/N`` line the virtual robot prints first; its later output is
+    drained by the same thread (so the pipe never fills)."""
     box: dict[str, str] = {}
+    found = threading.Event()
 
     def read() -> None:
         for line in proc.stdout:
-            if line.startswith("link:"):
+            if "device" not in box and line.startswith("link:"):
                 box["device"] = line.split(":", 1)[1].strip()
-                return
+                found.set()
 
-    th = threading.Thread(target=read, daemon=True)
-    th.start()
-    th.join(timeout)
+    threading.Thread(target=read, daemon=True).start()
+    found.wait(timeout)
     if "device" not in box:
-        err = proc.stderr.read() if proc.poll() is not None else ""
+        text = errors.read_text().strip() if errors.exists() else ""
         raise RuntimeError(
             f"virtual-robot printed no 'link:' line within {timeout:g} s"
-            + (f": {err.strip().splitlines()[-1]}" if err.strip() else "")
+            + (f": {text.splitlines()[-1]}" if text else "")
         )
     return box["device"]
 
@@ -129,7 +131,10 @@ def run_sil(
 
     scenario = load_scenario(scenario_arg)
     out.mkdir(parents=True, exist_ok=True)
-    rig = Path(tempfile.mkdtemp(prefix="rig-", dir=out))
+    rig = out / "rig"  # this run's key, the processes' output and the runtime's figures
+    if rig.exists():
+        shutil.rmtree(rig)
+    rig.mkdir()
     key_hex = secrets.token_hex(32)
     key_file = rig / "key"
     key_file.write_text(key_hex + "\n")
@@ -140,6 +145,8 @@ def run_sil(
     log_path = out / "log.mcap"
     stats_path = rig / "runtime.json"
     measured: list[dict] = []
+    robot_err = open(rig / "virtual-robot.err", "w")  # noqa: SIM115 (closed in finally)
+    runtime_out = open(rig / "runtime.out", "w")  # noqa: SIM115
     try:
         robot_proc = subprocess.Popen(
             [
@@ -152,10 +159,10 @@ def run_sil(
                 str(key_file),
             ],
             stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
+            stderr=robot_err,
             text=True,
         )
-        device = _read_link_line(robot_proc, STARTUP_TIMEOUT)
+        device = _read_link_line(robot_proc, STARTUP_TIMEOUT, rig / "virtual-robot.err")
         proxy = LinkProxy(device, key, seed=seed)
         args = [
             "robot",
@@ -181,7 +188,7 @@ def run_sil(
         if duration is not None:
             args += ["--duration", str(duration)]
         runtime_proc = subprocess.Popen(
-            _losavoid(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            _losavoid(*args), stdout=runtime_out, stderr=subprocess.STDOUT, text=True
         )
         total = (duration if duration is not None else scenario.duration) + start_delay
         measured = _drive(runtime_proc, proxy, relay, faults, total, progress)
@@ -193,6 +200,8 @@ def run_sil(
         if proxy is not None:
             proxy.close()
         relay.close()
+        robot_err.close()
+        runtime_out.close()
     summary = _summarise(
         scenario, out, log_path, stats_path, proxy, measured, rate, ttl, runtime_proc, plots
     )
@@ -327,6 +336,12 @@ def _summarise(
     recover_partial(log_path)
     summary: dict = {"name": scenario.name, "rig": True, "seed": None}
     runtime = json.loads(stats_path.read_text()) if stats_path.exists() else {}
+    if not runtime:
+        text = (stats_path.parent / "runtime.out").read_text().strip()
+        runtime = {
+            "status": "killed" if any(f["kind"] == "kill-runtime" for f in fired) else "failed",
+            "output": text.splitlines()[-1] if text else "",
+        }
     if log_path.exists():
         log = read_log(log_path)
         summary |= log_summary(log, scenario)
