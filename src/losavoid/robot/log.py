@@ -125,10 +125,17 @@ class LogWriter:
     """
 
     def __init__(self, path: str | Path, scenario, flush_interval: float = 1.0):
+        import foxglove
+
         from losavoid.foxglove_scene import SceneLog
 
         self.path = Path(path)
-        self.scene = SceneLog(scenario, mcap_path=self.path, json_topics=(*TOPICS, SCENARIO_TOPIC))
+        self.scene = SceneLog(scenario, mcap_path=self.path, json_topics=(SCENARIO_TOPIC,))
+        # the runtime's topics, with their JSON schemas, in the scene log's context (one file)
+        self.channels = {
+            topic: foxglove.Channel(topic, schema=SCHEMAS[topic], context=self.scene._context)
+            for topic in TOPICS
+        }
         self.flush_interval = flush_interval
         self._last_flush = 0.0
         self._last_scene = -math.inf
@@ -141,7 +148,8 @@ class LogWriter:
             return
         if topic not in SCHEMAS:
             raise ValueError(f"topic: {topic!r} is not one of {TOPICS}")
-        self.scene.log_json(topic, t, {"t": t, **{k: _clean(v) for k, v in record.items()}})
+        message = {"t": t, **{k: _clean(v) for k, v in record.items()}}
+        self.channels[topic].log(message, log_time=self.scene.origin_ns + round(t * 1e9))
         if t - self._last_flush >= self.flush_interval:
             self._last_flush = t
             self._flush()
