@@ -119,6 +119,8 @@ def robot_command(
         "t0_monotonic": runtime.t0,
         "t_end": result.t_end,
         "t_arm": result.t_arm,
+        "ttl": ttl,
+        "max_pose_age": max_pose_age,
         "min_range": result.min_range if result.min_range != float("inf") else None,
         "pc_rejected": dict(runtime.link.receiver.counts),
         "link_stats": dict(getattr(raw, "stats", {})),  # XBee: tx_status_* per radio status

@@ -41,6 +41,10 @@ import typer
 from losavoid.robot.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
 
 STARTUP_TIMEOUT = 60.0  # s for the virtual robot to print its link (imports on a loaded machine)
+# The rig's poses come from a process on the same (possibly loaded) machine, whose scheduling
+# stalls a real motion-capture system does not have: the rig's runtime allows older poses than
+# the robot's default (0.2 s) unless told otherwise (--max-pose-age).
+RIG_MAX_POSE_AGE = 0.5  # s
 SETTLE_TIMEOUT = 3.0  # s to wait, after the runtime has gone, for the wheels to come to rest
 
 
@@ -119,6 +123,7 @@ def run_sil(
     seed: int = 0,
     progress=None,
     robot_command: list[str] | None = None,
+    max_pose_age: float = RIG_MAX_POSE_AGE,
     plots: bool = True,
 ) -> dict:
     """Run the rig once (module docstring); returns the summary written to ``out``.
@@ -180,6 +185,8 @@ def run_sil(
             str(start_delay),
             "--ttl",
             str(ttl),
+            "--max-pose-age",
+            str(max_pose_age),
             "--log",
             str(log_path),
             "--stats",
@@ -388,6 +395,9 @@ def sil_command(
         float | None, typer.Option(help="s of control (default: the scenario's)")
     ] = None,
     seed: Annotated[int, typer.Option(help="seed of the drop/corrupt draws")] = 0,
+    max_pose_age: Annotated[
+        float, typer.Option(help="s after which the runtime takes a pose for stale")
+    ] = RIG_MAX_POSE_AGE,
 ) -> None:
     """Run a scenario in the software-in-the-loop rig (virtual robot + runtime), with faults.
 
@@ -402,8 +412,8 @@ def sil_command(
         faults = [parse_fault(f) for f in fault or []]
     except FaultSpecError as err:
         _fail(str(err))
-    if not rate > 0 or not ttl > 0 or start_delay < 0:
-        _fail("--rate and --ttl must be > 0, --start-delay >= 0")
+    if not rate > 0 or not ttl > 0 or not max_pose_age > 0 or start_delay < 0:
+        _fail("--rate, --ttl and --max-pose-age must be > 0, --start-delay >= 0")
     total = duration if duration is not None else sc.duration
     with Progress(transient=True) as bar:
         task = bar.add_task(f"sil {sc.name}", total=total)
@@ -418,6 +428,7 @@ def sil_command(
                 duration,
                 seed,
                 progress=lambda ts: bar.update(task, completed=min(ts, total)),
+                max_pose_age=max_pose_age,
             )
         except RuntimeError as err:
             _fail(str(err), 1)
