@@ -114,15 +114,35 @@ def test_ttl_in_the_command_is_honoured_and_capped():
     assert rig.fw.cmd_deadline - t0 == config.WATCHDOG["max_ttl_ms"]
 
 
-def test_estop_latches_until_arm():
+def test_estop_is_a_controlled_stop_then_latches_until_arm():
     rig = Rig()
     rig.send(proto.Arm())
     rig.run(500, every=20, message=proto.CmdVel(500, 0, 0))
     rig.send(proto.Estop())
-    rig.run(1)
-    assert rig.fw.state == core.ESTOP and rig.hal.driver_port.duty == [0.0, 0.0]
-    rig.run(300, every=20, message=proto.CmdVel(500, 0, 0))
-    assert rig.fw.state == core.ESTOP and rig.hal.driver_port.duty == [0.0, 0.0]
+    speeds = rig.run(1)
+    assert rig.fw.state == core.ESTOP and rig.fw.target_v == 0.0
+    # commands are ignored from now on; the wheels ramp down under the deceleration limit
+    speeds += rig.run(400, every=20, message=proto.CmdVel(500, 0, 0))
+    ramp = math.ceil(0.5 / config.LIMITS["linear.x.max_deceleration"] * 1000)
+    rest = next(i for i, (a, b) in enumerate(speeds) if max(abs(a), abs(b)) < 0.01)
+    assert ramp - 30 <= rest <= ramp + 2 * config.LOOP["control_period_ms"] + BRAKE_TAIL_MS
+    v = [0.5 * (a + b) for a, b in speeds]
+    decel = [(v[i] - v[i + 1]) / 0.001 for i in range(len(v) - 1)]
+    assert max(decel) < 2 * config.LIMITS["linear.x.max_deceleration"]  # no plugging
+    assert rig.fw.stopped and all(d == (0.0, 0.0) for d in rig.duties[-100:])
+    assert rig.fw.state == core.ESTOP and rig.fw.ignored == 20
+    t = rig.telemetry()[-1]
+    assert t.state == proto.State.ESTOP and t.speed_left_mm_s == 0
+
+
+def test_estop_while_disarmed_or_stopped_is_immediate():
+    rig = Rig()
+    rig.send(proto.Estop())
+    rig.run(20)
+    assert rig.fw.state == core.ESTOP and rig.fw.stopped
+    rig.send(proto.Arm())
+    rig.run(20)
+    assert rig.fw.state == core.ARMED
 
 
 def test_heartbeat_keeps_armed_without_motion():

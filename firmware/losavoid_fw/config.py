@@ -48,12 +48,12 @@ ROBOT = {
 #                              + ki * integral(e) + kd * de/dt.
 PID = {
     "ff": 1.0,  # duty per m/s of setpoint (1 / max_wheel_speed)
-    "ff_accel": 0.08,  # duty per m/s^2 of setpoint change (the motor time constant / max speed)
-    "kp": 3.0,  # duty per m/s of error
+    "ff_accel": 0.04,  # duty per m/s^2 of setpoint change (against the motors' lag)
+    "kp": 1.5,  # duty per m/s of error
     "ki": 8.0,  # duty per m of integrated error
     "kd": 0.0,  # duty per m/s^2
     "i_limit": 0.3,  # |ki * integral| at most this (anti-windup), duty
-    "speed_window": 2,  # control steps the wheel speed is measured over (counts / time)
+    "speed_window": 1,  # control steps the wheel speed is measured over (counts / time)
 }
 
 # Motor driver.

@@ -106,6 +106,24 @@ def mix(v, omega, wheel_base, max_wheel_speed):
     return left, right
 
 
+def no_reverse(duty, setpoint, measured):
+    """Limit a stopping wheel's duty to braking: never push it past zero the other way.
+
+    With a non-zero setpoint (still ramping down) a wheel that is already at rest or moving
+    against its setpoint gets no duty against the setpoint; on a zero setpoint the duty may only
+    oppose the measured motion (0 once the wheel is at rest).
+    """
+    if setpoint != 0.0:
+        if measured * setpoint <= 0.0 and duty * setpoint < 0.0:
+            return 0.0
+        return duty
+    if measured > 0.0:
+        return min(duty, 0.0)
+    if measured < 0.0:
+        return max(duty, 0.0)
+    return 0.0
+
+
 def unmix(left, right, wheel_base):
     """Body twist (v, omega) of wheel rim speeds (left, right), m/s -> (m/s, rad/s)."""
     return 0.5 * (left + right), (right - left) / wheel_base
@@ -142,7 +160,8 @@ class WheelPid:
         d = (e - self.prev_error) / dt if dt > 0 else 0.0
         self.prev_error = e
         prev = self.prev_setpoint if self.prev_setpoint is not None else setpoint
-        accel = (setpoint - prev) / dt if dt > 0 else 0.0
+        # no acceleration feed-forward on a zero setpoint: it could only push the wheel past 0
+        accel = (setpoint - prev) / dt if dt > 0 and setpoint != 0.0 else 0.0
         self.prev_setpoint = setpoint
         u = self.ff * setpoint + self.ff_accel * accel + self.kp * e
         u += self.ki * self.integral + self.kd * d

@@ -2,7 +2,11 @@
 
 States: DISARMED (boot) -> ARMED on a valid ARM; ARMED -> ESTOP on ESTOP (latched); ARMED ->
 FAULT when no valid frame arrived for ``fault_timeout_ms`` (latched). ARM leaves ESTOP and
-FAULT. Only ARMED drives the wheels; CMD_VEL in any other state is ignored.
+FAULT. Only ARMED follows CMD_VEL; in any other state it is ignored.
+
+ESTOP is a controlled stop (stop category 1): the setpoint ramps to zero under the
+deceleration limits and the wheel PID brakes to rest, as after a timeout, then duty 0 and
+latched. FAULT cuts the duty to 0 at once (by then stage 1 has stopped the wheels).
 
 Watchdog (times on the firmware's clock, stamped on receipt, never the sender's t_ms):
 
@@ -55,6 +59,8 @@ class Firmware:
         self.speed = [0.0, 0.0]
         self.duty = (0.0, 0.0)
         self.rest_since = None
+        self.stopped = True  # wheels brought to rest and duty 0 (no stop in progress)
+        self.live = False  # following a live CMD_VEL (else stopping or stopped)
         self.ignored = 0  # CMD_VEL frames that arrived while not ARMED
 
     # --- frames in -------------------------------------------------------------------------
@@ -71,8 +77,14 @@ class Firmware:
             self.state = ARMED
             self.fault = FAULT_NONE
         elif kind == codec.ESTOP:
-            self._zero()
+            # a controlled stop: from the current setpoint, ramp and brake to rest, then duty 0
+            moving = self.state == ARMED and not self.stopped
+            self.target_v = 0.0
+            self.target_w = 0.0
+            self.cmd_deadline = 0
             self.state = ESTOP
+            if not moving:
+                self._zero()
         elif kind == codec.CMD_VEL:
             if self.state != ARMED:
                 self.ignored += 1
@@ -95,6 +107,7 @@ class Firmware:
         self.pid_right.reset()
         self.duty = (0.0, 0.0)
         self.rest_since = None
+        self.stopped = True
 
     # --- control step ----------------------------------------------------------------------
     def command_live(self, now_ms):
@@ -130,11 +143,13 @@ class Firmware:
             self._zero()
             self.state = FAULT
             self.fault = FAULT_LINK
-        if self.state != ARMED:
+        if self.state == FAULT or self.state == DISARMED or (self.state == ESTOP and self.stopped):
             self.duty = (0.0, 0.0)
             return self.duty
-        if self.command_live(now_ms):
+        self.live = self.state == ARMED and self.command_live(now_ms)
+        if self.live:
             self.rest_since = None
+            self.stopped = False
             v = self.lin.step(self.target_v, dt)
             w = self.ang.step(self.target_w, dt)
         else:
@@ -145,17 +160,23 @@ class Firmware:
                 # (or for rest_max_ms), then full stop: duty 0, nothing held by the PID
                 if self.rest_since is None:
                     self.rest_since = now_ms
+                    self.pid_left.integral = 0.0  # brake on the error alone
+                    self.pid_right.integral = 0.0
                 wd = self.watchdog
                 rest = wd["rest_speed_mm_s"] / 1000.0
                 still = abs(self.speed[0]) < rest and abs(self.speed[1]) < rest
                 if still or now_ms - self.rest_since >= wd["rest_max_ms"]:
                     self.pid_left.reset()
                     self.pid_right.reset()
+                    self.stopped = True
                     self.duty = (0.0, 0.0)
                     return self.duty
         left, right = control.mix(v, w, r["wheel_base"], r["max_wheel_speed"])
         dl = self.pid_left.step(left, self.speed[0], dt)
         dr = self.pid_right.step(right, self.speed[1], dt)
+        if not self.live:  # stopping: brake, never drive a wheel the other way
+            dl = control.no_reverse(dl, left, self.speed[0])
+            dr = control.no_reverse(dr, right, self.speed[1])
         self.duty = (dl * r["left_sign"], dr * r["right_sign"])
         return self.duty
 
