@@ -118,7 +118,8 @@ def test_estop_is_a_controlled_stop_then_latches_until_arm():
     rig = Rig()
     rig.send(proto.Arm())
     rig.run(500, every=20, message=proto.CmdVel(500, 0, 0))
-    rig.send(proto.Estop())
+    for _ in range(3):  # sent three times, as the runtime does: frames can be lost
+        rig.send(proto.Estop())
     speeds = rig.run(1)
     assert rig.fw.state == core.ESTOP and rig.fw.target_v == 0.0
     # commands are ignored from now on; the wheels ramp down under the deceleration limit

@@ -78,6 +78,8 @@ class Firmware:
             self.fault = FAULT_NONE
         elif kind == codec.ESTOP:
             # a controlled stop: from the current setpoint, ramp and brake to rest, then duty 0
+            if self.state == ESTOP:
+                return  # a repeated ESTOP: the stop already under way goes on
             moving = self.state == ARMED and not self.stopped
             self.target_v = 0.0
             self.target_w = 0.0
