@@ -326,9 +326,9 @@ def virtual_robot_command(
 ) -> None:
     """Run the firmware core as a virtual robot on a pseudo-terminal; publish motion capture.
 
-    Prints ``link: /dev/pts/N`` first (the device to give ``losavoid robot --link
-    serial:///dev/pts/N``); stops on SIGTERM or Ctrl-C. The robot starts at the scenario's
-    start pose; the obstacles start moving when the firmware is first ARMED.
+    Prints 'link: /dev/pts/N' first (the runtime's --link is serial://DEVICE).
+
+    Stops on SIGTERM or Ctrl-C. Robot at the scenario's start; obstacles move from ARM on.
     """
     from losavoid.cli import fail
     from losavoid.robot.protocol import load_key
