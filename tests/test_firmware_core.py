@@ -267,3 +267,11 @@ def test_unknown_setting_is_refused():
     with pytest.raises(KeyError, match="unknown setting"):
         core.Firmware(limits={"linear.x.max_speed": 1.0})
     assert codec.REASONS[codec.TAG] == "tag"
+
+
+def test_telemetry_encoder_counts_wrap_instead_of_failing():
+    fw = core.Firmware()
+    fw.ticks = (2**31 + 5, -(2**31) - 1)
+    values = fw.telem_values()
+    assert values[:2] == (-(2**31) + 5, 2**31 - 1)
+    assert proto.Receiver().feed(fw.telem(0))[0].message.ticks_left == -(2**31) + 5

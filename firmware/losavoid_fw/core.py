@@ -189,11 +189,14 @@ class Firmware:
         def i16(x):
             return max(-32768, min(32767, int(round(x))))
 
+        def i32(n):  # encoder counts wrap (after 2^31 counts, some 470 km here)
+            return (n + 0x80000000) % 0x100000000 - 0x80000000
+
         counts = [c & 0xFFFF for c in self.rx.counts]
         last = self.rx.last_seq if self.rx.last_seq is not None else 0
         return (
-            self.ticks[0],
-            self.ticks[1],
+            i32(self.ticks[0]),
+            i32(self.ticks[1]),
             i16(self.speed[0] * 1000.0),
             i16(self.speed[1] * 1000.0),
             i16(self.lin.v * 1000.0),
