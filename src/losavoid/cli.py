@@ -124,9 +124,7 @@ def scenarios() -> None:
 # --- subcommands registered by other modules (one import + one app.command line each) ---
 from losavoid.certify.command import certify_command  # noqa: E402
 from losavoid.experiments.commands import sweep_command, sweep_plot_command  # noqa: E402
-from losavoid.robot.virtual import virtual_robot_command  # noqa: E402
 
-app.command("virtual-robot")(virtual_robot_command)
 app.command("sweep")(sweep_command)
 app.command("sweep-plot")(sweep_plot_command)
 app.command("certify")(certify_command)

@@ -146,7 +146,10 @@ def robot_command(
 
 
 def register_robot_commands(app: typer.Typer) -> None:
-    """Add ``robot`` (and the rig's commands) to the ``losavoid`` app."""
+    """Add ``virtual-robot``, ``robot``, ``sil`` and ``replay`` to the ``losavoid`` app."""
+    from losavoid.robot.virtual import virtual_robot_command
+
+    app.command("virtual-robot")(virtual_robot_command)
     app.command("robot")(robot_command)
     from losavoid.robot.sil import replay_command, sil_command
 
