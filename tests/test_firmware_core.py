@@ -4,7 +4,7 @@ import itertools
 import math
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from losavoid.robot import protocol as proto
@@ -275,3 +275,53 @@ def test_telemetry_encoder_counts_wrap_instead_of_failing():
     values = fw.telem_values()
     assert values[:2] == (-(2**31) + 5, 2**31 - 1)
     assert proto.Receiver().feed(fw.telem(0))[0].message.ticks_left == -(2**31) + 5
+
+
+actions = st.one_of(
+    st.just(("arm",)),
+    st.just(("estop",)),
+    st.just(("heartbeat",)),
+    st.just(("forged",)),
+    st.tuples(
+        st.just("cmd"), st.integers(-900, 900), st.integers(-5000, 5000), st.integers(0, 900)
+    ),
+)
+
+
+@settings(max_examples=25)
+@given(st.lists(st.tuples(st.integers(0, 400), actions), max_size=8))
+def test_state_machine_invariants_under_any_frame_sequence(script):
+    """Whatever arrives when: no motion outside ARMED (but for ESTOP's controlled stop), duties
+    in [-1, 1], forged frames change nothing, silence while ARMED ends in FAULT."""
+    rig = Rig()
+    period = config.LOOP["control_period_ms"]
+    fault_ms = config.WATCHDOG["fault_timeout_ms"]
+    last_valid = None
+    for delay, action in [*script, (fault_ms + 3 * period, ("heartbeat-none",))]:
+        for _ in range(delay):
+            rig.run(1)
+            fw = rig.fw
+            dl, dr = fw.duty
+            assert -1.0 <= dl <= 1.0 and -1.0 <= dr <= 1.0
+            if fw.state in (core.DISARMED, core.FAULT) or (fw.state == core.ESTOP and fw.stopped):
+                assert fw.duty == (0.0, 0.0)
+            if fw.state == core.ARMED and last_valid is not None:
+                assert rig.clock() - last_valid < fault_ms + 2 * period
+        kind = action[0]
+        before = (rig.fw.state, rig.fw.target_v, rig.fw.target_w, rig.fw.rx.last_seq)
+        if kind == "forged":
+            rig.link.inbox += proto.encode(proto.CmdVel(800, 0, 0), 60000, 0, b"z" * 32)
+            rig.run(1)
+            assert (rig.fw.state, rig.fw.target_v, rig.fw.target_w, rig.fw.rx.last_seq) == before
+            continue
+        if kind == "heartbeat-none":
+            continue
+        msg = {
+            "arm": proto.Arm(),
+            "estop": proto.Estop(),
+            "heartbeat": proto.Heartbeat(),
+        }.get(kind) or proto.CmdVel(*action[1:])
+        rig.send(msg)
+        last_valid = rig.clock()
+    if last_valid is not None:
+        assert rig.fw.state != core.ARMED  # silence at the end: FAULT (or ESTOP / DISARMED)
