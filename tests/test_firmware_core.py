@@ -288,7 +288,7 @@ actions = st.one_of(
 )
 
 
-@settings(max_examples=25)
+@settings(max_examples=40)
 @given(st.lists(st.tuples(st.integers(0, 400), actions), max_size=8))
 def test_state_machine_invariants_under_any_frame_sequence(script):
     """Whatever arrives when: no motion outside ARMED (but for ESTOP's controlled stop), duties
@@ -308,8 +308,9 @@ def test_state_machine_invariants_under_any_frame_sequence(script):
             if fw.state == core.ARMED and last_valid is not None:
                 assert rig.clock() - last_valid < fault_ms + 2 * period
         kind = action[0]
-        before = (rig.fw.state, rig.fw.target_v, rig.fw.target_w, rig.fw.rx.last_seq)
         if kind == "forged":
+            rig.run(1)  # frames still waiting are acted on first
+            before = (rig.fw.state, rig.fw.target_v, rig.fw.target_w, rig.fw.rx.last_seq)
             rig.link.inbox += proto.encode(proto.CmdVel(800, 0, 0), 60000, 0, b"z" * 32)
             rig.run(1)
             assert (rig.fw.state, rig.fw.target_v, rig.fw.target_w, rig.fw.rx.last_seq) == before
