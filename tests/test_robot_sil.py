@@ -88,9 +88,12 @@ def test_mocap_stop_stops_the_robot(tmp_path):
     s = _sil(tmp_path, ["mocap-stop@1.0"], duration=3.0)
     (f,) = s["faults"]
     assert s["runtime"]["status"] == "estop" and "old" in s["runtime"]["reason"]
-    # the pose goes stale after max_pose_age, seen within a tick and a capture frame; the
-    # runtime sends ESTOP and the firmware ramps its setpoint to zero
-    bound = s["runtime"]["max_pose_age"] + 2 * PERIOD + ramp_down_time(f) + f["resolution"]
+    # the pose goes stale after max_pose_age, seen at the next tick (one period, plus however
+    # late the runtime's loop ran: its own measured jitter); the runtime sends ESTOP and the
+    # firmware ramps its setpoint to zero
+    r = s["runtime"]
+    detect = r["max_pose_age"] + PERIOD + r["jitter_max"]
+    bound = detect + ramp_down_time(f) + f["resolution"]
     assert f["setpoint_zero_latency"] <= bound, f
     assert f["stop_latency"] <= f["setpoint_zero_latency"] + _wheel_lag(f) + f["resolution"], f
 
