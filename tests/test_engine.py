@@ -202,7 +202,7 @@ def test_obstacle_motion_models(hold_course):
     ]
     traj = simulate(Scenario.model_validate(hold_course)).trajectory(0)
     end = traj.iloc[-1]
-    assert (end["obstacle_x"], end["obstacle_y"]) == pytest.approx((5.4, 4.2))
+    assert (end["obstacle0_x"], end["obstacle0_y"]) == pytest.approx((5.4, 4.2))
     assert (end["obstacle1_x"], end["obstacle1_y"]) == pytest.approx((6.0, -5.0))  # stopped
     assert (end["obstacle2_x"], end["obstacle2_y"]) == pytest.approx((-4.0, -2.0))
     start = traj.iloc[0]
