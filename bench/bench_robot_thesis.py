@@ -30,7 +30,8 @@ def main() -> None:
         rig, sim = s["min_distance"], s["sim"]["min_distance"]
         print(
             f"{name:16s} {rig:9.3f} m {sim:9.3f} m {s['min_distance_vs_sim']:+7.1%}  "
-            f"{s['runtime']['status']} {s['runtime'].get('reason', '')}, collided {s['collided']}"
+            f"{s['runtime']['status']} {s['runtime'].get('reason', '')}, "
+            f"safety violation {s['safety_violation']}"
         )
     if "--no-cuts" in sys.argv:
         return

@@ -28,8 +28,8 @@ def _log_from_sim(name: str) -> tuple[RunLog, dict, object]:
                 "bearing": math.remainder(r["lambda"] - r["heading"], 2 * math.pi),
                 "eta": r["eta"],
                 "active": r["active"],
-                "ox": r["obstacle_x"],
-                "oy": r["obstacle_y"],
+                "ox": r["obstacle0_x"],
+                "oy": r["obstacle0_y"],
             }
         )
         log.commands.append({"ts": r["t"], "speed": r["speed"], "turn_rate": r["turn_rate"]})
@@ -40,7 +40,13 @@ def _log_from_sim(name: str) -> tuple[RunLog, dict, object]:
 def test_log_summary_equals_the_simulators(name):
     log, sim, sc = _log_from_sim(name)
     got = log_summary(log, sc)
-    for key in ("min_distance", "time_of_min_distance", "collided", "detection_time"):
+    for key in (
+        "min_distance",
+        "time_of_min_distance",
+        "safety_violation",
+        "contact",
+        "detection_time",
+    ):
         assert got[key] == pytest.approx(sim[key]), key
     assert got["avoidance_time"] == pytest.approx(sim["avoidance_time"], abs=2 * sc.dt)
     assert got["max_path_deviation"] == pytest.approx(sim["max_path_deviation"], rel=1e-6)

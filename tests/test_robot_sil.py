@@ -125,7 +125,7 @@ def test_thesis_case_3_in_the_rig_matches_the_simulator(tmp_path):
     )
     assert s["runtime"]["status"] == "completed", s["runtime"]
     assert s["runtime"]["t_arm"] >= 5.0  # the controller started after the delay
-    assert not s["collided"]
+    assert not s["safety_violation"] and not s["contact"]
     assert s["min_distance"] > s["safety_distance"]
     assert abs(s["min_distance_vs_sim"]) <= 0.10, (s["min_distance"], s["sim"])
     assert s["detection_time"] is not None  # avoidance did trigger

@@ -64,8 +64,8 @@ def log_trajectory(log: RunLog, scenario=None) -> pd.DataFrame:
                 "eta": m.get("eta", 0.0),
                 "active": bool(m.get("active", False)),
                 "nearest": 0,
-                "obstacle_x": _num(m.get("ox")),
-                "obstacle_y": _num(m.get("oy")),
+                "obstacle0_x": _num(m.get("ox")),
+                "obstacle0_y": _num(m.get("oy")),
             }
         )
     traj = pd.DataFrame(rows)
@@ -90,13 +90,13 @@ def log_summary(log: RunLog, scenario) -> dict:
         "log_truncated": log.truncated,
     }
     if traj.empty:
-        return out | {"min_distance": None, "collided": None}
+        return out | {"min_distance": None, "safety_violation": None, "contact": None}
     t = traj["t"].to_numpy()
     dt = float(np.median(np.diff(t))) if len(t) > 1 else scenario.dt
     acc = init_metrics()
     for row in traj.itertuples():
         acc = update_metrics(
-            acc, row.t, row.d, row.active, row.path_deviation, dt, scenario.rejoin_tolerance
+            acc, row.t, row.d, row.active, row.path_deviation, scenario.rejoin_tolerance
         )
     metrics = finish_metrics(
         record_array(Accumulators, [acc]), scenario.safety_distance, dt, scenario.rejoin_tolerance

@@ -360,7 +360,9 @@ def _summarise(
         from losavoid.runs import run_scenario
 
         sim = run_scenario(scenario).summary
-        summary["sim"] = {k: sim[k] for k in ("min_distance", "time_of_min_distance", "collided")}
+        summary["sim"] = {
+            k: sim[k] for k in ("min_distance", "time_of_min_distance", "safety_violation")
+        }
         if summary.get("min_distance") is not None and sim["min_distance"]:
             summary["min_distance_vs_sim"] = summary["min_distance"] / sim["min_distance"] - 1.0
     summary["runtime"] = runtime
