@@ -247,8 +247,8 @@ def test_mix_unmix_and_desaturation(v, w):
     v2, w2 = control.unmix(left, right, 0.3)
     if max(abs(v - 0.15 * w), abs(v + 0.15 * w)) <= 0.6:
         assert (v2, w2) == pytest.approx((v, w), abs=1e-9)
-    elif v2 != 0:
-        assert w2 / v2 == pytest.approx(w / v, rel=1e-6)  # same curvature
+    else:  # same curvature w / v, compared crosswise (well-conditioned for v near 0)
+        assert w2 * v == pytest.approx(v2 * w, abs=1e-9)
 
 
 def test_telemetry_reports_ticks_speeds_and_setpoint():
