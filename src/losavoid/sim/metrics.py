@@ -122,14 +122,14 @@ def finish_metrics(acc: np.ndarray, safety_distance, dt, tolerance) -> dict[str,
     rejoin = np.where(np.isnan(detect), 0.0, rejoin)
     rejoin = np.where(final_ok, rejoin, np.nan)
     separation = acc["min_separation"]
-    return {
-        "min_distance": separation.copy(),
+    return {  # views of the accumulator columns where a metric is one: no copies of B floats
+        "min_distance": separation,
         "time_of_min_distance": steps_to_seconds(_steps(acc["time_of_min"], dt), dt),
         "safety_violation": separation < safety_distance,
         "contact": separation <= 0.0,
         "avoidance_time": steps_to_seconds(acc["avoidance_steps"], dt),
         "detection_time": detect,
-        "max_path_deviation": acc["max_deviation"].copy(),
-        "final_path_deviation": acc["final_deviation"].copy(),
+        "max_path_deviation": acc["max_deviation"],
+        "final_path_deviation": acc["final_deviation"],
         "time_to_rejoin": rejoin,
     }
