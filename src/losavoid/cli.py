@@ -11,8 +11,11 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
+from losavoid.clierrors import fail, warn
 from losavoid.scenario import ScenarioError, builtin_names, load_scenario
+from losavoid.viz.figures import FigureFormat
 
 app = typer.Typer(
     name="losavoid",
@@ -22,15 +25,32 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 console = Console()
-err_console = Console(stderr=True)
 
 THESIS_CASES = ("thesis-1", "thesis-2", "thesis-3", "thesis-4")
 
 
-def fail(message: str, code: int = 2) -> None:
-    """Print one error line and exit (no traceback)."""
-    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
-    raise typer.Exit(code)
+def _version(value: bool) -> None:
+    if value:
+        from losavoid import __version__
+
+        typer.echo(f"losavoid {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="print the version"),
+    ] = False,
+) -> None:
+    """Collision avoidance for unicycle robots from the line-of-sight angle alone."""
+
+
+FormatOption = Annotated[
+    FigureFormat, typer.Option("--format", help="figure file format", case_sensitive=False)
+]
+DpiOption = Annotated[int, typer.Option(help="figure resolution, dots per inch", min=1)]
 
 
 @app.command()
@@ -42,31 +62,58 @@ def run(
         bool, typer.Option(help="write the animation as MP4 (needs imageio-ffmpeg)")
     ] = False,
     seed: Annotated[int, typer.Option(help="seed of the noise and tracking disturbance")] = 0,
+    fmt: FormatOption = FigureFormat.png,
+    dpi: DpiOption = 100,
 ) -> None:
     """Simulate one scenario; write summary.json, trajectory.parquet and run.png to OUT."""
     from losavoid.runs import run_scenario, save_run
+    from losavoid.viz.animate import check_animation_format
 
+    video = "mp4" if mp4 else "gif"
     try:
+        if animate or mp4:
+            check_animation_format(f"run.{video}")  # before any work
         sc = load_scenario(scenario)
-    except ScenarioError as err:
+    except (ScenarioError, RuntimeError) as err:
         fail(str(err))
     result = run_scenario(sc, seed=seed)
-    try:
-        paths = save_run(result, out, animate=animate or mp4, video="mp4" if mp4 else "gif")
-    except RuntimeError as err:
-        fail(str(err))
+    for line in result.summary["warnings"]:
+        warn(line)
+    paths = save_run(
+        result,
+        out,
+        animate=animate or mp4,
+        video=video,
+        fmt=fmt.value,
+        dpi=dpi,
+        progress=True,
+    )
     s = result.summary
     console.print(
-        f"{sc.name}: min separation {s['min_distance']:.3f} m at "
+        f"{escape(sc.name)}: min separation {s['min_distance']:.3f} m at "
         f"t = {s['time_of_min_distance']:.2f} s, "
-        f"{'[red]COLLISION[/]' if s['collided'] else '[green]no collision[/]'}"
+        f"{_verdict(s)}",
+        highlight=False,
     )
     for p in paths:
-        console.print(f"  wrote {p}")
+        console.print(f"  wrote {escape(str(p))}", highlight=False)
+
+
+def _verdict(s: dict) -> str:
+    """The run's outcome in words: contact, safety violation, or kept the safety distance."""
+    if s["contact"]:
+        return "[red]CONTACT[/] (separation <= 0)"
+    if s["safety_violation"]:
+        return f"[red]SAFETY VIOLATION[/] (closer than {s['safety_distance']:g} m)"
+    return "[green]safety distance kept[/]"
 
 
 @app.command()
-def demo(out: Annotated[Path, typer.Option(help="output folder")] = Path("out")) -> None:
+def demo(
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("out"),
+    fmt: FormatOption = FigureFormat.png,
+    dpi: DpiOption = 100,
+) -> None:
     """Run the thesis's four cases (Figures 3.2-3.5); write pictures and OUT/summary.md."""
     from rich.progress import track
 
@@ -75,37 +122,40 @@ def demo(out: Annotated[Path, typer.Option(help="output folder")] = Path("out"))
     rows = []
     for name in track(THESIS_CASES, description="thesis cases", console=console):
         result = run_scenario(load_scenario(name))
-        save_run(result, out / name)
+        save_run(result, out / name, fmt=fmt.value, dpi=dpi)
         rows.append((name, result))
-    write_demo_index(out, rows)
-    console.print(f"wrote {out / 'summary.md'} and {len(rows)} case folders")
+    write_demo_index(out, rows, fmt.value)
+    console.print(
+        f"wrote {escape(str(out / 'summary.md'))} and {len(rows)} case folders", highlight=False
+    )
 
 
 def _fmt(x: float | None, unit: str) -> str:
     return "-" if x is None else f"{x:.2f} {unit}"
 
 
-def write_demo_index(out: Path, rows: list) -> Path:
+def write_demo_index(out: Path, rows: list, fmt: str = "png") -> Path:
     """``summary.md``: one row per case, then each case's picture."""
     lines = [
         "# losavoid demo: the thesis's four cases",
         "",
-        "| case | min separation | at | collided | avoidance time | max path deviation "
-        "| final deviation | time to rejoin |",
-        "|---|---|---|---|---|---|---|---|",
+        "| case | min separation | at | safety violation | contact | avoidance time "
+        "| max path deviation | final deviation | time to rejoin |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in rows:
         s = r.summary
         lines.append(
             f"| {name} | {_fmt(s['min_distance'], 'm')} | "
-            f"{_fmt(s['time_of_min_distance'], 's')} | {s['collided']} | "
+            f"{_fmt(s['time_of_min_distance'], 's')} | {s['safety_violation']} | "
+            f"{s['contact']} | "
             f"{_fmt(s['avoidance_time'], 's')} | {_fmt(s['max_path_deviation'], 'm')} | "
             f"{_fmt(s['final_path_deviation'], 'm')} | "
             f"{_fmt(s['time_to_rejoin'], 's')} |"
         )
     lines.append("")
     for name, r in rows:
-        lines += [f"## {name}", "", r.scenario.description, "", f"![{name}]({name}/run.png)", ""]
+        lines += [f"## {name}", "", r.scenario.description, "", f"![{name}]({name}/run.{fmt})", ""]
     path = out / "summary.md"
     path.write_text("\n".join(lines))
     (out / "summary.json").write_text(json.dumps({n: r.summary for n, r in rows}, indent=2))
