@@ -91,7 +91,7 @@ def test_lost_telemetry_is_a_fault(tmp_path):
 
 def test_wrong_key_never_arms(tmp_path):
     """The firmware rejects every frame signed with another key: the runtime gives up, e-stopped."""
-    cfg = RuntimeConfig(rate=50, start_delay=0.1, duration=5.0, arm_timeout=0.3)
+    cfg = RuntimeConfig(rate=50, start_delay=0.1, duration=5.0, arm_timeout=0.3, wait_timeout=1.0)
     rt, fake, poses, link, writer = _rig(tmp_path, cfg, log=False)
     link.sender.key = bytes(32)
     link.receiver.key = bytes(32)
@@ -100,6 +100,7 @@ def test_wrong_key_never_arms(tmp_path):
     finally:
         _close(fake, poses, link, writer)
     assert stats.status == "estop"
+    assert stats.reason == "no telemetry from the firmware"  # its TELEM fails our tag check too
     assert fake.frames == []
     assert fake.receiver.counts["tag"] > 5
 
