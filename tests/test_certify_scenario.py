@@ -75,7 +75,7 @@ def test_cli_certifies_a_scenario_file(tmp_path):
 def test_cli_spec_files_still_work():
     res = runner.invoke(app, ["certify", str(SPEC), "--json"])
     assert res.exit_code == 0, res.output
-    assert json.loads(res.output)["law"]["gain"] == 1.2
+    assert json.loads(res.output)["law"]["gain"] == 0.997  # examples/certify-small-robot.yaml
 
 
 def test_builtin_with_zero_minimum_speed_names_the_field():
@@ -126,7 +126,9 @@ def test_cli_design_writes_the_reach_gain_back(tmp_path, monkeypatch):
     monkeypatch.setattr(
         design,
         "design_reach",
-        lambda spec: real_reach(spec, n_scan=3, coarse=(24, 48), final=(24, 48), refine_evals=1),
+        lambda spec, **kw: real_reach(
+            spec, n_scan=3, coarse=(24, 48), final=(24, 48), refine_evals=1, **kw
+        ),
     )
     assert certify_command_mod.design_mod is design
     path = tmp_path / "s.yaml"

@@ -11,9 +11,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ConfigDict, Field, ValidationError, model_validator
 
-from losavoid.yamlio import read_yaml
+from losavoid.laws.los import LosParams
+from losavoid.limits import run_size_problem
+from losavoid.methods import avoidance_union, method_names
+from losavoid.nobool import NoBoolNumbers
+from losavoid.yamlio import clip, read_yaml, shorten
 
 NonNeg = Annotated[float, Field(ge=0.0)]
 Pos = Annotated[float, Field(gt=0.0)]
@@ -23,7 +27,7 @@ class ScenarioError(ValueError):
     """A scenario that cannot be loaded; the message is one line naming field and value."""
 
 
-class _Model(BaseModel):
+class _Model(NoBoolNumbers):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
@@ -152,21 +156,10 @@ class Follower(_Model):
     integrator_limit: Pos = 5.0
 
 
-class Avoidance(_Model):
-    """The LOS law's gain k (1/s) and trigger."""
-
-    gain: Pos = 1.5
-    trigger: Literal["range", "range_ahead"] = "range"
-    detection_radius: Pos = 2.0
-    release_radius: Pos | None = None
-
-    @model_validator(mode="after")
-    def _release(self) -> Avoidance:
-        if self.release_radius is not None and self.release_radius < self.detection_radius:
-            raise ValueError(
-                f"release_radius {self.release_radius} < detection_radius {self.detection_radius}"
-            )
-        return self
+# ``avoidance``: the method's parameters, chosen by ``avoidance.method`` (default ``los``,
+# the thesis's law); every registered method's model (see losavoid.methods).
+Avoidance = LosParams
+AvoidanceParams = avoidance_union()
 
 
 _OBSTACLE_KIND_KEYS: dict[str, set[str]] = {
@@ -254,7 +247,7 @@ class Scenario(_Model):
     robot: Robot
     path: Path_ = NoPath(kind="none")
     follower: Follower = Follower()
-    avoidance: Avoidance = Avoidance()
+    avoidance: AvoidanceParams = LosParams()
     safety_distance: NonNeg = 0.3
     obstacles: list[Obstacle] = Field(min_length=1)
     sensor: Sensor = Sensor()
@@ -265,6 +258,9 @@ class Scenario(_Model):
     def _steps(self) -> Scenario:
         if self.dt > self.duration:
             raise ValueError(f"dt {self.dt} > duration {self.duration}")
+        too_big = run_size_problem(self.duration, self.dt, self.sensor.delay, len(self.obstacles))
+        if too_big:
+            raise ValueError(too_big)
         return self
 
     @property
@@ -308,12 +304,13 @@ def scenario_warnings(sc: Scenario) -> list[str]:
             f"sensor.delay: {sc.sensor.delay:g} s is not a multiple of dt {sc.dt:g} s; "
             f"using {sc.delay_steps * sc.dt:.10g} s ({sc.delay_steps} steps)"
         )
-    ratio = sc.tracking_turn_rate / sc.avoidance.gain
+    gain = getattr(sc.avoidance, "gain", None)  # LOS-family methods; baselines have none
+    ratio = sc.tracking_turn_rate / gain if gain else 0.0
     if sc.path.kind != "none" and ratio > WIDE_TRACKING_RATIO:  # path none: no follower
         given = "the robot's turn_rate_limit" if sc.follower.turn_rate_limit is None else "given"
         out.append(
             f"follower.turn_rate_limit: b = {sc.tracking_turn_rate:g} rad/s ({given}) is large "
-            f"against avoidance.gain k = {sc.avoidance.gain:g} 1/s (b/k = {ratio:.2g} rad > "
+            f"against avoidance.gain k = {gain:g} 1/s (b/k = {ratio:.2g} rad > "
             f"{WIDE_TRACKING_RATIO:g}): the path follower can cancel the avoidance; "
             f"the default is b = {DEFAULT_TRACKING_TURN_RATE:g} rad/s"
         )
@@ -327,18 +324,20 @@ def format_validation_error(err: ValidationError, source: str) -> str:
     loc = ".".join(
         p
         for p in loc.split(".")
-        if p not in ("none", "line", "circle", "waypoints") or p == loc.split(".")[0]
+        if p not in ("none", "line", "circle", "waypoints", *method_names())
+        or p == loc.split(".")[0]
     )
     msg = first["msg"].removeprefix("Value error, ")
     value = first.get("input")
     shown = (
         ""
         if isinstance(value, dict) or (value is None and first["type"] == "missing")
-        else (f" (got {value!r})")
+        else (f" (got {shorten(value)})")
     )
     more = len(err.errors()) - 1
     tail = f"; and {more} more error(s)" if more else ""
-    return f"{source}: {loc or '<root>'}: {msg}{shown}{tail}"
+    where = f"{loc}: " if loc else ""  # a check of the whole file names its fields itself
+    return f"{source}: {where}{msg}{shown}{tail}"
 
 
 def scenario_from_dict(data: object, source: str = "scenario") -> Scenario:
@@ -367,12 +366,17 @@ def builtin_path(name: str) -> Path:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a scenario from a YAML file or a built-in name (``losavoid scenarios`` lists them)."""
     path = Path(name_or_path)
-    if not path.exists():
+    try:
+        exists = path.exists()
+    except (OSError, ValueError) as err:  # a name too long, a NUL byte
+        reason = getattr(err, "strerror", None) or str(err)
+        raise ScenarioError(f"{clip(str(name_or_path), 200)}: cannot read: {reason}") from None
+    if not exists:
         if str(name_or_path) in builtin_names():
             path = builtin_path(str(name_or_path))
         else:
             raise ScenarioError(
-                f"{name_or_path}: no such file or built-in scenario "
+                f"{clip(str(name_or_path), 200)}: no such file or built-in scenario "
                 f"(built-ins: {', '.join(builtin_names())})"
             )
     data = read_yaml(path, ScenarioError)

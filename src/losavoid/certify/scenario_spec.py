@@ -23,12 +23,11 @@ its comments and layout, through a temporary file and a rename.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from losavoid.atomic import atomic_path
 from losavoid.certify.design import theorem_design_values
 from losavoid.certify.spec import CertifySpec, LawGains, SpecError, load_spec, parse_spec
 from losavoid.scenario import Scenario, ScenarioError, builtin_names, load_scenario
@@ -152,15 +151,10 @@ def write_gain(path: str | Path, gain: float) -> Path:
         yaml.indent(mapping=indent or 2, sequence=indent or 2, offset=0)
     else:  # ruamel's documented use of its guesses
         yaml.indent(mapping=block_seq_indent, sequence=indent, offset=block_seq_indent)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+    with atomic_path(path) as tmp:  # renamed onto path only if valid
+        with open(tmp, "w", encoding="utf-8") as fh:
             yaml.dump(data, fh)
         load_scenario(tmp)  # the written file must still be a valid scenario
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 

@@ -102,6 +102,8 @@ def columnar_supported(base: Scenario, names) -> bool:
         d = _obstacle_derived(parts) or _obstacle_plain(parts)
         if d is None or d[0] >= len(base.obstacles):
             return False
+        if d[1] == "closest_approach":  # placed trial by trial (overrides.py)
+            return False
         kind = base.obstacles[d[0]].kind
         if kind == "constant":
             continue

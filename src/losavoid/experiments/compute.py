@@ -21,7 +21,7 @@ from losavoid.experiments.overrides import build_scenario
 from losavoid.experiments.sweep_spec import SweepSpecError, _obstacle_derived, split_path
 from losavoid.experiments.trials import SweepPlan, trial_columns, trial_overrides, trial_seeding
 from losavoid.scenario import Scenario
-from losavoid.sim.engine import Batch, simulate_batch
+from losavoid.sim.engine import ENGINE_METHODS, Batch, simulate_batch
 
 INDEX_COLUMNS = ("trial", "point", "replicate", "seed")
 _ENGINE_LOCK = threading.Lock()  # one engine call per process at a time (it is parallel itself)
@@ -144,16 +144,25 @@ def compute_chunk_full(
     trials = np.arange(a, b, dtype=np.int64)
     keys, gens = trial_seeding(plan.spec.seed, trials, generators=bool(plan.random_axes))
     columns = trial_columns(plan, trials, gens)
-    batch = _columnar(plan, columns, len(trials), a)
-    if batch is None:
-        batch = _per_trial_batch(plan, columns, trials)
     wanted = [t - a for t in plan.spec.record if a <= t < b]
-    with _ENGINE_LOCK:
-        if engine_threads:
-            import numba
+    (first,) = trial_overrides(plan, columns, [0])
+    if _trial_scenario(_base_scenario(plan), first, a).avoidance.method not in ENGINE_METHODS:
+        from losavoid.experiments.baselines.harness import simulate_scenarios
 
-            numba.set_num_threads(min(engine_threads, numba.config.NUMBA_NUM_THREADS))
-        res = simulate_batch(batch, keys, record=wanted or False)
+        base = _base_scenario(plan)  # a position-based baseline: the harness, trial by trial
+        overrides = trial_overrides(plan, columns, range(len(trials)))
+        scenarios = [_trial_scenario(base, o, a + j) for j, o in enumerate(overrides)]
+        res = simulate_scenarios(scenarios, keys, record=bool(wanted))
+    else:
+        batch = _columnar(plan, columns, len(trials), a)
+        if batch is None:
+            batch = _per_trial_batch(plan, columns, trials)
+        with _ENGINE_LOCK:
+            if engine_threads:
+                import numba
+
+                numba.set_num_threads(min(engine_threads, numba.config.NUMBA_NUM_THREADS))
+            res = simulate_batch(batch, keys, record=wanted or False)
     traj = None
     if wanted:
         frames = []

@@ -40,6 +40,13 @@ order):
   ``P`` shifted by ``miss_distance`` to the robot's left (negative: right) at
   that same time, with its (possibly overridden) velocity. Sweeping heading,
   speed ratio and miss distance then spans encounters that stay encounters.
+* ``obstacles.<i>.closest_approach`` (m, signed; with ``collision_time``,
+  instead of ``miss_distance``): the start is placed so that, without
+  avoidance, the centres are closest at ``collision_time`` and that closest
+  distance is ``|closest_approach|``: at that time the obstacle sits
+  ``closest_approach`` along the left normal of the relative velocity
+  ``v_o - v_r`` from the robot. For a crossing obstacle this is the same as
+  shifting its timing along its own track.
 
 **Trials.** Grid axes span a Cartesian product of points (the last axis varies
 fastest); each point gets ``trials`` trials, so trial ``i`` belongs to point
@@ -60,13 +67,22 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from losavoid.yamlio import read_yaml
+from losavoid.limits import linspace_problem, sweep_size_problem
+from losavoid.nobool import NoBoolNumbers
+from losavoid.yamlio import read_yaml, shorten
 
 Scalar = bool | int | float | str
 
-DERIVED_OBSTACLE_PARAMS = ("heading", "speed", "speed_ratio", "collision_time", "miss_distance")
+DERIVED_OBSTACLE_PARAMS = (
+    "heading",
+    "speed",
+    "speed_ratio",
+    "collision_time",
+    "miss_distance",
+    "closest_approach",
+)
 SPEED_KINDS = ("waypoints", "pursuit", "intercept")  # obstacle kinds moving at a `speed`
 DEFAULT_CHUNK_SIZE = 5000
 
@@ -75,7 +91,7 @@ class SweepSpecError(ValueError):
     """A sweep file is invalid; the message is one line naming the field."""
 
 
-class _Strict(BaseModel):
+class _Strict(NoBoolNumbers):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
@@ -131,7 +147,16 @@ class Axis(_Strict):
             )
         if self.values is not None and not self.values:
             raise ValueError("empty axis: 'values' must list at least one value")
+        if self.linspace is not None and (too_long := linspace_problem(self.linspace[2])):
+            raise ValueError(f"linspace: {too_long}")
         return self
+
+    @property
+    def grid_size(self) -> int:
+        """Number of grid values (1 for a distribution), without building them."""
+        if self.values is not None:
+            return len(self.values)
+        return self.linspace[2] if self.linspace is not None else 1
 
     @property
     def kind(self) -> Literal["grid", "uniform", "normal", "choice"]:
@@ -170,6 +195,9 @@ class SweepSpec(_Strict):
         both = sorted(set(self.fixed) & set(self.axes))
         if both:
             raise ValueError(f"parameter {both[0]!r} is both fixed and an axis")
+        too_big = sweep_size_problem([a.grid_size for a in self.axes.values()], self.trials)
+        if too_big:
+            raise ValueError(too_big)
         return self
 
 
@@ -179,17 +207,22 @@ class SweepSpec(_Strict):
 def format_validation_error(err: ValidationError, prefix: str = "") -> str:
     """One line: ``field.path: message (got value)`` for the first error."""
     e = err.errors()[0]
-    loc = ".".join(str(p) for p in e["loc"])
+    parts = [str(p) for p in e["loc"]]
+    if len(parts) > 1 and parts[0] == "avoidance":  # drop the method tag of the union
+        from losavoid.methods import method_names
+
+        parts = [parts[0]] + [p for p in parts[1:2] if p not in method_names()] + parts[2:]
+    loc = ".".join(parts)
     loc = f"{prefix}.{loc}" if prefix and loc else (prefix or loc)
     msg = e["msg"].removeprefix("Value error, ")
     got = ""
     if e["type"] not in ("missing", "value_error") and "input" in e:
         val = e["input"]
         if not isinstance(val, dict | list):
-            got = f" (got {val!r})"
+            got = f" (got {shorten(val)})"
     more = len(err.errors()) - 1
     tail = f" [+{more} more error{'s' if more > 1 else ''}]" if more else ""
-    return f"{loc}: {msg}{got}{tail}"
+    return f"{loc}: {msg}{got}{tail}" if loc else f"{msg}{got}{tail}"
 
 
 def parse_spec(data: Any, source: str = "sweep") -> SweepSpec:

@@ -7,11 +7,11 @@ rasterised parts such as heatmaps).
 
 from __future__ import annotations
 
-import os
-import tempfile
 from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+from losavoid.atomic import atomic_open
 
 if TYPE_CHECKING:  # the CLI imports FigureFormat; matplotlib loads only when a figure is saved
     from matplotlib.figure import Figure
@@ -33,12 +33,6 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 100) -> Path:
         raise ValueError(f"figure path: unknown format {path.suffix!r} (use .png, .pdf or .svg)")
     if dpi <= 0:
         raise ValueError(f"dpi: must be > 0 (got {dpi})")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format=fmt, dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "wb") as fh:  # temporary name, then rename
+        fig.savefig(fh, format=fmt, dpi=dpi)
     return path
