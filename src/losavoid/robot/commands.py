@@ -13,7 +13,7 @@ import typer
 
 
 def _fail(message: str, code: int = 2):
-    from losavoid.cli import fail
+    from losavoid.clierrors import fail
 
     fail(message, code)
 
