@@ -193,6 +193,10 @@ app.command("sweep-plot")(sweep_plot_command)
 app.command("certify")(certify_command)
 app.command("compare")(compare_command)
 
+from losavoid.robot.commands import register_robot_commands  # noqa: E402
+
+register_robot_commands(app)
+
 
 def main() -> None:  # pragma: no cover - console entry
     app()
