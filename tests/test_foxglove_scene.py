@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import socket
+from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
 
+from losavoid.foxglove_layout import layout_json
 from losavoid.foxglove_scene import (
+    STATE_SCHEMA,
     TOPIC_PATH,
     TOPIC_STATE,
     TOPICS,
@@ -83,3 +87,15 @@ def test_bad_sinks_fail_at_start(tmp_path):
     assert not list(tmp_path.iterdir()), "a failed start leaves no file behind"
     with SceneLog(sc, tmp_path / "y.mcap") as log, pytest.raises(ValueError, match="topic"):
         log.log_json("no-slash", 0.0, {})
+
+
+def test_shipped_layout_is_current_and_names_real_topics_and_fields():
+    shipped = Path(__file__).parents[1] / "docs" / "foxglove-layout.json"
+    assert shipped.read_text() == layout_json(), "regenerate: python -m losavoid.foxglove_layout"
+    layout = json.loads(shipped.read_text())
+    text = json.dumps(layout)
+    topics = set(re.findall(r'"(/[a-z_/]+)[".]', text))
+    assert topics and topics <= set(TOPICS)
+    fields = set(re.findall(r'"/losavoid/state\.([a-z_]+)"', text))
+    assert fields >= {"d", "eta", "cmd_speed", "cmd_turn_rate", "active"}
+    assert fields <= set(STATE_SCHEMA["properties"])

@@ -42,6 +42,10 @@ def run(
         bool, typer.Option(help="write the animation as MP4 (needs imageio-ffmpeg)")
     ] = False,
     seed: Annotated[int, typer.Option(help="seed of the noise and tracking disturbance")] = 0,
+    mcap: Annotated[Path | None, typer.Option(help="also write Foxglove channels here")] = None,
+    live: Annotated[bool, typer.Option(help="serve a Foxglove live view while playing")] = False,
+    port: Annotated[int, typer.Option(help="--live WebSocket port")] = 8765,
+    rate: Annotated[float, typer.Option(help="--live playback factor (1 = real time)")] = 1.0,
 ) -> None:
     """Simulate one scenario; write summary.json, trajectory.parquet and run.png to OUT."""
     from losavoid.runs import run_scenario, save_run
@@ -50,7 +54,17 @@ def run(
         sc = load_scenario(scenario)
     except ScenarioError as err:
         fail(str(err))
+    if not (rate > 0 and rate < float("inf")):
+        fail(f"rate: must be a positive playback factor, got {rate}")
     result = run_scenario(sc, seed=seed)
+    if mcap is not None or live:
+        from losavoid.foxglove_run import export_run
+        from losavoid.foxglove_scene import SceneLogError
+
+        try:
+            export_run(result, mcap, live, port=port, speed=rate, console=console)
+        except SceneLogError as err:
+            fail(str(err))
     try:
         paths = save_run(result, out, animate=animate or mp4, video="mp4" if mp4 else "gif")
     except RuntimeError as err:
@@ -61,7 +75,7 @@ def run(
         f"t = {s['time_of_min_distance']:.2f} s, "
         f"{'[red]COLLISION[/]' if s['collided'] else '[green]no collision[/]'}"
     )
-    for p in paths:
+    for p in [*paths, *([mcap] if mcap else [])]:
         console.print(f"  wrote {p}")
 
 
