@@ -1,0 +1,393 @@
+"""ROS 2 over Cyclone DDS: a participant, a pose source and a velocity-command sink.
+
+No ROS 2 install is needed: ``cyclonedds`` speaks DDS, and the types, topic
+names and QoS of ``losavoid.robot.ros2_msgs`` are ROS 2's, so ROS 2 nodes on
+the same domain see losavoid's topics as their own (``ros2 topic echo
+/cmd_vel`` works).
+
+Network: by default a participant stays on the loopback interface with
+multicast off (``LOOPBACK_CONFIG``: unicast discovery to 127.0.0.1), so
+nothing leaves the machine. When ``CYCLONEDDS_URI`` is set, Cyclone DDS reads
+that configuration instead (a user's own network set-up). The domain id is
+``ROS_DOMAIN_ID`` if set, else 0.
+
+Poses (``Ros2PoseSource``): ``geometry_msgs/PoseStamped`` or
+``nav_msgs/Odometry`` on one topic per body (``robot``, ``obstacle_0``, ...),
+sensor-data QoS. A sample whose numbers are not finite, whose frame is not the
+expected one, whose quaternion is not a rotation, or that jumps more than
+``max_jump`` m from the body's last good pose is kept as an *invalid* pose
+(the runtime stops the robot on it) and logged once per cause on the
+``losavoid.ros2`` logger.
+
+Commands (``Ros2CommandSink``): ``geometry_msgs/Twist`` (or ``TwistStamped``)
+on ``cmd_vel`` with ROS 2's default QoS; ``stop()`` publishes a zero command
+and then nothing more.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from cyclonedds.core import Listener
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+from losavoid.robot import ros2_msgs as msgs
+
+log = logging.getLogger("losavoid.ros2")
+
+ROBOT_BODY = "robot"
+OBSTACLE_PREFIX = "obstacle_"
+WORLD_FRAME = "world"
+DEFAULT_CMD_TOPIC = "/cmd_vel"
+DEFAULT_POSE_TOPIC = "/robot/pose"
+DEFAULT_ODOM_TOPIC = "/odom"
+MAX_DOMAIN_ID = 232  # the largest id whose DDS ports fit (ROS 2 recommends 0-101)
+
+LOOPBACK_CONFIG = """<?xml version="1.0" encoding="UTF-8"?>
+<CycloneDDS xmlns="https://cdds.io/config">
+  <Domain Id="any">
+    <General>
+      <Interfaces><NetworkInterface address="127.0.0.1"/></Interfaces>
+      <AllowMulticast>false</AllowMulticast>
+    </General>
+    <Discovery>
+      <ParticipantIndex>auto</ParticipantIndex>
+      <MaxAutoParticipantIndex>32</MaxAutoParticipantIndex>
+      <Peers><Peer Address="127.0.0.1"/></Peers>
+    </Discovery>
+  </Domain>
+</CycloneDDS>
+"""
+
+
+def default_obstacle_topic(j: int) -> str:
+    """Obstacle j's pose topic: ``/obstacle_j/pose``."""
+    return f"/{OBSTACLE_PREFIX}{j}/pose"
+
+
+class Ros2Error(ValueError):
+    """A ROS 2 setting that cannot work (domain id, topic name, message kind)."""
+
+
+def domain_id_from_env(value: int | None = None) -> int:
+    """``value``, else ``ROS_DOMAIN_ID``, else 0; checked to lie in 0..232."""
+    if value is None:
+        raw = os.environ.get("ROS_DOMAIN_ID", "").strip()
+        try:
+            value = int(raw) if raw else 0
+        except ValueError:
+            raise Ros2Error(f"ROS_DOMAIN_ID: {raw!r} is not an integer") from None
+    if not 0 <= int(value) <= MAX_DOMAIN_ID:
+        raise Ros2Error(f"domain_id: {value} is outside 0..{MAX_DOMAIN_ID}")
+    return int(value)
+
+
+_domains: dict[int, Domain] = {}
+_domains_lock = threading.Lock()
+
+
+def _domain(domain_id: int) -> Domain | None:
+    """The process's Domain for ``domain_id`` on loopback (None: CYCLONEDDS_URI decides)."""
+    if os.environ.get("CYCLONEDDS_URI"):
+        return None
+    with _domains_lock:
+        if domain_id not in _domains:
+            _domains[domain_id] = Domain(domain_id, LOOPBACK_CONFIG)
+        return _domains[domain_id]
+
+
+class Ros2Node:
+    """One DDS participant on ROS 2 domain ``domain_id``; topics resolve under ``namespace``."""
+
+    def __init__(self, domain_id: int | None = None, namespace: str = ""):
+        self.domain_id = domain_id_from_env(domain_id)
+        if namespace:
+            try:
+                msgs.resolve_topic("x", namespace)
+            except msgs.Ros2NameError as err:
+                raise Ros2Error(str(err)) from None
+        self.namespace = namespace
+        self._domain = _domain(self.domain_id)
+        self.participant = DomainParticipant(self.domain_id)
+        self._topics: dict[str, Topic] = {}
+        self._entities: list = []
+
+    def dds_topic(self, topic: str) -> str:
+        """The DDS name of a ROS 2 topic under this node's namespace."""
+        try:
+            return msgs.dds_topic_name(topic, self.namespace)
+        except msgs.Ros2NameError as err:
+            raise Ros2Error(str(err)) from None
+
+    def _topic(self, topic: str, msg_type) -> Topic:
+        name = self.dds_topic(topic)
+        if name not in self._topics:
+            self._topics[name] = Topic(self.participant, name, msg_type)
+        elif self._topics[name].data_type is not msg_type:
+            raise Ros2Error(f"topic: {topic} is already used with another message type")
+        return self._topics[name]
+
+    def publisher(self, topic: str, msg_type, qos=None) -> DataWriter:
+        """A writer of ``msg_type`` on ``topic`` (ROS 2 default QoS unless given)."""
+        w = DataWriter(self.participant, self._topic(topic, msg_type), qos or msgs.default_qos())
+        self._entities.append(w)
+        return w
+
+    def subscription(
+        self, topic: str, msg_type, qos=None, on_data: Callable[[DataReader], None] | None = None
+    ) -> DataReader:
+        """A reader of ``msg_type`` on ``topic``; ``on_data(reader)`` runs on DDS's thread."""
+        listener = Listener(on_data_available=on_data) if on_data else None
+        r = DataReader(
+            self.participant,
+            self._topic(topic, msg_type),
+            qos=qos or msgs.default_qos(),
+            listener=listener,
+        )
+        self._entities.append(r)
+        return r
+
+    def close(self) -> None:
+        """Delete the participant (and with it every reader and writer)."""
+        self._entities.clear()
+        self._topics.clear()
+        self.participant = None
+
+
+@dataclass(frozen=True)
+class Ros2Pose:
+    """One body's pose as the runtime reads it: x, y, z (m), yaw (rad), validity, times (s).
+
+    ``capture_time`` is the message's header stamp (publisher's clock);
+    ``receive_time`` is this machine's ``time.monotonic()`` on receipt.
+    """
+
+    name: str
+    x: float
+    y: float
+    z: float
+    yaw: float
+    valid: bool
+    capture_time: float
+    receive_time: float
+
+
+def _planar(sample, kind: str):
+    """(header, pose) of a PoseStamped or an Odometry sample."""
+    if kind == "odom":
+        return sample.header, sample.pose.pose
+    return sample.header, sample.pose
+
+
+def check_pose(
+    sample, kind: str, frame_id: str, last: Ros2Pose | None, max_jump: float
+) -> tuple[float, float, float, float, float, str]:
+    """(x, y, z, yaw, stamp, problem) of a sample; ``problem`` is '' for a usable pose.
+
+    ``kind``: "pose" (PoseStamped) or "odom" (Odometry). ``last``: the body's
+    last good pose, for the jump check (m).
+    """
+    header, pose = _planar(sample, kind)
+    p, q = pose.position, pose.orientation
+    t = msgs.seconds(header.stamp)
+    for name, v in (("x", p.x), ("y", p.y), ("z", p.z)):
+        if not math.isfinite(v):
+            return 0.0, 0.0, 0.0, 0.0, t, f"position.{name} is {v}"
+    for name, v in (("x", q.x), ("y", q.y), ("z", q.z), ("w", q.w)):
+        if not math.isfinite(v):
+            return p.x, p.y, p.z, 0.0, t, f"orientation.{name} is {v}"
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    if abs(norm - 1.0) > 0.1:
+        return p.x, p.y, p.z, 0.0, t, f"orientation is not a rotation (|q| = {norm:.3g})"
+    yaw = msgs.quaternion_yaw(q)
+    if header.frame_id != frame_id:
+        return p.x, p.y, p.z, yaw, t, f"frame_id {header.frame_id!r}, expected {frame_id!r}"
+    if last is not None:
+        jump = math.hypot(p.x - last.x, p.y - last.y)
+        if jump > max_jump:
+            return p.x, p.y, p.z, yaw, t, f"jumped {jump:.2f} m (max {max_jump:g} m)"
+    return p.x, p.y, p.z, yaw, t, ""
+
+
+class Ros2PoseSource:
+    """Latest pose per body from ROS 2 topics; ``latest(name)`` never blocks.
+
+    ``topics`` maps body names (``robot``, ``obstacle_0`` ...) to ROS 2 topics;
+    ``kind`` is "pose" (geometry_msgs/PoseStamped) or "odom" (nav_msgs/Odometry),
+    one for every topic or one per body (a dict). Poses must be in ``frame_id``;
+    ``max_jump`` (m) bounds the distance from a body's last good pose.
+    """
+
+    def __init__(
+        self,
+        node: Ros2Node,
+        topics: dict[str, str],
+        kind: str | dict[str, str] = "pose",
+        frame_id: str = WORLD_FRAME,
+        max_jump: float = 1.0,
+        clock: Callable[[], float] = time.monotonic,
+    ):
+        kinds = kind if isinstance(kind, dict) else dict.fromkeys(topics, kind)
+        for body, k in kinds.items():
+            if k not in ("pose", "odom"):
+                raise Ros2Error(f"pose kind of {body}: {k!r}, expected 'pose' or 'odom'")
+        self.url = "ros2:" + ",".join(f"{b}={t}" for b, t in topics.items())
+        self.node, self.frame_id, self.max_jump, self.clock = node, frame_id, max_jump, clock
+        self.topics = dict(topics)
+        self._poses: dict[str, Ros2Pose] = {}
+        self._good: dict[str, Ros2Pose] = {}
+        self._reported: dict[str, str] = {}
+        self._lock = threading.Lock()
+        self.frames = 0
+        self.errors = 0
+        self.last_error = ""
+        self._readers = []
+        for body, topic in topics.items():
+            msg_type = msgs.Odometry if kinds[body] == "odom" else msgs.PoseStamped
+            self._readers.append(
+                node.subscription(
+                    topic,
+                    msg_type,
+                    msgs.sensor_qos(),
+                    on_data=self._on_data(body, topic, kinds[body]),
+                )
+            )
+
+    def _on_data(self, body: str, topic: str, kind: str):
+        def handle(reader: DataReader) -> None:
+            try:
+                samples = reader.take(16)
+            except Exception as err:  # a DDS error must not kill DDS's listener thread
+                self._problem(body, topic, f"cannot take samples: {err}")
+                return
+            for sample in samples:
+                self._store(body, topic, kind, sample)
+
+        return handle
+
+    def _problem(self, body: str, topic: str, problem: str) -> None:
+        self.errors += 1
+        self.last_error = f"{topic}: {problem}"
+        if self._reported.get(body) != problem:
+            self._reported[body] = problem
+            log.warning("ros2: %s (%s): %s; pose marked invalid", topic, body, problem)
+
+    def _store(self, body: str, topic: str, kind: str, sample) -> None:
+        now = self.clock()
+        if not getattr(sample.sample_info, "valid_data", True):
+            return
+        with self._lock:
+            last = self._good.get(body)
+        x, y, z, yaw, t, problem = check_pose(sample, kind, self.frame_id, last, self.max_jump)
+        pose = Ros2Pose(body, x, y, z, yaw, not problem, t, now)
+        if problem:
+            self._problem(body, topic, problem)
+        elif body in self._reported:
+            del self._reported[body]
+            log.info("ros2: %s (%s): poses usable again", topic, body)
+        with self._lock:
+            self._poses[body] = pose
+            if not problem:
+                self._good[body] = pose
+            self.frames += 1
+
+    def latest(self, name: str) -> Ros2Pose | None:
+        """The latest pose of body ``name`` (possibly invalid), or None if never seen."""
+        with self._lock:
+            return self._poses.get(name)
+
+    def names(self) -> list[str]:
+        """Names of the bodies seen so far."""
+        with self._lock:
+            return sorted(self._poses)
+
+    def close(self) -> None:
+        """Stop listening (the readers go with the node)."""
+        self._readers.clear()
+
+
+def pose_topics(
+    n_obstacles: int,
+    pose_topic: str = DEFAULT_POSE_TOPIC,
+    obstacle_topics: Sequence[str] | None = None,
+) -> dict[str, str]:
+    """Body name -> topic: ``robot`` on ``pose_topic``, ``obstacle_j`` on the j-th topic.
+
+    Fewer obstacle topics than obstacles is an error naming the count.
+    """
+    obstacle_topics = list(obstacle_topics or [])
+    if not obstacle_topics:
+        obstacle_topics = [default_obstacle_topic(j) for j in range(n_obstacles)]
+    if len(obstacle_topics) != n_obstacles:
+        raise Ros2Error(
+            f"obstacle_topic: {len(obstacle_topics)} given, the scenario has {n_obstacles} "
+            "obstacles"
+        )
+    out = {ROBOT_BODY: pose_topic}
+    out |= {f"{OBSTACLE_PREFIX}{j}": t for j, t in enumerate(obstacle_topics)}
+    return out
+
+
+class Ros2CommandSink:
+    """Velocity commands on a ROS 2 topic: Twist, or TwistStamped in ``frame_id``.
+
+    ``send(speed, turn_rate)`` publishes (m/s along body x, rad/s about z);
+    ``stop()`` publishes a zero command ``repeat`` times and ends the sink:
+    every later ``send`` is dropped (counted in ``dropped``), so the robot hears
+    nothing after its stop.
+    """
+
+    def __init__(
+        self,
+        node: Ros2Node,
+        topic: str = DEFAULT_CMD_TOPIC,
+        stamped: bool = False,
+        frame_id: str = "base_link",
+        clock: Callable[[], float] = time.time,
+    ):
+        self.topic, self.stamped, self.frame_id, self.clock = topic, stamped, frame_id, clock
+        msg_type = msgs.TwistStamped if stamped else msgs.Twist
+        self.writer = node.publisher(topic, msg_type, msgs.default_qos())
+        self.sent = 0
+        self.dropped = 0
+        self.stopped = False
+
+    def _publish(self, speed: float, turn_rate: float) -> None:
+        tw = msgs.twist(float(speed), float(turn_rate))
+        if self.stamped:
+            header = msgs.Header(stamp=msgs.stamp(self.clock()), frame_id=self.frame_id)
+            self.writer.write(msgs.TwistStamped(header=header, twist=tw))
+        else:
+            self.writer.write(tw)
+        self.sent += 1
+
+    def send(self, speed: float, turn_rate: float) -> bool:
+        """Publish one command; False (and nothing sent) once stopped or if not finite."""
+        if self.stopped:
+            self.dropped += 1
+            return False
+        if not (math.isfinite(speed) and math.isfinite(turn_rate)):
+            log.warning(
+                "ros2: %s: command (%r, %r) not finite; not sent", self.topic, speed, turn_rate
+            )
+            self.dropped += 1
+            return False
+        self._publish(speed, turn_rate)
+        return True
+
+    def stop(self, repeat: int = 3) -> None:
+        """Publish a zero command ``repeat`` times, then stay silent."""
+        if self.stopped:
+            return
+        for _ in range(repeat):
+            self._publish(0.0, 0.0)
+        self.stopped = True

@@ -1,0 +1,154 @@
+"""ROS 2 topics over Cyclone DDS on loopback: poses in, commands out, bad samples caught."""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import time
+
+import pytest
+
+from losavoid.robot import ros2_msgs as msgs
+from losavoid.robot.ros2 import (
+    Ros2CommandSink,
+    Ros2Error,
+    Ros2Node,
+    Ros2PoseSource,
+    domain_id_from_env,
+    pose_topics,
+)
+
+
+@pytest.fixture(scope="module")
+def domain():
+    """A domain id of this test process's own (runs in parallel do not hear each other)."""
+    return 150 + os.getpid() % 80
+
+
+@pytest.fixture(scope="module")
+def nodes(domain):
+    a, b = Ros2Node(domain), Ros2Node(domain)
+    yield a, b
+    a.close()
+    b.close()
+
+
+def wait_for(pred, timeout=5.0, every=None):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if every is not None:
+            every()
+        if pred():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_poses_and_odometry_arrive_with_their_yaw(nodes):
+    pub_node, sub_node = nodes
+    topics = {"robot": "/t1/robot/pose", "obstacle_0": "/t1/odom"}
+    src = Ros2PoseSource(sub_node, topics, kind={"robot": "pose", "obstacle_0": "odom"})
+    w_pose = pub_node.publisher("/t1/robot/pose", msgs.PoseStamped, msgs.sensor_qos())
+    w_odom = pub_node.publisher("/t1/odom", msgs.Odometry, msgs.sensor_qos())
+
+    def publish():
+        w_pose.write(msgs.pose_stamped(1.0, 2.0, 0.5, 100.25, "world"))
+        odom = msgs.Odometry(header=msgs.Header(stamp=msgs.stamp(7.0), frame_id="world"))
+        odom.pose.pose = msgs.pose_stamped(5.0, 5.0, -1.0, 0.0, "world").pose
+        w_odom.write(odom)
+
+    assert wait_for(lambda: len(src.names()) == 2, every=publish), src.last_error
+    r, o = src.latest("robot"), src.latest("obstacle_0")
+    assert (r.x, r.y, r.valid) == (1.0, 2.0, True)
+    assert r.yaw == pytest.approx(0.5) and r.capture_time == pytest.approx(100.25)
+    assert (o.x, o.y, o.valid) == (5.0, 5.0, True) and o.yaw == pytest.approx(-1.0)
+    assert abs(r.receive_time - time.monotonic()) < 5.0
+
+
+@pytest.mark.parametrize(
+    ("bad", "cause"),
+    [
+        (msgs.pose_stamped(math.nan, 0.0, 0.0, 1.0, "world"), "position.x is nan"),
+        (msgs.pose_stamped(0.1, 0.0, 0.0, 1.0, "map"), "frame_id 'map', expected 'world'"),
+        (msgs.pose_stamped(10.1, 0.0, 0.0, 1.0, "world"), "jumped 10.10 m"),
+        (
+            msgs.PoseStamped(
+                header=msgs.Header(frame_id="world"),
+                pose=msgs.Pose(orientation=msgs.Quaternion(w=0.0)),
+            ),
+            "not a rotation",
+        ),
+    ],
+)
+def test_malformed_poses_are_invalid_and_logged(nodes, bad, cause, caplog):
+    pub_node, sub_node = nodes
+    topic = "/t2/" + "".join(ch for ch in cause if ch.isalpha())[:12] + "/pose"
+    src = Ros2PoseSource(sub_node, {"robot": topic}, max_jump=1.0)
+    w = pub_node.publisher(topic, msgs.PoseStamped, msgs.default_qos())
+    good = msgs.pose_stamped(0.0, 0.0, 0.0, 0.5, "world")
+    assert wait_for(lambda: src.latest("robot") is not None, every=lambda: w.write(good))
+    assert src.latest("robot").valid
+    with caplog.at_level(logging.WARNING, logger="losavoid.ros2"):
+        assert wait_for(lambda: not src.latest("robot").valid, every=lambda: w.write(bad)), (
+            "the bad sample never arrived"
+        )
+        time.sleep(0.1)  # more copies of the same bad sample: still one log line
+    lines = [r.getMessage() for r in caplog.records if r.name == "losavoid.ros2"]
+    assert len(lines) == 1 and cause in lines[0] and topic in lines[0], lines
+    assert cause in src.last_error
+    # a good pose again is usable again (the runtime has stopped already; the source recovers)
+    assert wait_for(lambda: src.latest("robot").valid, every=lambda: w.write(good))
+
+
+def test_command_sink_twist_then_stop_then_silence(nodes):
+    pub_node, sub_node = nodes
+    got = []
+    reader = sub_node.subscription("/t3/cmd_vel", msgs.Twist, msgs.default_qos())
+    sink = Ros2CommandSink(pub_node, "/t3/cmd_vel")
+
+    def drain():
+        got.extend(reader.take(32))
+
+    assert wait_for(
+        lambda: any(g.linear.x == 0.4 for g in got), every=lambda: (sink.send(0.4, -0.3), drain())
+    )
+    assert got[-1].angular.z == pytest.approx(-0.3)
+    assert not sink.send(math.nan, 0.0)
+    sink.stop()
+    assert not sink.send(0.5, 0.0)
+    assert wait_for(lambda: (drain(), got[-1].linear.x == 0.0)[1])
+    time.sleep(0.2)
+    drain()
+    tail = [(g.linear.x, g.angular.z) for g in got[-3:]]
+    assert tail == [(0.0, 0.0)] * 3, "after stop: zero commands, then silence"
+    assert sink.dropped == 2
+
+
+def test_stamped_commands_carry_a_header(nodes):
+    pub_node, sub_node = nodes
+    reader = sub_node.subscription("/t4/cmd_vel", msgs.TwistStamped, msgs.default_qos())
+    sink = Ros2CommandSink(pub_node, "/t4/cmd_vel", stamped=True, clock=lambda: 12.5)
+    got = []
+    assert wait_for(lambda: got, every=lambda: (sink.send(0.2, 0.1), got.extend(reader.take(8))))
+    assert got[0].header.frame_id == "base_link"
+    assert msgs.seconds(got[0].header.stamp) == 12.5 and got[0].twist.linear.x == 0.2
+
+
+def test_settings_are_checked(monkeypatch, domain):
+    monkeypatch.setenv("ROS_DOMAIN_ID", "7")
+    assert domain_id_from_env() == 7
+    monkeypatch.setenv("ROS_DOMAIN_ID", "x")
+    with pytest.raises(Ros2Error, match="ROS_DOMAIN_ID"):
+        domain_id_from_env()
+    with pytest.raises(Ros2Error, match="domain_id: 300"):
+        domain_id_from_env(300)
+    with pytest.raises(Ros2Error, match="namespace"):
+        Ros2Node(domain, namespace="robot1")
+    assert pose_topics(2) == {
+        "robot": "/robot/pose",
+        "obstacle_0": "/obstacle_0/pose",
+        "obstacle_1": "/obstacle_1/pose",
+    }
+    with pytest.raises(Ros2Error, match="obstacle_topic: 1 given, the scenario has 2"):
+        pose_topics(2, obstacle_topics=["/a"])
