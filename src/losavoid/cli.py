@@ -142,6 +142,9 @@ from losavoid.experiments.commands import sweep_command, sweep_plot_command  # n
 app.command("sweep")(sweep_command)
 app.command("sweep-plot")(sweep_plot_command)
 app.command("certify")(certify_command)
+from losavoid.robot.ros2_commands import register as register_ros2  # noqa: E402
+
+register_ros2(app)
 
 
 def main() -> None:  # pragma: no cover - console entry

@@ -1,0 +1,109 @@
+"""CLI commands over ROS 2: ``sim-ros2`` (and the ROS 2 side of ``robot --ros2``).
+
+Bad input (a scenario, a topic or namespace, a domain id, a rate) ends with one
+line naming it and exit code 2.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def _fail(message: str, code: int = 2):
+    from losavoid.cli import fail
+
+    fail(message, code)
+
+
+def _scenario(name: str):
+    from losavoid.scenario import ScenarioError, load_scenario
+
+    try:
+        return load_scenario(name)
+    except ScenarioError as err:
+        _fail(str(err))
+
+
+def _positive(name: str, value: float) -> None:
+    if not (value > 0 and value < float("inf")):
+        _fail(f"--{name}: must be a positive number (got {value})")
+
+
+def sim_ros2_command(
+    scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
+    out: Annotated[Path, typer.Option(help="folder for summary.json")] = Path("out/sim-ros2"),
+    rate: Annotated[float, typer.Option(help="pose and odometry publish rate, Hz")] = 50.0,
+    domain_id: Annotated[
+        int | None, typer.Option(help="ROS 2 domain id (default: ROS_DOMAIN_ID or 0)")
+    ] = None,
+    namespace: Annotated[str, typer.Option(help="ROS 2 namespace for relative topics")] = "",
+    cmd_topic: Annotated[str, typer.Option(help="geometry_msgs/Twist commands")] = "/cmd_vel",
+    pose_topic: Annotated[str, typer.Option(help="robot PoseStamped")] = "/robot/pose",
+    odom_topic: Annotated[str, typer.Option(help="robot nav_msgs/Odometry")] = "/odom",
+    cmd_timeout: Annotated[float, typer.Option(help="s after which a command lapses")] = 0.5,
+    wait_timeout: Annotated[float, typer.Option(help="s to wait for the first command")] = 60.0,
+    seed: Annotated[int, typer.Option(help="seed of the tracking disturbance")] = 0,
+) -> None:
+    """Be a ROS 2 robot: the scenario's robot and obstacles in real time over DDS.
+
+    Publishes /robot/pose, /obstacle_j/pose (PoseStamped, frame world) and /odom;
+    drives the robot with /cmd_vel (Twist). The scenario clock starts with the
+    first command; at the end OUT/summary.json has the keys of `losavoid run`.
+    DDS stays on loopback unless CYCLONEDDS_URI names another configuration.
+    """
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from losavoid.robot.ros2 import Ros2Error, Ros2Node
+    from losavoid.robot.sim_ros2 import SimRos2, write_summary
+
+    sc = _scenario(scenario)
+    for name, value in (("rate", rate), ("cmd-timeout", cmd_timeout)):
+        _positive(name, value)
+    _positive("wait-timeout", wait_timeout)
+    console = Console()
+    try:
+        node = Ros2Node(domain_id, namespace)
+        sim = SimRos2(
+            sc,
+            node,
+            rate=rate,
+            cmd_topic=cmd_topic,
+            pose_topic=pose_topic,
+            odom_topic=odom_topic,
+            cmd_timeout=cmd_timeout,
+            seed=seed,
+        )
+    except Ros2Error as err:
+        _fail(str(err))
+    console.print(
+        f"sim-ros2 {sc.name}: domain {node.domain_id}, waiting for {node.dds_topic(cmd_topic)} "
+        f"(publishing {len(sim.pose_writers)} poses at {rate:g} Hz)"
+    )
+    try:
+        with Progress(console=console, transient=True) as bar:
+            task = bar.add_task("scenario time", total=sc.duration)
+            summary = sim.run(
+                wait_timeout=wait_timeout, progress=lambda t: bar.update(task, completed=t)
+            )
+    except TimeoutError as err:
+        _fail(str(err), 1)
+    except KeyboardInterrupt:
+        _fail("interrupted", 1)
+    finally:
+        node.close()
+    path = write_summary(summary, out)
+    console.print(
+        f"{sc.name}: min separation {summary['min_distance']:.3f} m at "
+        f"t = {summary['time_of_min_distance']:.2f} s, "
+        f"{'COLLISION' if summary['collided'] else 'no collision'}; "
+        f"{summary['commands_received']} commands; wrote {path}"
+    )
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ROS 2 commands to the ``losavoid`` app."""
+    app.command("sim-ros2")(sim_ros2_command)

@@ -1,0 +1,347 @@
+"""``losavoid sim-ros2``: the simulator acting as a ROS 2 robot, in real time.
+
+``SimWorld`` steps one scenario's robot and obstacles with the engine's own
+models (``losavoid.sim.models``: the exact unicycle step, the bounded
+tracking errors drawn as the engine draws them, constant / schedule /
+pursuit / intercept obstacles) and folds the engine's metrics
+(``losavoid.sim.metrics``) over time; it has no controller; the commands come
+from outside.
+
+``SimRos2`` puts it on ROS 2 topics (defaults):
+
+* subscribes ``/cmd_vel`` (``geometry_msgs/Twist``, ROS 2 default QoS): the
+  latest command is held until a new one comes; a command older than
+  ``cmd_timeout`` s stops the robot (as a base's watchdog does);
+* publishes ``/robot/pose`` and ``/obstacle_j/pose`` (``geometry_msgs/PoseStamped``,
+  frame ``world``, sensor-data QoS) and ``/odom`` (``nav_msgs/Odometry``, frame
+  ``world``, child ``base_link``, the twist actually driven) at ``rate`` Hz;
+* subscribes ``/losavoid/avoidance_active`` (``std_msgs/Bool``), which
+  ``losavoid robot --ros2`` publishes: the avoidance metrics come from it (a
+  controller that does not publish it gets none: those keys are null).
+
+The scenario clock starts with the first command on ``cmd_vel`` (poses are
+published from the start, the world standing still), runs ``duration`` s of
+scenario time in steps of the scenario's ``dt`` on the wall clock, and the
+summary (the keys of ``losavoid run``) is written to ``DIR/summary.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from losavoid.paths import path_errors
+from losavoid.robot import ros2_msgs as msgs
+from losavoid.robot.ros2 import (
+    DEFAULT_CMD_TOPIC,
+    DEFAULT_ODOM_TOPIC,
+    DEFAULT_POSE_TOPIC,
+    ROBOT_BODY,
+    WORLD_FRAME,
+    Ros2Node,
+    default_obstacle_topic,
+)
+from losavoid.scenario import Scenario
+from losavoid.sim.metrics import finish_metrics, init_metrics, update_metrics
+from losavoid.sim.models import (
+    OBST_INTERCEPT,
+    OBST_PURSUIT,
+    OBST_SCHEDULE,
+    actual_commands,
+    intercept_velocity,
+    pursuit_velocity,
+    schedule_velocity,
+    unicycle_step,
+)
+from losavoid.sim.noise import trial_keys, uniform
+from losavoid.sim.sensors import range_to_surface
+
+ACTIVE_TOPIC = "/losavoid/avoidance_active"
+AVOIDANCE_KEYS = ("avoidance_time", "detection_time", "time_to_rejoin")
+
+
+class SimWorld:
+    """One scenario's robot and obstacles, stepped by external commands (SI units).
+
+    ``step(speed, turn_rate, active)`` applies one command (m/s, rad/s) for the
+    scenario's ``dt``, exactly as the engine applies its supervisor's command
+    at step k (tracking errors of draw k, then obstacles, then the robot);
+    metrics are folded in before the move, as the engine does.
+    """
+
+    def __init__(self, scenario: Scenario, seed: int = 0):
+        from losavoid.sim.engine import Batch, supervisor_for
+
+        b = Batch.from_scenarios([scenario])
+        self.scenario = scenario
+        self.dt = float(b.dt[0])
+        self.steps = int(b.steps[0])
+        self.key = trial_keys(seed, 1)[0]
+        self.seed = seed
+        self.x, self.y, self.heading = (float(v) for v in b.robot0[0])
+        self.cos_h, self.sin_h = math.cos(self.heading), math.sin(self.heading)
+        n = int(b.n_obs[0])
+        self.ox = b.obs0[0, :n, 0].astype(float).copy()
+        self.oy = b.obs0[0, :n, 1].astype(float).copy()
+        self.radius = b.obs_radius[0, :n].copy()
+        self.kind = b.obs_kind[0, :n].copy()
+        self.vel = b.obs_vel[0, :n].copy()
+        self.obs_speed = b.obs_speed[0, :n].copy()
+        self.sched_t, self.sched_v, self.n_sched = b.sched_t[0], b.sched_v[0], b.n_sched[0]
+        self.dv, self.dw, self.bias = float(b.speed_error[0]), float(b.turn_error[0]), b.bias[0]
+        self.tolerance = float(b.tolerance[0])
+        self.supervisor = supervisor_for(scenario)
+        self.k = 0
+        self.v_act = 0.0
+        self.w_act = 0.0
+        self.acc = init_metrics()
+        self.active_seen = False
+
+    @property
+    def t(self) -> float:
+        """Scenario time (s) of the current state."""
+        return self.k * self.dt
+
+    @property
+    def done(self) -> bool:
+        """True once ``steps`` commands have been applied (t = duration)."""
+        return self.k >= self.steps
+
+    def separation(self) -> tuple[float, int]:
+        """(distance from the robot's centre to the nearest obstacle surface (m), its index)."""
+        best, near = math.inf, 0
+        for j in range(len(self.ox)):
+            r = float(range_to_surface(self.ox[j] - self.x, self.oy[j] - self.y, self.radius[j]))
+            if r < best:
+                best, near = r, j
+        return best, near
+
+    def deviation(self) -> float:
+        """Distance from the path (m; 0 without a path), as the engine's metric takes it."""
+        sv = self.supervisor
+        if not sv.path_kind:
+            return 0.0
+        _, e_cross, *_ = path_errors(
+            sv.path_kind,
+            sv.path_params,
+            sv.wx,
+            sv.wy,
+            sv.n_points,
+            self.x,
+            self.y,
+            self.heading,
+            self.t,
+            sv.cp[7],
+        )
+        return abs(float(e_cross))
+
+    def observe(self, active: bool) -> None:
+        """Fold the current state into the metrics (``active``: the controller's flag)."""
+        sep, _ = self.separation()
+        self.acc = update_metrics(
+            self.acc, self.t, sep, bool(active), self.deviation(), self.dt, self.tolerance
+        )
+
+    def step(self, speed: float, turn_rate: float, active: bool = False) -> None:
+        """Metrics at t, then apply (speed, turn_rate) for dt: t -> t + dt."""
+        self.observe(active)
+        k, dt = self.k, self.dt
+        if self.bias:
+            u_v, u_w = 1.0, 1.0
+        else:
+            c = np.uint64(2 * k)
+            with np.errstate(over="ignore"):  # the hash wraps around in uint64 on purpose
+                u_v = 2.0 * uniform(self.key, c) - 1.0 if self.dv > 0.0 else 0.0
+                u_w = 2.0 * uniform(self.key, c + np.uint64(1)) - 1.0 if self.dw > 0.0 else 0.0
+        v_act, w_act = actual_commands(speed, turn_rate, u_v, u_w, self.dv, self.dw)
+        self.v_act, self.w_act = float(v_act), float(w_act)
+        t = k * dt
+        for j in range(len(self.ox)):
+            kind = self.kind[j]
+            if kind == OBST_PURSUIT:
+                vx, vy = pursuit_velocity(self.ox[j], self.oy[j], self.x, self.y, self.obs_speed[j])
+            elif kind == OBST_INTERCEPT:
+                vx, vy = intercept_velocity(
+                    self.ox[j],
+                    self.oy[j],
+                    self.x,
+                    self.y,
+                    v_act * self.cos_h,
+                    v_act * self.sin_h,
+                    self.obs_speed[j],
+                )
+            elif kind == OBST_SCHEDULE:
+                vx, vy = schedule_velocity(
+                    self.sched_t[j],
+                    self.sched_v[j, :, 0],
+                    self.sched_v[j, :, 1],
+                    self.n_sched[j],
+                    t,
+                )
+            else:
+                vx, vy = self.vel[j]
+            self.ox[j] += vx * dt
+            self.oy[j] += vy * dt
+        self.x, self.y, self.heading, self.cos_h, self.sin_h = (
+            float(v)
+            for v in unicycle_step(
+                self.x, self.y, self.heading, self.cos_h, self.sin_h, v_act, w_act, dt
+            )
+        )
+        self.k += 1
+
+    def summary(self, active_known: bool) -> dict:
+        """The keys of ``losavoid run``'s summary; avoidance keys null unless ``active_known``."""
+        sc = self.scenario
+        acc = np.asarray([self.acc], dtype=float)
+        metrics = finish_metrics(acc, sc.safety_distance, self.dt, self.tolerance)
+        out = {
+            "name": sc.name,
+            "seed": self.seed,
+            "safety_distance": sc.safety_distance,
+            "detection_radius": sc.avoidance.detection_radius,
+        }
+        for k, v in metrics.items():
+            x = v[0].item()
+            out[k] = None if isinstance(x, float) and math.isnan(x) else x
+        if not active_known:
+            out |= dict.fromkeys(AVOIDANCE_KEYS)
+        return out
+
+
+class SimRos2:
+    """``SimWorld`` on ROS 2 topics, stepped on the wall clock (module docstring)."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        node: Ros2Node,
+        rate: float = 50.0,
+        cmd_topic: str = DEFAULT_CMD_TOPIC,
+        pose_topic: str = DEFAULT_POSE_TOPIC,
+        odom_topic: str = DEFAULT_ODOM_TOPIC,
+        cmd_timeout: float = 0.5,
+        seed: int = 0,
+        clock: Callable[[], float] = time.monotonic,
+        wall: Callable[[], float] = time.time,
+    ):
+        self.world = SimWorld(scenario, seed)
+        self.node, self.rate, self.cmd_timeout = node, rate, cmd_timeout
+        self.clock, self.wall = clock, wall
+        self._lock = threading.Lock()
+        self._cmd: tuple[float, float] | None = None
+        self._t_cmd = -math.inf
+        self._active = False
+        self.active_known = False
+        self.commands = 0
+        self.bad_commands = 0
+        sensor = msgs.sensor_qos()
+        self.pose_writers = {ROBOT_BODY: node.publisher(pose_topic, msgs.PoseStamped, sensor)}
+        for j in range(len(self.world.ox)):
+            self.pose_writers[f"obstacle_{j}"] = node.publisher(
+                default_obstacle_topic(j), msgs.PoseStamped, sensor
+            )
+        self.odom_writer = node.publisher(odom_topic, msgs.Odometry, sensor)
+        node.subscription(cmd_topic, msgs.Twist, msgs.default_qos(), on_data=self._on_cmd)
+        node.subscription(ACTIVE_TOPIC, msgs.Bool, msgs.default_qos(), on_data=self._on_active)
+
+    def _on_cmd(self, reader) -> None:
+        for s in reader.take(16):
+            v, w = s.linear.x, s.angular.z
+            with self._lock:
+                if math.isfinite(v) and math.isfinite(w):
+                    self._cmd, self._t_cmd = (v, w), self.clock()
+                    self.commands += 1
+                else:
+                    self.bad_commands += 1
+
+    def _on_active(self, reader) -> None:
+        for s in reader.take(16):
+            with self._lock:
+                self._active, self.active_known = bool(s.data), True
+
+    def command(self, now: float) -> tuple[float, float] | None:
+        """The command to apply now: the latest, zero once it is ``cmd_timeout`` s old."""
+        with self._lock:
+            if self._cmd is None:
+                return None
+            return (0.0, 0.0) if now - self._t_cmd > self.cmd_timeout else self._cmd
+
+    def publish(self) -> None:
+        """The robot's and obstacles' poses, and the odometry, stamped with the wall clock."""
+        w, stamp = self.world, self.wall()
+        self.pose_writers[ROBOT_BODY].write(
+            msgs.pose_stamped(w.x, w.y, w.heading, stamp, WORLD_FRAME)
+        )
+        for j in range(len(w.ox)):
+            self.pose_writers[f"obstacle_{j}"].write(
+                msgs.pose_stamped(float(w.ox[j]), float(w.oy[j]), 0.0, stamp, WORLD_FRAME)
+            )
+        odom = msgs.Odometry(
+            header=msgs.Header(stamp=msgs.stamp(stamp), frame_id=WORLD_FRAME),
+            child_frame_id="base_link",
+        )
+        odom.pose.pose = msgs.pose_stamped(w.x, w.y, w.heading, stamp, WORLD_FRAME).pose
+        odom.twist.twist = msgs.twist(w.v_act, w.w_act)
+        self.odom_writer.write(odom)
+
+    def run(
+        self,
+        wait_timeout: float = 60.0,
+        progress: Callable[[float], None] | None = None,
+        stop: threading.Event | None = None,
+    ) -> dict:
+        """Publish until the first command, then play the scenario; returns the summary.
+
+        Raises ``TimeoutError`` when no command comes within ``wait_timeout`` s.
+        """
+        w = self.world
+        period = 1.0 / self.rate
+        stop = stop or threading.Event()
+        start = self.clock()
+        while self.command(self.clock()) is None:
+            if self.clock() - start > wait_timeout:
+                raise TimeoutError(f"no command on cmd_vel in {wait_timeout:g} s")
+            if stop.is_set():
+                raise KeyboardInterrupt
+            self.publish()
+            time.sleep(period)
+        t0 = self.clock()
+        next_pub = t0
+        while not w.done and not stop.is_set():
+            now = self.clock()
+            if now >= next_pub:
+                self.publish()
+                next_pub += period
+                if progress is not None:
+                    progress(w.t)
+            cmd = self.command(now) or (0.0, 0.0)
+            with self._lock:
+                active = self._active
+            w.step(cmd[0], cmd[1], active)
+            wait = t0 + w.t - self.clock()  # the wall time the new state is due
+            if wait > 0:
+                time.sleep(wait)
+        w.observe(self._active)
+        self.publish()
+        return w.summary(self.active_known) | {
+            "commands_received": self.commands,
+            "commands_rejected": self.bad_commands,
+        }
+
+
+def write_summary(summary: dict, out: Path) -> Path:
+    """``out/summary.json``, written atomically."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "summary.json"
+    tmp = out / f".summary.json.{os.getpid()}.part"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(path)
+    return path

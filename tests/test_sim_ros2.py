@@ -1,0 +1,58 @@
+"""sim-ros2 as a ROS 2 robot: a Twist publisher drives it, poses and odometry come back."""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+
+import pytest
+
+from losavoid.robot import ros2_msgs as msgs
+from losavoid.robot.ros2 import Ros2Node
+from losavoid.robot.sim_ros2 import ACTIVE_TOPIC, SimRos2
+from losavoid.scenario import load_scenario
+
+
+def test_sim_ros2_drives_on_twist_and_publishes_poses():
+    domain = 150 + (os.getpid() + 7) % 80
+    sc = load_scenario("thesis-2").model_copy(update={"duration": 1.5})
+    sim_node, ctl = Ros2Node(domain), Ros2Node(domain)
+    sim = SimRos2(sc, sim_node, rate=50.0)
+    poses = ctl.subscription("/robot/pose", msgs.PoseStamped, msgs.sensor_qos())
+    obstacle = ctl.subscription("/obstacle_0/pose", msgs.PoseStamped, msgs.sensor_qos())
+    odom = ctl.subscription("/odom", msgs.Odometry, msgs.sensor_qos())
+    cmd = ctl.publisher("/cmd_vel", msgs.Twist)
+    active = ctl.publisher(ACTIVE_TOPIC, msgs.Bool)
+    result = {}
+    runner = threading.Thread(target=lambda: result.update(sim.run(wait_timeout=10)))
+    runner.start()
+    got_pose, got_obstacle, got_odom = [], [], []
+    start = time.monotonic()
+    while runner.is_alive() and time.monotonic() - start < 20:
+        cmd.write(msgs.twist(0.4, 0.0))  # straight on at 0.4 m/s along the start heading
+        active.write(msgs.Bool(data=True))
+        got_pose += poses.take(64)
+        got_obstacle += obstacle.take(64)
+        got_odom += odom.take(64)
+        time.sleep(0.02)
+    runner.join(timeout=5)
+    got_pose += poses.take(64)
+    got_odom += odom.take(64)
+    sim_node.close()
+    ctl.close()
+    assert result, "the simulation did not finish"
+    assert result["commands_received"] > 10
+    # 1.5 s at 0.4 m/s from (0, 0) along 45 degrees
+    last = got_pose[-1]
+    assert last.header.frame_id == "world"
+    assert last.pose.position.x == pytest.approx(0.6 / math.sqrt(2), abs=0.03)
+    assert msgs.quaternion_yaw(last.pose.orientation) == pytest.approx(0.785398, abs=1e-6)
+    assert got_obstacle and got_obstacle[-1].pose.position.x == 5.0
+    assert got_odom[-1].child_frame_id == "base_link"
+    assert got_odom[-1].twist.twist.linear.x == pytest.approx(0.4)
+    # summary: the keys of `losavoid run`; separation from (5, 5) after ~0.6 m
+    assert result["min_distance"] == pytest.approx(math.hypot(5, 5) - 0.6, abs=0.03)
+    assert result["avoidance_time"] == pytest.approx(1.5, abs=0.1)  # Bool said active
+    assert result["collided"] is False
