@@ -146,6 +146,10 @@ from losavoid.robot.ros2_commands import register as register_ros2  # noqa: E402
 
 register_ros2(app)
 
+from losavoid.robot.commands import register_robot_commands  # noqa: E402
+
+register_robot_commands(app)
+
 
 def main() -> None:  # pragma: no cover - console entry
     app()
