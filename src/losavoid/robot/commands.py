@@ -11,6 +11,8 @@ from typing import Annotated
 
 import typer
 
+from losavoid.robot import ros2_commands as ros2_options
+
 
 def _fail(message: str, code: int = 2):
     from losavoid.cli import fail
@@ -46,14 +48,15 @@ def _positive(name: str, value: float) -> None:
 def robot_command(
     scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
     mocap: Annotated[
-        str, typer.Option(help="pose source URL: udp://HOST:PORT, natnet://HOST, vicon://HOST, ...")
-    ],
+        str | None,
+        typer.Option(help="pose source URL: udp://HOST:PORT, natnet://HOST, vicon://HOST, ..."),
+    ] = None,
     link: Annotated[
-        str,
+        str | None,
         typer.Option(
             help="robot link URL: serial:///dev/X?baud=N, xbee:///dev/X?dest=ADDR, udp://"
         ),
-    ],
+    ] = None,
     key_file: Annotated[
         Path | None, typer.Option(help="shared key (hex text) to sign frames with")
     ] = None,
@@ -66,6 +69,14 @@ def robot_command(
     ] = None,
     log: Annotated[Path | None, typer.Option(help="MCAP log to write")] = None,
     stats: Annotated[Path | None, typer.Option(help="JSON file for the run's figures")] = None,
+    ros2: ros2_options.Ros2Flag = False,
+    cmd_topic: ros2_options.CmdTopic = "/cmd_vel",
+    pose_topic: ros2_options.PoseTopic = "/robot/pose",
+    obstacle_topic: ros2_options.ObstacleTopics = None,
+    pose_kind: ros2_options.PoseKind = "pose",
+    stamped: ros2_options.Stamped = False,
+    domain_id: ros2_options.DomainId = None,
+    namespace: ros2_options.Namespace = "",
 ) -> None:
     """Drive a robot through a scenario: motion capture in, signed velocity commands out.
 
@@ -86,6 +97,14 @@ def robot_command(
     config = RuntimeConfig(
         rate=rate, start_delay=start_delay, ttl=ttl, max_pose_age=max_pose_age, duration=duration
     )
+    if ros2:  # ROS 2 topics as pose source and command sink (losavoid.robot.ros2_robot)
+        settings = ros2_options.settings(
+            cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace
+        )
+        runtime, result = ros2_options.run_ros2(sc, config, settings, log)
+        return report_run(sc, runtime, result, rate, stats)
+    if mocap is None or link is None:
+        _fail("--mocap and --link: both needed (or --ros2)")
     try:
         parse_link_url(link)  # a bad link URL fails before anything is opened
     except LinkError as err:
@@ -112,6 +131,11 @@ def robot_command(
         poses.close()
         if writer is not None:
             writer.close()
+    report_run(sc, runtime, result, rate, stats)
+
+
+def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
+    """Print the run's figures (and write them to ``stats``); exit 1 unless it completed."""
     figures = {
         "status": result.status,
         "reason": result.reason,

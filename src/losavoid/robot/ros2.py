@@ -32,7 +32,6 @@ import os
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 from cyclonedds.core import Listener
 from cyclonedds.domain import Domain, DomainParticipant
@@ -41,6 +40,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from losavoid.robot import ros2_msgs as msgs
+from losavoid.robot.mocap import BodyPose, PoseSource
 
 log = logging.getLogger("losavoid.ros2")
 
@@ -163,24 +163,6 @@ class Ros2Node:
         self.participant = None
 
 
-@dataclass(frozen=True)
-class Ros2Pose:
-    """One body's pose as the runtime reads it: x, y, z (m), yaw (rad), validity, times (s).
-
-    ``capture_time`` is the message's header stamp (publisher's clock);
-    ``receive_time`` is this machine's ``time.monotonic()`` on receipt.
-    """
-
-    name: str
-    x: float
-    y: float
-    z: float
-    yaw: float
-    valid: bool
-    capture_time: float
-    receive_time: float
-
-
 def _planar(sample, kind: str):
     """(header, pose) of a PoseStamped or an Odometry sample."""
     if kind == "odom":
@@ -189,7 +171,7 @@ def _planar(sample, kind: str):
 
 
 def check_pose(
-    sample, kind: str, frame_id: str, last: Ros2Pose | None, max_jump: float
+    sample, kind: str, frame_id: str, last: BodyPose | None, max_jump: float
 ) -> tuple[float, float, float, float, float, str]:
     """(x, y, z, yaw, stamp, problem) of a sample; ``problem`` is '' for a usable pose.
 
@@ -218,7 +200,7 @@ def check_pose(
     return p.x, p.y, p.z, yaw, t, ""
 
 
-class Ros2PoseSource:
+class Ros2PoseSource(PoseSource):
     """Latest pose per body from ROS 2 topics; ``latest(name)`` never blocks.
 
     ``topics`` maps body names (``robot``, ``obstacle_0`` ...) to ROS 2 topics;
@@ -240,16 +222,11 @@ class Ros2PoseSource:
         for body, k in kinds.items():
             if k not in ("pose", "odom"):
                 raise Ros2Error(f"pose kind of {body}: {k!r}, expected 'pose' or 'odom'")
-        self.url = "ros2:" + ",".join(f"{b}={t}" for b, t in topics.items())
-        self.node, self.frame_id, self.max_jump, self.clock = node, frame_id, max_jump, clock
+        super().__init__("ros2:" + ",".join(f"{b}={t}" for b, t in topics.items()), clock)
+        self.node, self.frame_id, self.max_jump = node, frame_id, max_jump
         self.topics = dict(topics)
-        self._poses: dict[str, Ros2Pose] = {}
-        self._good: dict[str, Ros2Pose] = {}
+        self._good: dict[str, BodyPose] = {}
         self._reported: dict[str, str] = {}
-        self._lock = threading.Lock()
-        self.frames = 0
-        self.errors = 0
-        self.last_error = ""
         self._readers = []
         for body, topic in topics.items():
             msg_type = msgs.Odometry if kinds[body] == "odom" else msgs.PoseStamped
@@ -258,7 +235,9 @@ class Ros2PoseSource:
                     topic,
                     msg_type,
                     msgs.sensor_qos(),
-                    on_data=self._on_data(body, topic, kinds[body]),
+                    on_data=self._on_data(
+                        body, msgs.resolve_topic(topic, node.namespace), kinds[body]
+                    ),
                 )
             )
 
@@ -270,7 +249,7 @@ class Ros2PoseSource:
                 self._problem(body, topic, f"cannot take samples: {err}")
                 return
             for sample in samples:
-                self._store(body, topic, kind, sample)
+                self._accept(body, topic, kind, sample)
 
         return handle
 
@@ -281,38 +260,26 @@ class Ros2PoseSource:
             self._reported[body] = problem
             log.warning("ros2: %s (%s): %s; pose marked invalid", topic, body, problem)
 
-    def _store(self, body: str, topic: str, kind: str, sample) -> None:
+    def _accept(self, body: str, topic: str, kind: str, sample) -> None:
         now = self.clock()
         if not getattr(sample.sample_info, "valid_data", True):
             return
         with self._lock:
             last = self._good.get(body)
         x, y, z, yaw, t, problem = check_pose(sample, kind, self.frame_id, last, self.max_jump)
-        pose = Ros2Pose(body, x, y, z, yaw, not problem, t, now)
+        pose = BodyPose(body, x, y, z, yaw, not problem, t, now)
         if problem:
             self._problem(body, topic, problem)
         elif body in self._reported:
             del self._reported[body]
             log.info("ros2: %s (%s): poses usable again", topic, body)
-        with self._lock:
-            self._poses[body] = pose
-            if not problem:
+        if not problem:
+            with self._lock:
                 self._good[body] = pose
-            self.frames += 1
+        self._store([pose])  # the latest pose, good or not: the runtime stops on a bad one
 
-    def latest(self, name: str) -> Ros2Pose | None:
-        """The latest pose of body ``name`` (possibly invalid), or None if never seen."""
-        with self._lock:
-            return self._poses.get(name)
-
-    def names(self) -> list[str]:
-        """Names of the bodies seen so far."""
-        with self._lock:
-            return sorted(self._poses)
-
-    def close(self) -> None:
-        """Stop listening (the readers go with the node)."""
-        self._readers.clear()
+    def _release(self) -> None:
+        self._readers.clear()  # the readers themselves go with the node
 
 
 def pose_topics(

@@ -104,6 +104,76 @@ def sim_ros2_command(
     )
 
 
+# --- `losavoid robot --ros2`: its options (used in robot/commands.py) and its run -----------
+Ros2Flag = Annotated[
+    bool, typer.Option("--ros2", help="ROS 2 topics as pose source and command sink")
+]
+CmdTopic = Annotated[str, typer.Option(help="--ros2: velocity command topic")]
+PoseTopic = Annotated[str, typer.Option(help="--ros2: the robot's pose topic")]
+ObstacleTopics = Annotated[
+    list[str] | None,
+    typer.Option(
+        help="--ros2: obstacle j's PoseStamped topic, once per obstacle (default /obstacle_j/pose)"
+    ),
+]
+PoseKind = Annotated[
+    str, typer.Option(help="--ros2: the robot topic's type: pose (PoseStamped) or odom (Odometry)")
+]
+Stamped = Annotated[bool, typer.Option(help="--ros2: TwistStamped instead of Twist")]
+DomainId = Annotated[
+    int | None, typer.Option(help="--ros2: domain id (default: ROS_DOMAIN_ID or 0)")
+]
+Namespace = Annotated[str, typer.Option(help="--ros2: namespace for relative topics")]
+
+
+def settings(cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace):
+    """``Ros2Settings`` from the ``robot`` command's options (bad ones: exit 2)."""
+    from losavoid.robot.ros2_robot import Ros2Settings
+
+    if pose_kind not in ("pose", "odom"):
+        _fail(f"--pose-kind: {pose_kind!r}, expected pose or odom")
+    return Ros2Settings(
+        cmd_topic=cmd_topic,
+        pose_topic=pose_topic,
+        obstacle_topics=tuple(obstacle_topic or ()),
+        pose_kind=pose_kind,
+        stamped=stamped,
+        domain_id=domain_id,
+        namespace=namespace,
+    )
+
+
+def run_ros2(sc, config, ros2_settings, log_path: Path | None):
+    """Run the robot runtime over ROS 2; returns (runtime, RunStats)."""
+    from losavoid.robot.ros2 import Ros2Error
+    from losavoid.robot.ros2_robot import build_runtime
+
+    writer = None
+    try:
+        if log_path is not None:
+            from losavoid.robot.log import LogWriter
+
+            writer = LogWriter(log_path, sc)
+        runtime, node, poses = build_runtime(sc, config, ros2_settings, log=writer)
+    except Ros2Error as err:
+        if writer is not None:
+            writer.close()
+        _fail(str(err))
+    typer.echo(
+        f"robot --ros2 {sc.name}: domain {node.domain_id}, poses from "
+        + ", ".join(node.dds_topic(t) for t in poses.topics.values())
+        + f", commands to {node.dds_topic(ros2_settings.cmd_topic)}"
+    )
+    try:
+        result = runtime.run()
+    finally:
+        poses.close()
+        node.close()
+        if writer is not None:
+            writer.close()
+    return runtime, result
+
+
 def register(app: typer.Typer) -> None:
     """Add the ROS 2 commands to the ``losavoid`` app."""
     app.command("sim-ros2")(sim_ros2_command)

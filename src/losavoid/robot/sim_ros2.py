@@ -19,8 +19,9 @@ from outside.
   ``losavoid robot --ros2`` publishes: the avoidance metrics come from it (a
   controller that does not publish it gets none: those keys are null).
 
-The scenario clock starts with the first command on ``cmd_vel`` (poses are
-published from the start, the world standing still), runs ``duration`` s of
+The scenario clock starts with the first non-zero command on ``cmd_vel``
+(poses are published from the start, the world standing still while the
+commands are zero: a runtime holding still before ARM), runs ``duration`` s of
 scenario time in steps of the scenario's ``dt`` on the wall clock, and the
 summary (the keys of ``losavoid run``) is written to ``DIR/summary.json``.
 """
@@ -237,6 +238,7 @@ class SimRos2:
         self.clock, self.wall = clock, wall
         self._lock = threading.Lock()
         self._cmd: tuple[float, float] | None = None
+        self.started = False  # a non-zero command has come
         self._t_cmd = -math.inf
         self._active = False
         self.active_known = False
@@ -259,6 +261,7 @@ class SimRos2:
                 if math.isfinite(v) and math.isfinite(w):
                     self._cmd, self._t_cmd = (v, w), self.clock()
                     self.commands += 1
+                    self.started = self.started or v != 0.0 or w != 0.0
                 else:
                     self.bad_commands += 1
 
@@ -298,17 +301,17 @@ class SimRos2:
         progress: Callable[[float], None] | None = None,
         stop: threading.Event | None = None,
     ) -> dict:
-        """Publish until the first command, then play the scenario; returns the summary.
+        """Publish until the first non-zero command, then play the scenario; returns the summary.
 
-        Raises ``TimeoutError`` when no command comes within ``wait_timeout`` s.
+        Raises ``TimeoutError`` when none comes within ``wait_timeout`` s.
         """
         w = self.world
         period = 1.0 / self.rate
         stop = stop or threading.Event()
         start = self.clock()
-        while self.command(self.clock()) is None:
+        while not self.started:
             if self.clock() - start > wait_timeout:
-                raise TimeoutError(f"no command on cmd_vel in {wait_timeout:g} s")
+                raise TimeoutError(f"no non-zero command on cmd_vel in {wait_timeout:g} s")
             if stop.is_set():
                 raise KeyboardInterrupt
             self.publish()

@@ -1,0 +1,75 @@
+"""Two DDS participants on loopback: `losavoid sim-ros2` is the robot, `losavoid robot --ros2`
+drives it through thesis case 2 over ROS 2 topics; the separation matches the simulator's."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from losavoid.robot.ros2 import LOOPBACK_CONFIG
+from losavoid.runs import run_scenario
+from losavoid.scenario import load_scenario
+
+DURATION = 16.0  # s: the robot is past the obstacle (closest at t = 13.6 s)
+
+
+@pytest.fixture
+def case2(tmp_path):
+    data = load_scenario("thesis-2").model_dump(mode="json")
+    data["duration"] = DURATION
+    path = tmp_path / "case2.yaml"
+    path.write_text(json.dumps(data))  # JSON is YAML
+    return path
+
+
+def test_case2_over_ros2_matches_the_simulator(case2, tmp_path):
+    config = tmp_path / "cyclonedds.xml"
+    config.write_text(LOOPBACK_CONFIG)
+    env = os.environ | {
+        "CYCLONEDDS_URI": config.as_uri(),  # loopback, unicast discovery: nothing leaves the host
+        "ROS_DOMAIN_ID": str(100 + os.getpid() % 100),
+        "MPLBACKEND": "Agg",
+    }
+    cli = [sys.executable, "-m", "losavoid.cli"]
+    sim = subprocess.Popen(
+        [*cli, "sim-ros2", "--scenario", str(case2), "--out", str(tmp_path / "sim")],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        robot = subprocess.run(
+            [
+                *cli,
+                *("robot", "--ros2", "--scenario", str(case2), "--start-delay", "1"),
+                *("--stats", str(tmp_path / "stats.json"), "--log", str(tmp_path / "log.mcap")),
+            ],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        sim_out, _ = sim.communicate(timeout=60)
+    finally:
+        sim.kill()
+    assert robot.returncode == 0, robot.stdout + robot.stderr
+    assert sim.returncode == 0, sim_out
+    stats = json.loads((tmp_path / "stats.json").read_text())
+    assert stats["status"] == "completed"
+    summary = json.loads((tmp_path / "sim" / "summary.json").read_text())
+    reference = run_scenario(load_scenario(str(case2))).summary
+    assert set(reference) <= set(summary)
+    print(
+        f"min separation: ROS 2 {summary['min_distance']:.3f} m, engine "
+        f"{reference['min_distance']:.3f} m"
+    )
+    assert summary["min_distance"] == pytest.approx(reference["min_distance"], rel=0.10)
+    assert summary["collided"] is False
+    assert summary["avoidance_time"] == pytest.approx(reference["avoidance_time"], rel=0.2)
+    assert summary["commands_received"] > 0.8 * DURATION * 50  # 50 Hz control
+    assert (tmp_path / "log.mcap").stat().st_size > 0
