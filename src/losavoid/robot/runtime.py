@@ -41,20 +41,18 @@ import numpy as np
 
 from losavoid.geometry import bearing_from_los
 from losavoid.laws.supervisor import Measurement, Pose, Supervisor, SupervisorState
-from losavoid.paths import path_errors
 from losavoid.robot import protocol
 from losavoid.robot.mocap import BodyPose, PoseSource
 from losavoid.scenario import Scenario
 
 ROBOT_BODY = "robot"
+ARM_RETRY = 0.1  # s between ARM frames until the firmware reports ARMED
 OBSTACLE_PREFIX = "obstacle_"
 
 
 def make_supervisor(scenario: Scenario) -> Supervisor:
     """The scenario's supervisor, built the way the simulator builds it (the one place)."""
-    from losavoid.sim.engine import supervisor_for
-
-    return supervisor_for(scenario)
+    return Supervisor.from_scenario(scenario)
 
 
 @dataclass(frozen=True)
@@ -138,7 +136,7 @@ class RunStats:
     overruns: int = 0
     status: str = "running"
     reason: str = ""
-    t_arm: float | None = None
+    t_arm: float | None = None  # s (runtime clock): the firmware first reported ARMED
     t_end: float | None = None
     min_range: float = math.inf
 
@@ -314,8 +312,7 @@ class Runtime:
                 self._check_telem(t, armed=False)
                 if t - t_phase >= cfg.start_delay:
                     self.link.arm()
-                    phase, t_phase = "arming", t
-                    self.stats.t_arm = t
+                    phase, t_phase, t_rearm = "arming", t, t
                     self._event("arm")
                 else:
                     self.link.heartbeat()
@@ -323,9 +320,14 @@ class Runtime:
                 if why:
                     raise _FaultError(why)
                 if self.telem is not None and self.telem.state == protocol.State.ARMED:
-                    phase = "control"
+                    phase = "control"  # scenario time starts now (the obstacle's too)
+                    self.stats.t_arm = self.t_telem
+                    self._event("armed")
                 elif t - t_phase > cfg.arm_timeout:
                     raise _FaultError(f"firmware not ARMED {cfg.arm_timeout:g} s after ARM")
+                elif t - t_rearm >= ARM_RETRY:
+                    t_rearm = t
+                    self.link.arm()  # the ARM frame may have been lost
                 else:
                     self.link.heartbeat()
             if phase == "control":
@@ -372,25 +374,7 @@ class Runtime:
         self.stats.latencies.append(latency)
         self.stats.min_range = min(self.stats.min_range, m["range"])
         if self.log is not None:
-            sv = self.supervisor
-            _, e_cross, *_ = path_errors(
-                sv.path_kind,
-                sv.path_params,
-                sv.wx,
-                sv.wy,
-                sv.n_points,
-                robot.x,
-                robot.y,
-                robot.yaw,
-                ts,
-                sv.cp[7],
-            )
-            m |= {
-                "ts": ts,
-                "eta": self.state.eta,
-                "active": self.state.active,
-                "deviation": abs(float(e_cross)) if sv.path_kind else 0.0,
-            }
+            m |= {"ts": ts, "eta": self.state.eta, "active": self.state.active}
             self.log.measurement(t, m, cmd)
             self.log.write(
                 "/losavoid/command",
