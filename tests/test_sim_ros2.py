@@ -10,8 +10,8 @@ import time
 import pytest
 
 from losavoid.robot import ros2_msgs as msgs
-from losavoid.robot.ros2 import Ros2Node
-from losavoid.robot.sim_ros2 import ACTIVE_TOPIC, SimRos2
+from losavoid.robot.ros2 import ACTIVE_TOPIC, Ros2Node
+from losavoid.robot.sim_ros2 import SimRos2
 from losavoid.scenario import load_scenario
 
 

@@ -50,6 +50,7 @@ WORLD_FRAME = "world"
 DEFAULT_CMD_TOPIC = "/cmd_vel"
 DEFAULT_POSE_TOPIC = "/robot/pose"
 DEFAULT_ODOM_TOPIC = "/odom"
+ACTIVE_TOPIC = "/losavoid/avoidance_active"  # std_msgs/Bool: the supervisor's avoidance flag
 MAX_DOMAIN_ID = 232  # the largest id whose DDS ports fit (ROS 2 recommends 0-101)
 
 LOOPBACK_CONFIG = """<?xml version="1.0" encoding="UTF-8"?>

@@ -30,9 +30,14 @@ from dataclasses import dataclass, field
 
 from losavoid.robot import protocol
 from losavoid.robot import ros2_msgs as msgs
-from losavoid.robot.ros2 import Ros2CommandSink, Ros2Node, Ros2PoseSource, pose_topics
+from losavoid.robot.ros2 import (
+    ACTIVE_TOPIC,
+    Ros2CommandSink,
+    Ros2Node,
+    Ros2PoseSource,
+    pose_topics,
+)
 from losavoid.robot.runtime import RefusedError, Runtime, RuntimeConfig
-from losavoid.robot.sim_ros2 import ACTIVE_TOPIC
 from losavoid.scenario import Scenario
 
 

@@ -38,9 +38,11 @@ from pathlib import Path
 
 import numpy as np
 
-from losavoid.paths import path_errors
+from losavoid.paths import PATH_NONE, path_errors
+from losavoid.records import record_array
 from losavoid.robot import ros2_msgs as msgs
 from losavoid.robot.ros2 import (
+    ACTIVE_TOPIC,
     DEFAULT_CMD_TOPIC,
     DEFAULT_ODOM_TOPIC,
     DEFAULT_POSE_TOPIC,
@@ -50,7 +52,7 @@ from losavoid.robot.ros2 import (
     default_obstacle_topic,
 )
 from losavoid.scenario import Scenario
-from losavoid.sim.metrics import finish_metrics, init_metrics, update_metrics
+from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 from losavoid.sim.models import (
     OBST_INTERCEPT,
     OBST_PURSUIT,
@@ -64,7 +66,6 @@ from losavoid.sim.models import (
 from losavoid.sim.noise import trial_keys, uniform
 from losavoid.sim.sensors import range_to_surface
 
-ACTIVE_TOPIC = "/losavoid/avoidance_active"
 AVOIDANCE_KEYS = ("avoidance_time", "detection_time", "time_to_rejoin")
 
 
@@ -78,15 +79,17 @@ class SimWorld:
     """
 
     def __init__(self, scenario: Scenario, seed: int = 0):
-        from losavoid.sim.engine import Batch, supervisor_for
+        from losavoid.laws import scenario_records as rec
+        from losavoid.sim.engine import Batch
 
-        b = Batch.from_scenarios([scenario])
+        b = Batch.from_scenarios([scenario])  # obstacles packed as the engine packs them
         self.scenario = scenario
-        self.dt = float(b.dt[0])
+        self.dt = float(scenario.dt)
         self.steps = int(b.steps[0])
         self.key = trial_keys(seed, 1)[0]
         self.seed = seed
-        self.x, self.y, self.heading = (float(v) for v in b.robot0[0])
+        start = scenario.robot.start
+        self.x, self.y, self.heading = float(start.x), float(start.y), float(start.heading)
         self.cos_h, self.sin_h = math.cos(self.heading), math.sin(self.heading)
         n = int(b.n_obs[0])
         self.ox = b.obs0[0, :n, 0].astype(float).copy()
@@ -96,14 +99,18 @@ class SimWorld:
         self.vel = b.obs_vel[0, :n].copy()
         self.obs_speed = b.obs_speed[0, :n].copy()
         self.sched_t, self.sched_v, self.n_sched = b.sched_t[0], b.sched_v[0], b.n_sched[0]
-        self.dv, self.dw, self.bias = float(b.speed_error[0]), float(b.turn_error[0]), b.bias[0]
-        self.tolerance = float(b.tolerance[0])
-        self.supervisor = supervisor_for(scenario)
+        act = b.actuator[0]
+        self.dv, self.dw = float(act["speed_error"]), float(act["turn_error"])
+        self.bias = bool(act["bias"])
+        self.tolerance = float(scenario.rejoin_tolerance)
+        self.path = rec.path_params(scenario)
+        wp = rec.waypoints(scenario)
+        wp = np.zeros((0, 2)) if wp is None else wp
+        self.wx, self.wy, self.n_points = wp[:, 0].copy(), wp[:, 1].copy(), len(wp)
         self.k = 0
         self.v_act = 0.0
         self.w_act = 0.0
         self.acc = init_metrics()
-        self.active_seen = False
 
     @property
     def t(self) -> float:
@@ -126,20 +133,10 @@ class SimWorld:
 
     def deviation(self) -> float:
         """Distance from the path (m; 0 without a path), as the engine's metric takes it."""
-        sv = self.supervisor
-        if not sv.path_kind:
+        if self.path.kind == PATH_NONE:
             return 0.0
         _, e_cross, *_ = path_errors(
-            sv.path_kind,
-            sv.path_params,
-            sv.wx,
-            sv.wy,
-            sv.n_points,
-            self.x,
-            self.y,
-            self.heading,
-            self.t,
-            sv.cp[7],
+            self.path, self.wx, self.wy, self.n_points, self.x, self.y, self.heading, self.t
         )
         return abs(float(e_cross))
 
@@ -201,7 +198,7 @@ class SimWorld:
     def summary(self, active_known: bool) -> dict:
         """The keys of ``losavoid run``'s summary; avoidance keys null unless ``active_known``."""
         sc = self.scenario
-        acc = np.asarray([self.acc], dtype=float)
+        acc = record_array(Accumulators, [self.acc])
         metrics = finish_metrics(acc, sc.safety_distance, self.dt, self.tolerance)
         out = {
             "name": sc.name,
