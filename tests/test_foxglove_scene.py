@@ -63,6 +63,18 @@ def test_every_channel_with_schema_and_count(tmp_path):
     assert got["/robot/link"][2] == [{"rtt_ms": 3.0}]
 
 
+def test_flush_puts_the_messages_in_the_temporary_file(tmp_path):
+    sc = load_scenario("thesis-2")
+    with SceneLog(sc, tmp_path / "f.mcap") as log:
+        (part,) = tmp_path.glob(".f.mcap.*.part")
+        before = part.stat().st_size
+        for k in range(50):
+            log.log_step(k * 0.01, (0, 0, 0), [(5, 5)], 6.0, 0.0, False, 0.5, 0.0)
+        log.flush()
+        assert part.stat().st_size > before + 50 * 100  # 50 steps of 8 channels are in it
+    assert (tmp_path / "f.mcap").exists()
+
+
 def test_log_times_follow_scenario_time(tmp_path):
     sc = load_scenario("thesis-2")
     with SceneLog(sc, tmp_path / "a.mcap", time_origin_ns=10**18) as log:

@@ -248,6 +248,11 @@ class SceneLog:
             self._server = None
         self._closed = True
 
+    def flush(self) -> None:
+        """Push what is logged so far into the (temporary) MCAP file: a killed process leaves it."""
+        if self._writer is not None:
+            self._writer.flush()
+
     def close(self) -> Path | None:
         """Finish the MCAP file (rename into place) and stop the server; returns the MCAP path."""
         if self._closed:

@@ -147,10 +147,8 @@ class LogWriter:
             self._flush()
 
     def _flush(self) -> None:
-        writer = getattr(self.scene, "_writer", None)  # SceneLog has no public flush yet
-        if writer is not None:
-            with contextlib.suppress(Exception):
-                writer.flush()
+        with contextlib.suppress(Exception):
+            self.scene.flush()
 
     def pose(self, t: float, bodies: list) -> None:
         """All new bodies of one motion-capture reading (``mocap.BodyPose`` objects)."""

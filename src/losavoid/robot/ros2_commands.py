@@ -51,7 +51,7 @@ def sim_ros2_command(
 
     Publishes /robot/pose, /obstacle_j/pose (PoseStamped, frame world) and /odom;
     drives the robot with /cmd_vel (Twist). The scenario clock starts with the
-    first command; at the end OUT/summary.json has the keys of `losavoid run`.
+    first non-zero command; at the end OUT/summary.json has the keys of `losavoid run`.
     DDS stays on loopback unless CYCLONEDDS_URI names another configuration.
     """
     from rich.console import Console
