@@ -103,3 +103,31 @@ def test_cli_rejects_bad_rate():
     res = runner.invoke(app, ["run", "thesis-2", "--live", "--rate", "0"])
     assert res.exit_code == 2
     assert "rate" in res.output and "0.0" in res.output
+
+
+def test_robot_log_served_live_without_a_file():
+    """`robot --live` without --log: the runtime's log channels are served, no file written."""
+    from losavoid.robot.log import TOPICS as LOG_TOPICS
+    from losavoid.robot.log import LogWriter
+
+    writer = LogWriter(None, load_scenario("thesis-2"), live_port=0)
+    url = f"ws://127.0.0.1:{writer.scene.port}"
+    with connect(
+        url, subprotocols=SUBPROTOCOLS, open_timeout=10, close_timeout=1, proxy=None
+    ) as ws:
+        channels = {}
+        while not set(LOG_TOPICS) <= set(channels.values()):
+            frame = json.loads(ws.recv(timeout=5))
+            if frame["op"] == "advertise":
+                channels.update({c["id"]: c["topic"] for c in frame["channels"]})
+        wanted = {cid for cid, topic in channels.items() if topic == "/losavoid/event"}
+        subs = [{"id": 1, "channelId": cid} for cid in wanted]
+        ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+        time.sleep(0.3)
+        writer.event(0.5, "arm", "live test")
+        frame = ws.recv(timeout=5)
+        while not isinstance(frame, bytes):
+            frame = ws.recv(timeout=5)
+        assert json.loads(frame[13:]) == {"t": 0.5, "kind": "arm", "detail": "live test"}
+    writer.close()
+    assert writer.path is None and set(TOPICS) <= set(channels.values())

@@ -69,6 +69,8 @@ def robot_command(
     ] = None,
     log: Annotated[Path | None, typer.Option(help="MCAP log to write")] = None,
     stats: Annotated[Path | None, typer.Option(help="JSON file for the run's figures")] = None,
+    live: ros2_options.Live = False,
+    port: ros2_options.LivePort = 8765,
     ros2: ros2_options.Ros2Flag = False,
     cmd_topic: ros2_options.CmdTopic = "/cmd_vel",
     pose_topic: ros2_options.PoseTopic = "/robot/pose",
@@ -101,7 +103,7 @@ def robot_command(
         settings = ros2_options.settings(
             cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace
         )
-        runtime, result = ros2_options.run_ros2(sc, config, settings, log)
+        runtime, result = ros2_options.run_ros2(sc, config, settings, log, port if live else None)
         return report_run(sc, runtime, result, rate, stats)
     if mocap is None or link is None:
         _fail("--mocap and --link: both needed (or --ros2)")
@@ -120,10 +122,8 @@ def robot_command(
         _fail(f"--link: {err}")
     writer = None
     try:
-        if log is not None:
-            from losavoid.robot.log import LogWriter
-
-            writer = LogWriter(log, sc)
+        if log is not None or live:
+            writer = ros2_options.open_log(log, sc, port if live else None)
         runtime = Runtime(sc, poses, CommandLink(raw, key), config, log=writer)
         result = runtime.run()
     finally:

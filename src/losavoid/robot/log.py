@@ -124,11 +124,22 @@ class LogWriter:
     ``SCENE_PERIOD`` s); the runtime's own records go on the JSON topics above.
     """
 
-    def __init__(self, path: str | Path, scenario, flush_interval: float = 1.0):
+    def __init__(
+        self,
+        path: str | Path | None,
+        scenario,
+        flush_interval: float = 1.0,
+        live_port: int | None = None,
+    ):
         from losavoid.foxglove_scene import SceneLog
 
-        self.path = Path(path)
-        self.scene = SceneLog(scenario, mcap_path=self.path, json_topics=(*TOPICS, SCENARIO_TOPIC))
+        self.path = None if path is None else Path(path)
+        self.scene = SceneLog(
+            scenario,
+            mcap_path=self.path,
+            live_port=live_port,
+            json_topics=(*TOPICS, SCENARIO_TOPIC),
+        )
         self.flush_interval = flush_interval
         self._last_flush = 0.0
         self._last_scene = -math.inf

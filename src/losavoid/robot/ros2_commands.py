@@ -124,6 +124,22 @@ DomainId = Annotated[
     int | None, typer.Option(help="--ros2: domain id (default: ROS_DOMAIN_ID or 0)")
 ]
 Namespace = Annotated[str, typer.Option(help="--ros2: namespace for relative topics")]
+Live = Annotated[bool, typer.Option(help="serve the log's Foxglove channels live as well")]
+LivePort = Annotated[int, typer.Option(help="--live WebSocket port (127.0.0.1)")]
+
+
+def open_log(path: Path | None, sc, live_port: int | None):
+    """The runtime's log: MCAP at ``path`` and/or live on ``live_port`` (a bad one: exit 2)."""
+    from losavoid.foxglove_scene import SceneLogError
+    from losavoid.robot.log import LogWriter
+
+    try:
+        writer = LogWriter(path, sc, live_port=live_port)
+    except SceneLogError as err:
+        _fail(str(err))
+    if live_port is not None:
+        typer.echo(f"Foxglove live view on ws://127.0.0.1:{writer.scene.port}")
+    return writer
 
 
 def settings(cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace):
@@ -143,17 +159,15 @@ def settings(cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_i
     )
 
 
-def run_ros2(sc, config, ros2_settings, log_path: Path | None):
+def run_ros2(sc, config, ros2_settings, log_path: Path | None, live_port: int | None = None):
     """Run the robot runtime over ROS 2; returns (runtime, RunStats)."""
     from losavoid.robot.ros2 import Ros2Error
     from losavoid.robot.ros2_robot import build_runtime
 
     writer = None
     try:
-        if log_path is not None:
-            from losavoid.robot.log import LogWriter
-
-            writer = LogWriter(log_path, sc)
+        if log_path is not None or live_port is not None:
+            writer = open_log(log_path, sc, live_port)
         runtime, node, poses = build_runtime(sc, config, ros2_settings, log=writer)
     except Ros2Error as err:
         if writer is not None:
