@@ -152,3 +152,15 @@ def test_settings_are_checked(monkeypatch, domain):
     }
     with pytest.raises(Ros2Error, match="obstacle_topic: 1 given, the scenario has 2"):
         pose_topics(2, obstacle_topics=["/a"])
+
+
+def test_a_closed_node_is_gone_from_the_domain(domain):
+    a, b = Ros2Node(domain), Ros2Node(domain)
+    reader = b.subscription("/t5/cmd_vel", msgs.Twist, msgs.default_qos())
+    writer = a.publisher("/t5/cmd_vel", msgs.Twist, msgs.default_qos())
+    assert wait_for(lambda: writer.get_matched_subscriptions(), timeout=5)
+    b.close()
+    assert wait_for(lambda: not writer.get_matched_subscriptions(), timeout=5)
+    b.close()  # twice is fine
+    a.close()
+    del reader

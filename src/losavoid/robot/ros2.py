@@ -158,7 +158,14 @@ class Ros2Node:
         return r
 
     def close(self) -> None:
-        """Delete the participant (and with it every reader and writer)."""
+        """Delete every reader, writer and topic, then the participant (idempotent).
+
+        ``cyclonedds`` keeps each entity in a registry of its own, so dropping the
+        Python reference deletes nothing; ``__del__`` is the binding's deletion path.
+        """
+        for entity in [*self._entities, *self._topics.values(), self.participant]:
+            if entity is not None:
+                entity.__del__()
         self._entities.clear()
         self._topics.clear()
         self.participant = None
