@@ -8,13 +8,17 @@ import os
 import time
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from losavoid.robot import ros2_msgs as msgs
+from losavoid.robot.mocap import BodyPose
 from losavoid.robot.ros2 import (
     Ros2CommandSink,
     Ros2Error,
     Ros2Node,
     Ros2PoseSource,
+    check_pose,
     domain_id_from_env,
     pose_topics,
 )
@@ -164,3 +168,32 @@ def test_a_closed_node_is_gone_from_the_domain(domain):
     b.close()  # twice is fine
     a.close()
     del reader
+
+
+FINITE = st.floats(-1e3, 1e3)
+BAD = st.sampled_from([math.nan, math.inf, -math.inf])
+
+
+@given(x=FINITE, y=FINITE, yaw=st.floats(-3.1, 3.1), step=st.floats(0, 0.99))
+def test_check_pose_accepts_finite_poses_in_frame_within_the_jump(x, y, yaw, step):
+    last = check_pose(msgs.pose_stamped(x, y, yaw, 1.0, "world"), "pose", "world", None, 1.0)
+    assert last[-1] == ""
+    prev = BodyPose("robot", x, y, 0.0, yaw, True, 1.0, 0.0)
+    got = check_pose(msgs.pose_stamped(x + step, y, yaw, 2.0, "world"), "pose", "world", prev, 1.0)
+    assert got[-1] == "" and got[3] == pytest.approx(yaw, abs=1e-9)
+
+
+@given(field=st.sampled_from(["x", "y", "z", "qx", "qw"]), bad=BAD, odom=st.booleans())
+def test_check_pose_names_the_non_finite_field(field, bad, odom):
+    p = msgs.pose_stamped(1.0, 2.0, 0.3, 1.0, "world")
+    if field.startswith("q"):
+        setattr(p.pose.orientation, field[1], bad)
+    else:
+        setattr(p.pose.position, field, bad)
+    sample = p
+    if odom:
+        sample = msgs.Odometry(header=p.header)
+        sample.pose.pose = p.pose
+    problem = check_pose(sample, "odom" if odom else "pose", "world", None, 1.0)[-1]
+    where = f"orientation.{field[1]}" if field.startswith("q") else f"position.{field}"
+    assert problem.startswith(where)
