@@ -40,6 +40,7 @@ import typer
 from losavoid.robot.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
 
 STARTUP_TIMEOUT = 60.0  # s for the virtual robot to print its link (imports on a loaded machine)
+SETTLE_TIMEOUT = 3.0  # s to wait, after the runtime has gone, for the wheels to come to rest
 
 
 def write_json(path: str | Path, data: dict) -> Path:
@@ -116,6 +117,7 @@ def run_sil(
     seed: int = 0,
     progress=None,
     robot_command: list[str] | None = None,
+    plots: bool = True,
 ) -> dict:
     """Run the rig once (module docstring); returns the summary written to ``out``.
 
@@ -184,14 +186,27 @@ def run_sil(
         total = (duration if duration is not None else scenario.duration) + start_delay
         measured = _drive(runtime_proc, proxy, relay, faults, total, progress)
         runtime_proc.wait(timeout=total + STARTUP_TIMEOUT)
-        time.sleep(0.3)  # the last TELEM frames after the e-stop
+        _wait_for_rest(proxy, time.monotonic(), SETTLE_TIMEOUT)  # the robot's own stop, measured
     finally:
         _stop(runtime_proc)
         _stop(robot_proc)
         if proxy is not None:
             proxy.close()
         relay.close()
-    return _summarise(scenario, out, log_path, stats_path, proxy, measured, rate, ttl, runtime_proc)
+    return _summarise(
+        scenario, out, log_path, stats_path, proxy, measured, rate, ttl, runtime_proc, plots
+    )
+
+
+def _wait_for_rest(proxy: LinkProxy, t0: float, timeout: float) -> None:
+    """Keep the proxy reading TELEM until the wheels are at rest after ``t0`` (or ``timeout``)."""
+    end = t0 + timeout
+    eps = rest_threshold() * 1e3
+    while time.monotonic() < end:
+        if proxy.wheels_stopped_after(t0, eps) is not None:
+            time.sleep(0.1)  # a few more frames for the record
+            return
+        time.sleep(0.02)
 
 
 def _drive(runtime_proc, proxy: LinkProxy, relay: PoseRelay, faults, total, progress) -> list:
@@ -242,8 +257,30 @@ def _fault_figures(rec: dict, proxy: LinkProxy, period: float, ttl: float) -> di
     t0 = rec.pop("_t_mono")
     rec["rejected_at_robot"] = _rejected_at_robot(proxy, t0)
     if rec["kind"] in ("link-cut", "mocap-stop", "kill-runtime"):
-        stopped = proxy.wheels_stopped_after(t0)
+        before = [x for x in proxy.telem if x.t < t0]
+        tm = before[-1].telem if before else None
+        speed = (abs(tm.speed_left_mm_s) + abs(tm.speed_right_mm_s)) / 2000.0 if tm else 0.0
+        rec["speed_at_fault"] = speed
+        decel = firmware_deceleration()
+        rec["ramp_down"] = speed / decel if decel else 0.0
+        eps = rest_threshold()
+        found = proxy.wheels_stopped_after(t0, eps * 1e3)
+        stopped, resolution = found if found is not None else (None, None)
         rec["stop_latency"] = None if stopped is None else stopped - t0
+        rec["resolution"] = resolution  # the TELEM interval: the stop happened within it
+        rec["rest_threshold"] = eps
+        zero = proxy.wheels_stopped_after(t0, setpoint=True)
+        rec["setpoint_zero_latency"] = None if zero is None else zero[0] - t0
+        rec["wheels"] = [  # TELEM around the stop: s after the fault, wheel speeds m/s, state
+            [
+                round(x.t - t0, 4),
+                x.telem.speed_left_mm_s / 1e3,
+                x.telem.speed_right_mm_s / 1e3,
+                x.telem.state,
+            ]
+            for x in proxy.telem
+            if -0.05 <= x.t - t0 <= (rec["stop_latency"] or 1.0) + 0.05
+        ]
         last = proxy.last_command_before(t0)
         rec["since_last_command"] = None if stopped is None or last is None else stopped - last
         rec["ttl"] = ttl
@@ -253,7 +290,34 @@ def _fault_figures(rec: dict, proxy: LinkProxy, period: float, ttl: float) -> di
     return rec
 
 
-def _summarise(scenario, out, log_path, stats_path, proxy, fired, rate, ttl, runtime_proc) -> dict:
+def firmware_deceleration() -> float | None:
+    """The firmware's linear deceleration limit (m/s^2): its timeout ramp-down, or None."""
+    try:
+        from losavoid_fw.config import LIMITS
+    except ImportError:
+        return None
+    return float(LIMITS["linear.x.max_deceleration"])
+
+
+def rest_threshold() -> float:
+    """m/s below which a wheel counts as at rest: one encoder count per firmware control period
+    (the speed the encoders can resolve), from the firmware's config; 0.001 without it."""
+    try:
+        from losavoid_fw.config import LOOP, ROBOT
+    except ImportError:
+        return 0.001
+    count = 2.0 * math.pi * ROBOT["wheel_radius"] / ROBOT["ticks_per_rev"]  # m per count
+    return count / (LOOP["control_period_ms"] / 1000.0)
+
+
+def ramp_down_time(fault: dict) -> float:
+    """s the firmware's ramp-down takes from the speed a fault found the robot at."""
+    return float(fault.get("ramp_down") or 0.0)
+
+
+def _summarise(
+    scenario, out, log_path, stats_path, proxy, fired, rate, ttl, runtime_proc, plots
+) -> dict:
     from losavoid.robot.log import read_log, recover_partial
     from losavoid.robot.replay import log_summary, plot_log
 
@@ -263,19 +327,27 @@ def _summarise(scenario, out, log_path, stats_path, proxy, fired, rate, ttl, run
     if log_path.exists():
         log = read_log(log_path)
         summary |= log_summary(log, scenario)
-        plot_log(log, scenario, out, summary)
+        if plots:
+            plot_log(log, scenario, out, summary)
     else:
         summary["error"] = "no log was written"
-    from losavoid.runs import run_scenario
+    if plots:  # the simulator's figures for the same scenario, to compare with
+        from losavoid.runs import run_scenario
 
-    sim = run_scenario(scenario).summary
-    summary["sim"] = {k: sim[k] for k in ("min_distance", "time_of_min_distance", "collided")}
-    if summary.get("min_distance") is not None and sim["min_distance"]:
-        summary["min_distance_vs_sim"] = summary["min_distance"] / sim["min_distance"] - 1.0
+        sim = run_scenario(scenario).summary
+        summary["sim"] = {k: sim[k] for k in ("min_distance", "time_of_min_distance", "collided")}
+        if summary.get("min_distance") is not None and sim["min_distance"]:
+            summary["min_distance_vs_sim"] = summary["min_distance"] / sim["min_distance"] - 1.0
     summary["runtime"] = runtime
     summary["runtime_exit"] = None if runtime_proc is None else runtime_proc.returncode
     summary["faults"] = [_fault_figures(r, proxy, 1.0 / rate, ttl) for r in fired]
     summary["link"] = {"to_robot": proxy.counts.to_robot, "to_runtime": proxy.counts.to_runtime}
+    if "t0_monotonic" in runtime and runtime.get("t_end") is not None:
+        # frames corrupted on their way to the runtime while it was still reading the link
+        until = runtime["t0_monotonic"] + runtime["t_end"] - 0.05
+        summary["link"]["corrupted_to_runtime_while_read"] = sum(
+            1 for t, d in proxy.corrupted_at if d == "to_runtime" and t <= until
+        )
     if proxy.telem:
         summary["firmware_rejected"] = proxy.telem[-1].telem.rejected_by_reason
     write_json(out / "summary.json", summary)
