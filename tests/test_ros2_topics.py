@@ -8,6 +8,7 @@ import os
 import time
 
 import pytest
+from cyclonedds.core import Policy
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -197,3 +198,68 @@ def test_check_pose_names_the_non_finite_field(field, bad, odom):
     problem = check_pose(sample, "odom" if odom else "pose", "world", None, 1.0)[-1]
     where = f"orientation.{field[1]}" if field.startswith("q") else f"position.{field}"
     assert problem.startswith(where)
+
+
+def _reliability(policy) -> str:
+    """'Reliable' or 'BestEffort' (the best-effort policy is a singleton, reliable a class)."""
+    return "BestEffort" if policy == Policy.Reliability.BestEffort else "Reliable"
+
+
+def test_discovery_shows_ros2_names_types_and_qos(domain):
+    """What another DDS participant (a ROS 2 node) discovers of sim-ros2 and robot --ros2."""
+    from cyclonedds.builtin import (
+        BuiltinDataReader,
+        BuiltinTopicDcpsPublication,
+        BuiltinTopicDcpsSubscription,
+    )
+
+    from losavoid.robot.ros2_robot import Ros2Settings, build_runtime
+    from losavoid.robot.runtime import RuntimeConfig
+    from losavoid.robot.sim_ros2 import SimRos2
+    from losavoid.scenario import load_scenario
+
+    spy = Ros2Node(domain)
+    pubs = BuiltinDataReader(spy.participant, BuiltinTopicDcpsPublication)
+    subs = BuiltinDataReader(spy.participant, BuiltinTopicDcpsSubscription)
+    sc = load_scenario("thesis-2")
+    sim_node = Ros2Node(domain, "/disc")
+    SimRos2(sc, sim_node, cmd_topic="cmd_vel", pose_topic="robot/pose", odom_topic="odom")
+    settings = Ros2Settings(
+        domain_id=domain,
+        namespace="/disc",
+        cmd_topic="cmd_vel",
+        pose_topic="robot/pose",
+        obstacle_topics=("/obstacle_0/pose",),
+    )
+    _runtime, robot_node, _poses = build_runtime(sc, RuntimeConfig(), settings)
+    seen: dict[tuple[str, str], set] = {}
+
+    def collect():
+        for kind, reader in (("pub", pubs), ("sub", subs)):
+            for e in reader.take(64):
+                if e.topic_name.startswith("rt/"):
+                    seen.setdefault((kind, e.topic_name), set()).add(
+                        (
+                            e.type_name,
+                            _reliability(e.qos[Policy.Reliability]),
+                            e.qos[Policy.Durability],
+                            e.qos[Policy.DataRepresentation],
+                        )
+                    )
+
+    want = {
+        ("pub", "rt/disc/cmd_vel"): ("geometry_msgs::msg::dds_::Twist_", "Reliable"),
+        ("sub", "rt/disc/cmd_vel"): ("geometry_msgs::msg::dds_::Twist_", "Reliable"),
+        ("pub", "rt/disc/robot/pose"): ("geometry_msgs::msg::dds_::PoseStamped_", "BestEffort"),
+        ("sub", "rt/disc/robot/pose"): ("geometry_msgs::msg::dds_::PoseStamped_", "BestEffort"),
+        ("sub", "rt/obstacle_0/pose"): ("geometry_msgs::msg::dds_::PoseStamped_", "BestEffort"),
+        ("pub", "rt/disc/odom"): ("nav_msgs::msg::dds_::Odometry_", "BestEffort"),
+        ("pub", "rt/losavoid/avoidance_active"): ("std_msgs::msg::dds_::Bool_", "Reliable"),
+    }
+    assert wait_for(lambda: set(want) <= set(seen), every=collect), set(want) - set(seen)
+    xcdr1 = Policy.DataRepresentation(use_cdrv0_representation=True)
+    for key, (type_name, reliability) in want.items():
+        assert {(t, r) for t, r, _, _ in seen[key]} == {(type_name, reliability)}, key
+        assert all(d == Policy.Durability.Volatile and rep == xcdr1 for _, _, d, rep in seen[key])
+    for n in (robot_node, sim_node, spy):
+        n.close()
