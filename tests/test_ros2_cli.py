@@ -1,0 +1,37 @@
+"""`sim-ros2` and `robot --ros2` refuse bad settings with one line naming them, exit code 2."""
+
+from __future__ import annotations
+
+import pytest
+from typer.testing import CliRunner
+
+from losavoid.cli import app
+
+runner = CliRunner()
+
+
+@pytest.mark.parametrize(
+    ("args", "named"),
+    [
+        (["sim-ros2", "--scenario", "nope"], "nope"),
+        (["sim-ros2", "--scenario", "thesis-2", "--rate", "0"], "--rate"),
+        (["sim-ros2", "--scenario", "thesis-2", "--cmd-topic", "/cmd vel"], "'/cmd vel'"),
+        (["sim-ros2", "--scenario", "thesis-2", "--domain-id", "999"], "domain_id: 999"),
+        (["sim-ros2", "--scenario", "thesis-2", "--namespace", "r1"], "namespace: 'r1'"),
+        (["robot", "--ros2", "--scenario", "thesis-2", "--pose-kind", "imu"], "--pose-kind"),
+        (["robot", "--ros2", "--scenario", "thesis-2", "--pose-topic", "/9lives"], "/9lives"),
+        (
+            [
+                *("robot", "--ros2", "--scenario", "thesis-2"),
+                *("--obstacle-topic", "/a/pose", "--obstacle-topic", "/b/pose"),
+            ],
+            "obstacle_topic: 2 given, the scenario has 1",
+        ),
+        (["robot", "--scenario", "thesis-2"], "--mocap and --link"),
+    ],
+)
+def test_bad_ros2_settings_exit_2_with_one_line(args, named):
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2, res.output
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and named in lines[0], res.output
