@@ -9,24 +9,26 @@ import time
 
 import pytest
 
+from losavoid.foxglove_scene import TOPIC_STATE, SceneLog
 from losavoid.robot import ros2_msgs as msgs
 from losavoid.robot.ros2 import ACTIVE_TOPIC, Ros2Node
 from losavoid.robot.sim_ros2 import SimRos2
 from losavoid.scenario import load_scenario
 
 
-def test_sim_ros2_drives_on_twist_and_publishes_poses():
+def test_sim_ros2_drives_on_twist_and_publishes_poses(tmp_path):
     domain = 150 + (os.getpid() + 7) % 80
     sc = load_scenario("thesis-2").model_copy(update={"duration": 1.5})
     sim_node, ctl = Ros2Node(domain), Ros2Node(domain)
     sim = SimRos2(sc, sim_node, rate=50.0)
+    scene = SceneLog(sc, tmp_path / "sim.mcap")
     poses = ctl.subscription("/robot/pose", msgs.PoseStamped, msgs.sensor_qos())
     obstacle = ctl.subscription("/obstacle_0/pose", msgs.PoseStamped, msgs.sensor_qos())
     odom = ctl.subscription("/odom", msgs.Odometry, msgs.sensor_qos())
     cmd = ctl.publisher("/cmd_vel", msgs.Twist)
     active = ctl.publisher(ACTIVE_TOPIC, msgs.Bool)
     result = {}
-    runner = threading.Thread(target=lambda: result.update(sim.run(wait_timeout=10)))
+    runner = threading.Thread(target=lambda: result.update(sim.run(wait_timeout=10, scene=scene)))
     runner.start()
     got_pose, got_obstacle, got_odom = [], [], []
     start = time.monotonic()
@@ -42,7 +44,12 @@ def test_sim_ros2_drives_on_twist_and_publishes_poses():
     got_odom += odom.take(64)
     sim_node.close()
     ctl.close()
+    scene.close()
     assert result, "the simulation did not finish"
+    # the world at every publish tick (50 Hz over 1.5 s), in Foxglove's channels
+    assert 60 <= scene.counts[TOPIC_STATE] <= 80
+    assert scene.counts[TOPIC_STATE] == scene.counts["/scene/robot"] == scene.counts["/tf"]
+    assert (tmp_path / "sim.mcap").exists()
     assert result["commands_received"] > 10
     # 1.5 s at 0.4 m/s from (0, 0) along 45 degrees
     last = got_pose[-1]

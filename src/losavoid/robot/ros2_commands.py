@@ -46,6 +46,9 @@ def sim_ros2_command(
     cmd_timeout: Annotated[float, typer.Option(help="s after which a command lapses")] = 0.5,
     wait_timeout: Annotated[float, typer.Option(help="s to wait for the first command")] = 60.0,
     seed: Annotated[int, typer.Option(help="seed of the tracking disturbance")] = 0,
+    mcap: Annotated[Path | None, typer.Option(help="Foxglove channels of the world")] = None,
+    live: Annotated[bool, typer.Option(help="serve them on a Foxglove WebSocket")] = False,
+    port: Annotated[int, typer.Option(help="--live WebSocket port (127.0.0.1)")] = 8765,
 ) -> None:
     """Be a ROS 2 robot: the scenario's robot and obstacles in real time over DDS.
 
@@ -65,6 +68,16 @@ def sim_ros2_command(
         _positive(name, value)
     _positive("wait-timeout", wait_timeout)
     console = Console()
+    scene = None
+    if mcap is not None or live:
+        from losavoid.foxglove_scene import SceneLog, SceneLogError
+
+        try:
+            scene = SceneLog(sc, mcap, port if live else None)
+        except SceneLogError as err:
+            _fail(str(err))
+        if live:
+            console.print(f"Foxglove live view on ws://127.0.0.1:{scene.port}")
     try:
         node = Ros2Node(domain_id, namespace)
         sim = SimRos2(
@@ -78,6 +91,8 @@ def sim_ros2_command(
             seed=seed,
         )
     except Ros2Error as err:
+        if scene is not None:
+            scene.close()
         _fail(str(err))
     console.print(
         f"sim-ros2 {sc.name}: domain {node.domain_id}, waiting for {node.dds_topic(cmd_topic)} "
@@ -87,7 +102,9 @@ def sim_ros2_command(
         with Progress(console=console, transient=True) as bar:
             task = bar.add_task("scenario time", total=sc.duration)
             summary = sim.run(
-                wait_timeout=wait_timeout, progress=lambda t: bar.update(task, completed=t)
+                wait_timeout=wait_timeout,
+                progress=lambda t: bar.update(task, completed=t),
+                scene=scene,
             )
     except TimeoutError as err:
         _fail(str(err), 1)
@@ -95,6 +112,8 @@ def sim_ros2_command(
         _fail("interrupted", 1)
     finally:
         node.close()
+        if scene is not None:
+            scene.close()
     path = write_summary(summary, out)
     console.print(
         f"{sc.name}: min separation {summary['min_distance']:.3f} m at "

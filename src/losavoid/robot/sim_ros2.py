@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from losavoid.geometry import eta_from_los
 from losavoid.paths import PATH_NONE, path_errors
 from losavoid.records import record_array
 from losavoid.robot import ros2_msgs as msgs
@@ -274,6 +275,26 @@ class SimRos2:
                 return None
             return (0.0, 0.0) if now - self._t_cmd > self.cmd_timeout else self._cmd
 
+    def log_scene(self, scene, cmd: tuple[float, float]) -> None:
+        """One step of the world into a ``SceneLog`` (true geometry; the flag as last heard)."""
+        w = self.world
+        sep, near = w.separation()
+        los = math.atan2(w.oy[near] - w.y, w.ox[near] - w.x) if len(w.ox) else 0.0
+        with self._lock:
+            active = self._active
+        scene.log_step(
+            w.t,
+            (w.x, w.y, w.heading),
+            np.column_stack([w.ox, w.oy]),
+            sep,
+            float(eta_from_los(w.heading, los)),
+            active,
+            cmd[0],
+            cmd[1],
+            nearest=near,
+            los=los,
+        )
+
     def publish(self) -> None:
         """The robot's and obstacles' poses, and the odometry, stamped with the wall clock."""
         w, stamp = self.world, self.wall()
@@ -297,10 +318,12 @@ class SimRos2:
         wait_timeout: float = 60.0,
         progress: Callable[[float], None] | None = None,
         stop: threading.Event | None = None,
+        scene=None,
     ) -> dict:
         """Publish until the first non-zero command, then play the scenario; returns the summary.
 
-        Raises ``TimeoutError`` when none comes within ``wait_timeout`` s.
+        Raises ``TimeoutError`` when none comes within ``wait_timeout`` s. ``scene``: a
+        ``losavoid.foxglove_scene.SceneLog`` that gets the world at every publish tick.
         """
         w = self.world
         period = 1.0 / self.rate
@@ -317,12 +340,14 @@ class SimRos2:
         next_pub = t0
         while not w.done and not stop.is_set():
             now = self.clock()
+            cmd = self.command(now) or (0.0, 0.0)
             if now >= next_pub:
                 self.publish()
                 next_pub += period
+                if scene is not None:
+                    self.log_scene(scene, cmd)
                 if progress is not None:
                     progress(w.t)
-            cmd = self.command(now) or (0.0, 0.0)
             with self._lock:
                 active = self._active
             w.step(cmd[0], cmd[1], active)
