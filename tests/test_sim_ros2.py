@@ -63,3 +63,6 @@ def test_sim_ros2_drives_on_twist_and_publishes_poses(tmp_path):
     assert result["min_distance"] == pytest.approx(math.hypot(5, 5) - 0.6, abs=0.03)
     assert result["avoidance_time"] == pytest.approx(1.5, abs=0.1)  # Bool said active
     assert result["collided"] is False
+    partial = sim.partial_summary()  # what Ctrl-C writes: the same metrics, and when it stopped
+    assert partial["interrupted_at"] == pytest.approx(1.5)
+    assert partial["min_distance"] == result["min_distance"]

@@ -109,6 +109,9 @@ def sim_ros2_command(
     except TimeoutError as err:
         _fail(str(err), 1)
     except KeyboardInterrupt:
+        if sim.world.k > 0:  # keep what ran: the summary up to now, marked as interrupted
+            partial = sim.partial_summary()
+            _fail(f"interrupted at t = {sim.world.t:.2f} s; wrote {write_summary(partial, out)}", 1)
         _fail("interrupted", 1)
     finally:
         node.close()

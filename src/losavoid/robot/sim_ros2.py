@@ -356,10 +356,17 @@ class SimRos2:
                 time.sleep(wait)
         w.observe(self._active)
         self.publish()
-        return w.summary(self.active_known) | {
+        return self._summary()
+
+    def _summary(self) -> dict:
+        return self.world.summary(self.active_known) | {
             "commands_received": self.commands,
             "commands_rejected": self.bad_commands,
         }
+
+    def partial_summary(self) -> dict:
+        """The summary of a run stopped early (Ctrl-C): metrics up to now, ``interrupted_at``."""
+        return self._summary() | {"interrupted_at": self.world.t}
 
 
 def write_summary(summary: dict, out: Path) -> Path:
