@@ -3,19 +3,19 @@
 ``SceneLog`` declares every channel when it is created (a bad MCAP path or a
 port in use fails there, before anything runs) and logs one step at a time:
 
-============================  =====================  ==========================================
-topic                         schema                 content
-============================  =====================  ==========================================
-``/scene/robot``              foxglove.SceneUpdate   robot footprint (box) and heading arrow
-``/scene/obstacles``          foxglove.SceneUpdate   obstacle discs (radius) and safety rings
-``/scene/path``               foxglove.SceneUpdate   the reference path (re-sent every
-                                                     ``static_period`` s for late viewers)
-``/scene/detection``          foxglove.SceneUpdate   detection circle of radius R on the robot
-``/scene/los``                foxglove.SceneUpdate   line-of-sight ray robot -> nearest obstacle
-``/tf``                       foxglove.FrameTransforms  ``world`` -> ``robot``, ``obstacle_j``
-``/robot/pose``               foxglove.PoseInFrame   robot pose in ``world``
-``/losavoid/state``           JSON (schema given)    t, d, eta, lambda, active, commands, pose
-============================  =====================  ==========================================
+=====================  ========================  ==========================================
+topic                  schema                    content
+=====================  ========================  ==========================================
+``/scene/robot``       foxglove.SceneUpdate      robot footprint (box) and heading arrow
+``/scene/obstacles``   foxglove.SceneUpdate      obstacle discs (radius) and safety rings
+``/scene/path``        foxglove.SceneUpdate      the reference path (re-sent every
+                                                 ``static_period`` s for late viewers)
+``/scene/detection``   foxglove.SceneUpdate      detection circle of radius R on the robot
+``/scene/los``         foxglove.SceneUpdate      line-of-sight ray robot -> nearest obstacle
+``/tf``                foxglove.FrameTransforms  ``world`` -> ``robot``, ``obstacle_j``
+``/robot/pose``        foxglove.PoseInFrame      robot pose in ``world``
+``/losavoid/state``    JSON (schema given)       t, d, eta, lambda, active, commands, pose
+=====================  ========================  ==========================================
 
 Conventions: frame ``world`` is the scenario's plane (x east, y north, metres,
 z up); headings and angles in radians, CCW positive from +x. Message log
