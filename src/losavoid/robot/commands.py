@@ -136,6 +136,7 @@ def robot_command(
 
 def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
     """Print the run's figures (and write them to ``stats``); exit 1 unless it completed."""
+    raw = runtime.link.link  # the serial/XBee/UDP link, or the ROS 2 link's state
     figures = {
         "status": result.status,
         "reason": result.reason,
