@@ -19,18 +19,18 @@ from losavoid.robot.sil import run_sil
 CASES = ("thesis-1", "thesis-2", "thesis-3-wiggly", "thesis-4")
 TRIALS = 5
 TTL, RATE = 0.2, 50.0
+OUT = Path("out/bench-robot")  # each case's summary.json, log.mcap and figures are kept here
 
 
 def main() -> None:
     cases = [a for a in sys.argv[1:] if not a.startswith("-")] or CASES
     print(f"{'case':16s} {'rig min sep':>11s} {'sim min sep':>11s} {'diff':>7s}  status")
     for name in cases:
-        with tempfile.TemporaryDirectory() as tmp:
-            s = run_sil(name, Path(tmp), rate=RATE, start_delay=5.0, ttl=TTL)
+        s = run_sil(name, OUT / name, rate=RATE, start_delay=5.0, ttl=TTL)
         rig, sim = s["min_distance"], s["sim"]["min_distance"]
         print(
             f"{name:16s} {rig:9.3f} m {sim:9.3f} m {s['min_distance_vs_sim']:+7.1%}  "
-            f"{s['runtime']['status']}, collided {s['collided']}"
+            f"{s['runtime']['status']} {s['runtime'].get('reason', '')}, collided {s['collided']}"
         )
     if "--no-cuts" in sys.argv:
         return
@@ -51,7 +51,8 @@ def main() -> None:
         (f,) = s["faults"]
         bound = TTL + 1 / RATE + f["ramp_down"]
         print(
-            f"  trial {trial}: stop latency {f['stop_latency'] * 1e3:6.1f} ms "
+            f"  trial {trial}: setpoint zero {f['setpoint_zero_latency'] * 1e3:6.1f} ms, "
+            f"wheels at rest {f['stop_latency'] * 1e3:6.1f} ms "
             f"(resolution {f['resolution'] * 1e3:4.1f} ms; bound ttl + period + ramp "
             f"{bound * 1e3:6.1f} ms; speed at the cut {f['speed_at_fault']:.2f} m/s)"
         )

@@ -165,6 +165,8 @@ class SceneLog:
     ``live_port``: serve the Foxglove WebSocket protocol on ``live_host:live_port`` (0 picks a
     free port: read ``port`` after). ``time_origin_ns``: epoch ns of t = 0 (default: now).
     ``static_period``: s of scenario time between re-sends of the path.
+    ``json_topics``: extra JSON channels declared now, as topic names or as a mapping of topic
+    to its JSON schema (None: schemaless); ``log_json`` makes others on first use.
     Use as a context manager or call ``close()``.
     """
 
@@ -177,7 +179,7 @@ class SceneLog:
         live_host: str = "127.0.0.1",
         time_origin_ns: int | None = None,
         static_period: float = 1.0,
-        json_topics: Sequence[str] = (),
+        json_topics: Sequence[str] | Mapping[str, dict | None] = (),
     ):
         if mcap_path is None and live_port is None:
             raise SceneLogError("SceneLog: give mcap_path, live_port or both")
@@ -201,8 +203,9 @@ class SceneLog:
         self._pose_channel = PoseInFrameChannel(TOPIC_POSE, context=ctx)
         self._state = foxglove.Channel(TOPIC_STATE, schema=STATE_SCHEMA, context=ctx)
         self._json: dict[str, foxglove.Channel] = {}
-        for topic in json_topics:
-            self._json_channel(topic)
+        schemas = json_topics if isinstance(json_topics, Mapping) else dict.fromkeys(json_topics)
+        for topic, schema in schemas.items():
+            self._json_channel(topic, schema)
         try:
             if mcap_path is not None:
                 final = Path(mcap_path)
@@ -281,12 +284,15 @@ class SceneLog:
     def _count(self, topic: str) -> None:
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
-    def _json_channel(self, topic: str) -> foxglove.Channel:
+    def _json_channel(self, topic: str, schema: dict | None = None) -> foxglove.Channel:
         if not topic.startswith("/") or topic in TOPICS:
             raise ValueError(f"topic: {topic!r} must start with '/' and not be one of {TOPICS}")
         ch = self._json.get(topic)
         if ch is None:
-            ch = foxglove.Channel(topic, message_encoding="json", context=self._context)
+            if schema is None:
+                ch = foxglove.Channel(topic, message_encoding="json", context=self._context)
+            else:
+                ch = foxglove.Channel(topic, schema=schema, context=self._context)
             self._json[topic] = ch
         return ch
 

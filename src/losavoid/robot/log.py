@@ -134,11 +134,12 @@ class LogWriter:
         from losavoid.foxglove_scene import SceneLog
 
         self.path = None if path is None else Path(path)
+        # the runtime's topics with their JSON schemas, in the scene log (one file, one server)
         self.scene = SceneLog(
             scenario,
             mcap_path=self.path,
             live_port=live_port,
-            json_topics=(*TOPICS, SCENARIO_TOPIC),
+            json_topics={**{t: SCHEMAS[t] for t in TOPICS}, SCENARIO_TOPIC: None},
         )
         self.flush_interval = flush_interval
         self._last_flush = 0.0

@@ -67,13 +67,19 @@ class Ros2CommandLink:
         self.armed = False
         self.estopped = False
         self.sent: Counter[str] = Counter()
-        self.seq = 0
+        self.sender = protocol.Sender()  # numbers the commands as the serial link does
         self._set = (0.0, 0.0)
 
     def _next(self, kind: str) -> int:
         self.sent[kind] += 1
-        self.seq = (self.seq + 1) % protocol.SEQ_MOD
-        return self.seq
+        seq = self.sender.seq
+        self.sender.seq = (seq + 1) % protocol.SEQ_MOD
+        return seq
+
+    @property
+    def last_seq(self) -> int:
+        """The number of the last command (what firmware telemetry would report)."""
+        return (self.sender.seq - 1) % protocol.SEQ_MOD
 
     def arm(self) -> int:
         """Allow motion commands from now on."""
@@ -121,10 +127,10 @@ class Ros2CommandLink:
             omega_set_mrad_s=round(w * 1000.0),
             state=int(state),
             fault=int(protocol.Fault.NONE),
-            last_seq=self.seq,
+            last_seq=self.last_seq,
         )
         t_ms = int((self.clock() - self.t0) * 1000.0)
-        return [protocol.Frame(message=telem, seq=self.seq, t_ms=t_ms, tagged=False)]
+        return [protocol.Frame(message=telem, seq=self.last_seq, t_ms=t_ms, tagged=False)]
 
 
 class ActiveFlagLog:

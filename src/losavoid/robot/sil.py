@@ -25,6 +25,7 @@ import json
 import math
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -40,6 +41,10 @@ import typer
 from losavoid.robot.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
 
 STARTUP_TIMEOUT = 60.0  # s for the virtual robot to print its link (imports on a loaded machine)
+# The rig's poses come from a process on the same (possibly loaded) machine, whose scheduling
+# stalls a real motion-capture system does not have: the rig's runtime allows older poses than
+# the robot's default (0.2 s) unless told otherwise (--max-pose-age).
+RIG_MAX_POSE_AGE = 0.5  # s
 SETTLE_TIMEOUT = 3.0  # s to wait, after the runtime has gone, for the wheels to come to rest
 
 
@@ -73,24 +78,25 @@ def _losavoid(*args: str) -> list[str]:
     return [sys.executable, "-m", "losavoid", *args]
 
 
-def _read_link_line(proc: subprocess.Popen, timeout: float) -> str:
-    """The ``link: /dev/pts/N`` line the virtual robot prints first."""
+def _read_link_line(proc: subprocess.Popen, timeout: float, errors: Path) -> str:
+    """The ``link: /dev/pts/N`` line the virtual robot prints first; its later output is
+    drained by the same thread (so the pipe never fills)."""
     box: dict[str, str] = {}
+    found = threading.Event()
 
     def read() -> None:
         for line in proc.stdout:
-            if line.startswith("link:"):
+            if "device" not in box and line.startswith("link:"):
                 box["device"] = line.split(":", 1)[1].strip()
-                return
+                found.set()
 
-    th = threading.Thread(target=read, daemon=True)
-    th.start()
-    th.join(timeout)
+    threading.Thread(target=read, daemon=True).start()
+    found.wait(timeout)
     if "device" not in box:
-        err = proc.stderr.read() if proc.poll() is not None else ""
+        text = errors.read_text().strip() if errors.exists() else ""
         raise RuntimeError(
             f"virtual-robot printed no 'link:' line within {timeout:g} s"
-            + (f": {err.strip().splitlines()[-1]}" if err.strip() else "")
+            + (f": {text.splitlines()[-1]}" if text else "")
         )
     return box["device"]
 
@@ -117,6 +123,7 @@ def run_sil(
     seed: int = 0,
     progress=None,
     robot_command: list[str] | None = None,
+    max_pose_age: float = RIG_MAX_POSE_AGE,
     plots: bool = True,
 ) -> dict:
     """Run the rig once (module docstring); returns the summary written to ``out``.
@@ -129,7 +136,10 @@ def run_sil(
 
     scenario = load_scenario(scenario_arg)
     out.mkdir(parents=True, exist_ok=True)
-    rig = Path(tempfile.mkdtemp(prefix="rig-", dir=out))
+    rig = out / "rig"  # this run's key, the processes' output and the runtime's figures
+    if rig.exists():
+        shutil.rmtree(rig)
+    rig.mkdir()
     key_hex = secrets.token_hex(32)
     key_file = rig / "key"
     key_file.write_text(key_hex + "\n")
@@ -140,6 +150,8 @@ def run_sil(
     log_path = out / "log.mcap"
     stats_path = rig / "runtime.json"
     measured: list[dict] = []
+    robot_err = open(rig / "virtual-robot.err", "w")  # noqa: SIM115 (closed in finally)
+    runtime_out = open(rig / "runtime.out", "w")  # noqa: SIM115
     try:
         robot_proc = subprocess.Popen(
             [
@@ -152,10 +164,10 @@ def run_sil(
                 str(key_file),
             ],
             stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
+            stderr=robot_err,
             text=True,
         )
-        device = _read_link_line(robot_proc, STARTUP_TIMEOUT)
+        device = _read_link_line(robot_proc, STARTUP_TIMEOUT, rig / "virtual-robot.err")
         proxy = LinkProxy(device, key, seed=seed)
         args = [
             "robot",
@@ -173,6 +185,8 @@ def run_sil(
             str(start_delay),
             "--ttl",
             str(ttl),
+            "--max-pose-age",
+            str(max_pose_age),
             "--log",
             str(log_path),
             "--stats",
@@ -181,7 +195,7 @@ def run_sil(
         if duration is not None:
             args += ["--duration", str(duration)]
         runtime_proc = subprocess.Popen(
-            _losavoid(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            _losavoid(*args), stdout=runtime_out, stderr=subprocess.STDOUT, text=True
         )
         total = (duration if duration is not None else scenario.duration) + start_delay
         measured = _drive(runtime_proc, proxy, relay, faults, total, progress)
@@ -193,6 +207,8 @@ def run_sil(
         if proxy is not None:
             proxy.close()
         relay.close()
+        robot_err.close()
+        runtime_out.close()
     summary = _summarise(
         scenario, out, log_path, stats_path, proxy, measured, rate, ttl, runtime_proc, plots
     )
@@ -327,6 +343,12 @@ def _summarise(
     recover_partial(log_path)
     summary: dict = {"name": scenario.name, "rig": True, "seed": None}
     runtime = json.loads(stats_path.read_text()) if stats_path.exists() else {}
+    if not runtime:
+        text = (stats_path.parent / "runtime.out").read_text().strip()
+        runtime = {
+            "status": "killed" if any(f["kind"] == "kill-runtime" for f in fired) else "failed",
+            "output": text.splitlines()[-1] if text else "",
+        }
     if log_path.exists():
         log = read_log(log_path)
         summary |= log_summary(log, scenario)
@@ -373,6 +395,9 @@ def sil_command(
         float | None, typer.Option(help="s of control (default: the scenario's)")
     ] = None,
     seed: Annotated[int, typer.Option(help="seed of the drop/corrupt draws")] = 0,
+    max_pose_age: Annotated[
+        float, typer.Option(help="s after which the runtime takes a pose for stale")
+    ] = RIG_MAX_POSE_AGE,
 ) -> None:
     """Run a scenario in the software-in-the-loop rig (virtual robot + runtime), with faults.
 
@@ -387,8 +412,8 @@ def sil_command(
         faults = [parse_fault(f) for f in fault or []]
     except FaultSpecError as err:
         _fail(str(err))
-    if not rate > 0 or not ttl > 0 or start_delay < 0:
-        _fail("--rate and --ttl must be > 0, --start-delay >= 0")
+    if not rate > 0 or not ttl > 0 or not max_pose_age > 0 or start_delay < 0:
+        _fail("--rate, --ttl and --max-pose-age must be > 0, --start-delay >= 0")
     total = duration if duration is not None else sc.duration
     with Progress(transient=True) as bar:
         task = bar.add_task(f"sil {sc.name}", total=total)
@@ -403,6 +428,7 @@ def sil_command(
                 duration,
                 seed,
                 progress=lambda ts: bar.update(task, completed=min(ts, total)),
+                max_pose_age=max_pose_age,
             )
         except RuntimeError as err:
             _fail(str(err), 1)
