@@ -86,6 +86,19 @@ def test_log_times_follow_scenario_time(tmp_path):
     assert read_mcap(tmp_path / "a.mcap")[TOPIC_STATE][2][0]["d"] is None  # NaN -> null
 
 
+def test_extra_json_topics_with_their_schema(tmp_path):
+    sc = load_scenario("thesis-2")
+    schema = {"title": "my.Record", "type": "object", "properties": {"v": {"type": "number"}}}
+    with SceneLog(
+        sc, tmp_path / "j.mcap", json_topics={"/my/record": schema, "/free": None}
+    ) as log:
+        log.log_json("/my/record", 0.1, {"v": 2.0})
+        log.log_json("/free", 0.2, {"anything": [1, 2]})
+    got = read_mcap(tmp_path / "j.mcap")
+    assert got["/my/record"][:2] == ("my.Record", "json") and got["/my/record"][2] == [{"v": 2.0}]
+    assert got["/free"][2] == [{"anything": [1, 2]}]
+
+
 def test_bad_sinks_fail_at_start(tmp_path):
     sc = load_scenario("thesis-2")
     with pytest.raises(SceneLogError):
