@@ -69,7 +69,7 @@ def test_case2_over_ros2_matches_the_simulator(case2, tmp_path):
         f"{reference['min_distance']:.3f} m"
     )
     assert summary["min_distance"] == pytest.approx(reference["min_distance"], rel=0.10)
-    assert summary["collided"] is False
+    assert summary["safety_violation"] is False and summary["contact"] is False
     assert summary["avoidance_time"] == pytest.approx(reference["avoidance_time"], rel=0.2)
     assert summary["commands_received"] > 0.8 * DURATION * 50  # 50 Hz control
     assert (tmp_path / "log.mcap").stat().st_size > 0

@@ -40,7 +40,7 @@ def test_replaying_the_engines_commands_gives_its_trajectory(scenario):
     assert world.done and world.t == pytest.approx(scenario.duration)
     np.testing.assert_allclose(xs, traj["x"], atol=1e-9)
     np.testing.assert_allclose(ys, traj["y"], atol=1e-9)
-    np.testing.assert_allclose(np.array(obs)[:, 0], traj["obstacle_x"], atol=1e-9)
+    np.testing.assert_allclose(np.array(obs)[:, 0], traj["obstacle0_x"], atol=1e-9)
     got = world.summary(active_known=True)
     for key in ("min_distance", "time_of_min_distance", "max_path_deviation", *AVOIDANCE_KEYS):
         want = run.summary[key]

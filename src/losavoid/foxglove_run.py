@@ -51,11 +51,13 @@ def play_run(
         raise ValueError(f"rate: must be a positive playback factor, got {speed}")
     traj = run.trajectory
     idx = step_indices(len(traj), run.scenario.dt, log_rate)
-    cols = [c for c in traj.columns if c.startswith("obstacle") and c.endswith("_x")]
+    n_obs = 0
+    while f"obstacle{n_obs}_x" in traj:  # obstacle j's columns: obstacle{j}_x, obstacle{j}_y
+        n_obs += 1
     t = traj["t"].to_numpy()
     x, y, h = traj["x"].to_numpy(), traj["y"].to_numpy(), traj["heading"].to_numpy()
     obs = np.stack(
-        [np.column_stack([traj[c].to_numpy(), traj[c[:-2] + "_y"].to_numpy()]) for c in cols],
+        [traj[[f"obstacle{j}_x", f"obstacle{j}_y"]].to_numpy() for j in range(n_obs)],
         axis=1,
     )  # [steps, M, 2]
     d, eta, lam = traj["d"].to_numpy(), traj["eta"].to_numpy(), traj["lambda"].to_numpy()

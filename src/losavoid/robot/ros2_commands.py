@@ -121,7 +121,7 @@ def sim_ros2_command(
     console.print(
         f"{sc.name}: min separation {summary['min_distance']:.3f} m at "
         f"t = {summary['time_of_min_distance']:.2f} s, "
-        f"{'COLLISION' if summary['collided'] else 'no collision'}; "
+        f"{_verdict(summary)}; "
         f"{summary['commands_received']} commands; wrote {path}"
     )
 
@@ -208,6 +208,14 @@ def run_ros2(sc, config, ros2_settings, log_path: Path | None, live_port: int | 
         if writer is not None:
             writer.close()
     return runtime, result
+
+
+def _verdict(summary: dict) -> str:
+    if summary["contact"]:
+        return "CONTACT (separation <= 0)"
+    if summary["safety_violation"]:
+        return f"SAFETY VIOLATION (closer than {summary['safety_distance']:g} m)"
+    return "safety distance kept"
 
 
 def register(app: typer.Typer) -> None:

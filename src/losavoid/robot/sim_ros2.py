@@ -52,7 +52,7 @@ from losavoid.robot.ros2 import (
     Ros2Node,
     default_obstacle_topic,
 )
-from losavoid.scenario import Scenario
+from losavoid.scenario import Scenario, scenario_warnings
 from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 from losavoid.sim.models import (
     OBST_INTERCEPT,
@@ -145,7 +145,7 @@ class SimWorld:
         """Fold the current state into the metrics (``active``: the controller's flag)."""
         sep, _ = self.separation()
         self.acc = update_metrics(
-            self.acc, self.t, sep, bool(active), self.deviation(), self.dt, self.tolerance
+            self.acc, self.t, sep, bool(active), self.deviation(), self.tolerance
         )
 
     def step(self, speed: float, turn_rate: float, active: bool = False) -> None:
@@ -212,7 +212,7 @@ class SimWorld:
             out[k] = None if isinstance(x, float) and math.isnan(x) else x
         if not active_known:
             out |= dict.fromkeys(AVOIDANCE_KEYS)
-        return out
+        return out | {"warnings": scenario_warnings(sc)}
 
 
 class SimRos2:

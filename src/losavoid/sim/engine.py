@@ -43,6 +43,7 @@ from losavoid.sim.metrics import (
     MetricParams,
     finish_metrics,
     init_metrics,
+    steps_to_seconds,
     update_metrics,
 )
 from losavoid.sim.models import (
@@ -361,7 +362,7 @@ def _obstacle_schedule(o) -> tuple[list[float], list[tuple[float, float]]]:
     parallel=True,
     cache=True,
     error_model="numpy",
-    fastmath={"nsz", "arcp", "contract", "afn", "reassoc"},
+    fastmath=False,
 )
 def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
     """Run every trial; ``trials`` a TrialRecords, ``acc_out`` (B,) Accumulators rows."""
@@ -493,7 +494,7 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                 speed, turn, active, _eta = supervisor_step(
                     speed_tr, turn_tr, meas_range, meas_bearing, active, law, trigger, limits
                 )
-            acc = update_metrics(acc, t, sep_min, active, deviation, dt, tol)
+            acc = update_metrics(acc, t, sep_min, active, deviation, tol)
             if traj is not None and rec >= 0:  # compiled out when nothing is recorded
                 los = los_angle(x, y, ox[near], oy[near])
                 row = traj[rec, k]
@@ -542,9 +543,9 @@ class SimResult:
 
     ``metrics[name]`` is a (B,) array (see ``losavoid.sim.metrics``);
     ``trajectory(i)`` is a DataFrame with one row per step (``TRAJ_COLUMNS``
-    plus ``obstacle_x, obstacle_y`` for obstacle 0 and ``obstacle{j}_x/_y``
-    for the others); ``d`` (m, to the nearest surface), ``lambda`` and ``eta``
-    (rad) are the true values for the nearest obstacle.
+    plus ``obstacle{j}_x, obstacle{j}_y`` for obstacle j = 0, 1, ...); ``d``
+    (m, to the nearest surface), ``lambda`` and ``eta`` (rad) are the true values
+    for the nearest obstacle.
     """
 
     batch: Batch
@@ -561,13 +562,14 @@ class SimResult:
         data = self.traj[where[0], :n]
         cols = {c: data[:, j] for j, c in enumerate(TRAJ_COLUMNS)}
         for j in range(int(self.batch.n_obs[i])):
-            tag = "obstacle" if j == 0 else f"obstacle{j}"
+            tag = f"obstacle{j}"
             cols[f"{tag}_x"] = data[:, N_TRAJ + 2 * j]
             cols[f"{tag}_y"] = data[:, N_TRAJ + 2 * j + 1]
         df = pd.DataFrame(cols)
         df["active"] = df["active"] > 0.5
         df["nearest"] = df["nearest"].astype(np.int64)
         df["heading"] = wrap_angle(df["heading"].to_numpy())
+        df["t"] = steps_to_seconds(np.arange(n), self.batch.dt[i])  # k dt, as metrics do
         return df
 
     def summary(self, i: int = 0) -> dict:
