@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import socket
+from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
 
+from losavoid.foxglove_layout import layout_json
 from losavoid.foxglove_scene import (
+    STATE_SCHEMA,
     TOPIC_PATH,
     TOPIC_STATE,
     TOPICS,
@@ -59,6 +63,18 @@ def test_every_channel_with_schema_and_count(tmp_path):
     assert got["/robot/link"][2] == [{"rtt_ms": 3.0}]
 
 
+def test_flush_puts_the_messages_in_the_temporary_file(tmp_path):
+    sc = load_scenario("thesis-2")
+    with SceneLog(sc, tmp_path / "f.mcap") as log:
+        (part,) = tmp_path.glob(".f.mcap.*.part")
+        before = part.stat().st_size
+        for k in range(50):
+            log.log_step(k * 0.01, (0, 0, 0), [(5, 5)], 6.0, 0.0, False, 0.5, 0.0)
+        log.flush()
+        assert part.stat().st_size > before + 50 * 100  # 50 steps of 8 channels are in it
+    assert (tmp_path / "f.mcap").exists()
+
+
 def test_log_times_follow_scenario_time(tmp_path):
     sc = load_scenario("thesis-2")
     with SceneLog(sc, tmp_path / "a.mcap", time_origin_ns=10**18) as log:
@@ -68,6 +84,19 @@ def test_log_times_follow_scenario_time(tmp_path):
         times = [m.log_time for _, c, m in make_reader(f).iter_messages() if c.topic == TOPIC_STATE]
     assert times == [10**18, 10**18 + 500_000_000, 10**18 + 1_250_000_000]
     assert read_mcap(tmp_path / "a.mcap")[TOPIC_STATE][2][0]["d"] is None  # NaN -> null
+
+
+def test_extra_json_topics_with_their_schema(tmp_path):
+    sc = load_scenario("thesis-2")
+    schema = {"title": "my.Record", "type": "object", "properties": {"v": {"type": "number"}}}
+    with SceneLog(
+        sc, tmp_path / "j.mcap", json_topics={"/my/record": schema, "/free": None}
+    ) as log:
+        log.log_json("/my/record", 0.1, {"v": 2.0})
+        log.log_json("/free", 0.2, {"anything": [1, 2]})
+    got = read_mcap(tmp_path / "j.mcap")
+    assert got["/my/record"][:2] == ("my.Record", "json") and got["/my/record"][2] == [{"v": 2.0}]
+    assert got["/free"][2] == [{"anything": [1, 2]}]
 
 
 def test_bad_sinks_fail_at_start(tmp_path):
@@ -83,3 +112,15 @@ def test_bad_sinks_fail_at_start(tmp_path):
     assert not list(tmp_path.iterdir()), "a failed start leaves no file behind"
     with SceneLog(sc, tmp_path / "y.mcap") as log, pytest.raises(ValueError, match="topic"):
         log.log_json("no-slash", 0.0, {})
+
+
+def test_shipped_layout_is_current_and_names_real_topics_and_fields():
+    shipped = Path(__file__).parents[1] / "docs" / "foxglove-layout.json"
+    assert shipped.read_text() == layout_json(), "regenerate: python -m losavoid.foxglove_layout"
+    layout = json.loads(shipped.read_text())
+    text = json.dumps(layout)
+    topics = set(re.findall(r'"(/[a-z_/]+)[".]', text))
+    assert topics and topics <= set(TOPICS)
+    fields = set(re.findall(r'"/losavoid/state\.([a-z_]+)"', text))
+    assert fields >= {"d", "eta", "cmd_speed", "cmd_turn_rate", "active"}
+    assert fields <= set(STATE_SCHEMA["properties"])

@@ -63,6 +63,10 @@ def run(
     seed: Annotated[int, typer.Option(help="seed of the noise and tracking disturbance")] = 0,
     fmt: FormatOption = FigureFormat.png,
     dpi: DpiOption = 100,
+    mcap: Annotated[Path | None, typer.Option(help="also write Foxglove channels here")] = None,
+    live: Annotated[bool, typer.Option(help="serve a Foxglove live view while playing")] = False,
+    port: Annotated[int, typer.Option(help="--live WebSocket port")] = 8765,
+    rate: Annotated[float, typer.Option(help="--live playback factor (1 = real time)")] = 1.0,
 ) -> None:
     """Simulate one scenario; write summary.json, trajectory.parquet and run.png to OUT."""
     from losavoid.outputs import OutputError, check_folder_target, output_lock
@@ -76,12 +80,22 @@ def run(
         sc = load_scenario(scenario)
     except (ScenarioError, RuntimeError) as err:
         fail(str(err))
+    if not (rate > 0 and rate < float("inf")):
+        fail(f"rate: must be a positive playback factor, got {rate}")
     try:
         with output_lock(out):  # held from before the simulation to the folder swap
             check_folder_target(out, RUN_FILES)
             result = run_scenario(sc, seed=seed)
             for line in result.summary["warnings"]:
                 warn(line)
+            if mcap is not None or live:
+                from losavoid.foxglove_run import export_run
+                from losavoid.foxglove_scene import SceneLogError
+
+                try:
+                    export_run(result, mcap, live, port=port, speed=rate, console=console)
+                except SceneLogError as err:
+                    fail(str(err))
             paths = save_run(
                 result,
                 out,
@@ -101,7 +115,7 @@ def run(
         f"{_verdict(s)}",
         highlight=False,
     )
-    for p in paths:
+    for p in [*paths, *([mcap] if mcap else [])]:
         console.print(f"  wrote {escape(str(p))}", highlight=False)
 
 
@@ -192,6 +206,9 @@ app.command("sweep")(sweep_command)
 app.command("sweep-plot")(sweep_plot_command)
 app.command("certify")(certify_command)
 app.command("compare")(compare_command)
+from losavoid.robot.ros2_commands import register as register_ros2  # noqa: E402
+
+register_ros2(app)
 
 from losavoid.robot.commands import register_robot_commands  # noqa: E402
 

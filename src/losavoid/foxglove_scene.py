@@ -3,19 +3,19 @@
 ``SceneLog`` declares every channel when it is created (a bad MCAP path or a
 port in use fails there, before anything runs) and logs one step at a time:
 
-============================  =====================  ==========================================
-topic                         schema                 content
-============================  =====================  ==========================================
-``/scene/robot``              foxglove.SceneUpdate   robot footprint (box) and heading arrow
-``/scene/obstacles``          foxglove.SceneUpdate   obstacle discs (radius) and safety rings
-``/scene/path``               foxglove.SceneUpdate   the reference path (re-sent every
-                                                     ``static_period`` s for late viewers)
-``/scene/detection``          foxglove.SceneUpdate   detection circle of radius R on the robot
-``/scene/los``                foxglove.SceneUpdate   line-of-sight ray robot -> nearest obstacle
-``/tf``                       foxglove.FrameTransforms  ``world`` -> ``robot``, ``obstacle_j``
-``/robot/pose``               foxglove.PoseInFrame   robot pose in ``world``
-``/losavoid/state``           JSON (schema given)    t, d, eta, lambda, active, commands, pose
-============================  =====================  ==========================================
+=====================  ========================  ==========================================
+topic                  schema                    content
+=====================  ========================  ==========================================
+``/scene/robot``       foxglove.SceneUpdate      robot footprint (box) and heading arrow
+``/scene/obstacles``   foxglove.SceneUpdate      obstacle discs (radius) and safety rings
+``/scene/path``        foxglove.SceneUpdate      the reference path (re-sent every
+                                                 ``static_period`` s for late viewers)
+``/scene/detection``   foxglove.SceneUpdate      detection circle of radius R on the robot
+``/scene/los``         foxglove.SceneUpdate      line-of-sight ray robot -> nearest obstacle
+``/tf``                foxglove.FrameTransforms  ``world`` -> ``robot``, ``obstacle_j``
+``/robot/pose``        foxglove.PoseInFrame      robot pose in ``world``
+``/losavoid/state``    JSON (schema given)       t, d, eta, lambda, active, commands, pose
+=====================  ========================  ==========================================
 
 Conventions: frame ``world`` is the scenario's plane (x east, y north, metres,
 z up); headings and angles in radians, CCW positive from +x. Message log
@@ -165,6 +165,8 @@ class SceneLog:
     ``live_port``: serve the Foxglove WebSocket protocol on ``live_host:live_port`` (0 picks a
     free port: read ``port`` after). ``time_origin_ns``: epoch ns of t = 0 (default: now).
     ``static_period``: s of scenario time between re-sends of the path.
+    ``json_topics``: extra JSON channels declared now, as topic names or as a mapping of topic
+    to its JSON schema (None: schemaless); ``log_json`` makes others on first use.
     Use as a context manager or call ``close()``.
     """
 
@@ -177,7 +179,7 @@ class SceneLog:
         live_host: str = "127.0.0.1",
         time_origin_ns: int | None = None,
         static_period: float = 1.0,
-        json_topics: Sequence[str] = (),
+        json_topics: Sequence[str] | Mapping[str, dict | None] = (),
     ):
         if mcap_path is None and live_port is None:
             raise SceneLogError("SceneLog: give mcap_path, live_port or both")
@@ -201,8 +203,9 @@ class SceneLog:
         self._pose_channel = PoseInFrameChannel(TOPIC_POSE, context=ctx)
         self._state = foxglove.Channel(TOPIC_STATE, schema=STATE_SCHEMA, context=ctx)
         self._json: dict[str, foxglove.Channel] = {}
-        for topic in json_topics:
-            self._json_channel(topic)
+        schemas = json_topics if isinstance(json_topics, Mapping) else dict.fromkeys(json_topics)
+        for topic, schema in schemas.items():
+            self._json_channel(topic, schema)
         try:
             if mcap_path is not None:
                 final = Path(mcap_path)
@@ -248,6 +251,11 @@ class SceneLog:
             self._server = None
         self._closed = True
 
+    def flush(self) -> None:
+        """Push what is logged so far into the (temporary) MCAP file: a killed process leaves it."""
+        if self._writer is not None:
+            self._writer.flush()
+
     def close(self) -> Path | None:
         """Finish the MCAP file (rename into place) and stop the server; returns the MCAP path."""
         if self._closed:
@@ -276,12 +284,15 @@ class SceneLog:
     def _count(self, topic: str) -> None:
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
-    def _json_channel(self, topic: str) -> foxglove.Channel:
+    def _json_channel(self, topic: str, schema: dict | None = None) -> foxglove.Channel:
         if not topic.startswith("/") or topic in TOPICS:
             raise ValueError(f"topic: {topic!r} must start with '/' and not be one of {TOPICS}")
         ch = self._json.get(topic)
         if ch is None:
-            ch = foxglove.Channel(topic, message_encoding="json", context=self._context)
+            if schema is None:
+                ch = foxglove.Channel(topic, message_encoding="json", context=self._context)
+            else:
+                ch = foxglove.Channel(topic, schema=schema, context=self._context)
             self._json[topic] = ch
         return ch
 

@@ -124,18 +124,23 @@ class LogWriter:
     ``SCENE_PERIOD`` s); the runtime's own records go on the JSON topics above.
     """
 
-    def __init__(self, path: str | Path, scenario, flush_interval: float = 1.0):
-        import foxglove
-
+    def __init__(
+        self,
+        path: str | Path | None,
+        scenario,
+        flush_interval: float = 1.0,
+        live_port: int | None = None,
+    ):
         from losavoid.foxglove_scene import SceneLog
 
-        self.path = Path(path)
-        self.scene = SceneLog(scenario, mcap_path=self.path, json_topics=(SCENARIO_TOPIC,))
-        # the runtime's topics, with their JSON schemas, in the scene log's context (one file)
-        self.channels = {
-            topic: foxglove.Channel(topic, schema=SCHEMAS[topic], context=self.scene._context)
-            for topic in TOPICS
-        }
+        self.path = None if path is None else Path(path)
+        # the runtime's topics with their JSON schemas, in the scene log (one file, one server)
+        self.scene = SceneLog(
+            scenario,
+            mcap_path=self.path,
+            live_port=live_port,
+            json_topics={**{t: SCHEMAS[t] for t in TOPICS}, SCENARIO_TOPIC: None},
+        )
         self.flush_interval = flush_interval
         self._last_flush = 0.0
         self._last_scene = -math.inf
@@ -148,17 +153,14 @@ class LogWriter:
             return
         if topic not in SCHEMAS:
             raise ValueError(f"topic: {topic!r} is not one of {TOPICS}")
-        message = {"t": t, **{k: _clean(v) for k, v in record.items()}}
-        self.channels[topic].log(message, log_time=self.scene.origin_ns + round(t * 1e9))
+        self.scene.log_json(topic, t, {"t": t, **{k: _clean(v) for k, v in record.items()}})
         if t - self._last_flush >= self.flush_interval:
             self._last_flush = t
             self._flush()
 
     def _flush(self) -> None:
-        writer = getattr(self.scene, "_writer", None)  # SceneLog has no public flush yet
-        if writer is not None:
-            with contextlib.suppress(Exception):
-                writer.flush()
+        with contextlib.suppress(Exception):
+            self.scene.flush()
 
     def pose(self, t: float, bodies: list) -> None:
         """All new bodies of one motion-capture reading (``mocap.BodyPose`` objects)."""

@@ -361,7 +361,8 @@ def _summarise(
 
         sim = run_scenario(scenario).summary
         summary["sim"] = {
-            k: sim[k] for k in ("min_distance", "time_of_min_distance", "safety_violation")
+            k: sim[k]
+            for k in ("min_distance", "time_of_min_distance", "safety_violation", "contact")
         }
         if summary.get("min_distance") is not None and sim["min_distance"]:
             summary["min_distance_vs_sim"] = summary["min_distance"] / sim["min_distance"] - 1.0
