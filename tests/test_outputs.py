@@ -174,6 +174,9 @@ def test_out_in_a_read_only_folder(tmp_path, hold_course):
 
 _FULL = """
 import resource, sys
+from losavoid.scenario import load_scenario
+from losavoid.sim.engine import simulate
+simulate(load_scenario(sys.argv[2]), record=True)  # the compiled kernel cached before the limit
 resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))  # a "disk" of 20 kB per file
 from losavoid.cli import app
 app(sys.argv[1:])

@@ -24,3 +24,13 @@ def fail(message: str, code: int = 2) -> NoReturn:
 def warn(message: str) -> None:
     """Print ``warning: MESSAGE`` (markup-free) and carry on."""
     err_console.print(f"[yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
+
+
+def scenario_or_fail(name: str):
+    """The validated scenario NAME (a built-in or a file), or one error line and exit 2."""
+    from losavoid.scenario import ScenarioError, load_scenario
+
+    try:
+        return load_scenario(name)
+    except ScenarioError as err:
+        fail(str(err))

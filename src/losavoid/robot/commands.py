@@ -11,22 +11,9 @@ from typing import Annotated
 
 import typer
 
+from losavoid.clierrors import fail as _fail
+from losavoid.clierrors import scenario_or_fail as _scenario
 from losavoid.robot import ros2_commands as ros2_options
-
-
-def _fail(message: str, code: int = 2):
-    from losavoid.clierrors import fail
-
-    fail(message, code)
-
-
-def _scenario(name: str):
-    from losavoid.scenario import ScenarioError, load_scenario
-
-    try:
-        return load_scenario(name)
-    except ScenarioError as err:
-        _fail(str(err))
 
 
 def _key(path: Path | None) -> bytes | None:

@@ -11,20 +11,8 @@ from typing import Annotated
 
 import typer
 
-
-def _fail(message: str, code: int = 2):
-    from losavoid.cli import fail
-
-    fail(message, code)
-
-
-def _scenario(name: str):
-    from losavoid.scenario import ScenarioError, load_scenario
-
-    try:
-        return load_scenario(name)
-    except ScenarioError as err:
-        _fail(str(err))
+from losavoid.clierrors import fail as _fail
+from losavoid.clierrors import scenario_or_fail as _scenario
 
 
 def _positive(name: str, value: float) -> None:
