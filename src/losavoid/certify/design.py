@@ -30,7 +30,6 @@ import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy import optimize
 
 from losavoid.certify import reach
 from losavoid.certify.spec import CertifySpec, LawGains
@@ -152,6 +151,8 @@ def design_theorem(
     maxiter: int = 300,
 ) -> DesignResult:
     """Maximise the theorem's certified Vo_max or eta0_max over (k, dd, cd, lambda_v)."""
+    from scipy import optimize  # here, not at import: the CLI starts without scipy
+
     t0 = time.perf_counter()
     bounds = [BOUNDS_LOG10[n] for n in ("k", "dd", "cd")]
     n_eval = 0
@@ -232,6 +233,8 @@ def design_reach(
     ``progress(description, done, total)`` after each gain's bisection (total: the scan, the
     refinement budget and the final re-certification).
     """
+    from scipy import optimize
+
     t0 = time.perf_counter()
     n_eval = 0
     cache: dict[float, float] = {}
