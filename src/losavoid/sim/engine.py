@@ -44,6 +44,7 @@ from losavoid.sim.metrics import (
     Accumulators,
     MetricParams,
     finish_metrics,
+    fold_separation,
     init_metrics,
     steps_to_seconds,
     update_metrics,
@@ -426,6 +427,19 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
         z0 = 0.0
         z1 = 0.0
         write = 0  # ring slot written at this step; the oldest slot is the next one
+        # Lazy range: with one obstacle, no delay line, no size trigger and nothing recorded,
+        # the range feeds only comparisons (with R, R_release and the reach) and the running
+        # minimum. A cheap enclosure [lo, hi] of it (sqrt, within a few ulp of np.hypot, a
+        # libm call) decides the comparisons unless a threshold lies inside it; then its
+        # centre stands in for the range. Of such steps, the one that may be a new minimum
+        # is held pending, evaluated exactly when a later step cannot be told apart from it
+        # (or at the end) and folded in at its own time: the same bits as evaluating every
+        # step (fold_separation, update_metrics).
+        lazy = traj is None and n_o == 1 and ring == 1 and not by_size
+        det, rel = trigger.detection_radius, trigger.release_radius
+        r0 = o_radius[0] if n_o > 0 else 0.0
+        p_has = False
+        p_lo, p_hi, p_dx, p_dy, p_t = 0.0, 0.0, 0.0, 0.0, 0.0
         for k in range(steps + 1):
             t = k * dt
             # sensor: true ranges now; with a delay, into the delay line
@@ -433,7 +447,30 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
             near = 0
             near_dx = 0.0
             near_dy = 0.0
-            for j in range(n_o):
+            decided = False
+            e, dx, dy = 0.0, 0.0, 0.0
+            if lazy:
+                dx, dy = ox[0] - x, oy[0] - y
+                q = np.sqrt(dx * dx + dy * dy)  # within a few ulp of hypot (or inf / nan)
+                e = q - r0
+                slack = 1e-12 * (q + abs(r0)) + 1e-150
+                lo, hi = e - slack, e + slack  # the exact range is inside [lo, hi]
+                decided = (
+                    (lo > det or hi < det) and (lo > rel or hi < rel) and (lo > reach or hi < reach)
+                )
+                if decided:
+                    if lo >= acc.min_separation or (p_has and lo >= p_hi):
+                        pass  # not below the minimum so far: its value is never needed
+                    elif not p_has or hi < p_lo:  # surely below the pending one: replaces it
+                        p_has, p_lo, p_hi, p_dx, p_dy, p_t = True, lo, hi, dx, dy, t
+                    else:  # too close to tell: both exactly, in time order
+                        acc = fold_separation(acc, p_t, range_to_surface(p_dx, p_dy, r0))
+                        acc = fold_separation(acc, t, range_to_surface(dx, dy, r0))
+                        p_has = False
+                elif p_has:  # this step is evaluated exactly: the pending one first
+                    acc = fold_separation(acc, p_t, range_to_surface(p_dx, p_dy, r0))
+                    p_has = False
+            for j in range(0 if decided else n_o):
                 dx, dy = ox[j] - x, oy[j] - y
                 rng = range_to_surface(dx, dy, o_radius[j])
                 if rng < sep_min:
@@ -442,7 +479,10 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                     rb_range[j, write] = rng
                     rb_dx[j, write] = dx
                     rb_dy[j, write] = dy
-            if ring == 1:  # no delay: the nearest obstacle, now
+            if decided:  # the enclosure's centre: every comparison of the range as the exact one
+                meas_range, seen, read_step = e, 0, k
+                read_dx, read_dy, read_heading = dx, dy, heading
+            elif ring == 1:  # no delay: the nearest obstacle, now
                 meas_range, seen, read_step = sep_min, near, k
                 read_dx, read_dy, read_heading = near_dx, near_dy, heading
             else:
@@ -530,6 +570,8 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                     row[N_TRAJ + 2 * j] = ox[j]
                     row[N_TRAJ + 2 * j + 1] = oy[j]
             if k == steps:
+                if p_has:
+                    acc = fold_separation(acc, p_t, range_to_surface(p_dx, p_dy, r0))
                 store(acc_out, i, acc)
                 break
             # actuators: bounded tracking errors

@@ -94,6 +94,29 @@ def update_metrics(acc, t, separation, active, deviation, tolerance):
     )
 
 
+@register_jitable
+def fold_separation(acc, t, separation):
+    """Fold only a separation (m) at time t (s) into the running minimum; returns the new record.
+
+    ``update_metrics`` does the same to its ``separation`` (a strict ``<``: the earlier
+    time wins a tie). The engine calls it for a step whose separation it evaluated late
+    (``update_metrics`` of that step then got ``inf``, which changes no minimum).
+    """
+    if separation < acc.min_separation:
+        return Accumulators(
+            separation,
+            t,
+            acc.avoidance_steps,
+            acc.max_deviation,
+            acc.detection_time,
+            acc.release_time,
+            acc.outside_time,
+            acc.final_deviation,
+            acc.active,
+        )
+    return acc
+
+
 def steps_to_seconds(steps, dt):
     """``steps`` whole steps of ``dt`` seconds, in seconds, as close to the decimal as floats go.
 
