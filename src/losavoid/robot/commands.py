@@ -1,0 +1,172 @@
+"""CLI commands of the robot: ``robot``, ``sil``, ``replay`` (``register_robot_commands``).
+
+Bad input (a URL, a device, a key file, a scenario) ends with one line naming
+it and exit code 2; a run that ends in an e-stop exits 1.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from losavoid.clierrors import fail as _fail
+from losavoid.clierrors import scenario_or_fail as _scenario
+from losavoid.robot import ros2_commands as ros2_options
+
+
+def _key(path: Path | None) -> bytes | None:
+    if path is None:
+        return None
+    from losavoid.robot.protocol import load_key
+
+    try:
+        return load_key(str(path))
+    except ValueError as err:
+        _fail(str(err))
+
+
+def _positive(name: str, value: float) -> None:
+    if not value > 0:
+        _fail(f"--{name}: must be > 0 (got {value})")
+
+
+def robot_command(
+    scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
+    mocap: Annotated[
+        str | None,
+        typer.Option(help="pose source URL: udp://HOST:PORT, natnet://HOST, vicon://HOST, ..."),
+    ] = None,
+    link: Annotated[
+        str | None,
+        typer.Option(
+            help="robot link URL: serial:///dev/X?baud=N, xbee:///dev/X?dest=ADDR, udp://"
+        ),
+    ] = None,
+    key_file: Annotated[
+        Path | None, typer.Option(help="shared key (hex text) to sign frames with")
+    ] = None,
+    rate: Annotated[float, typer.Option(help="control rate, Hz")] = 50.0,
+    start_delay: Annotated[float, typer.Option(help="s of standing still before ARM")] = 5.0,
+    ttl: Annotated[float, typer.Option(help="s a velocity command stays valid")] = 0.2,
+    max_pose_age: Annotated[float, typer.Option(help="s after which a pose is stale")] = 0.2,
+    duration: Annotated[
+        float | None, typer.Option(help="s of control (default: the scenario's)")
+    ] = None,
+    log: Annotated[Path | None, typer.Option(help="MCAP log to write")] = None,
+    stats: Annotated[Path | None, typer.Option(help="JSON file for the run's figures")] = None,
+    live: ros2_options.Live = False,
+    port: ros2_options.LivePort = 8765,
+    ros2: ros2_options.Ros2Flag = False,
+    cmd_topic: ros2_options.CmdTopic = "/cmd_vel",
+    pose_topic: ros2_options.PoseTopic = "/robot/pose",
+    obstacle_topic: ros2_options.ObstacleTopics = None,
+    pose_kind: ros2_options.PoseKind = "pose",
+    stamped: ros2_options.Stamped = False,
+    domain_id: ros2_options.DomainId = None,
+    namespace: ros2_options.Namespace = "",
+) -> None:
+    """Drive a robot through a scenario: motion capture in, signed velocity commands out.
+
+    Stands still for --start-delay s, ARMs, then runs the scenario's controller
+    at --rate Hz until its duration; e-stops on Ctrl-C, a stale pose, lost
+    telemetry or any fault.
+    """
+    from losavoid.robot.links import LinkError, open_link, parse_link_url
+    from losavoid.robot.mocap import PoseSourceError, open_pose_source
+    from losavoid.robot.runtime import CommandLink, Runtime, RuntimeConfig
+
+    sc = _scenario(scenario)
+    key = _key(key_file)
+    for name, value in (("rate", rate), ("ttl", ttl), ("max-pose-age", max_pose_age)):
+        _positive(name, value)
+    if start_delay < 0:
+        _fail(f"--start-delay: must be >= 0 (got {start_delay})")
+    config = RuntimeConfig(
+        rate=rate, start_delay=start_delay, ttl=ttl, max_pose_age=max_pose_age, duration=duration
+    )
+    if ros2:  # ROS 2 topics as pose source and command sink (losavoid.robot.ros2_robot)
+        settings = ros2_options.settings(
+            cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace
+        )
+        runtime, result = ros2_options.run_ros2(sc, config, settings, log, port if live else None)
+        return report_run(sc, runtime, result, rate, stats)
+    if mocap is None or link is None:
+        _fail("--mocap and --link: both needed (or --ros2)")
+    try:
+        parse_link_url(link)  # a bad link URL fails before anything is opened
+    except LinkError as err:
+        _fail(f"--link: {err}")
+    try:
+        poses = open_pose_source(mocap)
+    except PoseSourceError as err:
+        _fail(f"--mocap: {err}")
+    try:
+        raw = open_link(link)
+    except LinkError as err:
+        poses.close()
+        _fail(f"--link: {err}")
+    writer = None
+    try:
+        if log is not None or live:
+            writer = ros2_options.open_log(log, sc, port if live else None)
+        runtime = Runtime(sc, poses, CommandLink(raw, key), config, log=writer)
+        result = runtime.run()
+    finally:
+        raw.close()
+        poses.close()
+        if writer is not None:
+            writer.close()
+    report_run(sc, runtime, result, rate, stats)
+
+
+def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
+    """Print the run's figures (and write them to ``stats``); exit 1 unless it completed."""
+    raw = runtime.link.link  # the serial/XBee/UDP link, or the ROS 2 link's state
+    figures = {
+        "status": result.status,
+        "reason": result.reason,
+        **result.figures(rate),
+        "t0_monotonic": runtime.t0,
+        "t_end": result.t_end,
+        "t_arm": result.t_arm,
+        "ttl": runtime.config.ttl,
+        "max_pose_age": runtime.config.max_pose_age,
+        "min_range": result.min_range if result.min_range != float("inf") else None,
+        "pc_rejected": dict(runtime.link.receiver.counts),
+        "link_stats": dict(getattr(raw, "stats", {})),  # XBee: tx_status_* per radio status
+        "link_last_error": getattr(raw, "last_error", ""),
+        "sent": dict(runtime.link.sent),
+    }
+    if stats is not None:
+        from losavoid.robot.sil import write_json
+
+        write_json(stats, figures)
+    typer.echo(
+        f"{sc.name}: {result.status}{' (' + result.reason + ')' if result.reason else ''}; "
+        f"{result.ticks} ticks, {result.overruns} overruns"
+        + (
+            f", jitter p99 {figures['jitter_p99'] * 1e3:.2f} ms, "
+            f"latency p99 {figures['latency_p99'] * 1e3:.2f} ms"
+            if "latency_p99" in figures
+            else ""
+        )
+    )
+    if result.status != "completed":
+        raise typer.Exit(1)
+
+
+def register_robot_commands(app: typer.Typer) -> None:
+    """Add ``virtual-robot``, ``robot``, ``sil`` and ``replay`` to the ``losavoid`` app."""
+    from losavoid.robot.virtual import virtual_robot_command
+
+    app.command("virtual-robot")(virtual_robot_command)
+    app.command("robot")(robot_command)
+    from losavoid.robot.sil import replay_command, sil_command
+
+    app.command("sil")(sil_command)
+    app.command("replay")(replay_command)
+
+
+__all__ = ["register_robot_commands", "robot_command"]

@@ -1,0 +1,211 @@
+"""CLI commands over ROS 2: ``sim-ros2`` (and the ROS 2 side of ``robot --ros2``).
+
+Bad input (a scenario, a topic or namespace, a domain id, a rate) ends with one
+line naming it and exit code 2.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from losavoid.clierrors import fail as _fail
+from losavoid.clierrors import scenario_or_fail as _scenario
+
+
+def _positive(name: str, value: float) -> None:
+    if not (value > 0 and value < float("inf")):
+        _fail(f"--{name}: must be a positive number (got {value})")
+
+
+def sim_ros2_command(
+    scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
+    out: Annotated[Path, typer.Option(help="folder for summary.json")] = Path("out/sim-ros2"),
+    rate: Annotated[float, typer.Option(help="pose and odometry publish rate, Hz")] = 50.0,
+    domain_id: Annotated[
+        int | None, typer.Option(help="ROS 2 domain id (default: ROS_DOMAIN_ID or 0)")
+    ] = None,
+    namespace: Annotated[str, typer.Option(help="ROS 2 namespace for relative topics")] = "",
+    cmd_topic: Annotated[str, typer.Option(help="geometry_msgs/Twist commands")] = "/cmd_vel",
+    pose_topic: Annotated[str, typer.Option(help="robot PoseStamped")] = "/robot/pose",
+    odom_topic: Annotated[str, typer.Option(help="robot nav_msgs/Odometry")] = "/odom",
+    cmd_timeout: Annotated[float, typer.Option(help="s after which a command lapses")] = 0.5,
+    wait_timeout: Annotated[float, typer.Option(help="s to wait for the first command")] = 60.0,
+    seed: Annotated[int, typer.Option(help="seed of the tracking disturbance")] = 0,
+    mcap: Annotated[Path | None, typer.Option(help="Foxglove channels of the world")] = None,
+    live: Annotated[bool, typer.Option(help="serve them on a Foxglove WebSocket")] = False,
+    port: Annotated[int, typer.Option(help="--live WebSocket port (127.0.0.1)")] = 8765,
+) -> None:
+    """Be a ROS 2 robot: the scenario's robot and obstacles in real time over DDS.
+
+    Publishes /robot/pose, /obstacle_j/pose (PoseStamped, frame world) and /odom;
+    drives the robot with /cmd_vel (Twist). The scenario clock starts with the
+    first non-zero command; at the end OUT/summary.json has the keys of `losavoid run`.
+    DDS stays on loopback unless CYCLONEDDS_URI names another configuration.
+    """
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from losavoid.robot.ros2 import Ros2Error, Ros2Node
+    from losavoid.robot.sim_ros2 import SimRos2, write_summary
+
+    sc = _scenario(scenario)
+    for name, value in (("rate", rate), ("cmd-timeout", cmd_timeout)):
+        _positive(name, value)
+    _positive("wait-timeout", wait_timeout)
+    console = Console()
+    scene = None
+    if mcap is not None or live:
+        from losavoid.foxglove_scene import SceneLog, SceneLogError
+
+        try:
+            scene = SceneLog(sc, mcap, port if live else None)
+        except SceneLogError as err:
+            _fail(str(err))
+        if live:
+            console.print(f"Foxglove live view on ws://127.0.0.1:{scene.port}")
+    try:
+        node = Ros2Node(domain_id, namespace)
+        sim = SimRos2(
+            sc,
+            node,
+            rate=rate,
+            cmd_topic=cmd_topic,
+            pose_topic=pose_topic,
+            odom_topic=odom_topic,
+            cmd_timeout=cmd_timeout,
+            seed=seed,
+        )
+    except Ros2Error as err:
+        if scene is not None:
+            scene.close()
+        _fail(str(err))
+    console.print(
+        f"sim-ros2 {sc.name}: domain {node.domain_id}, waiting for {node.dds_topic(cmd_topic)} "
+        f"(publishing {len(sim.pose_writers)} poses at {rate:g} Hz)"
+    )
+    try:
+        with Progress(console=console, transient=True) as bar:
+            task = bar.add_task("scenario time", total=sc.duration)
+            summary = sim.run(
+                wait_timeout=wait_timeout,
+                progress=lambda t: bar.update(task, completed=t),
+                scene=scene,
+            )
+    except TimeoutError as err:
+        _fail(str(err), 1)
+    except KeyboardInterrupt:
+        if sim.world.k > 0:  # keep what ran: the summary up to now, marked as interrupted
+            partial = sim.partial_summary()
+            _fail(f"interrupted at t = {sim.world.t:.2f} s; wrote {write_summary(partial, out)}", 1)
+        _fail("interrupted", 1)
+    finally:
+        node.close()
+        if scene is not None:
+            scene.close()
+    path = write_summary(summary, out)
+    console.print(
+        f"{sc.name}: min separation {summary['min_distance']:.3f} m at "
+        f"t = {summary['time_of_min_distance']:.2f} s, "
+        f"{_verdict(summary)}; "
+        f"{summary['commands_received']} commands; wrote {path}"
+    )
+
+
+# --- `losavoid robot --ros2`: its options (used in robot/commands.py) and its run -----------
+Ros2Flag = Annotated[
+    bool, typer.Option("--ros2", help="ROS 2 topics as pose source and command sink")
+]
+CmdTopic = Annotated[str, typer.Option(help="--ros2: velocity command topic")]
+PoseTopic = Annotated[str, typer.Option(help="--ros2: the robot's pose topic")]
+ObstacleTopics = Annotated[
+    list[str] | None,
+    typer.Option(
+        help="--ros2: obstacle j's PoseStamped topic, once per obstacle (default /obstacle_j/pose)"
+    ),
+]
+PoseKind = Annotated[
+    str, typer.Option(help="--ros2: the robot topic's type: pose (PoseStamped) or odom (Odometry)")
+]
+Stamped = Annotated[bool, typer.Option(help="--ros2: TwistStamped instead of Twist")]
+DomainId = Annotated[
+    int | None, typer.Option(help="--ros2: domain id (default: ROS_DOMAIN_ID or 0)")
+]
+Namespace = Annotated[str, typer.Option(help="--ros2: namespace for relative topics")]
+Live = Annotated[bool, typer.Option(help="serve the log's Foxglove channels live as well")]
+LivePort = Annotated[int, typer.Option(help="--live WebSocket port (127.0.0.1)")]
+
+
+def open_log(path: Path | None, sc, live_port: int | None):
+    """The runtime's log: MCAP at ``path`` and/or live on ``live_port`` (a bad one: exit 2)."""
+    from losavoid.foxglove_scene import SceneLogError
+    from losavoid.robot.log import LogWriter
+
+    try:
+        writer = LogWriter(path, sc, live_port=live_port)
+    except SceneLogError as err:
+        _fail(str(err))
+    if live_port is not None:
+        typer.echo(f"Foxglove live view on ws://127.0.0.1:{writer.scene.port}")
+    return writer
+
+
+def settings(cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace):
+    """``Ros2Settings`` from the ``robot`` command's options (bad ones: exit 2)."""
+    from losavoid.robot.ros2_robot import Ros2Settings
+
+    if pose_kind not in ("pose", "odom"):
+        _fail(f"--pose-kind: {pose_kind!r}, expected pose or odom")
+    return Ros2Settings(
+        cmd_topic=cmd_topic,
+        pose_topic=pose_topic,
+        obstacle_topics=tuple(obstacle_topic or ()),
+        pose_kind=pose_kind,
+        stamped=stamped,
+        domain_id=domain_id,
+        namespace=namespace,
+    )
+
+
+def run_ros2(sc, config, ros2_settings, log_path: Path | None, live_port: int | None = None):
+    """Run the robot runtime over ROS 2; returns (runtime, RunStats)."""
+    from losavoid.robot.ros2 import Ros2Error
+    from losavoid.robot.ros2_robot import build_runtime
+
+    writer = None
+    try:
+        if log_path is not None or live_port is not None:
+            writer = open_log(log_path, sc, live_port)
+        runtime, node, poses = build_runtime(sc, config, ros2_settings, log=writer)
+    except Ros2Error as err:
+        if writer is not None:
+            writer.close()
+        _fail(str(err))
+    typer.echo(
+        f"robot --ros2 {sc.name}: domain {node.domain_id}, poses from "
+        + ", ".join(node.dds_topic(t) for t in poses.topics.values())
+        + f", commands to {node.dds_topic(ros2_settings.cmd_topic)}"
+    )
+    try:
+        result = runtime.run()
+    finally:
+        poses.close()
+        node.close()
+        if writer is not None:
+            writer.close()
+    return runtime, result
+
+
+def _verdict(summary: dict) -> str:
+    if summary["contact"]:
+        return "CONTACT (separation <= 0)"
+    if summary["safety_violation"]:
+        return f"SAFETY VIOLATION (closer than {summary['safety_distance']:g} m)"
+    return "safety distance kept"
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ROS 2 commands to the ``losavoid`` app."""
+    app.command("sim-ros2")(sim_ros2_command)
