@@ -154,6 +154,33 @@ def test_recording_changes_no_result(hold_course):
         recorded.trajectory(0)
 
 
+def test_lazy_range_gives_the_exact_ranges_metrics(hold_course):
+    """One obstacle, no delay, nothing recorded: the range enclosure changes no bit.
+
+    Recording turns the enclosure off (every range is np.hypot's), so the two runs
+    compare the lazy range against the exact one, over radii, triggers with and
+    without hysteresis, moving obstacles and tracking errors.
+    """
+    sc = scenario_with({**hold_course, "sensor": {"bearing_noise": 0.03}})
+    n = 120
+    batch = Batch.tile(sc, n)
+    rng = np.random.default_rng(11)
+    batch.obs_radius[:, 0] = rng.choice([0.0, 0.2, 0.5, 2.5], n)
+    batch.obs_vel[:, 0] = rng.uniform(-0.4, 0.4, (n, 2))
+    batch.trigger["detection_radius"][:] = rng.choice([0.3, 1.0, 1.5, 4.0], n)
+    batch.trigger["release_radius"][:] = batch.trigger["detection_radius"] * rng.choice(
+        [1.0, 1.5], n
+    )
+    batch.trigger["kind"][:] = rng.choice([0, 1], n)
+    batch.actuator["turn_error"][::3] = 0.2
+    keys = np.arange(n, dtype=np.uint64)
+    lazy = simulate_batch(batch, keys, record=False)
+    exact = simulate_batch(batch, keys, record=True)
+    assert lazy.metrics["avoidance_time"].max() > 0.0  # some trials do avoid
+    for name, values in lazy.metrics.items():
+        assert values.tobytes() == exact.metrics[name].tobytes(), name
+
+
 def test_noise_depends_on_seed_only():
     sc = scenario_with("thesis-3", sensor__bearing_noise=0.05)
     a = simulate([sc, sc], seeds=[1, 2], record=False).metrics["min_distance"]
