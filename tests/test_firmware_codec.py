@@ -9,34 +9,15 @@ from crc import Calculator, Crc16
 from hypothesis import given
 from hypothesis import strategies as st
 
+from frame_strategies import messages as host_messages
+from frame_strategies import u16
 from losavoid.robot import protocol as proto
 from losavoid_fw import codec
 
 KEY = bytes(range(32))
 CALC = Calculator(Crc16.DNP.value)
 
-i16 = st.integers(-32768, 32767)
-u16 = st.integers(0, 65535)
 keys = st.one_of(st.none(), st.binary(min_size=1, max_size=100))
-host_messages = st.one_of(
-    st.builds(proto.CmdVel, i16, i16, u16),
-    st.builds(proto.Arm),
-    st.builds(proto.Estop),
-    st.builds(proto.Heartbeat),
-    st.builds(
-        proto.Telem,
-        st.integers(-(2**31), 2**31 - 1),
-        st.integers(-(2**31), 2**31 - 1),
-        i16,
-        i16,
-        i16,
-        i16,
-        st.integers(0, 3),
-        st.integers(0, 2),
-        u16,
-        st.tuples(u16, u16, u16, u16, u16, u16),
-    ),
-)
 
 
 def test_constants_match_the_host_protocol():
