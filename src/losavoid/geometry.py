@@ -18,14 +18,14 @@ and compiles unchanged with numba, which the batched engine relies on.
 from __future__ import annotations
 
 import numpy as np
-from numba.extending import register_jitable
+from numba import types
+from numba.extending import overload, register_jitable
 
 HALF_PI = 0.5 * np.pi
 TWO_PI = 2.0 * np.pi
 INV_TWO_PI = 1.0 / TWO_PI
 
 
-@register_jitable
 def wrap_angle(angle):
     """Wrap an angle (rad) to [-pi, pi).
 
@@ -33,6 +33,34 @@ def wrap_angle(angle):
     times cheaper in compiled code (Python's modulo semantics cost a branch).
     """
     return angle - TWO_PI * np.floor((angle + np.pi) * INV_TWO_PI)
+
+
+# Inside this band floor((angle + pi) / 2 pi) is surely 0, so wrap_angle returns angle itself
+# (angle - 0.0: the same bits, -0.0 included). The margin is far above the rounding of the sum.
+_WRAP_SAFE = np.pi - 1e-9
+
+
+@overload(wrap_angle, inline="always")
+def _wrap_angle_compiled(angle):
+    """The same values for the compiled engine: a predicted branch where nothing wraps.
+
+    Most angles the loop wraps are in range already; the floor-based formula then costs
+    a chain of add, multiply, round and subtract on the step's critical path, the
+    branch costs nothing. Arrays take the formula.
+    """
+    if isinstance(angle, types.Float):
+
+        def impl(angle):
+            if -_WRAP_SAFE < angle < _WRAP_SAFE:
+                return angle
+            return angle - TWO_PI * np.floor((angle + np.pi) * INV_TWO_PI)
+
+        return impl
+
+    def impl_any(angle):
+        return angle - TWO_PI * np.floor((angle + np.pi) * INV_TWO_PI)
+
+    return impl_any
 
 
 @register_jitable

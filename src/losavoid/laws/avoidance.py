@@ -13,7 +13,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba.extending import register_jitable
+from numba import types
+from numba.extending import overload, register_jitable
 
 from losavoid.geometry import HALF_PI, eta_from_bearing, wrap_angle
 
@@ -47,7 +48,6 @@ def orbit_eta(eta_left, side):
     return wrap_angle(eta_left - HALF_PI * (1.0 - side))
 
 
-@register_jitable
 def orbit_side(side_mode, rising, side_prev, eta_left, lam_rate):
     """The orbit side (+1 left, -1 right): chosen when avoidance switches on, else kept.
 
@@ -61,6 +61,31 @@ def orbit_side(side_mode, rising, side_prev, eta_left, lam_rate):
     chosen = m_near * near + m_rate * by_rate + (1.0 - m_near - m_rate) * 1.0
     fixed = side_mode == SIDE_LEFT
     return fixed * 1.0 + (1.0 - fixed) * (rising * chosen + (1.0 - rising) * side_prev)
+
+
+@overload(orbit_side, inline="always")
+def _orbit_side_compiled(side_mode, rising, side_prev, eta_left, lam_rate):
+    """The same values for the compiled engine (scalars), with branches instead of selects.
+
+    The select form keeps the side, and so eta, waiting on every step's bearing even for the
+    thesis's fixed left side; the branches give it at once (all values are +-1, so each
+    branch returns exactly what the arithmetic does).
+    """
+    if not isinstance(eta_left, types.Float):
+        return None
+
+    def impl(side_mode, rising, side_prev, eta_left, lam_rate):
+        if side_mode == SIDE_LEFT:
+            return 1.0
+        if not rising:
+            return side_prev
+        if side_mode == SIDE_NEAR:
+            return -1.0 if np.abs(eta_left) > HALF_PI else 1.0
+        if side_mode == SIDE_LOS_RATE:
+            return -1.0 if lam_rate < 0.0 else 1.0
+        return 1.0
+
+    return impl
 
 
 @register_jitable
