@@ -181,6 +181,45 @@ def test_lazy_range_gives_the_exact_ranges_metrics(hold_course):
         assert values.tobytes() == exact.metrics[name].tobytes(), name
 
 
+def test_coasting_gives_the_full_steps_metrics(hold_course):
+    """Steps beyond every radius coast (poses and running minimum only): no bit changes.
+
+    Recording turns coasting off too, so the two runs compare it against the full step,
+    over encounters from every direction at several miss distances (some never trigger,
+    so their minimum comes from coasted steps), obstacle radii, release radii, the
+    orbit-side rules (``los-side`` reads bearings beyond R), a biased speed error and a
+    robot that turns (never coasts).
+    """
+    sc = scenario_with({**hold_course, "duration": 16.0, "sensor": {"bearing_noise": 0.03}})
+    n = 160
+    batch = Batch.tile(sc, n)
+    rng = np.random.default_rng(12)
+    heading = rng.uniform(-np.pi, np.pi, n)
+    miss = rng.choice([0.0, 0.5, 1.4, 2.0, 3.0, 6.0], n)
+    v_o = rng.choice([0.0, 0.3, 0.8], n)
+    vel = v_o[:, None] * np.c_[np.cos(heading), np.sin(heading)]
+    meet = np.c_[0.5 * 8.0 - miss * np.sin(heading), miss * np.cos(heading)]
+    batch.obs0[:, 0] = meet - 8.0 * vel  # at t = 8 s the obstacle passes `miss` from the robot
+    batch.obs_vel[:, 0] = vel
+    batch.obs_radius[:, 0] = rng.choice([0.0, 0.2, 1.0], n)
+    batch.trigger["detection_radius"][:] = rng.choice([0.5, 1.5, 2.5], n)
+    batch.trigger["release_radius"][:] = batch.trigger["detection_radius"] * rng.choice(
+        [1.0, 1.3], n
+    )
+    batch.law["side_mode"][:] = rng.choice([0, 1, 2], n)
+    batch.law["lookout"][:] = np.where(batch.law["side_mode"] == 1, 0.5, 0.0)
+    batch.actuator["speed_error"][::4] = 0.05
+    batch.actuator["bias"][::4] = True
+    batch.actuator["turn_error"][1::8] = 0.1
+    keys = np.arange(n, dtype=np.uint64)
+    lazy = simulate_batch(batch, keys, record=False)
+    exact = simulate_batch(batch, keys, record=True)
+    never = lazy.metrics["avoidance_time"] == 0.0
+    assert never.sum() > 10 and (~never).sum() > 10  # both kinds of trial are there
+    for name, values in lazy.metrics.items():
+        assert values.tobytes() == exact.metrics[name].tobytes(), name
+
+
 def test_noise_depends_on_seed_only():
     sc = scenario_with("thesis-3", sensor__bearing_noise=0.05)
     a = simulate([sc, sc], seeds=[1, 2], record=False).metrics["min_distance"]

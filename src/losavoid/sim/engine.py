@@ -44,12 +44,14 @@ from losavoid.sim.metrics import (
     Accumulators,
     MetricParams,
     finish_metrics,
+    fold_pending,
     fold_separation,
     init_metrics,
     steps_to_seconds,
     update_metrics,
 )
 from losavoid.sim.models import (
+    OBST_CONSTANT,
     OBST_INTERCEPT,
     OBST_PURSUIT,
     OBST_SCHEDULE,
@@ -438,9 +440,43 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
         lazy = traj is None and n_o == 1 and ring == 1 and not by_size
         det, rel = trigger.detection_radius, trigger.release_radius
         r0 = o_radius[0] if n_o > 0 else 0.0
-        p_has = False
-        p_lo, p_hi, p_dx, p_dy, p_t = 0.0, 0.0, 0.0, 0.0, 0.0
-        for k in range(steps + 1):
+        pend = (False, 0.0, 0.0, 0.0, 0.0, 0.0)  # (has, lo, hi, dx, dy, t): fold_pending
+        # Coasting: on a lazy trial that holds course with constant actuator errors and a
+        # constant-velocity obstacle, a step beyond every radius with avoidance off changes
+        # nothing but the poses and the running minimum: the supervisor's inputs are "nothing
+        # seen", its outputs and the other metrics are those of the step before. After such a
+        # step, the coast loop runs the following ones with only that work, while the range is
+        # surely beyond, then hands the step back to the full body.
+        coast_ok = (
+            lazy
+            and pk == PATH_NONE
+            and dw == 0.0
+            and (biased or dv == 0.0)
+            and (n_o == 1 and o_kind[0] == OBST_CONSTANT)
+            and not tol < 0.0
+        )
+        far = max(det, rel, reach)
+        coast = False
+        v_act, w_act = 0.0, 0.0
+        k = 0
+        while True:
+            if coast:  # steps k, k + 1, ... (never the last) while surely beyond `far`
+                while k < steps:
+                    dx, dy = ox[0] - x, oy[0] - y
+                    q = np.sqrt(dx * dx + dy * dy)  # the lazy range's enclosure, as below
+                    e = q - r0
+                    slack = 1e-12 * (q + abs(r0)) + 1e-150
+                    lo = e - slack
+                    if not lo > far:
+                        break
+                    acc, pend = fold_pending(acc, pend, lo, e + slack, dx, dy, k * dt, r0)
+                    ox[0] += o_vx[0] * dt
+                    oy[0] += o_vy[0] * dt
+                    x, y, heading, cos_h, sin_h = unicycle_step(
+                        x, y, heading, cos_h, sin_h, v_act, w_act, dt
+                    )
+                    k += 1
+                coast = False
             t = k * dt
             # sensor: true ranges now; with a delay, into the delay line
             sep_min = np.inf
@@ -459,17 +495,10 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                     (lo > det or hi < det) and (lo > rel or hi < rel) and (lo > reach or hi < reach)
                 )
                 if decided:
-                    if lo >= acc.min_separation or (p_has and lo >= p_hi):
-                        pass  # not below the minimum so far: its value is never needed
-                    elif not p_has or hi < p_lo:  # surely below the pending one: replaces it
-                        p_has, p_lo, p_hi, p_dx, p_dy, p_t = True, lo, hi, dx, dy, t
-                    else:  # too close to tell: both exactly, in time order
-                        acc = fold_separation(acc, p_t, range_to_surface(p_dx, p_dy, r0))
-                        acc = fold_separation(acc, t, range_to_surface(dx, dy, r0))
-                        p_has = False
-                elif p_has:  # this step is evaluated exactly: the pending one first
-                    acc = fold_separation(acc, p_t, range_to_surface(p_dx, p_dy, r0))
-                    p_has = False
+                    acc, pend = fold_pending(acc, pend, lo, hi, dx, dy, t, r0)
+                elif pend[0]:  # this step is evaluated exactly: the pending one first
+                    acc = fold_separation(acc, pend[5], range_to_surface(pend[3], pend[4], r0))
+                    pend = (False, lo, hi, dx, dy, t)
             for j in range(0 if decided else n_o):
                 dx, dy = ox[j] - x, oy[j] - y
                 rng = range_to_surface(dx, dy, o_radius[j])
@@ -570,8 +599,8 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                     row[N_TRAJ + 2 * j] = ox[j]
                     row[N_TRAJ + 2 * j + 1] = oy[j]
             if k == steps:
-                if p_has:
-                    acc = fold_separation(acc, p_t, range_to_surface(p_dx, p_dy, r0))
+                if pend[0]:
+                    acc = fold_separation(acc, pend[5], range_to_surface(pend[3], pend[4], r0))
                 store(acc_out, i, acc)
                 break
             # actuators: bounded tracking errors
@@ -582,6 +611,8 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                 u_v = 2.0 * uniform(key, c) - 1.0 if dv > 0.0 else 0.0
                 u_w = 2.0 * uniform(key, c + np.uint64(1)) - 1.0 if dw > 0.0 else 0.0
             v_act, w_act = actual_commands(speed, turn, u_v, u_w, dv, dw)
+            # beyond every radius and off: the next steps can coast (see coast_ok)
+            coast = coast_ok and not active and meas_range > far and w_act == 0.0
             for j in range(n_o):
                 kind = o_kind[j]
                 if kind == OBST_PURSUIT:
@@ -601,6 +632,7 @@ def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
             x, y, heading, cos_h, sin_h = unicycle_step(
                 x, y, heading, cos_h, sin_h, v_act, w_act, dt
             )
+            k += 1
 
 
 @dataclass

@@ -29,6 +29,8 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import register_jitable
 
+from losavoid.sim.sensors import range_to_surface
+
 
 class MetricParams(NamedTuple):
     """What the metrics are measured against (read with the accumulators by the engine)."""
@@ -115,6 +117,29 @@ def fold_separation(acc, t, separation):
             acc.active,
         )
     return acc
+
+
+@register_jitable(inline="always")
+def fold_pending(acc, pending, lo, hi, dx, dy, t, radius):
+    """One step's separation, known only to lie in ``[lo, hi]`` (m), folded in lazily.
+
+    ``pending`` is ``(has, lo, hi, dx, dy, t)``: the step held back because it may be a
+    new minimum, with its offset to the obstacle's centre (m) and time (s). A step that
+    cannot be below the minimum so far, nor below the pending one, is dropped; one surely
+    below the pending one replaces it; when the two cannot be told apart, both are
+    evaluated exactly (``range_to_surface``, the obstacle's ``radius`` in m) and folded in time
+    order. The engine folds a still-pending step in before any exactly evaluated one and
+    at the end, so the minimum and its time are bit for bit those of folding every step.
+    Returns ``(acc, pending)``.
+    """
+    has, p_lo, p_hi, p_dx, p_dy, p_t = pending
+    if lo >= acc.min_separation or (has and lo >= p_hi):
+        return acc, pending  # not below the minimum so far: its value is never needed
+    if not has or hi < p_lo:  # surely below the pending one: replaces it
+        return acc, (True, lo, hi, dx, dy, t)
+    acc = fold_separation(acc, p_t, range_to_surface(p_dx, p_dy, radius))  # too close to tell
+    acc = fold_separation(acc, t, range_to_surface(dx, dy, radius))
+    return acc, (False, lo, hi, dx, dy, t)
 
 
 def steps_to_seconds(steps, dt):
