@@ -46,8 +46,30 @@ def _pool_task(c: int) -> Done:
 
 
 def _run_serial(plan, pending) -> Iterator[Done]:
-    for c in pending:
-        yield (c, *compute_chunk_full(plan, c))
+    """Chunks in this process, one ahead: chunk c + 1 computes while the caller writes c.
+
+    The engine releases the GIL, so the caller's Parquet writing and the next chunk's set-up
+    use the core the parallel kernel leaves idle between chunks. At most one chunk is computed
+    ahead of the one handed out; an error of a chunk surfaces when the caller reaches it,
+    after every chunk before it was handed out.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    todo = list(pending)
+    if len(todo) <= 1:
+        for c in todo:
+            yield (c, *compute_chunk_full(plan, c))
+        return
+    ahead = ThreadPoolExecutor(1, thread_name_prefix="losavoid-chunk")
+    try:
+        fut = ahead.submit(compute_chunk_full, plan, todo[0])
+        for i, c in enumerate(todo):
+            done = fut.result()
+            if i + 1 < len(todo):
+                fut = ahead.submit(compute_chunk_full, plan, todo[i + 1])
+            yield (c, *done)
+    finally:
+        ahead.shutdown(wait=True, cancel_futures=True)
 
 
 def _run_pool(plan, pending, processes) -> Iterator[Done]:

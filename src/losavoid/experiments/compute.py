@@ -13,9 +13,9 @@ import threading
 from dataclasses import fields as dataclass_fields
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 
+from losavoid.arrow_columns import numpy_to_arrow
 from losavoid.experiments.columns import BadTrialError, columnar_batch
 from losavoid.experiments.overrides import build_scenario
 from losavoid.experiments.sweep_spec import SweepSpecError, _obstacle_derived, split_path
@@ -30,7 +30,7 @@ _ENGINE_LOCK = threading.Lock()  # one engine call per process at a time (it is 
 def _arrow_column(values, dtype: str) -> pa.Array:
     if dtype == "str":
         return pa.array(list(values), type=pa.string())
-    return pa.array(np.asarray(values, dtype=dtype))
+    return numpy_to_arrow(np.asarray(values, dtype=dtype))
 
 
 def _trial_scenario(base, overrides: dict, trial: int):
@@ -170,17 +170,19 @@ def compute_chunk_full(
             df = res.trajectory(j)
             df.insert(0, "trial", np.int64(a + j))
             frames.append(df)
+        import pandas as pd  # only for recorded trajectories: a plain sweep never imports it
+
         traj = pa.Table.from_pandas(pd.concat(frames, ignore_index=True), preserve_index=False)
     data = {
-        "trial": pa.array(trials),
-        "point": pa.array(trials // plan.spec.trials),
-        "replicate": pa.array(trials % plan.spec.trials),
-        "seed": pa.array(keys),
+        "trial": numpy_to_arrow(trials),
+        "point": numpy_to_arrow(trials // plan.spec.trials),
+        "replicate": numpy_to_arrow(trials % plan.spec.trials),
+        "seed": numpy_to_arrow(keys),
     }
     for ax in plan.axes:
         data[ax.name] = _arrow_column(columns[ax.name], ax.dtype)
     for name in sorted(res.metrics):
-        data[name] = pa.array(np.asarray(res.metrics[name]))
+        data[name] = numpy_to_arrow(res.metrics[name])
     return pa.table(data), traj
 
 

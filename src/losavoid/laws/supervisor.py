@@ -71,7 +71,7 @@ def track_path(
     return speed, turn, int_along, int_cross, np.abs(e_cross)
 
 
-@register_jitable
+@register_jitable(inline="always")  # inlined in the engine: no call per step
 def supervisor_step(
     speed_tr, turn_tr, meas_range, meas_bearing, active_prev, law, trigger, limits, side_prev,
     lam_rate,

@@ -22,11 +22,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
-import pandas as pd
 
 import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.geometry import eta_from_los, los_angle, wrap_angle
@@ -66,6 +65,9 @@ from losavoid.sim.models import (
 )
 from losavoid.sim.noise import normal, normal_pair, trial_keys, uniform
 from losavoid.sim.sensors import SensorParams, measured_bearing, range_to_surface
+
+if TYPE_CHECKING:  # pandas is imported where a trajectory is made: a sweep never needs it
+    import pandas as pd
 
 
 class RobotStart(NamedTuple):
@@ -372,6 +374,7 @@ def _obstacle_schedule(o) -> tuple[list[float], list[tuple[float, float]]]:
     cache=True,
     error_model="numpy",
     fastmath=False,
+    nogil=True,  # a sweep sets up and writes other chunks meanwhile
 )
 def _kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
     """Run every trial; ``trials`` a TrialRecords, ``acc_out`` (B,) Accumulators rows."""
@@ -663,6 +666,8 @@ class SimResult:
             tag = f"obstacle{j}"
             cols[f"{tag}_x"] = data[:, N_TRAJ + 2 * j]
             cols[f"{tag}_y"] = data[:, N_TRAJ + 2 * j + 1]
+        import pandas as pd
+
         df = pd.DataFrame(cols)
         df["active"] = df["active"] > 0.5
         df["nearest"] = df["nearest"].astype(np.int64)
