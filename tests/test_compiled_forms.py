@@ -1,8 +1,8 @@
 """The engine's compiled forms of the law's helpers return exactly the numpy forms' bits.
 
-``wrap_angle`` and ``orbit_side`` have branchy overloads for compiled scalars (the step's
-critical path); the Python/numpy functions (the robot runtime, certification) keep the
-arithmetic. A difference of one bit would make engine and runtime disagree.
+``wrap_angle``, ``orbit_side`` and ``half_step_rotation`` have branchy overloads for
+compiled scalars (the step's critical path); the Python/numpy functions (the robot runtime,
+certification) keep the arithmetic. A difference of one bit would make engine and runtime disagree.
 """
 
 import math
@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from losavoid.geometry import wrap_angle
 from losavoid.laws.avoidance import SIDE_LEFT, SIDE_LOS_RATE, SIDE_NEAR, orbit_side
+from losavoid.sim.models import half_step_rotation
 
 
 @numba.njit(cache=False)
@@ -77,3 +78,22 @@ def test_orbit_side_compiled_equals_numpy(mode, rising, side_prev, eta_left, lam
     want = orbit_side(mode, rising, side_prev, np.float64(eta_left), np.float64(lam_rate))
     got = _side_compiled(mode, rising, side_prev, eta_left, lam_rate)
     assert _bits(got) == _bits(want)
+
+
+@numba.njit(cache=False)
+def _half_compiled(h):
+    return half_step_rotation(h)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.one_of(
+        st.floats(min_value=-2.0, max_value=2.0),
+        st.floats(min_value=-1e-7, max_value=1e-7),
+        st.sampled_from([0.0, -0.0, 1e-8, -1e-8, 5e-324]),
+    )
+)
+def test_half_step_rotation_compiled_equals_numpy(h):
+    want = half_step_rotation(np.float64(h))
+    got = _half_compiled(h)
+    assert [_bits(g) for g in got] == [_bits(w) for w in want]
