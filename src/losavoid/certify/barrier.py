@@ -36,11 +36,12 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
+import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.certify.enclosure import ReachModel
 
-_S_GRID = np.concatenate([-np.logspace(-3, 0.6, 24)[::-1], [0.0], np.logspace(-3, 0.6, 24)])
 S_BOUND = 4.0  # largest slope |s| searched (m/rad): steps stay within a few lattice rows
 
 
@@ -58,24 +59,178 @@ def rate_min(m: ReachModel, d, e, s):
     return r_v + r_om - m.obstacle_speed * np.sqrt(1.0 + s * s / (d * d))
 
 
-def slope_intervals(m: ReachModel, d: np.ndarray, e: float, margin: float, iters: int = 18):
-    """(lo, hi) slopes (m/rad) with ``rate_min > margin`` at each d and eta = e; nan if none."""
-    f = rate_min(m, d[:, None], e, _S_GRID[None, :])
-    jm = f.argmax(axis=1)
-    ok = f[np.arange(d.size), jm] > margin
-    sm = _S_GRID[jm]
-    out = []
-    for bound in (-S_BOUND, S_BOUND):
-        a = sm.copy()
-        c = np.full_like(sm, bound)
-        inside = rate_min(m, d, e, c) > margin
-        for _ in range(iters):
-            mid = 0.5 * (a + c)
-            good = rate_min(m, d, e, mid) > margin
-            a = np.where(good, mid, a)
-            c = np.where(good, c, mid)
-        out.append(np.where(ok, np.where(inside, bound, a), np.nan))
-    return out[0], out[1]
+@numba.njit(cache=True, error_model="numpy")
+def _piece(c: float, b: float, v: float, q: float) -> tuple[float, float]:
+    """The open interval of slopes s with ``c + b s > v sqrt(1 + q^2 s^2)`` (v >= 0, q > 0).
+
+    Returns (lo, hi), possibly infinite; ``lo >= hi`` when empty. The left side is a line, the
+    right the upper branch of a hyperbola (asymptotic slopes ``+-v q``), so the set is an
+    interval bounded by roots of ``(b^2 - v^2 q^2) s^2 + 2 b c s + c^2 - v^2 = 0`` (taken in
+    the cancellation-free form).
+    """
+    inf = math.inf
+    if v == 0.0:
+        if b > 0.0:
+            return -c / b, inf
+        if b < 0.0:
+            return -inf, -c / b
+        return (-inf, inf) if c > 0.0 else (0.0, 0.0)
+    vq = v * q
+    a2 = b * b - vq * vq
+    if a2 == 0.0:  # the line is parallel to an asymptote: one crossing, when c > 0
+        if c <= 0.0:
+            return 0.0, 0.0
+        r = (v * v - c * c) / (2.0 * c * b)
+        return (r, inf) if b > 0.0 else (-inf, r)
+    disc = a2 + q * q * c * c  # b^2 + q^2 (c^2 - v^2)
+    if a2 < 0.0 and (c <= 0.0 or disc <= 0.0):
+        return 0.0, 0.0  # the line stays below the hyperbola
+    bc = b * c
+    t = -(bc + math.copysign(v * math.sqrt(disc), bc))
+    r1 = t / a2
+    r2 = (c * c - v * v) / t
+    if a2 < 0.0:  # both crossings on the upper branch: between them
+        return min(r1, r2), max(r1, r2)
+    if b > 0.0:  # one crossing on each branch, the upper one is the larger root
+        return max(r1, r2), inf
+    return -inf, min(r1, r2)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _column_intervals(m, ds, e, margin, rows, lo, hi):
+    """Fill ``lo[i], hi[i]`` (m/rad) for ``i`` where ``rows[i]``: the slopes in
+    ``[-S_BOUND, S_BOUND]`` with ``rate_min(d_i, e, s) > margin``; nan where none (or not asked).
+
+    ``rate_min`` is the minimum of four lines in ``s`` (the robot speed at an end, the turn rate
+    at an end) minus the obstacle's ``Vo sqrt(1 + s^2 / d^2)``, so the set is the intersection
+    of four :func:`_piece` intervals.
+    """
+    se, ce = math.sin(e), math.cos(e)
+    om_lo = min(max(-m.gain * e - m.tracking, -m.turn_limit), m.turn_limit) - m.turn_error
+    om_hi = min(max(-m.gain * e + m.tracking, -m.turn_limit), m.turn_limit) + m.turn_error
+    for i in range(ds.shape[0]):
+        lo[i] = math.nan
+        hi[i] = math.nan
+        if not rows[i]:
+            continue
+        d = ds[i]
+        a, b = -S_BOUND, S_BOUND
+        for vr in (m.speed_max, m.speed_min):
+            for om in (om_hi, om_lo):
+                pa, pb = _piece(-vr * se - margin, vr * ce / d - om, m.obstacle_speed, 1.0 / d)
+                a = max(a, pa)
+                b = min(b, pb)
+        if a < b:
+            lo[i] = a
+            hi[i] = b
+
+
+def slope_intervals(m: ReachModel, d: np.ndarray, e: float, margin: float):
+    """(lo, hi) slopes (m/rad) in ``[-S_BOUND, S_BOUND]`` with ``rate_min > margin`` at each
+    d (m) and eta = e (rad), in closed form; nan where there is none."""
+    d = np.ascontiguousarray(d, float)
+    lo, hi = np.empty_like(d), np.empty_like(d)
+    _column_intervals(m, d, float(e), float(margin), np.ones(d.size, np.bool_), lo, hi)
+    return lo, hi
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _lattice_search(m, ds, es, margin):
+    """Row index per column of the lowest-ending lattice path (empty when there is none).
+
+    Column by column from ``eta = -pi``: a row is reached when a step from a reached row of
+    the previous column has a slope inside both ends' allowed intervals. Per target row two
+    candidates are tried: (A) the source whose allowed slopes reach highest among those that
+    reach down to it, (B) the highest source inside the target's allowed slopes. Intervals
+    are computed only for rows within a step of a reached row (a step changes ``d`` by at most
+    ``S_BOUND`` times the angle step), the others cannot be reached.
+    """
+    n_d = ds.shape[0]
+    n_col = es.shape[0]
+    d_low = ds[0]
+    hd = ds[1] - ds[0]
+    de = es[1] - es[0]
+    band = int(math.ceil(S_BOUND * de / hd)) + 2
+    parents = np.full((n_col, n_d), -1, np.int64)
+    reach = np.ones(n_d, np.bool_)
+    usable = np.zeros(n_d, np.bool_)
+    near = np.zeros(n_d, np.bool_)
+    last = np.empty(n_d, np.int64)
+    best_c = np.empty(n_d, np.int64)
+    best_i = np.empty(n_d, np.int64)
+    lo, hi = np.empty(n_d), np.empty(n_d)
+    lo_n, hi_n = np.empty(n_d), np.empty(n_d)
+    _column_intervals(m, ds, es[0], margin, reach, lo, hi)
+    for j in range(n_col - 1):
+        n_src = 0
+        prev = -1
+        for i in range(n_d):
+            usable[i] = reach[i] and math.isfinite(lo[i])
+            if usable[i]:
+                n_src += 1
+                prev = i
+            last[i] = prev
+        if n_src == 0:
+            return np.empty(0, np.int64)
+        nxt = n_d + band + 1
+        for i in range(n_d - 1, -1, -1):
+            if usable[i]:
+                nxt = i
+            near[i] = (last[i] >= 0 and i - last[i] <= band) or nxt - i <= band
+        _column_intervals(m, ds, es[j + 1], margin, near, lo_n, hi_n)
+        # candidate A: per lowest target a, the source reaching highest (ties: later a, row)
+        for p in range(n_d):
+            best_c[p] = -(1 << 62)
+            best_i[p] = -1
+        for i in range(n_d):
+            if not usable[i]:
+                continue
+            a = max(math.ceil((ds[i] + lo[i] * de - d_low) / hd - 1e-9), 0.0)
+            c = min(math.floor((ds[i] + hi[i] * de - d_low) / hd + 1e-9), n_d - 1.0)
+            ia, ic = int(a), int(c)
+            if ia < n_d and ic >= best_c[ia]:
+                best_c[ia] = ic
+                best_i[ia] = i
+        cur_c, cur_i = -(1 << 62), -1
+        for p in range(n_d):
+            if best_i[p] >= 0 and best_c[p] >= cur_c:
+                cur_c, cur_i = best_c[p], best_i[p]
+            parents[j + 1, p] = -1
+            reach[p] = False
+            if not near[p] or not math.isfinite(lo_n[p]):
+                continue
+            if cur_i >= 0 and cur_c >= p:
+                s_a = (ds[p] - ds[cur_i]) / de
+                if lo_n[p] <= s_a <= hi_n[p]:
+                    parents[j + 1, p] = cur_i
+                    reach[p] = True
+                    continue
+            # candidate B: the highest usable source inside the target's allowed slopes
+            q = min(math.floor((ds[p] - lo_n[p] * de - d_low) / hd + 1e-9), n_d - 1.0)
+            pp = math.ceil((ds[p] - hi_n[p] * de - d_low) / hd - 1e-9)
+            if q < 0.0:
+                continue
+            par_b = last[int(q)]
+            if par_b >= 0 and par_b >= pp:
+                s_b = (ds[p] - ds[par_b]) / de
+                if lo[par_b] <= s_b <= hi[par_b]:
+                    parents[j + 1, p] = par_b
+                    reach[p] = True
+        lo, lo_n = lo_n, lo
+        hi, hi_n = hi_n, hi
+    end = -1
+    for i in range(n_d):
+        if reach[i]:
+            end = i  # the lowest reachable end
+            break
+    if end < 0:
+        return np.empty(0, np.int64)
+    idx = np.empty(n_col, np.int64)
+    idx[n_col - 1] = end
+    for j in range(n_col - 1, 0, -1):
+        end = parents[j, end]
+        idx[j - 1] = end
+    return idx
 
 
 def find_curve(
@@ -84,59 +239,9 @@ def find_curve(
     """A curve ``g`` (m) at ``n_eta + 1`` angles ``linspace(-pi, pi)`` inside [d_low, d_high],
     or None when the lattice search finds none (a heuristic: :func:`verify_curve` decides)."""
     ds = np.linspace(d_low, d_high, n_d)
-    hd = ds[1] - ds[0]
     es = np.linspace(-math.pi, math.pi, n_eta + 1)
-    de = es[1] - es[0]
-    reach = np.ones(n_d, bool)
-    parents = np.full((n_eta + 1, n_d), -1, np.int64)
-    pos = np.arange(n_d)
-    lo, hi = slope_intervals(m, ds, es[0], margin)
-    for j in range(n_eta):
-        src = np.flatnonzero(reach & np.isfinite(lo))
-        if src.size == 0:
-            return None
-        lo_n, hi_n = slope_intervals(m, ds, es[j + 1], margin)
-        # candidate A: the source whose allowed slopes reach the target furthest
-        a = np.maximum(np.ceil((ds[src] + lo[src] * de - d_low) / hd - 1e-9), 0).astype(np.int64)
-        c = np.minimum(np.floor((ds[src] + hi[src] * de - d_low) / hd + 1e-9), n_d - 1)
-        c = c.astype(np.int64)
-        order = np.argsort(a, kind="stable")
-        a_s, c_s, src_s = a[order], c[order], src[order]
-        key = np.maximum.accumulate(c_s * (src.size + 1) + np.arange(src.size))
-        k = np.searchsorted(a_s, pos, side="right") - 1
-        best = np.where(k >= 0, key[np.maximum(k, 0)], -1)
-        ok_a = (k >= 0) & (best // (src.size + 1) >= pos)
-        par_a = src_s[np.where(ok_a, best % (src.size + 1), 0)]
-        # candidate B: the highest usable source inside the target's allowed slopes
-        with np.errstate(invalid="ignore"):
-            q = np.floor((ds - lo_n * de - d_low) / hd + 1e-9)
-            p = np.ceil((ds - hi_n * de - d_low) / hd - 1e-9)
-        q = np.where(np.isfinite(q), np.clip(q, -1, n_d - 1), -1).astype(np.int64)
-        p = np.where(np.isfinite(p), p, n_d).astype(np.int64)
-        usable = np.zeros(n_d, bool)
-        usable[src] = True
-        last = np.maximum.accumulate(np.where(usable, pos, -1))
-        par_b = np.where(q >= 0, last[np.maximum(q, 0)], -1)
-        ok_b = (par_b >= 0) & (par_b >= p)
-        par_b = np.maximum(par_b, 0)
-        with np.errstate(invalid="ignore"):
-            s_a = (ds - ds[par_a]) / de
-            s_b = (ds - ds[par_b]) / de
-            ok_a &= (s_a >= lo_n) & (s_a <= hi_n)
-            ok_b &= (s_b >= lo[par_b]) & (s_b <= hi[par_b])
-        parents[j + 1] = np.where(ok_a, par_a, np.where(ok_b, par_b, -1))
-        reach = (ok_a | ok_b) & np.isfinite(lo_n)
-        lo, hi = lo_n, hi_n
-    src = np.flatnonzero(reach)
-    if src.size == 0:
-        return None
-    i = int(src[0])  # the lowest reachable end
-    idx = np.empty(n_eta + 1, np.int64)
-    idx[n_eta] = i
-    for j in range(n_eta, 0, -1):
-        i = int(parents[j, i])
-        idx[j - 1] = i
-    return ds[idx]
+    idx = _lattice_search(m, ds, es, float(margin))
+    return ds[idx] if idx.size else None
 
 
 def _sin_range(a: np.ndarray, b: np.ndarray):
