@@ -18,7 +18,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from losavoid.certify import adversary, design, falsify, reach  # noqa: E402
+from losavoid.certify import adversary, barrier, design, falsify, reach  # noqa: E402
+from losavoid.certify.command import run_certify  # noqa: E402
 from losavoid.certify.spec import load_spec  # noqa: E402
 
 QUICK = "--quick" in sys.argv
@@ -26,6 +27,97 @@ QUICK = "--quick" in sys.argv
 
 def line(label: str, value) -> None:
     print(f"  {label:58s} {value}", flush=True)
+
+
+def bisection_intervals(m, d, e, margin, iters=18):
+    """The barrier's previous slope intervals (m/rad), the baseline of the closed form: the
+    best of 49 trial slopes, then 18 bisection steps towards each bound, in numpy."""
+    grid = np.concatenate([-np.logspace(-3, 0.6, 24)[::-1], [0.0], np.logspace(-3, 0.6, 24)])
+    f = barrier.rate_min(m, d[:, None], e, grid[None, :])
+    jm = f.argmax(axis=1)
+    ok = f[np.arange(d.size), jm] > margin
+    out = []
+    for bound in (-barrier.S_BOUND, barrier.S_BOUND):
+        a, c = grid[jm], np.full(d.size, bound)
+        inside = barrier.rate_min(m, d, e, c) > margin
+        for _ in range(iters):
+            mid = 0.5 * (a + c)
+            good = barrier.rate_min(m, d, e, mid) > margin
+            a, c = np.where(good, mid, a), np.where(good, c, mid)
+        out.append(np.where(ok, np.where(inside, bound, a), np.nan))
+    return out
+
+
+class StageClock:
+    """Duck-typed ``StageProgress``: the time (s since start) of each stage's last update."""
+
+    def __init__(self) -> None:
+        self.t0 = time.perf_counter()
+        self.last: dict[str, float] = {}
+
+    def callback(self, stage: str):
+        def update(_description: str, _done: int, _total: int) -> None:
+            self.last[stage] = time.perf_counter() - self.t0
+
+        return update
+
+
+def bench_barrier(spec, k: float, v_cells: float, out: dict) -> float:
+    """The barrier curve's figures; returns the wall time (s) of the whole ``certify --reach``."""
+    dsf, R = spec.safety_distance, spec.detection_radius
+    n_d, n_eta = barrier.lattice_for(400, 720)
+    print(f"barrier curve (every entry angle), lattice {n_d} x {n_eta} (k = {k:.4g} 1/s):")
+    m = reach.model_record(spec, k, v_cells)
+    ds = np.linspace(dsf, R, n_d)
+    cols = np.linspace(-np.pi, np.pi, 301)
+    barrier.slope_intervals(m, ds, 0.0, 1e-3)  # load the compiled kernel
+    t0 = time.perf_counter()
+    ref = [bisection_intervals(m, ds, e, 1e-3) for e in cols]
+    t_ref = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    new = [barrier.slope_intervals(m, ds, e, 1e-3) for e in cols]
+    t_new = time.perf_counter() - t0
+    diff = max(
+        float(np.nanmax(np.abs(np.concatenate([a - b for a, b in zip(r, n, strict=True)]))))
+        for r, n in zip(ref, new, strict=True)
+    )
+    line(
+        f"slope intervals, {cols.size} columns x {n_d} rows: bisection / closed form (s)",
+        f"{t_ref:.2f} / {t_new:.4f}  ({t_ref / t_new:.0f}x, max difference {diff:.2g} m/rad)",
+    )
+    t0 = time.perf_counter()
+    one = barrier.certify(m, dsf, R, n_d=n_d, n_eta=n_eta)
+    t_one = time.perf_counter() - t0
+    line(
+        f"one search + check at Vo = {v_cells:.4g} m/s (s)",
+        f"{t_one:.2f}  (verified {one.ok}, smallest h' bound {one.check.min_rate:.3g} m/s)",
+    )
+    bar = barrier.run(spec, k, v_cells)
+    line("barrier bisection from the cells' speed, tol 1e-3 (s)", f"{bar['seconds']:.1f}")
+    line("  certified all-entry Vo_max (m/s)", f"{bar['max_speed']:.4g}")
+    out["barrier"] = {"slope_interval_speedup": t_ref / t_new, "one_search_seconds": t_one, **bar}
+
+    clock = StageClock()
+    t0 = time.perf_counter()
+    r = run_certify(spec, do_reach=True, progress=clock)["reach"]
+    t_all = time.perf_counter() - t0
+    t_solve = r["seconds"]
+    t_cells = clock.last["reach"] - t_solve
+    t_bar = r["barrier"]["seconds"]
+    t_conv = r["convergence"]["seconds_fine"] + r["convergence"]["seconds_coarse"]
+    print(f"whole certify --reach (k = {r['gain']:.4g} 1/s), as the CLI runs it:")
+    line(
+        "first solve / cell bisection / barrier / convergence (s)",
+        f"{t_solve:.1f} / {t_cells:.1f} / {t_bar:.1f} / {t_conv:.1f}",
+    )
+    line("whole run (s) [target < 60]", f"{t_all:.1f}")
+    line("  reach.max_speed_all_entries_safe (m/s)", f"{r['max_speed_all_entries_safe']:.4g}")
+    out["certify_reach"] = {
+        "seconds": t_all,
+        "stages": {"solve": t_solve, "cells": t_cells, "barrier": t_bar, "convergence": t_conv},
+        "max_speed_all_entries_safe": r["max_speed_all_entries_safe"],
+    }
+    return t_all
 
 
 def main() -> int:
@@ -83,6 +175,7 @@ def main() -> int:
     line("whole Vo bisection at 400 x 720, tol 1e-3 (s) [target < 60]", f"{t_bis:.1f}")
     line("  certified all-entry Vo_max (m/s)", f"{v_bis:.4g}")
     out["bisection_400x720_seconds"] = t_bis
+    t_reach = bench_barrier(spec, k, v_bis, out)
 
     # --- convergence under refinement
     conv = reach.convergence_study(spec, k, spec.obstacle.speed_max, (400, 720))
@@ -213,7 +306,7 @@ def main() -> int:
     path.parent.mkdir(exist_ok=True)
     path.write_text(json.dumps(out, indent=2, default=str))
     print(f"wrote {path}")
-    return 0 if t_solve < 10 and t_bis < 60 else 1
+    return 0 if t_solve < 10 and t_bis < 60 and t_reach < 60 else 1
 
 
 if __name__ == "__main__":
