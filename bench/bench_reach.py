@@ -88,9 +88,10 @@ def bench_barrier(spec, k: float, v_cells: float, out: dict) -> float:
     t0 = time.perf_counter()
     one = barrier.certify(m, dsf, R, n_d=n_d, n_eta=n_eta)
     t_one = time.perf_counter() - t0
+    rate = f"smallest h' bound {one.check.min_rate:.3g} m/s" if one.check else "no curve found"
     line(
         f"one search + check at Vo = {v_cells:.4g} m/s (s)",
-        f"{t_one:.2f}  (verified {one.ok}, smallest h' bound {one.check.min_rate:.3g} m/s)",
+        f"{t_one:.2f}  (verified {one.ok}, {rate})",
     )
     bar = barrier.run(spec, k, v_cells)
     line("barrier bisection from the cells' speed, tol 1e-3 (s)", f"{bar['seconds']:.1f}")
