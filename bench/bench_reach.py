@@ -242,9 +242,11 @@ def main() -> int:
         f"{rep['min_distance']:.4f}, {rep['t_min']:.1f}",
     )
     if tv["first_violation_speed"]:
+        v_all = max(v_cert, out["barrier"]["max_speed"])  # what --reach reports at this k
+        v_tv = tv["first_violation_speed"]
         line(
-            "certified / time-varying first violation (target >= 0.85)",
-            f"{v_cert / tv['first_violation_speed']:.3f}",
+            "certified (cells; cells or barrier) / time-varying first violation [>= 0.85]",
+            f"{v_cert / v_tv:.3f}; {v_all / v_tv:.3f}",
         )
     out["time_varying_falsifier"] = {
         "first_violation_speed": tv["first_violation_speed"],

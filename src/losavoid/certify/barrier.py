@@ -26,8 +26,9 @@ at one obstacle speed is verified at every slower one (the certificate is monoto
 
 Finding the curve is a heuristic (its result is checked): a search over columns of a
 ``(d, eta)`` lattice, from ``eta = -pi`` to ``pi``, where a step is allowed when its slope lies
-in the point's feasible slope interval with a margin (``h'`` is concave in ``s``, so that set
-is an interval).
+in the point's feasible slope interval with a margin. ``h'`` is the minimum of four lines in
+``s`` minus ``Vo sqrt(1 + s^2 / d^2)``, so that set is an interval, computed in closed form
+(:func:`slope_intervals`), and only on rows a step away from a reached row.
 """
 
 from __future__ import annotations
