@@ -70,7 +70,7 @@ def bench_barrier(spec, k: float, v_cells: float, out: dict) -> float:
     m = reach.model_record(spec, k, v_cells)
     ds = np.linspace(dsf, R, n_d)
     cols = np.linspace(-np.pi, np.pi, 301)
-    barrier.slope_intervals(m, ds, 0.0, 1e-3)  # load the compiled kernel
+    barrier.find_curve(m, dsf, R, 20, 40, 1e-3)  # load (or compile) the kernels
     t0 = time.perf_counter()
     ref = [bisection_intervals(m, ds, e, 1e-3) for e in cols]
     t_ref = time.perf_counter() - t0
