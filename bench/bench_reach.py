@@ -3,7 +3,9 @@
 Run: ``python bench/bench_reach.py`` (``make bench`` runs it). Prints the issue's "Must show"
 figures for the small robot of ``examples/certify-small-robot.yaml`` (Vr in [0.2, 0.5] m/s,
 turn rate <= 2 rad/s, b = 0.2 rad/s, dpsi = 0.05 rad/s, dsf = 0.3 m, R = 2 m) and writes them
-to ``out/bench_reach.json``. Options: ``--quick`` (smaller searches).
+to ``out/bench_reach.json``. Options: ``--quick`` (smaller searches), ``--refine-only`` (only
+the refinement figures: uniform against refined cells at the same speed, then the certified
+speeds).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from losavoid.certify.command import run_certify  # noqa: E402
 from losavoid.certify.spec import load_spec  # noqa: E402
 
 QUICK = "--quick" in sys.argv
+REFINE_ONLY = "--refine-only" in sys.argv
 
 
 def line(label: str, value) -> None:
@@ -121,8 +124,54 @@ def bench_barrier(spec, k: float, v_cells: float, out: dict) -> float:
     return t_all
 
 
+def bench_refine(spec, k: float, out: dict) -> None:
+    """Refinement where the value jumps against uniform grids: entry minimum at the uniform
+    400 x 720 certified speed, then the certified all-entry speeds, wall times in the same run."""
+    hi = spec.robot.speed_min
+    t0 = time.perf_counter()
+    v_uni, _ = reach.max_safe_obstacle_speed(spec, k, 400, 720, hi=hi, tol=1e-3)
+    t_uni = time.perf_counter() - t0
+    print(f"refinement where the value jumps (k = {k:.4g} 1/s), at Vo = {v_uni:.5g} m/s:")
+    rows = {}
+    for name, kw in (
+        ("uniform 400 x 720", {"n_d": 400, "n_eta": 720}),
+        ("refine 1 (from 400 x 720)", {"n_d": 400, "n_eta": 720, "refine": 1}),
+        ("refine 2 (from 400 x 720)", {"n_d": 400, "n_eta": 720, "refine": 2}),
+        ("uniform 680 x 1180", {"n_d": 680, "n_eta": 1180}),
+        ("uniform 800 x 1440 (refine 1's finest cells)", {"n_d": 800, "n_eta": 1440}),
+    ):
+        res = reach.solve(spec, k, v_uni, **kw)
+        cells = int(res.value.size)
+        rows[name] = {"cells": cells, "min_entry": float(res.entry_value.min()), "s": res.seconds}
+        line(
+            name, f"{cells:8,d} cells  entry min {res.entry_value.min():.4f} m  {res.seconds:.2f} s"
+        )
+    print("certified all-entry Vo_max (m/s), tol 1e-3, searching up from the uniform speed:")
+    line("uniform 400 x 720", f"{v_uni:.5g}  [{t_uni:.1f} s, from 0]")
+    speeds = {"uniform_400x720": v_uni}
+    for levels in (1, 2):
+        t0 = time.perf_counter()
+        v, _, info = reach.max_safe_speed_refined(spec, k, 400, 720, levels, hi=hi, tol=1e-3)
+        t = time.perf_counter() - t0
+        speeds[f"refine_{levels}"] = v
+        grid = info.get("grids", [[400, 720]])[-1]
+        line(f"refine {levels} (last grid {grid[0]} x {grid[1]})", f"{v:.5g}  [{t:.1f} s in all]")
+    for g in ((680, 1180), (800, 1440)):
+        t0 = time.perf_counter()
+        v, _ = reach.max_safe_obstacle_speed(spec, k, *g, hi=hi, tol=1e-3, lo=v_uni)
+        speeds[f"uniform_{g[0]}x{g[1]}"] = v
+        line(f"uniform {g[0]} x {g[1]}", f"{v:.5g}  [{time.perf_counter() - t0:.1f} s]")
+    out["refinement"] = {"at_speed": v_uni, "solves": rows, "max_speeds": speeds}
+
+
 def main() -> int:
     spec = load_spec(ROOT / "examples" / "certify-small-robot.yaml")
+    if REFINE_ONLY:
+        reach.solve(spec, 1.0, 0.01, 20, 36)
+        out: dict = {}
+        bench_refine(spec, spec.law.gain, out)
+        print(json.dumps(out, indent=2))
+        return 0
     dsf = spec.safety_distance
     out: dict = {}
     print("certify bench: small robot Vr in [0.2, 0.5], w <= 2, b = 0.2, dpsi = 0.05, R = 2")

@@ -192,17 +192,21 @@ def run_certify(
     if do_reach:
         n_d, n_eta = spec.reach.n_d, spec.reach.n_eta
         res = reach_mod.solve(spec, gain)
-        vmax_all, _ = reach_mod.max_safe_obstacle_speed(
+        vmax_all, _, refinement = reach_mod.max_safe_speed_refined(
             spec,
             gain,
             n_d,
             n_eta,
+            levels=spec.reach.refine,
             hi=spec.robot.speed_min,
             tol=1e-3,
+            threshold=spec.reach.refine_threshold,
             progress=stage(progress, "reach"),
         )
         summary = res.summary()
         summary["max_speed_cell_abstraction"] = vmax_all
+        if spec.reach.refine > 0:
+            summary["refinement"] = refinement
         summary["barrier"] = barrier_mod.run(spec, gain, vmax_all, stage(progress, "barrier"))
         vmax_all = max(vmax_all, summary["barrier"]["max_speed"])
         summary["max_speed_all_entries_safe"] = vmax_all
@@ -256,6 +260,15 @@ def certify_command(
     progress: Annotated[
         bool, typer.Option("--progress/--no-progress", help="progress bars on stderr")
     ] = True,
+    refine_levels: Annotated[
+        int | None,
+        typer.Option(
+            "--refine",
+            min=0,
+            max=3,
+            help="with --reach: levels of refinement where the value jumps (spec reach.refine)",
+        ),
+    ] = None,
 ) -> None:
     """Check the thesis's theorem for SPEC (printed and corrected); optionally design the gains,
     compute the sound worst-case reachability certificate and falsify it."""
@@ -266,6 +279,8 @@ def certify_command(
         if out is not None:
             check_folder_target(out)
         s, scenario = load_certify_input(spec)
+        if refine_levels is not None:
+            s = s.model_copy(update={"reach": s.reach.model_copy(update={"refine": refine_levels})})
         check_write_gain(spec, scenario, write_gain, design)
         with stage_progress(progress and (design or reach or falsify)) as sp:
             result = run_certify(s, design, reach, out, do_falsify=falsify, progress=sp)

@@ -316,24 +316,49 @@ def cell_enclosure(dl, dh, el, eh, m, horizons, normals, tube, box, h, status):
         q += 1
 
 
+@numba.njit(cache=True, inline="always")
+def bisect_right(edges, x):
+    """Number of ``edges`` (increasing) that are <= x."""
+    lo, hi = 0, edges.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if edges[mid] <= x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
 @numba.njit(cache=True)
-def row_columns(a, b, j_lo, j_hi, e0, he, normals, h):
-    """Columns [j0, j1] (unwrapped indices, j_lo..j_hi at most) of the row d in [a, b] whose
-    cells ``[e0 + j he, e0 + (j+1) he]`` may meet the polygon; j1 < j0 when none may.
+def column_of(eta_edges, y):
+    """Unwrapped index ``k n + j`` of the column containing ``y`` (rad), the columns being
+    ``[eta_edges[j], eta_edges[j+1]] + 2 pi k`` (``eta_edges`` increasing over one turn, any
+    spacing, ``n = len(eta_edges) - 1``)."""
+    n = eta_edges.shape[0] - 1
+    k = math.floor((y - eta_edges[0]) / TWO_PI)
+    j = bisect_right(eta_edges, y - k * TWO_PI) - 1
+    return int(k) * n + min(max(j, 0), n - 1)
+
+
+@numba.njit(cache=True)
+def row_columns(a, b, j_lo, j_hi, eta_edges, normals, h):
+    """Columns [j0, j1] (unwrapped indices, see :func:`column_of`; j_lo..j_hi at most) of the
+    row d in [a, b] whose cells may meet the polygon; j1 < j0 when none may.
 
     A cell is dropped only if one half-plane excludes it entirely (a sound over-approximation of
-    "meets the polygon"); per half-plane the kept columns of a row are an interval.
+    "meets the polygon"); per half-plane the kept columns of a row are an interval. The columns
+    may have any widths: the bound of each half-plane is located among the edges.
     """
+    n = eta_edges.shape[0] - 1
+    tol = 1e-9 * TWO_PI / n  # keeps a cell whose edge the bound only touches
     j0, j1 = j_lo, j_hi
     for s in range(normals.shape[0]):
         nd, ne = normals[s, 0], normals[s, 1]
         rest = h[s] - min(nd * a, nd * b)
-        if ne > 0.0:  # need ne * (e0 + j he) <= rest
-            y = (rest / ne - e0) / he
-            j1 = min(j1, int(math.floor(y + 1e-9)))
-        elif ne < 0.0:  # need ne * (e0 + (j + 1) he) <= rest
-            y = (rest / ne - e0) / he - 1.0
-            j0 = max(j0, int(math.ceil(y - 1e-9)))
+        if ne > 0.0:  # need ne * (lower edge of the cell) <= rest
+            j1 = min(j1, column_of(eta_edges, rest / ne + tol))
+        elif ne < 0.0:  # need ne * (upper edge of the cell) <= rest
+            j0 = max(j0, column_of(eta_edges, rest / ne - tol))
         elif rest < 0.0:
             return j_lo, j_lo - 1
     return j0, j1

@@ -57,11 +57,14 @@ from losavoid.certify.enclosure import (
     ReachModel,
     _sat,
     _support_normals,
+    bisect_right,
     cell_enclosure,
+    column_of,
     crossing_radius,
     row_columns,
 )
 from losavoid.certify.spec import CertifySpec
+from losavoid.limits import reach_grid_problem
 
 DEFAULT_STEP = 0.2  # s, abstraction step on grids coarser than FINE_ETA cells in eta
 DEFAULT_SUBSTEP = 0.025  # s, face-lifting sub-step there
@@ -120,15 +123,14 @@ def _enclosures(d_edges, eta_edges, m, horizons):
 def _row_ranges(d_edges, box, status):
     """Per cell and horizon, the first target row and the number of rows (0 unless status 0)."""
     nd, ne, nq = status.shape
-    hd = d_edges[1] - d_edges[0]
     first = np.zeros((nd, ne, nq), np.int32)
     count = np.zeros((nd, ne, nq), np.int64)
     for i in range(nd):
         for j in range(ne):
             for q in range(nq):
                 if status[i, j, q] == 0:
-                    i0 = max(int(math.floor((box[i, j, q, 0] - d_edges[0]) / hd)), 0)
-                    i1 = min(int(math.floor((box[i, j, q, 1] - d_edges[0]) / hd)), nd - 1)
+                    i0 = max(bisect_right(d_edges, box[i, j, q, 0]) - 1, 0)
+                    i1 = min(bisect_right(d_edges, box[i, j, q, 1]) - 1, nd - 1)
                     first[i, j, q] = i0
                     count[i, j, q] = max(i1 - i0 + 1, 0)
     return first, count
@@ -140,8 +142,6 @@ def _lookups(d_edges, eta_edges, box, hs, first, offsets):
     nd = d_edges.shape[0] - 1
     ne = eta_edges.shape[0] - 1
     nq = box.shape[2]
-    he = eta_edges[1] - eta_edges[0]
-    e0 = eta_edges[0]
     n_total = offsets[-1]
     rows = np.empty(n_total, np.int16)
     cols = np.empty(n_total, np.int16)
@@ -157,12 +157,12 @@ def _lookups(d_edges, eta_edges, box, hs, first, offsets):
                 o0, o1 = offsets[c], offsets[c + 1]
                 if o1 == o0:
                     continue
-                j_lo = int(math.floor((box[i, j, q, 2] - e0) / he))
-                j_hi = int(math.floor((box[i, j, q, 3] - e0) / he))
+                j_lo = column_of(eta_edges, box[i, j, q, 2])
+                j_hi = column_of(eta_edges, box[i, j, q, 3])
                 for o in range(o0, o1):
                     r = first[i, j, q] + (o - o0)
                     a0, a1 = row_columns(
-                        d_edges[r], d_edges[r + 1], j_lo, j_hi, e0, he, normals, hs[i, j, q]
+                        d_edges[r], d_edges[r + 1], j_lo, j_hi, eta_edges, normals, hs[i, j, q]
                     )
                     rows[o] = r
                     cols[o] = a0 % ne
@@ -249,9 +249,6 @@ def _entry_values(V, d_edges, eta_edges, m, horizons, tab, log2):
     """
     nd, ne = V.shape
     nq = horizons.shape[0]
-    hd = d_edges[1] - d_edges[0]
-    he = eta_edges[1] - eta_edges[0]
-    e0 = eta_edges[0]
     R = d_edges[-1]
     out = np.empty(ne)
     normals = np.empty((N_SUPPORT, 2))
@@ -271,13 +268,13 @@ def _entry_values(V, d_edges, eta_edges, m, horizons, tab, log2):
             if status[q] == 2 or (status[q] == 0 and box[q, 0] < d_edges[0]):
                 val = 0.0
             elif status[q] == 0:
-                i0 = max(int(math.floor((box[q, 0] - d_edges[0]) / hd)), 0)
-                i1 = min(int(math.floor((box[q, 1] - d_edges[0]) / hd)), nd - 1)
-                j_lo = int(math.floor((box[q, 2] - e0) / he))
-                j_hi = int(math.floor((box[q, 3] - e0) / he))
+                i0 = max(bisect_right(d_edges, box[q, 0]) - 1, 0)
+                i1 = min(bisect_right(d_edges, box[q, 1]) - 1, nd - 1)
+                j_lo = column_of(eta_edges, box[q, 2])
+                j_hi = column_of(eta_edges, box[q, 3])
                 for r in range(i0, i1 + 1):
                     a0, a1 = row_columns(
-                        d_edges[r], d_edges[r + 1], j_lo, j_hi, e0, he, normals, hs[q]
+                        d_edges[r], d_edges[r + 1], j_lo, j_hi, eta_edges, normals, hs[q]
                     )
                     if a1 < a0:
                         continue
@@ -342,12 +339,11 @@ class ReachResult:
         """Certified value (m) of the cell containing each (d m, eta rad); nan outside."""
         d = np.asarray(d, float)
         eta = np.asarray(eta, float)
-        hd = self.d_edges[1] - self.d_edges[0]
-        he = self.eta_edges[1] - self.eta_edges[0]
-        i = np.floor((d - self.d_edges[0]) / hd).astype(int)
+        i = np.searchsorted(self.d_edges, d, side="right") - 1
         i = np.where(np.isclose(d, self.d_edges[-1]), len(self.d_edges) - 2, i)
         e = (eta + math.pi) % TWO_PI - math.pi
-        j = np.clip(np.floor((e - self.eta_edges[0]) / he).astype(int), 0, len(self.eta_edges) - 2)
+        j = np.searchsorted(self.eta_edges, e, side="right") - 1
+        j = np.clip(j, 0, len(self.eta_edges) - 2)
         ok = (i >= 0) & (i < len(self.d_edges) - 1)
         return np.where(ok, self.value[np.clip(i, 0, len(self.d_edges) - 2), j], np.nan)
 
@@ -398,6 +394,7 @@ class ReachResult:
             "step": self.step,
             "iterations": self.iterations,
             "seconds": self.seconds,
+            **({"refine": self.params["refine"]} if "refine" in self.params else {}),
         }
 
 
@@ -431,6 +428,13 @@ def model_record(
     )
 
 
+def _check_edges(edges: np.ndarray, lo: float, hi: float, name: str) -> None:
+    """Raise ValueError unless ``edges`` increase strictly from ``lo`` to ``hi``."""
+    ok = edges.ndim == 1 and len(edges) >= 3 and np.all(np.diff(edges) > 0.0)
+    if not ok or not (math.isclose(edges[0], lo) and math.isclose(edges[-1], hi)):
+        raise ValueError(f"{name}: edges must increase strictly from {lo:.6g} to {hi:.6g}")
+
+
 def solve(
     spec: CertifySpec,
     gain: float | None = None,
@@ -443,6 +447,9 @@ def solve(
     wrap_guard: bool = True,
     steps=None,
     start: np.ndarray | None = None,
+    edges: tuple[np.ndarray, np.ndarray] | None = None,
+    refine: int | None = None,
+    refine_threshold: float | None = None,
 ) -> ReachResult:
     """Solve the certified value function for one gain k (1/s) and obstacle speed (m/s).
 
@@ -453,25 +460,53 @@ def solve(
     result (the fixpoint check ``V = TV`` is what certifies), and a start above this speed's
     greatest fixpoint, such as the fixpoint of a slower obstacle on the same grid (values are
     monotone in Vo_max), gives the same values in fewer sweeps.
+    ``edges``: (d_edges m, eta_edges rad), any increasing edges from ``d_min`` to ``R`` and
+    from ``-pi`` to ``pi`` (default: ``n_d`` x ``n_eta`` uniform cells); the step defaults
+    follow the number of eta cells. Non-uniform edges come from :func:`refine_edges`.
+    ``refine`` (default: the spec's ``reach.refine``): levels of refinement where the value
+    jumps (:func:`refined_solve`); ``params["refine"]`` then says what was split.
     """
+    levels = spec.reach.refine if refine is None else refine
+    if levels > 0:
+        thr = spec.reach.refine_threshold if refine_threshold is None else refine_threshold
+        return refined_solve(
+            spec,
+            gain,
+            obstacle_speed,
+            n_d,
+            n_eta,
+            step,
+            substep,
+            levels,
+            thr,
+            edges=edges,
+            wrap_guard=wrap_guard,
+            steps=steps,
+        )
     t_start = time.perf_counter()
     if gain is None:
         if spec.law is None:
             raise ValueError("no gain: give law.gain in the spec or pass gain=")
         gain = spec.law.gain
     vo = spec.obstacle.speed_max if obstacle_speed is None else obstacle_speed
-    n_d = n_d or spec.reach.n_d
-    n_eta = n_eta or spec.reach.n_eta
     R = spec.detection_radius
     d_min = default_d_min(spec)
+    if edges is not None:
+        d_edges, eta_edges = (np.asarray(e, float) for e in edges)
+        _check_edges(d_edges, d_min, R, "d_edges")
+        _check_edges(eta_edges, -math.pi, math.pi, "eta_edges")
+        n_d, n_eta = len(d_edges) - 1, len(eta_edges) - 1
+    else:
+        n_d = n_d or spec.reach.n_d
+        n_eta = n_eta or spec.reach.n_eta
+        d_edges = np.linspace(d_min, R, n_d + 1)
+        eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)
     auto_step, auto_substep = default_step(n_eta)
     if step is None:
         step = spec.reach.step if spec.reach.step is not None else auto_step
     if substep is None:
         substep = auto_substep
     steps = [step] if steps is None else list(steps)
-    d_edges = np.linspace(d_min, R, n_d + 1)
-    eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)
     m = model_record(spec, gain, vo, d_min, substep, wrap_guard)
     horizons = np.asarray(sorted(set(steps)), float)
     tube, status, box, hs = _enclosures(d_edges, eta_edges, m, horizons)
@@ -521,6 +556,134 @@ def solve(
     )
 
 
+# ------------------------------------------------------------------ refinement where V jumps
+
+
+def default_refine_threshold(d_edges: np.ndarray) -> float:
+    """Jump (m) between neighbouring cells above which both are split: half the smallest row
+    height, so that every place where the value follows ``d`` row by row (the slow spiral near
+    ``dsf``, where the look-up loss is paid) is split, and flat regions are not."""
+    return 0.5 * float(np.min(np.diff(d_edges)))
+
+
+def jump_flags(
+    value: np.ndarray, threshold: float, rows_in: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns (boolean masks) of ``value`` with a neighbour more than ``threshold``
+    (m) away: both cells of every such pair, along ``d`` and along ``eta`` (wrapped). Only
+    pairs within the rows ``rows_in`` (a boolean mask, default all) count."""
+    keep = np.ones(value.shape[0], bool) if rows_in is None else np.asarray(rows_in, bool)
+    rows = np.zeros(value.shape[0], bool)
+    jump_d = (np.abs(np.diff(value, axis=0)) > threshold).any(axis=1) & keep[:-1] & keep[1:]
+    rows[:-1] |= jump_d
+    rows[1:] |= jump_d
+    jump_e = ((np.abs(np.roll(value, -1, axis=1) - value) > threshold) & keep[:, None]).any(axis=0)
+    cols = jump_e | np.roll(jump_e, 1)
+    return rows, cols
+
+
+def split_cells(edges: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``edges`` with every cell where ``mask`` is True halved."""
+    mid = 0.5 * (edges[:-1] + edges[1:])
+    return np.sort(np.concatenate([edges, mid[mask]]))
+
+
+REFINE_BELOW = 1.5  # refine rows below this multiple of dsf (the slow spiral lives there)
+
+
+def refine_edges(
+    res: ReachResult, threshold: float | None = None, below: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """New (d_edges, eta_edges): the rows and columns of ``res`` where its value jumps by more
+    than ``threshold`` (m, default :func:`default_refine_threshold`) between cells below
+    ``below`` (m, default ``REFINE_BELOW * dsf``) split in halves.
+
+    Any edges give a sound solve (every cell value is a lower bound over its cell whatever its
+    size), so the choice only moves where the resolution is spent: near ``dsf``, where the
+    worst trajectories spiral slowly and pay the look-up loss at every step (higher up they
+    cross a cell in a few steps; splitting every jump costs twice the cells for the same
+    entry minimum, docs/certify.md)."""
+    thr = default_refine_threshold(res.d_edges) if threshold is None else threshold
+    top = REFINE_BELOW * res.safety_distance if below is None else below
+    rows, cols = jump_flags(res.value, thr, res.d_edges[:-1] < top)
+    return split_cells(res.d_edges, rows), split_cells(res.eta_edges, cols)
+
+
+def refined_solve(
+    spec: CertifySpec,
+    gain: float | None = None,
+    obstacle_speed: float | None = None,
+    n_d: int | None = None,
+    n_eta: int | None = None,
+    step: float | None = None,
+    substep: float | None = None,
+    levels: int = 1,
+    threshold: float | None = None,
+    edges: tuple[np.ndarray, np.ndarray] | None = None,
+    start: np.ndarray | None = None,
+    **kw,
+) -> ReachResult:
+    """Solve, split the rows and columns where the value jumps (:func:`refine_edges`) and solve
+    again from scratch on the new edges, ``levels`` times; the step stays the first grid's.
+    ``start`` warm-starts the first solve only (see :func:`solve`).
+
+    Each solve is an ordinary sound solve (its own fixpoint check ``V = T V``); the last one is
+    returned, with ``params["refine"]`` = levels, threshold, the grid after each level and the
+    wall time of each solve. The edges depend on the speed solved for, so bisect on fixed edges
+    (:func:`max_safe_obstacle_speed` does)."""
+    t0 = time.perf_counter()
+    res = solve(
+        spec,
+        gain,
+        obstacle_speed,
+        n_d,
+        n_eta,
+        step,
+        substep,
+        edges=edges,
+        refine=0,
+        start=start,
+        **kw,
+    )
+    thresholds = []
+    grids = [list(res.value.shape)]
+    seconds = [res.seconds]
+    entry_min = [float(res.entry_value.min())]
+    stopped = None
+    for _ in range(levels):
+        thr = default_refine_threshold(res.d_edges) if threshold is None else float(threshold)
+        thresholds.append(thr)
+        new = refine_edges(res, thr)
+        stopped = reach_grid_problem(len(new[0]) - 1, len(new[1]) - 1)
+        if stopped:
+            break
+        res = solve(
+            spec,
+            res.gain,
+            res.obstacle_speed,
+            step=res.step,
+            substep=res.params["substep"],
+            edges=new,
+            refine=0,
+            **kw,
+        )
+        grids.append(list(res.value.shape))
+        seconds.append(res.seconds)
+        entry_min.append(float(res.entry_value.min()))
+    res.params["refine"] = {
+        "levels": levels,
+        "thresholds": thresholds,
+        "grids": grids,
+        "cells_before": grids[0][0] * grids[0][1],
+        "cells_after": grids[-1][0] * grids[-1][1],
+        "min_entry_value_per_level": entry_min,
+        "solve_seconds": seconds,
+        "stopped": stopped,
+    }
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
 def max_safe_obstacle_speed(
     spec: CertifySpec,
     gain: float | None = None,
@@ -530,40 +693,47 @@ def max_safe_obstacle_speed(
     tol: float = 1e-3,
     step: float | None = None,
     progress=None,
+    edges: tuple[np.ndarray, np.ndarray] | None = None,
+    lo: float = 0.0,
+    substep: float | None = None,
 ) -> tuple[float, ReachResult | None]:
     """Largest Vo_max (m/s, within ``tol``) for which every entry angle is certified safe.
 
     Bisection is valid because enlarging Vo_max enlarges every enclosure, so the certified
-    value cannot increase. Returns the speed and its (safe) solve, or (0, None) if even a
-    static obstacle is not certified. ``progress(description, done, total)`` after each solve.
+    value cannot increase: on fixed cells (``n_d`` x ``n_eta`` uniform, or ``edges``). Every
+    solve here is unrefined on those cells (:func:`max_safe_speed_refined` refines). ``lo``:
+    a speed to try first instead of 0 (when it is not certified, the search starts at 0).
+    Returns the speed and its (safe) solve, or (0, None) if even a static obstacle is not
+    certified. ``progress(description, done, total)`` after each solve.
     """
     hi = hi if hi is not None else spec.robot.speed_max
-    total = 2 + max(0, math.ceil(math.log2(max(hi, tol) / tol)))
+    total = 2 + max(0, math.ceil(math.log2(max(hi - lo, tol) / tol)))
     done = [0]
 
     warm: list[np.ndarray | None] = [None]
 
     def run(vo: float) -> ReachResult:
-        res = solve(spec, gain, vo, n_d, n_eta, step, start=warm[0])
+        res = solve(spec, gain, vo, n_d, n_eta, step, substep, start=warm[0], edges=edges, refine=0)
         done[0] += 1
         if progress is not None:
             verdict = "safe" if res.all_entries_safe else "not safe"
             progress(f"Vo = {vo:.4f} m/s {verdict}", done[0], total)
         return res
 
-    lo_res = run(0.0)
+    lo_res = run(lo)
+    if not lo_res.all_entries_safe and lo > 0.0:
+        lo, lo_res = 0.0, run(0.0)
     if not lo_res.all_entries_safe:
         if progress is not None:
             progress("not even a static obstacle is certified", total, total)
         return 0.0, None
-    best, best_res = 0.0, lo_res
+    best, best_res = lo, lo_res
     warm[0] = lo_res.value
     hi_res = run(hi)
     if hi_res.all_entries_safe:
         if progress is not None:
             progress(f"Vo_max >= {hi:.4f} m/s", total, total)
         return hi, hi_res
-    lo = 0.0
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
         res = run(mid)
@@ -577,6 +747,87 @@ def max_safe_obstacle_speed(
     return best, best_res
 
 
+def max_safe_speed_refined(
+    spec: CertifySpec,
+    gain: float | None = None,
+    n_d: int = 100,
+    n_eta: int = 180,
+    levels: int = 1,
+    hi: float | None = None,
+    tol: float = 1e-3,
+    threshold: float | None = None,
+    progress=None,
+) -> tuple[float, ReachResult | None, dict]:
+    """:func:`max_safe_obstacle_speed` on uniform cells, then a search up from that speed in
+    which every speed is judged by :func:`refined_solve` (cells refined where that speed's
+    own value jumps).
+
+    Sound: each speed reported is certified by its own solve (fixpoint check included), and a
+    guarantee at ``Vo`` holds for every slower obstacle (the true value cannot increase with
+    ``Vo``: a slower obstacle's moves are among a faster one's). The refined cells differ per
+    speed, so the search assumes monotonicity only to be efficient: it may miss a higher
+    certifiable speed, never report an uncertified one. The search brackets ``[v_uniform, 2
+    v_uniform]`` first. Returns the larger speed, its solve and a summary: both speeds, the
+    grids and entry minima of the reported solve, the number of solves, wall times (s).
+    """
+    t0 = time.perf_counter()
+    v_uni, res_uni = max_safe_obstacle_speed(spec, gain, n_d, n_eta, hi, tol, progress=progress)
+    t1 = time.perf_counter()
+    info: dict = {"levels": levels, "max_speed_uniform": v_uni, "seconds_uniform": t1 - t0}
+    if res_uni is None or levels <= 0:
+        return v_uni, res_uni, info
+    hi = hi if hi is not None else spec.robot.speed_max
+    done = [0]
+    total = 2 + max(0, math.ceil(math.log2(max(v_uni, tol) / tol)))
+
+    def run(vo: float) -> ReachResult:
+        res = refined_solve(
+            spec,
+            res_uni.gain,
+            vo,
+            n_d,
+            n_eta,
+            res_uni.step,
+            res_uni.params["substep"],
+            levels,
+            threshold,
+            start=res_uni.value,
+        )
+        done[0] += 1
+        if progress is not None:
+            verdict = "safe" if res.all_entries_safe else "not safe"
+            progress(f"refined: Vo = {vo:.4f} m/s {verdict}", done[0], total)
+        return res
+
+    lo, best_res = v_uni, None
+    upper = min(hi, 2.0 * v_uni)
+    res = run(upper)
+    if res.all_entries_safe:
+        lo, best_res = upper, res
+        if hi > upper:
+            res = run(hi)
+            if res.all_entries_safe:
+                lo, best_res, upper = hi, res, hi
+            else:
+                upper = hi
+    while upper - lo > tol:
+        mid = 0.5 * (lo + upper)
+        res = run(mid)
+        if res.all_entries_safe:
+            lo, best_res = mid, res
+        else:
+            upper = mid
+    info["max_speed_refined"] = lo if best_res is not None else None
+    info["solves_refined"] = done[0]
+    info["seconds_refined"] = time.perf_counter() - t1
+    if progress is not None:
+        progress(f"refined: Vo_max = {lo:.4f} m/s", total, total)
+    if best_res is None:
+        return v_uni, res_uni, info
+    info.update(best_res.params["refine"])
+    return lo, best_res, info
+
+
 def convergence_study(
     spec: CertifySpec,
     gain: float | None = None,
@@ -585,8 +836,8 @@ def convergence_study(
     step: float | None = None,
 ) -> dict:
     """Solve at ``fine`` and half of it; report entry-value differences (m) and timings."""
-    f = solve(spec, gain, obstacle_speed, fine[0], fine[1], step)
-    c = solve(spec, gain, obstacle_speed, fine[0] // 2, fine[1] // 2, step)
+    f = solve(spec, gain, obstacle_speed, fine[0], fine[1], step, refine=0)
+    c = solve(spec, gain, obstacle_speed, fine[0] // 2, fine[1] // 2, step, refine=0)
     # compare on the coarse entry cells: each coarse cell covers two fine ones
     fe = f.entry_value.reshape(-1, 2).min(axis=1)
     diff = fe - c.entry_value

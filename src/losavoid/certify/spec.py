@@ -77,6 +77,12 @@ class ReachOptions(_Strict):
     n_eta: int = Field(720, ge=16, description="cells along eta (full circle)")
     d_min: float | None = Field(None, gt=0.0, description="lowest d of the grid, m")
     step: float | None = Field(None, gt=0.0, description="abstraction time step, s")
+    refine: int = Field(
+        0, ge=0, le=3, description="levels of refinement where the value jumps (0: uniform)"
+    )
+    refine_threshold: float | None = Field(
+        None, gt=0.0, description="jump between neighbouring cells that splits them, m"
+    )
 
     @model_validator(mode="after")
     def _fits(self) -> ReachOptions:
