@@ -7,16 +7,20 @@ must survive the model's adversaries and the time-varying falsifier.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from typer.testing import CliRunner
 
 from losavoid.certify import adversary, reach
 from losavoid.certify.enclosure import TWO_PI, column_of, row_columns
 from losavoid.certify.spec import SpecError, parse_spec
+from losavoid.cli import app
 
 SPEC = {
     "robot": {
@@ -200,3 +204,19 @@ def test_refine_out_of_range_is_one_clear_line():
         parse_spec({**SPEC, "reach": {"refine": 7}})
     with pytest.raises(ValueError, match="eta_edges"):
         reach.solve(parse_spec(SPEC), 1.0, edges=(np.linspace(0.075, 2, 5), np.arange(5.0)))
+
+
+def test_certify_reach_with_refine_reports_what_was_refined(tmp_path):
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump({**SPEC, "reach": {"n_d": 80, "n_eta": 144}}))
+    runner = CliRunner()
+    res = runner.invoke(app, ["certify", str(path), "--reach", "--refine", "1", "--json"])
+    assert res.exit_code == 0, res.output
+    r = json.loads(res.output)["reach"]
+    ref = r["refinement"]
+    assert ref["max_speed_refined"] > ref["max_speed_uniform"] > 0
+    assert r["max_speed_cell_abstraction"] == ref["max_speed_refined"]
+    assert ref["cells_before"] == 80 * 144 < ref["cells_after"]
+    assert r["refine"]["grids"][0] == [80, 144] and r["grid"] == r["refine"]["grids"][-1]
+    bad = runner.invoke(app, ["certify", str(path), "--reach", "--refine", "7"])
+    assert bad.exit_code == 2 and "--refine" in bad.output

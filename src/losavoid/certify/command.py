@@ -207,7 +207,10 @@ def run_certify(
         summary["max_speed_cell_abstraction"] = vmax_all
         if spec.reach.refine > 0:
             summary["refinement"] = refinement
-        summary["barrier"] = barrier_mod.run(spec, gain, vmax_all, stage(progress, "barrier"))
+        # the barrier's bracket starts from the uniform cells' speed, refined or not, so that its
+        # bisection (and figure) is the same with and without refinement
+        v_uniform = refinement["max_speed_uniform"]
+        summary["barrier"] = barrier_mod.run(spec, gain, v_uniform, stage(progress, "barrier"))
         vmax_all = max(vmax_all, summary["barrier"]["max_speed"])
         summary["max_speed_all_entries_safe"] = vmax_all
         summary["headline_max_speed"] = (
