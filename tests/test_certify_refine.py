@@ -77,12 +77,13 @@ def test_column_of_on_uniform_edges_is_the_index_arithmetic(n, y):
 
 
 @settings(max_examples=150, deadline=None)
-@given(widths, st.integers(0, 2**31 - 1))
-def test_row_columns_keeps_every_cell_the_polygon_meets(w, seed):
-    """Random half-planes on random non-uniform columns: every column holding a point of the
-    polygon (in the row) is among the kept ones."""
+@given(widths, st.integers(0, 2**31 - 1), st.booleans())
+def test_row_columns_keeps_every_cell_the_polygon_meets(w, seed, uniform):
+    """Random half-planes on random non-uniform (or uniform, by index arithmetic) columns: every
+    column holding a point of the polygon (in the row) is among the kept ones."""
     rng = np.random.default_rng(seed)
-    e = _edges(w)
+    e = np.linspace(-math.pi, math.pi, len(w) + 1) if uniform else _edges(w)
+    he = TWO_PI / len(w) if uniform else 0.0
     a, b = sorted(rng.uniform(0.1, 2.0, 2))
     normals = rng.normal(size=(6, 2))
     normals[rng.random(6) < 0.2, 1] = 0.0
@@ -90,7 +91,7 @@ def test_row_columns_keeps_every_cell_the_polygon_meets(w, seed):
     h = normals @ centre + rng.uniform(0.0, 1.0, 6)
     lo, hi = centre[1] - rng.uniform(0, 3), centre[1] + rng.uniform(0, 3)
     j_lo, j_hi = column_of(e, lo), column_of(e, hi)
-    j0, j1 = row_columns(a, b, j_lo, j_hi, e, normals, h)
+    j0, j1 = row_columns(a, b, j_lo, j_hi, e, he, normals, h)
     pts = np.column_stack([rng.uniform(a, b, 4000), rng.uniform(lo, hi, 4000)])
     inside = np.all(pts @ normals.T <= h, axis=1)
     cols = np.array([column_of(e, y) for y in pts[inside, 1]], int)
@@ -98,7 +99,8 @@ def test_row_columns_keeps_every_cell_the_polygon_meets(w, seed):
 
 
 def test_split_everywhere_is_the_uniform_grid_of_twice_the_cells():
-    """Edges refined in every row and column solve exactly as the uniform grid they equal."""
+    """Edges refined in every row and column (located by search: they differ from linspace in
+    the last bits) solve as the uniform grid they equal (located by index arithmetic)."""
     spec = parse_spec(SPEC)
     coarse = reach.solve(spec, 1.0, 0.02, 30, 54, step=0.2, substep=0.025)
     de = reach.split_cells(coarse.d_edges, np.ones(30, bool))
@@ -106,6 +108,7 @@ def test_split_everywhere_is_the_uniform_grid_of_twice_the_cells():
     uni = reach.solve(spec, 1.0, 0.02, 60, 108, step=0.2, substep=0.025)
     fine = reach.solve(spec, 1.0, 0.02, step=0.2, substep=0.025, edges=(de, ee))
     assert np.allclose(de, uni.d_edges, rtol=0, atol=1e-12)
+    assert reach._spacing(de) == 0.0 and reach._spacing(uni.d_edges) > 0.0
     assert np.allclose(fine.value, uni.value, rtol=0, atol=1e-9)
     assert np.allclose(fine.entry_value, uni.entry_value, rtol=0, atol=1e-9)
 

@@ -340,25 +340,51 @@ def column_of(eta_edges, y):
     return int(k) * n + min(max(j, 0), n - 1)
 
 
+@numba.njit(cache=True, inline="always")
+def locate_column(eta_edges, he, y):
+    """:func:`column_of`, by index arithmetic when the columns are uniform of width ``he``
+    (rad; 0 for any edges)."""
+    if he > 0.0:
+        return int(math.floor((y - eta_edges[0]) / he))
+    return column_of(eta_edges, y)
+
+
+@numba.njit(cache=True, inline="always")
+def locate_row(d_edges, hd, x):
+    """Index of the row containing ``x`` (m; -1 below, n_d above the grid), by index
+    arithmetic when the rows are uniform of height ``hd`` (m; 0 for any edges)."""
+    if hd > 0.0:
+        return int(math.floor((x - d_edges[0]) / hd))
+    return bisect_right(d_edges, x) - 1
+
+
 @numba.njit(cache=True)
-def row_columns(a, b, j_lo, j_hi, eta_edges, normals, h):
+def row_columns(a, b, j_lo, j_hi, eta_edges, he, normals, h):
     """Columns [j0, j1] (unwrapped indices, see :func:`column_of`; j_lo..j_hi at most) of the
     row d in [a, b] whose cells may meet the polygon; j1 < j0 when none may.
 
     A cell is dropped only if one half-plane excludes it entirely (a sound over-approximation of
     "meets the polygon"); per half-plane the kept columns of a row are an interval. The columns
-    may have any widths: the bound of each half-plane is located among the edges.
+    may have any widths (``he = 0``: the bound of each half-plane is located among the edges)
+    or be uniform of width ``he`` (rad: index arithmetic).
     """
     n = eta_edges.shape[0] - 1
+    e0 = eta_edges[0]
     tol = 1e-9 * TWO_PI / n  # keeps a cell whose edge the bound only touches
     j0, j1 = j_lo, j_hi
     for s in range(normals.shape[0]):
         nd, ne = normals[s, 0], normals[s, 1]
         rest = h[s] - min(nd * a, nd * b)
         if ne > 0.0:  # need ne * (lower edge of the cell) <= rest
-            j1 = min(j1, column_of(eta_edges, rest / ne + tol))
+            if he > 0.0:
+                j1 = min(j1, int(math.floor((rest / ne - e0) / he + 1e-9)))
+            else:
+                j1 = min(j1, column_of(eta_edges, rest / ne + tol))
         elif ne < 0.0:  # need ne * (upper edge of the cell) <= rest
-            j0 = max(j0, column_of(eta_edges, rest / ne - tol))
+            if he > 0.0:
+                j0 = max(j0, int(math.ceil((rest / ne - e0) / he - 1.0 - 1e-9)))
+            else:
+                j0 = max(j0, column_of(eta_edges, rest / ne - tol))
         elif rest < 0.0:
             return j_lo, j_lo - 1
     return j0, j1

@@ -35,8 +35,9 @@ finitely many numbers; the last sweep changing nothing *is* the check ``V = T V`
 lower bounds over whole cells, so no interpolation can over-estimate. Entry values bound the
 segments ``{R} x [eta_j, eta_{j+1}]`` the same way. The price is conservatism: each step may
 look up one cell beyond the true image (an extra adversarial speed of about ``h / T``), which
-refinement shrinks (:func:`convergence_study` reports it). :func:`estimate` (a non-sound
-semi-Lagrangian value) measures the slack.
+refinement shrinks (:func:`convergence_study` reports it; :func:`refined_solve` splits the rows
+and columns where the value jumps near ``dsf``: the solver is sound on any edges).
+:func:`estimate` (a non-sound semi-Lagrangian value) measures the slack.
 
 Analysis returns data (:class:`ReachResult`); plots are in ``losavoid.viz.certify_plots``.
 """
@@ -57,10 +58,10 @@ from losavoid.certify.enclosure import (
     ReachModel,
     _sat,
     _support_normals,
-    bisect_right,
     cell_enclosure,
-    column_of,
     crossing_radius,
+    locate_column,
+    locate_row,
     row_columns,
 )
 from losavoid.certify.spec import CertifySpec
@@ -119,8 +120,16 @@ def _enclosures(d_edges, eta_edges, m, horizons):
     return tube, status, box, hs
 
 
+def _spacing(edges: np.ndarray) -> float:
+    """The cell width when ``edges`` are uniform (exactly ``np.linspace``), else 0: the kernels
+    then locate bounds among the edges instead of by index arithmetic."""
+    n = len(edges) - 1
+    uniform = np.array_equal(edges, np.linspace(edges[0], edges[-1], n + 1))
+    return float(edges[1] - edges[0]) if uniform else 0.0
+
+
 @numba.njit(cache=True)
-def _row_ranges(d_edges, box, status):
+def _row_ranges(d_edges, hd, box, status):
     """Per cell and horizon, the first target row and the number of rows (0 unless status 0)."""
     nd, ne, nq = status.shape
     first = np.zeros((nd, ne, nq), np.int32)
@@ -129,15 +138,15 @@ def _row_ranges(d_edges, box, status):
         for j in range(ne):
             for q in range(nq):
                 if status[i, j, q] == 0:
-                    i0 = max(bisect_right(d_edges, box[i, j, q, 0]) - 1, 0)
-                    i1 = min(bisect_right(d_edges, box[i, j, q, 1]) - 1, nd - 1)
+                    i0 = max(locate_row(d_edges, hd, box[i, j, q, 0]), 0)
+                    i1 = min(locate_row(d_edges, hd, box[i, j, q, 1]), nd - 1)
                     first[i, j, q] = i0
                     count[i, j, q] = max(i1 - i0 + 1, 0)
     return first, count
 
 
 @numba.njit(cache=True, parallel=True)
-def _lookups(d_edges, eta_edges, box, hs, first, offsets):
+def _lookups(d_edges, eta_edges, he, box, hs, first, offsets):
     """The look-up list: per target row of each (cell, horizon), column start mod n_eta, count."""
     nd = d_edges.shape[0] - 1
     ne = eta_edges.shape[0] - 1
@@ -157,12 +166,12 @@ def _lookups(d_edges, eta_edges, box, hs, first, offsets):
                 o0, o1 = offsets[c], offsets[c + 1]
                 if o1 == o0:
                     continue
-                j_lo = column_of(eta_edges, box[i, j, q, 2])
-                j_hi = column_of(eta_edges, box[i, j, q, 3])
+                j_lo = locate_column(eta_edges, he, box[i, j, q, 2])
+                j_hi = locate_column(eta_edges, he, box[i, j, q, 3])
                 for o in range(o0, o1):
                     r = first[i, j, q] + (o - o0)
                     a0, a1 = row_columns(
-                        d_edges[r], d_edges[r + 1], j_lo, j_hi, eta_edges, normals, hs[i, j, q]
+                        d_edges[r], d_edges[r + 1], j_lo, j_hi, eta_edges, he, normals, hs[i, j, q]
                     )
                     rows[o] = r
                     cols[o] = a0 % ne
@@ -241,7 +250,7 @@ def _sweep(V, tube, status, offsets, rows, cols, counts, tab, log2, row):
 
 
 @numba.njit(cache=True)
-def _entry_values(V, d_edges, eta_edges, m, horizons, tab, log2):
+def _entry_values(V, d_edges, eta_edges, hd, he, m, horizons, tab, log2):
     """Lower bounds (m) over the entry segments {R} x [eta_j, eta_{j+1}] from the fixpoint V.
 
     Each segment is enclosed like a cell (a degenerate box at d = R) and looked up in V; as in
@@ -268,13 +277,13 @@ def _entry_values(V, d_edges, eta_edges, m, horizons, tab, log2):
             if status[q] == 2 or (status[q] == 0 and box[q, 0] < d_edges[0]):
                 val = 0.0
             elif status[q] == 0:
-                i0 = max(bisect_right(d_edges, box[q, 0]) - 1, 0)
-                i1 = min(bisect_right(d_edges, box[q, 1]) - 1, nd - 1)
-                j_lo = column_of(eta_edges, box[q, 2])
-                j_hi = column_of(eta_edges, box[q, 3])
+                i0 = max(locate_row(d_edges, hd, box[q, 0]), 0)
+                i1 = min(locate_row(d_edges, hd, box[q, 1]), nd - 1)
+                j_lo = locate_column(eta_edges, he, box[q, 2])
+                j_hi = locate_column(eta_edges, he, box[q, 3])
                 for r in range(i0, i1 + 1):
                     a0, a1 = row_columns(
-                        d_edges[r], d_edges[r + 1], j_lo, j_hi, eta_edges, normals, hs[q]
+                        d_edges[r], d_edges[r + 1], j_lo, j_hi, eta_edges, he, normals, hs[q]
                     )
                     if a1 < a0:
                         continue
@@ -510,10 +519,11 @@ def solve(
     m = model_record(spec, gain, vo, d_min, substep, wrap_guard)
     horizons = np.asarray(sorted(set(steps)), float)
     tube, status, box, hs = _enclosures(d_edges, eta_edges, m, horizons)
-    first, count = _row_ranges(d_edges, box, status)
+    hd, he = _spacing(d_edges), _spacing(eta_edges)
+    first, count = _row_ranges(d_edges, hd, box, status)
     offsets = np.zeros(count.size + 1, np.int64)
     np.cumsum(count.ravel(), out=offsets[1:])
-    rows, cols, counts = _lookups(d_edges, eta_edges, box, hs, first, offsets)
+    rows, cols, counts = _lookups(d_edges, eta_edges, he, box, hs, first, offsets)
     del box, hs
     n_max = int(counts.max()) if counts.size else 1
     log2 = np.zeros(max(n_max, n_eta) + 1, np.int64)
@@ -533,7 +543,7 @@ def solve(
             break
     else:  # pragma: no cover - the lattice is finite; this only guards pathological inputs
         raise RuntimeError(f"reachability did not reach its fixpoint in {max_iterations} sweeps")
-    entry = _entry_values(V, d_edges, eta_edges, m, horizons, tab, log2)
+    entry = _entry_values(V, d_edges, eta_edges, hd, he, m, horizons, tab, log2)
     return ReachResult(
         d_edges=d_edges,
         eta_edges=eta_edges,
