@@ -299,3 +299,17 @@ def test_cli_says_one_line_and_exits_2(tmp_path, command, name, kind):
     assert res.exception is None or isinstance(res.exception, SystemExit)
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and "alias" in lines[0]
+
+
+def test_a_parameter_path_with_a_newline_is_quoted(tmp_path):
+    """Found by the randomised test above: a path key holding a newline stays one line."""
+    from losavoid.experiments.sweep_spec import SweepSpecError
+    from losavoid.experiments.trials import load_plan
+
+    path = tmp_path / "f.yaml"
+    doc = {"name": "n", "base": "thesis-1", "fixed": {"\n": 1.0}, "trials": 2, "seed": 1}
+    doc["axes"] = {"avoidance.gain": {"values": [1.0, 2.0]}}
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(SweepSpecError) as err:
+        load_plan(path)
+    assert "\n" not in str(err.value) and "fixed.'\\n'" in str(err.value)

@@ -17,7 +17,7 @@ from losavoid.laws.los import LosParams
 from losavoid.limits import run_size_problem
 from losavoid.methods import avoidance_union, method_names
 from losavoid.nobool import NoBoolNumbers
-from losavoid.yamlio import clip, read_yaml, shorten
+from losavoid.yamlio import clip, read_yaml, shorten, shown_path
 
 NonNeg = Annotated[float, Field(ge=0.0)]
 Pos = Annotated[float, Field(gt=0.0)]
@@ -327,6 +327,7 @@ def format_validation_error(err: ValidationError, source: str) -> str:
         if p not in ("none", "line", "circle", "waypoints", *method_names())
         or p == loc.split(".")[0]
     )
+    loc = shown_path(loc)
     msg = first["msg"].removeprefix("Value error, ")
     value = first.get("input")
     shown = (

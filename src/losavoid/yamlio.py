@@ -30,6 +30,12 @@ def clip(text: str, limit: int = MAX_QUOTED) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
+def shown_path(path: str) -> str:
+    """A field path as an error message shows it: as written when it is short and printable,
+    else quoted and cut (a key from a hostile file may hold a newline)."""
+    return path if path.isprintable() and len(path) <= MAX_QUOTED else shorten(path)
+
+
 def shorten(value: object, limit: int = MAX_QUOTED) -> str:
     """``repr(value)``, cut to ``limit`` characters (``...`` and the full length appended).
 

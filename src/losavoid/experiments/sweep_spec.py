@@ -71,7 +71,7 @@ from pydantic import ConfigDict, Field, ValidationError, field_validator, model_
 
 from losavoid.limits import linspace_problem, sweep_size_problem
 from losavoid.nobool import NoBoolNumbers
-from losavoid.yamlio import read_yaml, shorten
+from losavoid.yamlio import read_yaml, shorten, shown_path
 
 Scalar = bool | int | float | str
 
@@ -212,7 +212,7 @@ def format_validation_error(err: ValidationError, prefix: str = "") -> str:
         from losavoid.methods import method_names
 
         parts = [parts[0]] + [p for p in parts[1:2] if p not in method_names()] + parts[2:]
-    loc = ".".join(parts)
+    loc = shown_path(".".join(parts))
     loc = f"{prefix}.{loc}" if prefix and loc else (prefix or loc)
     msg = e["msg"].removeprefix("Value error, ")
     got = ""
@@ -266,7 +266,7 @@ def _lookup(tree: Any, parts: list) -> tuple[bool, str]:
     """Does ``parts`` name an existing leaf of ``tree``? (ok, reason-if-not)."""
     node = tree
     for depth, p in enumerate(parts):
-        here = ".".join(str(q) for q in parts[:depth]) or "the scenario"
+        here = shown_path(".".join(str(q) for q in parts[:depth])) or "the scenario"
         if isinstance(node, dict):
             if p not in node:
                 keys = ", ".join(sorted(str(k) for k in node))

@@ -28,6 +28,7 @@ from losavoid.experiments.sweep_spec import (
     split_path,
 )
 from losavoid.scenario import load_scenario
+from losavoid.yamlio import shown_path
 
 # ----------------------------------------------------------------------------- seeds
 
@@ -117,12 +118,12 @@ def make_plan(
         try:
             check_parameter_path(tree, path)
         except ValueError as err:
-            fail(f"fixed.{path}: {err}")
+            fail(f"fixed.{shown_path(path)}: {err}")
     for path in spec.axes:
         try:
             check_parameter_path(tree, path)
         except ValueError as err:
-            fail(f"axes.{path}: {err}")
+            fail(f"axes.{shown_path(path)}: {err}")
     names = set(spec.fixed) | set(spec.axes)
     for path in names:
         d = _obstacle_derived(split_path(path))

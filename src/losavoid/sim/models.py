@@ -54,7 +54,7 @@ def _half_step_rotation_compiled(half):
 
     def impl(half):
         if half == 0.0:
-            return 1.0, 0.0, 1.0
+            return 1.0, half, 1.0  # sin(+-0) is +-0: the numpy form's bits, signed zero too
         sh = np.sin(half)
         sinc = 1.0 - half * half / 6.0 if abs(half) < 1e-8 else sh / half
         return np.cos(half), sh, sinc
