@@ -7,8 +7,15 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 import pytest
 from hypothesis import HealthCheck, settings
 
-# Timing-free property tests: a loaded 2-core CI machine must not make them flaky.
-settings.register_profile("losavoid", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# Timing-free property tests: a loaded 2-core CI machine must not make them flaky. The
+# examples are the same every run (derandomize), so `make test` passes or fails the same way
+# on every machine; LOSAVOID_HYPOTHESIS_EXPLORE=1 draws new examples each run to hunt for bugs.
+settings.register_profile(
+    "losavoid",
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+    derandomize=os.environ.get("LOSAVOID_HYPOTHESIS_EXPLORE") != "1",
+)
 settings.load_profile("losavoid")
 
 
