@@ -223,3 +223,13 @@ def test_certify_reach_with_refine_reports_what_was_refined(tmp_path):
     assert r["refine"]["grids"][0] == [80, 144] and r["grid"] == r["refine"]["grids"][-1]
     bad = runner.invoke(app, ["certify", str(path), "--reach", "--refine", "7"])
     assert bad.exit_code == 2 and "--refine" in bad.output
+
+
+def test_value_at_finds_the_refined_cell(refined):
+    _, _, res = refined
+    rng = np.random.default_rng(7)
+    i = rng.integers(0, res.value.shape[0], 200)
+    j = rng.integers(0, res.value.shape[1], 200)
+    d = rng.uniform(res.d_edges[i], res.d_edges[i + 1])
+    e = rng.uniform(res.eta_edges[j], res.eta_edges[j + 1]) + TWO_PI * rng.integers(-2, 3, 200)
+    assert np.array_equal(res.value_at(d, e), res.value[i, j])
