@@ -7,30 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from helpers import SMALL_ADVERSARY, attack_certified_cells, small_robot_spec
 from losavoid.certify import adversary, reach
 from losavoid.certify.progress import available_cpus, configure_threads
 from losavoid.certify.spec import parse_spec
 
-SPEC = {
-    "robot": {
-        "speed_min": 0.2,
-        "speed_max": 0.5,
-        "turn_rate_limit": 2.0,
-        "tracking_turn_rate_bound": 0.2,
-        "turn_rate_error": 0.05,
-    },
-    "obstacle": {"speed_max": 0.01},
-    "safety_distance": 0.3,
-    "detection_radius": 2.0,
-    "law": {"gain": 1.0, "dd": 0.5, "cd": 0.3, "lambda_v": 0.1},
-}
-SMALL = {
-    "duration": 40.0,
-    "estimate_grid": (40, 72),
-    "ce_starts": 2,
-    "ce_iterations": 3,
-    "ce_population": 16,
-}
+SPEC = small_robot_spec()
+SMALL = SMALL_ADVERSARY
 
 
 def test_replay_agrees_with_the_search_integrator():
@@ -72,16 +55,7 @@ def test_certified_states_survive_the_time_varying_falsifier():
     """(a) Points of certified cells, attacked from where they are: never below the value."""
     spec = parse_spec(SPEC)
     res = reach.solve(spec, gain=1.0, n_d=60, n_eta=108)
-    rng = np.random.default_rng(2)
-    i, j = np.nonzero(res.safe)
-    pick = rng.choice(len(i), size=24, replace=False)
-    i, j = i[pick], j[pick]
-    d0 = rng.uniform(res.d_edges[i], res.d_edges[i + 1])
-    e0 = rng.uniform(res.eta_edges[j], res.eta_edges[j + 1])
-    out = adversary.attack_states(
-        spec, d0, e0, 1.0, spec.obstacle.speed_max, free_entry=False, **SMALL
-    )
-    assert np.all(out.entry_minima >= res.value[i, j] - 1e-6)
+    attack_certified_cells(spec, res, res.safe, seed=2)
 
 
 def test_threads_sized_to_the_machine():

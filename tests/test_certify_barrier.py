@@ -11,30 +11,13 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from helpers import SMALL_ADVERSARY, small_robot_spec
 from losavoid.certify import adversary, barrier, reach
 from losavoid.certify.spec import load_spec, parse_spec
 
-SPEC = {
-    "robot": {
-        "speed_min": 0.2,
-        "speed_max": 0.5,
-        "turn_rate_limit": 2.0,
-        "tracking_turn_rate_bound": 0.2,
-        "turn_rate_error": 0.05,
-    },
-    "obstacle": {"speed_max": 0.03},
-    "safety_distance": 0.3,
-    "detection_radius": 2.0,
-    "law": {"gain": 1.0, "dd": 0.5, "cd": 0.3, "lambda_v": 0.1},
-}
+SPEC = small_robot_spec(obstacle_speed=0.03)
 LATTICE = {"n_d": 500, "n_eta": 900}
-SMALL = {
-    "duration": 40.0,
-    "estimate_grid": (40, 72),
-    "ce_starts": 2,
-    "ce_iterations": 3,
-    "ce_population": 16,
-}
+SMALL = SMALL_ADVERSARY
 
 
 @functools.cache

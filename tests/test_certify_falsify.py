@@ -7,22 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from helpers import small_robot_spec
 from losavoid.certify import falsify, reach
 from losavoid.certify.spec import parse_spec
 
-SPEC = {
-    "robot": {
-        "speed_min": 0.2,
-        "speed_max": 0.5,
-        "turn_rate_limit": 2.0,
-        "tracking_turn_rate_bound": 0.2,
-        "turn_rate_error": 0.05,
-    },
-    "obstacle": {"speed_max": 0.02},
-    "safety_distance": 0.3,
-    "detection_radius": 2.0,
-    "law": {"gain": 1.2, "dd": 0.5, "cd": 0.3, "lambda_v": 0.1},
-}
+SPEC = small_robot_spec(obstacle_speed=0.02, gain=1.2)
 GAIN = 1.2
 
 

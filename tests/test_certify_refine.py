@@ -17,31 +17,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from losavoid.certify import adversary, reach
+from helpers import SMALL_ADVERSARY, attack_certified_cells, small_robot_spec
+from losavoid.certify import reach
 from losavoid.certify.enclosure import TWO_PI, column_of, row_columns
 from losavoid.certify.spec import SpecError, parse_spec
 from losavoid.cli import app
 
-SPEC = {
-    "robot": {
-        "speed_min": 0.2,
-        "speed_max": 0.5,
-        "turn_rate_limit": 2.0,
-        "tracking_turn_rate_bound": 0.2,
-        "turn_rate_error": 0.05,
-    },
-    "obstacle": {"speed_max": 0.01},
-    "safety_distance": 0.3,
-    "detection_radius": 2.0,
-    "law": {"gain": 1.0, "dd": 0.5, "cd": 0.3, "lambda_v": 0.1},
-}
-SMALL = {
-    "duration": 40.0,
-    "estimate_grid": (40, 72),
-    "ce_starts": 2,
-    "ce_iterations": 3,
-    "ce_population": 16,
-}
+SPEC = small_robot_spec()
+SMALL = SMALL_ADVERSARY
 
 
 def _edges(widths):
@@ -171,16 +154,7 @@ def test_refined_values_never_exceed_the_model_adversaries(refined):
 
 def test_refined_certified_states_survive_the_time_varying_falsifier(refined):
     spec, _, res = refined
-    rng = np.random.default_rng(6)
-    i, j = np.nonzero(res.safe & (res.value < 0.6))  # the cells whose bound binds
-    pick = rng.choice(len(i), size=24, replace=False)
-    i, j = i[pick], j[pick]
-    d0 = rng.uniform(res.d_edges[i], res.d_edges[i + 1])
-    e0 = rng.uniform(res.eta_edges[j], res.eta_edges[j + 1])
-    out = adversary.attack_states(
-        spec, d0, e0, 1.0, spec.obstacle.speed_max, free_entry=False, **SMALL
-    )
-    assert np.all(out.entry_minima >= res.value[i, j] - 1e-6)
+    attack_certified_cells(spec, res, res.safe & (res.value < 0.6), seed=6)  # binding cells
 
 
 def test_refinement_raises_the_guarantee_and_stays_monotone_on_fixed_edges(refined):
