@@ -5,16 +5,22 @@ import numpy as np
 from losavoid.scenario import Scenario, load_scenario
 
 
-def scenario_with(base: str | dict, **changes) -> Scenario:
-    """A built-in scenario (or dict) with dotted-path changes, e.g. ``avoidance__gain=2``."""
-    data = load_scenario(base).model_dump() if isinstance(base, str) else dict(base)
+def with_changes(data: dict, **changes) -> dict:
+    """``data`` with path changes, e.g. ``avoidance__gain=2``, ``obstacles__0__radius=1``
+    (changed in place and returned)."""
     for key, value in changes.items():
         node = data
         parts = key.split("__")
         for p in parts[:-1]:
             node = node[int(p)] if isinstance(node, list) else node[p]
         node[parts[-1]] = value
-    return Scenario.model_validate(data)
+    return data
+
+
+def scenario_with(base: str | dict, **changes) -> Scenario:
+    """A built-in scenario (or dict) with dotted-path changes, e.g. ``avoidance__gain=2``."""
+    data = load_scenario(base).model_dump() if isinstance(base, str) else dict(base)
+    return Scenario.model_validate(with_changes(data, **changes))
 
 
 def small_robot_spec(obstacle_speed: float = 0.01, gain: float = 1.0) -> dict:

@@ -7,6 +7,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
+from helpers import with_changes
 from losavoid.atomic import dumps_strict
 from losavoid.cli import app
 from losavoid.runs import NonFiniteError, run_scenario
@@ -17,14 +18,7 @@ runner = CliRunner()
 
 
 def _with(base: dict, **changes) -> dict:
-    data = json.loads(json.dumps(base))
-    for key, value in changes.items():
-        node = data
-        parts = key.split("__")
-        for p in parts[:-1]:
-            node = node[int(p)] if isinstance(node, list) else node[p]
-        node[parts[-1]] = value
-    return data
+    return with_changes(json.loads(json.dumps(base)), **changes)  # a deep copy, changed
 
 
 def _strict(text: str):

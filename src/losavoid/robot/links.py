@@ -197,6 +197,16 @@ class _Threaded:
         except queue.Empty:
             return None
 
+    def _writer(self) -> None:
+        """The writer thread: every queued frame to :meth:`_write`, until stopped."""
+        while not self._stop.is_set():
+            data = self._next_tx()
+            if data is not None:
+                self._write(data)
+
+    def _write(self, data: bytes) -> None:  # pragma: no cover - overridden
+        raise NotImplementedError
+
     def close(self, drain: float = 0.5) -> None:
         """Send what is queued (up to ``drain`` s), stop the threads, release the device."""
         end = time.monotonic() + drain
@@ -266,24 +276,20 @@ class SerialLink(_Threaded):
                 self.stats["rx_bytes"] += len(data)
                 self._rx.put(data)
 
-    def _writer(self) -> None:
+    def _write(self, data: bytes) -> None:
         import serial
 
-        while not self._stop.is_set():
-            data = self._next_tx()
-            if data is None:
-                continue
-            port = self._port
-            if port is None:
-                self.stats["tx_dropped_lost"] += 1
-                continue
-            try:
-                port.write(data)
-                self.stats["tx_frames"] += 1
-            except serial.SerialTimeoutException:
-                self.stats["tx_dropped_timeout"] += 1
-            except (serial.SerialException, OSError, TypeError, AttributeError) as err:
-                self._drop("write", err)
+        port = self._port
+        if port is None:
+            self.stats["tx_dropped_lost"] += 1
+            return
+        try:
+            port.write(data)
+            self.stats["tx_frames"] += 1
+        except serial.SerialTimeoutException:
+            self.stats["tx_dropped_timeout"] += 1
+        except (serial.SerialException, OSError, TypeError, AttributeError) as err:
+            self._drop("write", err)
 
     def _release(self) -> None:
         with self._lock:
@@ -323,16 +329,12 @@ class UdpLink(_Threaded):
             self.stats["rx_bytes"] += len(data)
             self._rx.put(data)
 
-    def _writer(self) -> None:
-        while not self._stop.is_set():
-            data = self._next_tx()
-            if data is None:
-                continue
-            try:
-                self.sock.sendto(data, self.remote)
-                self.stats["tx_frames"] += 1
-            except OSError as err:
-                self._error("write", err)
+    def _write(self, data: bytes) -> None:
+        try:
+            self.sock.sendto(data, self.remote)
+            self.stats["tx_frames"] += 1
+        except OSError as err:
+            self._error("write", err)
 
     def _release(self) -> None:
         self.sock.close()
@@ -383,31 +385,27 @@ class XBeeLink(_Threaded):
         self.stats["rx_bytes"] += len(data)
         self._rx.put(data)
 
-    def _writer(self) -> None:
+    def _write(self, data: bytes) -> None:
         from digi.xbee.exception import TimeoutException, TransmitException, XBeeException
 
-        while not self._stop.is_set():
-            data = self._next_tx()
-            if data is None:
-                continue
-            dev = self._device
-            if dev is None:
-                self.stats["tx_dropped_lost"] += 1
-                continue
-            try:
-                if self._remote is None:
-                    dev.send_data_broadcast(data)
-                    self.stats["tx_broadcast"] += 1
-                else:
-                    response = dev.send_data(self._remote, data)
-                    self._status(response.transmit_status.description)
-            except TransmitException as err:
-                self._status(err.transmit_status.description)
-            except TimeoutException as err:
-                self._status("timeout")
-                self._error("write", err)
-            except (XBeeException, OSError) as err:
-                self._lose("write", err)
+        dev = self._device
+        if dev is None:
+            self.stats["tx_dropped_lost"] += 1
+            return
+        try:
+            if self._remote is None:
+                dev.send_data_broadcast(data)
+                self.stats["tx_broadcast"] += 1
+            else:
+                response = dev.send_data(self._remote, data)
+                self._status(response.transmit_status.description)
+        except TransmitException as err:
+            self._status(err.transmit_status.description)
+        except TimeoutException as err:
+            self._status("timeout")
+            self._error("write", err)
+        except (XBeeException, OSError) as err:
+            self._lose("write", err)
 
     def _status(self, description: str) -> None:
         """Count a transmit status; ``MAX_TX_FAILURES`` failures in a row mean the link is lost
