@@ -7,48 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fw_rig import BRAKE_TAIL_MS, KEY, Rig
 from losavoid.robot import protocol as proto
 from losavoid_fw import codec, config, control, core, hal_host, sabertooth
-
-KEY = b"0123456789abcdef0123456789abcdef"
-BRAKE_TAIL_MS = 40  # the wheels' lag behind the ramped setpoint, braked out by the PID
-
-
-class Rig:
-    """Firmware + simulated Sabertooth and motors on a fake 1 ms clock; the PC is ``send``."""
-
-    def __init__(self, mode="simplified", key=KEY, **fw_kw):
-        self.clock = hal_host.FakeClock()
-        self.link = hal_host.MemoryLink()
-        self.fw = core.Firmware(key=key, **fw_kw)
-        self.hal = hal_host.HostHal(self.link, self.fw.robot, mode=mode, clock=self.clock)
-        timeout = self.fw.watchdog["driver_timeout_ms"]
-        self.loop = core.Loop(
-            self.fw, self.hal, sabertooth.make({"mode": mode, "address": 128}, timeout)
-        )
-        self.tx = proto.Sender(key=key)
-        self.telem = proto.Receiver(key=key)
-        self.duties = []
-
-    def send(self, message):
-        self.link.inbox += self.tx.encode(message, self.clock())
-
-    def run(self, ms, every=None, message=None):
-        """Run ``ms`` ms; send ``message`` every ``every`` ms if given. Returns wheel speeds."""
-        speeds = []
-        for t in range(ms):
-            if every and t % every == 0:
-                self.send(message)
-            self.loop.poll(self.clock())
-            speeds.append(self.hal.step_plant(0.001))
-            self.duties.append(self.hal.driver_port.output())
-            self.clock.advance(1)
-        return speeds
-
-    def telemetry(self):
-        frames = self.telem.feed(bytes(self.link.outbox))
-        self.link.outbox.clear()
-        return [f.message for f in frames]
 
 
 def test_boots_disarmed_stopped_and_ignores_motion_until_armed():
@@ -190,14 +151,36 @@ def test_packetized_driver_timeout_stops_the_motors_if_the_firmware_goes_quiet()
 def test_sabertooth_bytes():
     s = sabertooth.Simplified()
     assert s.drive(0.0, 0.0) == bytes((64, 192))
-    assert s.drive(1.0, -1.0) == bytes((127, 129))
+    assert s.drive(1.0, -1.0) == bytes((127, 128))  # M2's full reverse is 128, as in the manual
     assert s.drive(-2.0, 2.0) == bytes((1, 255))
+    assert s.drive(-0.5, -0.5) == bytes((64 - 32, 192 - 32))
     assert s.stop() == b"\x00"
     p = sabertooth.Packetized(130, timeout_ms=250)
-    assert p.start()[:4] == bytes((130, 14, 3, (130 + 14 + 3) & 127))
+    assert p.start()[:5] == bytes((0xAA, 130, 14, 3, (130 + 14 + 3) & 127))  # autobaud first
     assert p.drive(0.504, -1.0) == bytes((130, 0, 64, 66, 130, 5, 127, (130 + 5 + 127) & 127))
     with pytest.raises(ValueError, match="address"):
         sabertooth.Packetized(127)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("mode", ["simplified", "packetized"])
+def test_a_non_finite_duty_is_sent_as_stop_never_full_speed(bad, mode):
+    enc = sabertooth.make({"mode": mode, "address": 128}, 300)
+    sim = hal_host.SimSabertooth(mode)
+    sim.write(enc.start() + enc.drive(0.8, -0.8))
+    assert sim.output() == pytest.approx((0.8, -0.8), abs=0.01)
+    sim.write(enc.drive(bad, bad))
+    assert sim.output() == (0.0, 0.0)
+    assert enc.drive(bad, 0.5) == enc.drive(0.0, 0.5)
+
+
+def test_packetized_driver_ignores_packets_until_the_autobaud_byte():
+    sim = hal_host.SimSabertooth("packetized")
+    enc = sabertooth.Packetized(128, 300)
+    sim.write(enc.drive(0.5, 0.5))  # an older driver that never saw 0xAA: no baud rate yet
+    assert sim.output() == (0.0, 0.0) and not sim.autobauded
+    sim.write(enc.start() + enc.drive(0.5, 0.5))
+    assert sim.autobauded and sim.output() == pytest.approx((0.5, 0.5), abs=0.01)
 
 
 @given(st.floats(-1, 1), st.floats(-1, 1), st.sampled_from(["simplified", "packetized"]))

@@ -24,6 +24,8 @@ def test_settings_table_matches_config():
         **config.LOOP,
         **config.ROBOT,
         **config.PID,
+        **config.SAFETY,
+        **config.KILL,
         "address": config.DRIVER["address"],
         "baud": config.DRIVER["baud"],
     }

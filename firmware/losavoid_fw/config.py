@@ -23,7 +23,8 @@ WATCHDOG = {
     "max_ttl_ms": 500,  # a longer ttl asked for by a CMD_VEL is cut to this
     "fault_timeout_ms": 1000,  # stage 2: no valid frame at all while ARMED -> FAULT (latched)
     "rest_speed_mm_s": 15,  # after the ramp-down the PID brakes until both wheels are below this
-    "rest_max_ms": 300,  # ... or for at most this long; then duty 0
+    "rest_max_ms": 300,  # ... or for at most this long (the braking duty's bound falls
+    # linearly from its value at the ramp's end to 0 over this time); then duty 0
     "driver_timeout_ms": 300,  # Sabertooth packetized-serial timeout (its own watchdog)
     "board_wdt_ms": 500,  # RP2040 hardware watchdog: resets a hung control loop
 }
@@ -40,8 +41,28 @@ ROBOT = {
     "wheel_radius": 0.05,  # m
     "ticks_per_rev": 1440,  # encoder counts per wheel revolution (x4 decoding, after gearing)
     "max_wheel_speed": 1.0,  # m/s, wheel rim speed at full duty (feed-forward scale)
-    "left_sign": 1,  # +1 or -1: flips a motor mounted the other way (duty and encoder)
-    "right_sign": 1,
+    # +1 or -1 each, set by `losavoid bringup direction`: a duty sign flips the motor's drive
+    # (a motor mounted the other way, or its leads swapped); an encoder sign flips its count
+    # (channels A and B swapped), so that a positive count is the wheel rolling forward
+    "left_duty_sign": 1,
+    "left_encoder_sign": 1,
+    "right_duty_sign": 1,
+    "right_encoder_sign": 1,
+}
+
+# Wiring-fault detector (core.Firmware), while the wheels are driven (ARMED or stopping):
+# FAULT (TRACKING) with duty 0 at once when a wheel is
+# * far from its setpoint: |setpoint - measured| > track_error_mm_s for track_time_ms, or
+# * running away: moving against its duty (|duty| >= wrong_way_duty) and its speed growing by
+#   more than wrong_way_mm_s per detect_window_ms, for wrong_way_time_ms. A wheel braked by a
+#   reversed duty slows down at once; one whose encoder or motor is wired backwards speeds up.
+SAFETY = {
+    "track_error_mm_s": 300,
+    "track_time_ms": 300,
+    "wrong_way_duty": 0.1,
+    "wrong_way_mm_s": 20,
+    "wrong_way_time_ms": 40,  # counted once the duty has kept its sign for 2 windows
+    "detect_window_ms": 20,
 }
 
 # Per-wheel speed PID: duty = ff * setpoint + ff_accel * d(setpoint)/dt + kp * e
@@ -62,6 +83,34 @@ DRIVER = {
     "address": 128,  # packetized-serial address (DIP switches 4-6)
     "baud": 9600,
 }
+
+# Hardware kill input: a GPIO that forces duty 0, independent of the PC (HAL's ``kill``).
+KILL = {
+    "kill_input": 1,  # 1: the board's HAL reads its kill pin (a cut wire kills); 0: none wired
+}
+
+# The sections a robot config file (JSON, ``robot.json`` on the board) may override.
+SECTIONS = ("LIMITS", "WATCHDOG", "LOOP", "ROBOT", "PID", "DRIVER", "SAFETY", "KILL")
+
+
+def load(path):
+    """The robot config file at ``path`` (JSON: {section: {key: value}}), or {} if absent.
+
+    Read by main.py at boot and by the host tools; the bring-up commands write it. Unknown
+    sections or keys raise KeyError when merged (``Firmware`` does that), so a typo stops the
+    boot instead of being ignored.
+    """
+    import json
+
+    try:
+        with open(path) as f:
+            data = json.load(f)
+    except OSError:
+        return {}
+    for name in data:
+        if name not in SECTIONS:
+            raise KeyError("unknown section: " + name)
+    return data
 
 
 def merged(base, overrides):

@@ -124,6 +124,11 @@ def no_reverse(duty, setpoint, measured):
     return 0.0
 
 
+def bounded(duty, bound):
+    """``duty`` clipped to [-bound, bound] (bound >= 0)."""
+    return min(bound, max(-bound, duty))
+
+
 def unmix(left, right, wheel_base):
     """Body twist (v, omega) of wheel rim speeds (left, right), m/s -> (m/s, rad/s)."""
     return 0.5 * (left + right), (right - left) / wheel_base
@@ -133,7 +138,8 @@ class WheelPid:
     """Speed PID with speed and acceleration feed-forward and a clamped integral.
 
     The acceleration feed-forward (duty per m/s^2 of setpoint change) cancels the motor's lag
-    while the setpoint ramps, so the wheels follow a ramp-down closely. Output duty in [-1, 1].
+    while the setpoint ramps, so the wheels follow a ramp-down closely. Output duty in [-1, 1],
+    or NaN/inf unclipped when a gain or an input is not finite (the core then refuses it).
     """
 
     def __init__(self, pid):
@@ -165,4 +171,6 @@ class WheelPid:
         self.prev_setpoint = setpoint
         u = self.ff * setpoint + self.ff_accel * accel + self.kp * e
         u += self.ki * self.integral + self.kd * d
+        if u - u != 0.0:  # NaN or inf: returned as it is for the core to refuse (clipping
+            return u  # would turn NaN into full reverse)
         return min(1.0, max(-1.0, u))

@@ -15,6 +15,18 @@ Watchdog (times on the firmware's clock, stamped on receipt, never the sender's 
    rest (``rest_speed_mm_s``, at most ``rest_max_ms``), then the motors are stopped (duty 0);
 2. no valid frame of any kind for ``fault_timeout_ms`` while ARMED: FAULT, duty 0 at once.
 
+Faults (TELEM fault codes; each latches FAULT with duty 0 at once, ARM clears it):
+
+1. link silence (stage 2 above);
+2. driver: a duty that is not a finite number (never sent: the motors get duty 0);
+3. tracking: a wheel far from its setpoint, or running away from its duty, for the set time
+   (``config.SAFETY``): an encoder or a motor wired backwards, a stalled or slipping wheel;
+4. kill: the hardware kill input (``hal.kill``) is active; ARM is refused while it is;
+5. non-finite setpoint: a twist or wheel setpoint that is not a finite number.
+
+Wheel signs (``config.ROBOT``): the encoder sign turns counts into forward distance, the duty
+sign turns a forward duty into the motor's; ``losavoid bringup direction`` measures both.
+
 Time is an integer ms count that does not wrap (the board loop accumulates ``ticks_diff``).
 """
 
@@ -27,18 +39,30 @@ FAULT = 3
 FAULT_NONE = 0
 FAULT_LINK = 1
 FAULT_DRIVER = 2
+FAULT_TRACKING = 3
+FAULT_KILL = 4
+FAULT_NONFINITE = 5
 STATE_NAMES = ("DISARMED", "ARMED", "ESTOP", "FAULT")
+FAULT_NAMES = ("NONE", "LINK_SILENCE", "DRIVER", "TRACKING", "KILL", "NONFINITE")
+
+
+def finite(x):
+    """True unless ``x`` is NaN or infinite (MicroPython and CPython alike)."""
+    return x - x == 0.0
 
 
 class Firmware:
     """One robot's firmware state. Feed it bytes and encoder counts; it returns duties."""
 
-    def __init__(self, key=None, limits=None, watchdog=None, robot=None, pid=None, loop=None):
+    def __init__(
+        self, key=None, limits=None, watchdog=None, robot=None, pid=None, loop=None, safety=None
+    ):
         self.limits = config.merged(config.LIMITS, limits or {})
         self.watchdog = config.merged(config.WATCHDOG, watchdog or {})
         self.robot = config.merged(config.ROBOT, robot or {})
         self.pid_cfg = config.merged(config.PID, pid or {})
         self.loop = config.merged(config.LOOP, loop or {})
+        self.safety = config.merged(config.SAFETY, safety or {})
         self.rx = codec.Receiver(key)
         self.mac = self.rx.mac
         self.tx_seq = 0
@@ -62,6 +86,26 @@ class Firmware:
         self.stopped = True  # wheels brought to rest and duty 0 (no stop in progress)
         self.live = False  # following a live CMD_VEL (else stopping or stopped)
         self.ignored = 0  # CMD_VEL frames that arrived while not ARMED
+        self.killed = False  # the hardware kill input, as last reported by the loop
+        self.pid_duty = (0.0, 0.0)  # the PID's duties (forward sense) of the last step
+        self._det = []  # (ms, left, right) counts of recent steps, for the detector
+        self._far_since = [None, None]
+        self._wrong_since = [None, None]
+        self._sign_since = [None, None]
+        self._brake_from = (0.0, 0.0)
+
+    @classmethod
+    def from_config(cls, cfg, key=None):
+        """A Firmware from a robot config dict (``config.load``: {section: {key: value}})."""
+        return cls(
+            key=key,
+            limits=cfg.get("LIMITS"),
+            watchdog=cfg.get("WATCHDOG"),
+            robot=cfg.get("ROBOT"),
+            pid=cfg.get("PID"),
+            loop=cfg.get("LOOP"),
+            safety=cfg.get("SAFETY"),
+        )
 
     # --- frames in -------------------------------------------------------------------------
     def feed(self, data, now_ms):
@@ -74,6 +118,10 @@ class Firmware:
         self.last_valid = now_ms
         if kind == codec.ARM:
             self._zero()
+            if self.killed:  # refused while the kill input is active
+                self.state = FAULT
+                self.fault = FAULT_KILL
+                return
             self.state = ARMED
             self.fault = FAULT_NONE
         elif kind == codec.ESTOP:
@@ -94,8 +142,13 @@ class Firmware:
             v_mm, w_mrad, ttl = values
             wd = self.watchdog
             ttl = wd["cmd_timeout_ms"] if ttl == 0 else min(ttl, wd["max_ttl_ms"])
-            self.target_v = v_mm / 1000.0
-            self.target_w = w_mrad / 1000.0
+            v = v_mm / 1000.0
+            w = w_mrad / 1000.0
+            if not (finite(v) and finite(w)):
+                self.trip(FAULT_NONFINITE)
+                return
+            self.target_v = v
+            self.target_w = w
             self.cmd_deadline = now_ms + ttl
         # HEARTBEAT: only refreshes last_valid; TELEM from the PC is ignored
 
@@ -108,8 +161,26 @@ class Firmware:
         self.pid_left.reset()
         self.pid_right.reset()
         self.duty = (0.0, 0.0)
+        self.pid_duty = (0.0, 0.0)
         self.rest_since = None
         self.stopped = True
+        self._far_since = [None, None]
+        self._wrong_since = [None, None]
+        self._sign_since = [None, None]
+
+    def trip(self, code):
+        """Latch FAULT with ``code`` (FAULT_*): duty 0 at once, setpoints cleared."""
+        self._zero()
+        self.state = FAULT
+        self.fault = code
+
+    def set_kill(self, active):
+        """The hardware kill input's level (True: kill). Returns True if it just tripped FAULT."""
+        self.killed = bool(active)
+        if self.killed and not (self.state == FAULT and self.fault == FAULT_KILL):
+            self.trip(FAULT_KILL)
+            return True
+        return False
 
     # --- control step ----------------------------------------------------------------------
     def command_live(self, now_ms):
@@ -119,12 +190,13 @@ class Firmware:
     def update(self, now_ms, ticks_left, ticks_right):
         """One control step at ``now_ms`` with the encoder counts; return duties (left, right)."""
         r = self.robot
-        tl = ticks_left * r["left_sign"]
-        tr = ticks_right * r["right_sign"]
+        tl = ticks_left * r["left_encoder_sign"]
+        tr = ticks_right * r["right_encoder_sign"]
         if self.last_control is None:
             self.last_control = now_ms
             self.ticks = (tl, tr)
             self.history = [(now_ms, tl, tr)]
+            self._det = [(now_ms, tl, tr)]
             return self.duty
         dt = (now_ms - self.last_control) / 1000.0
         if dt <= 0.0:
@@ -141,10 +213,14 @@ class Firmware:
         self.speed[1] = (tr - r0) * self.m_per_tick / span
         self.ticks = (tl, tr)
         self.last_control = now_ms
+        self._det.append((now_ms, tl, tr))
+        k = max(1, self.safety["detect_window_ms"] // max(1, self.loop["control_period_ms"]))
+        if len(self._det) > 2 * k + 1:
+            self._det.pop(0)
         if self.state == ARMED and now_ms - self.last_valid >= self.watchdog["fault_timeout_ms"]:
-            self._zero()
-            self.state = FAULT
-            self.fault = FAULT_LINK
+            self.trip(FAULT_LINK)
+        elif self.killed and self.state != FAULT:
+            self.trip(FAULT_KILL)
         if self.state == FAULT or self.state == DISARMED or (self.state == ESTOP and self.stopped):
             self.duty = (0.0, 0.0)
             return self.duty
@@ -164,6 +240,7 @@ class Firmware:
                     self.rest_since = now_ms
                     self.pid_left.integral = 0.0  # brake on the error alone
                     self.pid_right.integral = 0.0
+                    self._brake_from = (abs(self.pid_duty[0]), abs(self.pid_duty[1]))
                 wd = self.watchdog
                 rest = wd["rest_speed_mm_s"] / 1000.0
                 still = abs(self.speed[0]) < rest and abs(self.speed[1]) < rest
@@ -174,13 +251,67 @@ class Firmware:
                     self.duty = (0.0, 0.0)
                     return self.duty
         left, right = control.mix(v, w, r["wheel_base"], r["max_wheel_speed"])
+        if not (finite(left) and finite(right)):
+            self.trip(FAULT_NONFINITE)
+            return self.duty
+        if self._detect(now_ms, (left, right)):
+            return self.duty
         dl = self.pid_left.step(left, self.speed[0], dt)
         dr = self.pid_right.step(right, self.speed[1], dt)
         if not self.live:  # stopping: brake, never drive a wheel the other way
             dl = control.no_reverse(dl, left, self.speed[0])
             dr = control.no_reverse(dr, right, self.speed[1])
-        self.duty = (dl * r["left_sign"], dr * r["right_sign"])
+            if self.rest_since is not None:  # after the ramp: a bound falling to 0
+                left_ms = self.watchdog["rest_max_ms"] - (now_ms - self.rest_since)
+                f = max(0.0, left_ms / max(1, self.watchdog["rest_max_ms"]))
+                dl = control.bounded(dl, f * self._brake_from[0])
+                dr = control.bounded(dr, f * self._brake_from[1])
+        if not (finite(dl) and finite(dr)):
+            self.trip(FAULT_DRIVER)
+            return self.duty
+        self.pid_duty = (dl, dr)
+        self.duty = (dl * r["left_duty_sign"], dr * r["right_duty_sign"])
         return self.duty
+
+    def _detect(self, now_ms, setpoints):
+        """The wiring-fault detector (module docstring, fault 3). True if it tripped."""
+        sf = self.safety
+        h = self._det
+        k = (len(h) - 1) // 2
+        for i in (0, 1):
+            e = setpoints[i] - self.speed[i]
+            if abs(e) * 1000.0 > sf["track_error_mm_s"]:
+                if self._far_since[i] is None:
+                    self._far_since[i] = now_ms
+                if now_ms - self._far_since[i] >= sf["track_time_ms"]:
+                    self.trip(FAULT_TRACKING)
+                    return True
+            else:
+                self._far_since[i] = None
+            d = self.pid_duty[i]
+            sign = 1 if d > 0.0 else (-1 if d < 0.0 else 0)
+            since = self._sign_since[i]
+            if since is None or since[0] != sign:
+                self._sign_since[i] = (sign, now_ms)
+                self._wrong_since[i] = None
+                continue
+            if k < 1 or now_ms - since[1] < 2 * sf["detect_window_ms"]:
+                continue
+            t0, t1, t2 = h[-1 - 2 * k][0], h[-1 - k][0], h[-1][0]
+            x0, x1, x2 = h[-1 - 2 * k][1 + i], h[-1 - k][1 + i], h[-1][1 + i]
+            s_before = (x1 - x0) * self.m_per_tick / ((t1 - t0) / 1000.0)
+            s_now = (x2 - x1) * self.m_per_tick / ((t2 - t1) / 1000.0)
+            growth = (abs(s_now) - abs(s_before)) * 1000.0
+            against = s_now * d < 0.0 and abs(d) >= sf["wrong_way_duty"]
+            if against and growth > sf["wrong_way_mm_s"]:
+                if self._wrong_since[i] is None:
+                    self._wrong_since[i] = now_ms
+                if now_ms - self._wrong_since[i] >= sf["wrong_way_time_ms"]:
+                    self.trip(FAULT_TRACKING)
+                    return True
+            else:
+                self._wrong_since[i] = None
+        return False
 
     # --- frames out ------------------------------------------------------------------------
     def telem_values(self):
@@ -222,8 +353,10 @@ class Firmware:
 class Loop:
     """Glue between a Firmware and a board: call :meth:`poll` as often as possible.
 
-    ``hal`` provides ``link`` (``read() -> bytes or None``, ``write(bytes)``), ``encoders``
-    (``read() -> (left, right)``), ``driver_port`` (``write(bytes)``) and ``wdt`` (``feed()``).
+    ``hal`` provides ``link`` (``read() -> bytes or None``, ``write(bytes) -> bool``),
+    ``encoders`` (``read() -> (left, right)`` int counts), ``driver_port`` (``write(bytes)``),
+    ``wdt`` (``feed()``) and ``kill`` (``active() -> bool``, or None on a board without a kill
+    input). docs/robot.md "Porting to another board" and ``hal_check`` say it in full.
     """
 
     def __init__(self, fw, hal, driver=None):
@@ -238,6 +371,9 @@ class Loop:
     def poll(self, now_ms):
         """Read the link, run the control step and send TELEM when due, feed the watchdog."""
         fw = self.fw
+        kill = getattr(self.hal, "kill", None)
+        if kill is not None and fw.set_kill(kill.active()):
+            self.hal.driver_port.write(self.driver.stop())  # now, not at the next step
         data = self.hal.link.read()
         if data:
             fw.feed(data, now_ms)

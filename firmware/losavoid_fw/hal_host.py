@@ -107,6 +107,7 @@ class SimSabertooth:
         self.last_packet = 0
         self.timed_out = False
         self.bad_packets = 0
+        self.autobauded = False  # packetized: packets count only after the 0xAA byte
         self._buf = bytearray()
 
     def write(self, data):
@@ -117,12 +118,18 @@ class SimSabertooth:
                     self.duty = [0.0, 0.0]
                 elif b < 128:
                     self.duty[0] = (b - 64) / 63.0
-                elif b > 128:
-                    self.duty[1] = (b - 192) / 63.0
+                else:
+                    self.duty[1] = (b - 192) / (64.0 if b < 192 else 63.0)
             return True
         self._buf.extend(data)
-        while len(self._buf) >= 4:
-            if self._buf[0] < 128:
+        while self._buf:
+            if self._buf[0] == sabertooth.AUTOBAUD:
+                del self._buf[0]
+                self.autobauded = True
+                continue
+            if len(self._buf) < 4:
+                break
+            if self._buf[0] < 128 or not self.autobauded:
                 del self._buf[0]
                 self.bad_packets += 1
                 continue
@@ -179,18 +186,33 @@ class DcMotorWheel:
 
 
 class SimEncoders:
-    """Quadrature counts of two simulated wheels: ``read() -> (left, right)`` ticks."""
+    """Quadrature counts of two simulated wheels: ``read() -> (left, right)`` ticks.
 
-    def __init__(self, left, right, m_per_tick):
+    ``signs`` (left, right): +1 where the count grows as the motor turns in its positive sense
+    (the sense a positive duty turns it), -1 for an encoder wired the other way.
+    """
+
+    def __init__(self, left, right, m_per_tick, signs=(1, 1)):
         self.left = left
         self.right = right
         self.m_per_tick = m_per_tick
+        self.signs = signs
 
     def read(self):
         return (
-            int(math.floor(self.left.position / self.m_per_tick)),
-            int(math.floor(self.right.position / self.m_per_tick)),
+            int(math.floor(self.signs[0] * self.left.position / self.m_per_tick)),
+            int(math.floor(self.signs[1] * self.right.position / self.m_per_tick)),
         )
+
+
+class KillInput:
+    """The hardware kill input: ``pressed`` is the switch (True: kill); ``active()`` reads it."""
+
+    def __init__(self):
+        self.pressed = False
+
+    def active(self):
+        return self.pressed
 
 
 class NullWdt:
@@ -204,31 +226,60 @@ class NullWdt:
 
 
 class HostHal:
-    """The HAL bundle ``core.Loop`` expects, with simulated motors.
+    """The HAL bundle ``core.Loop`` expects, with simulated motors: the reference HAL.
 
     ``step_plant(dt)`` moves the simulated wheels by ``dt`` (s) under the driver's duties.
+    ``wiring`` is how the simulated robot is really wired, per wheel: ``left_motor`` (+1 if a
+    positive duty rolls the wheel forward, -1 for a motor mounted the other way or its leads
+    swapped) and ``left_encoder`` (+1 if the count grows as the motor turns with a positive
+    duty, -1 for swapped A/B channels), likewise ``right_*``. By default it is what the robot
+    config says (a robot configured right): motor = duty sign, encoder = duty sign * encoder
+    sign.
     """
 
-    def __init__(self, link, robot_cfg, mode="simplified", clock=None, v_free=None, tau=0.08):
+    def __init__(
+        self,
+        link,
+        robot_cfg,
+        mode="simplified",
+        clock=None,
+        v_free=None,
+        tau=0.08,
+        wiring=None,
+    ):
         self.link = link
         self.clock = clock
         self.driver_port = SimSabertooth(mode, clock=clock)
         v_free = robot_cfg["max_wheel_speed"] if v_free is None else v_free
         self.left = DcMotorWheel(v_free, tau)
         self.right = DcMotorWheel(v_free, tau)
+        self.wiring = dict(wiring) if wiring is not None else configured_wiring(robot_cfg)
         m_per_tick = 2.0 * math.pi * robot_cfg["wheel_radius"] / robot_cfg["ticks_per_rev"]
-        self.encoders = SimEncoders(self.left, self.right, m_per_tick)
-        self.left_sign = robot_cfg["left_sign"]
-        self.right_sign = robot_cfg["right_sign"]
+        w = self.wiring
+        self.encoders = SimEncoders(
+            self.left, self.right, m_per_tick, (w["left_encoder"], w["right_encoder"])
+        )
+        self.kill = KillInput()
         self.wdt = NullWdt()
 
     def step_plant(self, dt):
         """Advance the motors by ``dt`` (s); return forward rim speeds (left, right), m/s.
 
-        The motors and encoders work in their own turning sense; a motor mounted the other way
-        (sign -1 in the robot settings) moves the robot backwards for a positive duty.
+        The motors work in their own turning sense; a motor mounted the other way (wiring -1)
+        moves the robot backwards for a positive duty.
         """
         dl, dr = self.driver_port.output()
         self.left.step(dl, dt)
         self.right.step(dr, dt)
-        return self.left_sign * self.left.v, self.right_sign * self.right.v
+        w = self.wiring
+        return w["left_motor"] * self.left.v, w["right_motor"] * self.right.v
+
+
+def configured_wiring(robot_cfg):
+    """The wiring a robot config describes (HostHal's ``wiring``): what makes it right."""
+    out = {}
+    for side in ("left", "right"):
+        duty = robot_cfg[side + "_duty_sign"]
+        out[side + "_motor"] = duty
+        out[side + "_encoder"] = duty * robot_cfg[side + "_encoder_sign"]
+    return out
