@@ -158,7 +158,7 @@ def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
 
 
 def register_robot_commands(app: typer.Typer) -> None:
-    """Add ``virtual-robot``, ``robot``, ``sil`` and ``replay`` to the ``losavoid`` app."""
+    """Add ``virtual-robot``, ``robot``, ``sil``, ``replay`` and ``bringup`` to the app."""
     from losavoid.robot.virtual import virtual_robot_command
 
     app.command("virtual-robot")(virtual_robot_command)
@@ -167,6 +167,9 @@ def register_robot_commands(app: typer.Typer) -> None:
 
     app.command("sil")(sil_command)
     app.command("replay")(replay_command)
+    from losavoid.robot.bringup_commands import app as bringup_app
+
+    app.add_typer(bringup_app, name="bringup")
 
 
 __all__ = ["register_robot_commands", "robot_command"]

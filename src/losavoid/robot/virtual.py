@@ -51,6 +51,11 @@ class PlantParams:
     tau: float = 0.08
     substep: float = 0.001
     driver_mode: str = "simplified"
+    # the robot as built, where it differs from its config (bring-up finds these): wheel
+    # radius and base (m; None: as configured) and the wiring (hal_host.HostHal's ``wiring``)
+    wheel_radius: float | None = None
+    wheel_base: float | None = None
+    wiring: tuple[tuple[str, int], ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -169,6 +174,8 @@ class VirtualRobot:
     plant: PlantParams = PlantParams()
     wiggle: Wiggle = Wiggle()
     t0: float = 0.0
+    fw_config: dict = field(default_factory=dict)  # the robot config file (robot_config.load)
+    lifted: bool = False  # wheels off the ground: they turn, the robot stays put
     fw: core.Firmware = field(init=False)
     hal: hal_host.HostHal = field(init=False)
     loop: core.Loop = field(init=False)
@@ -177,15 +184,20 @@ class VirtualRobot:
 
     def __post_init__(self) -> None:
         self.now = self.t0
-        self.fw = core.Firmware(key=self.key)
+        self.fw = core.Firmware.from_config(self.fw_config, key=self.key)
         self._clock_ms = lambda: int(round((self.now - self.t0) * 1000.0))
+        built = dict(self.fw.robot)
+        if self.plant.wheel_radius is not None:
+            built["wheel_radius"] = self.plant.wheel_radius
+        self.wheel_base = self.plant.wheel_base or built["wheel_base"]
         self.hal = hal_host.HostHal(
             self.link,
-            self.fw.robot,
+            built,
             mode=self.plant.driver_mode,
             clock=self._clock_ms,
             v_free=self.plant.v_free,
             tau=self.plant.tau,
+            wiring=dict(self.plant.wiring) if self.plant.wiring is not None else None,
         )
         driver = sabertooth.make(
             {"mode": self.plant.driver_mode, "address": 128},
@@ -208,7 +220,8 @@ class VirtualRobot:
             if not armed and self.fw.state == core.ARMED:
                 self.t_arm = self.now
             vl, vr = self.hal.step_plant(dt)
-            self._integrate(vl, vr, dt)
+            if not self.lifted:
+                self._integrate(vl, vr, dt)
             if armed:
                 st = self.state
                 robot = (st.x, st.y, st.v * math.cos(st.heading), st.v * math.sin(st.heading))
@@ -216,7 +229,7 @@ class VirtualRobot:
 
     def _integrate(self, vl: float, vr: float, dt: float) -> None:
         st = self.state
-        b = self.fw.robot["wheel_base"]
+        b = self.wheel_base
         st.v = 0.5 * (vl + vr)
         st.omega = (vr - vl) / b
         mid = st.heading + 0.5 * st.omega * dt
@@ -233,6 +246,48 @@ class VirtualRobot:
         for i, (x, y, yaw) in enumerate(self.obstacles.published()):
             bodies.append(mocap_udp.Body(f"obstacle_{i}", True, x, y, 0.0, yaw))
         return mocap_udp.MocapFrame(frame_no % 65536, capture_time, tuple(bodies))
+
+
+class InProcessLink:
+    """The PC's end of a VirtualRobot on a ``hal_host.MemoryLink`` (a ``links.Link``).
+
+    For the bring-up steps in simulated time: their clock is ``robot.now`` and their sleep
+    ``robot.step_to(robot.now + dt)`` (:func:`simulated_time`).
+    """
+
+    state = "connected"
+
+    def __init__(self, robot: VirtualRobot):
+        self.robot = robot
+
+    def send(self, data: bytes) -> bool:
+        self.robot.link.inbox += data
+        return True
+
+    def receive(self, timeout: float) -> bytes | None:
+        out = self.robot.link.outbox
+        data = bytes(out)
+        out.clear()
+        return data or None
+
+    def close(self) -> None:
+        pass
+
+
+def simulated_time(robot: VirtualRobot):
+    """(clock, sleep) that run ``robot`` in simulated time, for a bring-up Session."""
+
+    def sleep(dt: float) -> None:
+        robot.step_to(robot.now + dt)
+
+    return (lambda: robot.now), sleep
+
+
+def turn_wheel_by_hand(robot: VirtualRobot, side: str, turns: float = 0.25) -> None:
+    """Roll one wheel of a (lifted) virtual robot forward by ``turns`` of a wheel turn."""
+    wheel = robot.hal.left if side == "left" else robot.hal.right
+    rim = 2.0 * math.pi * (robot.plant.wheel_radius or robot.fw.robot["wheel_radius"])
+    wheel.position += robot.hal.wiring[f"{side}_motor"] * turns * rim
 
 
 def parse_mocap_target(url: str) -> tuple[str, int]:
@@ -323,6 +378,14 @@ def virtual_robot_command(
         str, typer.Option(help="Sabertooth serial mode simulated: simplified or packetized")
     ] = "simplified",
     tau: Annotated[float, typer.Option(help="s, the motors' mechanical time constant")] = 0.08,
+    robot_config: Annotated[
+        Path | None, typer.Option(help="robot config file (JSON) the firmware reads")
+    ] = None,
+    lifted: Annotated[bool, typer.Option(help="wheels off the ground (bring-up)")] = False,
+    miswire: Annotated[
+        list[str] | None,
+        typer.Option(help="wire a part backwards: left_motor, left_encoder, right_motor, ..."),
+    ] = None,
 ) -> None:
     """Run the firmware core as a virtual robot on a pseudo-terminal; publish motion capture.
 
@@ -356,6 +419,20 @@ def virtual_robot_command(
         fail(f"--driver: {driver!r} (expected simplified or packetized)")
     if not tau > 0:
         fail(f"--tau: must be > 0 (got {tau})")
+    from losavoid.robot import robot_config as rc
+
+    try:
+        fw_config = rc.load(robot_config)
+    except rc.RobotConfigError as err:
+        fail(str(err))
+    wiring = None
+    if miswire:
+        parts = ("left_motor", "left_encoder", "right_motor", "right_encoder")
+        bad = [m for m in miswire if m not in parts]
+        if bad:
+            fail(f"--miswire: {bad[0]!r} (expected one of {', '.join(parts)})")
+        built = hal_host.configured_wiring(rc.section(fw_config, "ROBOT"))
+        wiring = tuple((p, -built[p] if p in miswire else built[p]) for p in parts)
     link = hal_host.PtyLink()
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
@@ -365,9 +442,11 @@ def virtual_robot_command(
             sc,
             link,
             key,
-            PlantParams(tau=tau, driver_mode=driver),
+            PlantParams(tau=tau, driver_mode=driver, wiring=wiring),
             Wiggle(wiggle, seed),
             t0=time.monotonic(),
+            fw_config=fw_config,
+            lifted=lifted,
         )
         if pty_link is not None:  # before the link line: a reader of either finds both
             write_atomic(pty_link, link.slave_path + "\n")
