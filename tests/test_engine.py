@@ -385,3 +385,68 @@ def test_batch_packs_each_trial_like_its_own_supervisor():
             ("path", rec.path_params),
         ]:
             assert batch.__dict__[name][i].tolist() == tuple(pack(s)), (name, changes[i])
+
+
+def _other_values(name, info, a) -> list:
+    """Valid values of avoidance field ``name`` other than ``a``'s, from its annotation."""
+    import typing
+
+    now = getattr(a, name)
+    ann = info.annotation
+    options = typing.get_args(ann) if typing.get_origin(ann) is typing.Literal else None
+    if options is not None:
+        return [v for v in options if v != now]
+    if now is None:  # an optional radius: beyond the detection radius
+        return [a.detection_radius + 1.0]
+    if isinstance(now, bool):
+        return [not now]
+    if isinstance(now, int | float):
+        return [type(now)(now * 1.5 + 1)]
+    raise AssertionError(f"no other value for {name}={now!r}: teach this test its type")
+
+
+def test_batch_packs_every_parameter_of_every_method():
+    """A batch whose trials differ in any one parameter of any compiled method, sharing every
+    other sub-object as a sweep's trials do, packs each trial as that trial alone does."""
+    from losavoid.methods import get_method, method_names
+    from losavoid.sim.engine import ENGINE_METHODS
+
+    base = scenario_with("thesis-2")
+    tested = []
+    for name in method_names():
+        if get_method(name).runs_in != "engine":
+            continue
+        assert name in ENGINE_METHODS
+        model = get_method(name).params
+        a0 = model(detection_radius=base.avoidance.detection_radius)
+        s0 = base.model_copy(update={"avoidance": a0})
+        scs = [s0]
+        for field, info in model.model_fields.items():
+            if field == "method":
+                continue
+            for value in _other_values(field, info, a0):
+                a = model.model_validate({**a0.model_dump(), field: value})
+                scs.append(s0.model_copy(update={"avoidance": a}))  # path, robot shared
+                tested.append((name, field))
+        batch = Batch.from_scenarios(scs)
+        for i, s in enumerate(scs):
+            alone = Batch.from_scenarios([s])
+            for rec in batch.records()._fields:
+                assert getattr(batch, rec)[i].tolist() == getattr(alone, rec)[0].tolist(), (
+                    name,
+                    rec,
+                    s.avoidance,
+                )
+    fields = {f for _, f in tested}
+    assert {"gain", "rate_window", "lookout", "diameter", "release_radius"} <= fields
+
+
+def test_a_lookout_axis_runs_each_value():
+    """The case that hid: a los-side sweep over lookout [0, 3] ran its 3 m rows with 0."""
+    from losavoid.laws.los_side import LosSideParams
+
+    base = scenario_with("thesis-2")
+    a0 = LosSideParams(detection_radius=base.avoidance.detection_radius, lookout=0.0)
+    scs = [base.model_copy(update={"avoidance": a0.model_copy(update={"lookout": v})})
+           for v in (0.0, 3.0)]  # fmt: skip
+    assert Batch.from_scenarios(scs).law["lookout"].tolist() == [0.0, 3.0]

@@ -290,15 +290,15 @@ def _record_arrays(scenarios: Sequence[Scenario]) -> dict[str, np.ndarray]:
 
     Trials built from one base (a sweep's) share their path, follower and robot
     objects; the supervisor's records of each distinct combination are made
-    once (the avoidance settings compared by value: a sweep's gain axis makes a
-    new object per trial).
+    once. The avoidance settings are compared by value, the whole frozen model
+    (every field of every method, so a parameter cannot be left out of the key:
+    a sweep's axis makes a new object per trial); the path, follower and robot
+    by identity (the list of scenarios keeps them alive, so an id is not reused).
     """
     packed: dict[tuple, tuple] = {}
     sup = []
     for s in scenarios:
-        a = s.avoidance
-        key = (id(s.path), id(s.follower), id(s.robot))
-        key += (a.method, a.gain, a.trigger, a.detection_radius, a.release_radius)
+        key = (id(s.path), id(s.follower), id(s.robot), s.avoidance)
         if key not in packed:
             packed[key] = _supervisor_records(s)
         sup.append(packed[key])
