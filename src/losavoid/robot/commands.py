@@ -66,6 +66,13 @@ def robot_command(
     stamped: ros2_options.Stamped = False,
     domain_id: ros2_options.DomainId = None,
     namespace: ros2_options.Namespace = "",
+    start_tolerance: Annotated[
+        str, typer.Option(help="M,DEG the robot may stand off the start before ARM, or off")
+    ] = "0.3,20",
+    arena: Annotated[
+        str | None, typer.Option(help="XMIN,YMIN,XMAX,YMAX (m): leaving it e-stops the robot")
+    ] = None,
+    arena_margin: Annotated[float, typer.Option(help="m kept from the arena's edges")] = 0.3,
 ) -> None:
     """Drive a robot through a scenario: motion capture in, signed velocity commands out.
 
@@ -83,8 +90,18 @@ def robot_command(
         _positive(name, value)
     if start_delay < 0:
         _fail(f"--start-delay: must be >= 0 (got {start_delay})")
+    from losavoid.robot import preflight_options
+
+    tolerance = preflight_options.start_tolerance(start_tolerance)
+    fence = preflight_options.arena(arena, arena_margin, sc, duration)
     config = RuntimeConfig(
-        rate=rate, start_delay=start_delay, ttl=ttl, max_pose_age=max_pose_age, duration=duration
+        rate=rate,
+        start_delay=start_delay,
+        ttl=ttl,
+        max_pose_age=max_pose_age,
+        duration=duration,
+        start_tolerance=tolerance,
+        arena=fence,
     )
     if ros2:  # ROS 2 topics as pose source and command sink (losavoid.robot.ros2_robot)
         settings = ros2_options.settings(
@@ -98,6 +115,7 @@ def robot_command(
         parse_link_url(link)  # a bad link URL fails before anything is opened
     except LinkError as err:
         _fail(f"--link: {err}")
+    preflight_options.warn_link_budget(link, rate, key)
     try:
         poses = open_pose_source(mocap)
     except PoseSourceError as err:

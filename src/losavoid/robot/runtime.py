@@ -41,7 +41,7 @@ import numpy as np
 
 from losavoid.geometry import bearing_from_los
 from losavoid.laws.supervisor import Measurement, Pose, Supervisor, SupervisorState
-from losavoid.robot import protocol
+from losavoid.robot import preflight, protocol
 from losavoid.robot.mocap import BodyPose, PoseSource
 from losavoid.scenario import Scenario
 
@@ -68,6 +68,9 @@ class RuntimeConfig:
     wait_timeout: float = 10.0  # for the first poses and telemetry
     duration: float | None = None  # scenario time to run (default: the scenario's)
     robot_body: str = ROBOT_BODY
+    # before ARM the robot must stand at the scenario's start within these (m, rad); None: off
+    start_tolerance: tuple[float, float] | None = (0.3, math.radians(20.0))
+    arena: preflight.Geofence | None = None  # leaving it ends the run with an e-stop
 
 
 class RefusedError(RuntimeError):
@@ -313,6 +316,7 @@ class Runtime:
                     raise _FaultError(why)
                 self._check_telem(t, armed=False)
                 if t - t_phase >= cfg.start_delay:
+                    self._preflight(robot)
                     self.link.arm()
                     phase, t_phase, t_rearm = "arming", t, t
                     self._event("arm")
@@ -339,6 +343,8 @@ class Runtime:
                 ts = t - self.stats.t_arm
                 if ts > self.duration:
                     return
+                if cfg.arena is not None and (why := cfg.arena.problem(robot.x, robot.y)):
+                    raise _FaultError(why)
                 self._control(robot, obstacles, t, ts)
                 if self.progress is not None:
                     self.progress("control", ts)
@@ -352,6 +358,19 @@ class Runtime:
                 if self.log is not None:
                     self.log.write("/losavoid/loop", t, {"period": period, "overrun": True})
             self.sleep(max(0.0, deadline - self.clock()))
+
+    def _preflight(self, robot: BodyPose) -> None:
+        """The checks before ARM (``losavoid.robot.preflight``); a problem ends the run."""
+        cfg, s = self.config, self.scenario.robot.start
+        why = ""
+        if cfg.start_tolerance is not None:
+            why = preflight.start_pose_problem(
+                robot.x, robot.y, robot.yaw, (s.x, s.y, s.heading), *cfg.start_tolerance
+            )
+        if not why and cfg.arena is not None:
+            why = cfg.arena.problem(robot.x, robot.y)
+        if why:
+            raise _FaultError(f"not armed: {why}")
 
     def _check_telem(self, t: float, armed: bool) -> None:
         if t - self.t_telem > self.config.telem_timeout:
