@@ -3,6 +3,9 @@
 import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# DDS in the tests binds the loopback interface only (ROS 2's default would multicast on the
+# machine's interfaces); the netns test of the default configuration clears it for itself.
+os.environ.setdefault("LOSAVOID_ROS2_LOCALHOST", "1")
 
 import pytest
 from hypothesis import HealthCheck, settings

@@ -96,3 +96,4 @@ def test_robot_cli_warns_about_the_baud_and_checks_the_preflight_options(tmp_pat
     )
     assert "cannot carry the traffic" in res.output
     assert "the simulated run reaches x 0.0 .. 14.1" in res.output  # thesis-2 needs 15 x 15 m
+    assert res.exit_code == 2 and "--link" in res.output.strip().splitlines()[-1]

@@ -1,5 +1,7 @@
 """Two DDS participants on loopback: `losavoid sim-ros2` is the robot, `losavoid robot --ros2`
-drives it through thesis case 2 over ROS 2 topics; the separation matches the simulator's."""
+drives it through thesis case 2 over ROS 2 topics, the robot's pose from nav_msgs/Odometry in
+frame `odom` (diff_drive_controller's default) brought into `world` by sim-ros2's /tf; the
+separation matches the simulator's."""
 
 from __future__ import annotations
 
@@ -10,7 +12,6 @@ import sys
 
 import pytest
 
-from losavoid.robot.ros2 import LOOPBACK_CONFIG
 from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario
 
@@ -27,10 +28,8 @@ def case2(tmp_path):
 
 
 def test_case2_over_ros2_matches_the_simulator(case2, tmp_path):
-    config = tmp_path / "cyclonedds.xml"
-    config.write_text(LOOPBACK_CONFIG)
-    env = os.environ | {
-        "CYCLONEDDS_URI": config.as_uri(),  # loopback, unicast discovery: nothing leaves the host
+    env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"} | {
+        "LOSAVOID_ROS2_LOCALHOST": "1",  # --localhost for both: nothing leaves the host
         "ROS_DOMAIN_ID": str(100 + os.getpid() % 100),
         "MPLBACKEND": "Agg",
     }
@@ -47,6 +46,7 @@ def test_case2_over_ros2_matches_the_simulator(case2, tmp_path):
             [
                 *cli,
                 *("robot", "--ros2", "--scenario", str(case2), "--start-delay", "1"),
+                *("--pose-kind", "odom", "--pose-topic", "/odom"),
                 *("--stats", str(tmp_path / "stats.json"), "--log", str(tmp_path / "log.mcap")),
             ],
             env=env,

@@ -223,7 +223,7 @@ def test_discovery_shows_ros2_names_types_and_qos(domain):
     subs = BuiltinDataReader(spy.participant, BuiltinTopicDcpsSubscription)
     sc = load_scenario("thesis-2")
     sim_node = Ros2Node(domain, "/disc")
-    SimRos2(sc, sim_node, cmd_topic="cmd_vel", pose_topic="robot/pose", odom_topic="odom")
+    sim = SimRos2(sc, sim_node, cmd_topic="cmd_vel", pose_topic="robot/pose", odom_topic="odom")
     settings = Ros2Settings(
         domain_id=domain,
         namespace="/disc",
@@ -247,9 +247,11 @@ def test_discovery_shows_ros2_names_types_and_qos(domain):
                         )
                     )
 
+    twist, stamped = "geometry_msgs::msg::dds_::Twist_", "geometry_msgs::msg::dds_::TwistStamped_"
     want = {
-        ("pub", "rt/disc/cmd_vel"): ("geometry_msgs::msg::dds_::Twist_", "Reliable"),
-        ("sub", "rt/disc/cmd_vel"): ("geometry_msgs::msg::dds_::Twist_", "Reliable"),
+        ("pub", "rt/disc/cmd_vel"): (twist, "Reliable"),
+        ("sub", "rt/disc/cmd_vel"): ({twist, stamped}, "Reliable"),  # sim-ros2 takes both
+        ("pub", "rt/tf"): ("tf2_msgs::msg::dds_::TFMessage_", "Reliable"),
         ("pub", "rt/disc/robot/pose"): ("geometry_msgs::msg::dds_::PoseStamped_", "BestEffort"),
         ("sub", "rt/disc/robot/pose"): ("geometry_msgs::msg::dds_::PoseStamped_", "BestEffort"),
         ("sub", "rt/obstacle_0/pose"): ("geometry_msgs::msg::dds_::PoseStamped_", "BestEffort"),
@@ -259,7 +261,9 @@ def test_discovery_shows_ros2_names_types_and_qos(domain):
     assert wait_for(lambda: set(want) <= set(seen), every=collect), set(want) - set(seen)
     xcdr1 = Policy.DataRepresentation(use_cdrv0_representation=True)
     for key, (type_name, reliability) in want.items():
-        assert {(t, r) for t, r, _, _ in seen[key]} == {(type_name, reliability)}, key
+        types = type_name if isinstance(type_name, set) else {type_name}
+        assert {(t, r) for t, r, _, _ in seen[key]} == {(t, reliability) for t in types}, key
         assert all(d == Policy.Durability.Volatile and rep == xcdr1 for _, _, d, rep in seen[key])
+    sim.close()
     for n in (robot_node, sim_node, spy):
         n.close()

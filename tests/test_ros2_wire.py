@@ -40,7 +40,11 @@ def tree(name: str) -> st.SearchStrategy:
             (inner, (kind, _)), n = spec
             assert inner == Nodetype.BASE
             parts[field] = st.lists(BASE[kind], min_size=n, max_size=n)
-        else:  # pragma: no cover - no sequences in the messages we carry
+        elif node == Nodetype.SEQUENCE:  # of messages (tf2_msgs/TFMessage's transforms)
+            (inner, inner_spec), _ = spec
+            assert inner == Nodetype.NAME
+            parts[field] = st.lists(tree(inner_spec), max_size=3)
+        else:  # pragma: no cover - nothing else in the messages we carry
             raise AssertionError(f"{name}.{field}: node {node}")
     return st.fixed_dictionaries(parts)
 
@@ -50,7 +54,12 @@ def _build(name: str, values: dict, make) -> object:
     out = {}
     for k, v in values.items():
         node, spec = fields[k]
-        out[k] = _build(spec, v, make) if node == Nodetype.NAME else v
+        if node == Nodetype.NAME:
+            out[k] = _build(spec, v, make)
+        elif node == Nodetype.SEQUENCE:
+            out[k] = [_build(spec[0][1], item, make) for item in v]
+        else:
+            out[k] = v
     return make(name, out)
 
 
@@ -63,7 +72,10 @@ def reference(name, values):
 
     def make(n, kw):
         kw = {
-            k: np.asarray(v, dtype=np.float64) if isinstance(v, list) else v for k, v in kw.items()
+            k: np.asarray(v, dtype=np.float64)
+            if isinstance(v, list) and all(isinstance(x, float) for x in v)
+            else v
+            for k, v in kw.items()
         }
         return REF.types[n](**kw)
 

@@ -66,6 +66,8 @@ def robot_command(
     stamped: ros2_options.Stamped = False,
     domain_id: ros2_options.DomainId = None,
     namespace: ros2_options.Namespace = "",
+    frame: ros2_options.Frame = None,
+    localhost: ros2_options.LocalhostFlag = False,
     start_tolerance: Annotated[
         str, typer.Option(help="M,DEG the robot may stand off the start before ARM, or off")
     ] = "0.3,20",
@@ -93,7 +95,7 @@ def robot_command(
     from losavoid.robot import preflight_options
 
     tolerance = preflight_options.start_tolerance(start_tolerance)
-    fence = preflight_options.arena(arena, arena_margin, sc, duration)
+    fence = preflight_options.arena(arena, arena_margin)
     config = RuntimeConfig(
         rate=rate,
         start_delay=start_delay,
@@ -105,9 +107,24 @@ def robot_command(
     )
     if ros2:  # ROS 2 topics as pose source and command sink (losavoid.robot.ros2_robot)
         settings = ros2_options.settings(
-            cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace
+            cmd_topic,
+            pose_topic,
+            obstacle_topic,
+            pose_kind,
+            stamped,
+            domain_id,
+            namespace,
+            frame,
+            localhost,
         )
-        runtime, result = ros2_options.run_ros2(sc, config, settings, log, port if live else None)
+        runtime, result = ros2_options.run_ros2(
+            sc,
+            config,
+            settings,
+            log,
+            port if live else None,
+            before_run=lambda: preflight_options.warn_arena(fence, sc, duration),
+        )
         return report_run(sc, runtime, result, rate, stats)
     if mocap is None or link is None:
         _fail("--mocap and --link: both needed (or --ros2)")
@@ -116,6 +133,7 @@ def robot_command(
     except LinkError as err:
         _fail(f"--link: {err}")
     preflight_options.warn_link_budget(link, rate, key)
+    preflight_options.warn_arena(fence, sc, duration)
     try:
         poses = open_pose_source(mocap)
     except PoseSourceError as err:

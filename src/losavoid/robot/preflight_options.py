@@ -22,29 +22,34 @@ def start_tolerance(text: str) -> tuple[float, float] | None:
     return m, math.radians(deg)
 
 
-def arena(text: str | None, margin: float, scenario, duration: float | None):
-    """The geofence, warned about when the scenario's simulated path leaves it."""
+def arena(text: str | None, margin: float):
+    """The geofence of ``--arena`` (None without it); exit 2 with one line on a bad one."""
     if not (math.isfinite(margin) and margin >= 0):
         fail(f"--arena-margin: must be >= 0 (got {margin})")
     if text is None:
-        warn("no --arena: the robot is not fenced in (leaving the arena will not stop it)")
         return None
     try:
-        fence = preflight.Geofence.parse(text, margin)
+        return preflight.Geofence.parse(text, margin)
     except ValueError as err:
         fail(str(err))
+
+
+def warn_arena(fence, scenario, duration: float | None) -> None:
+    """Warn without a fence, or when the scenario's simulated path leaves it."""
+    if fence is None:
+        warn("no --arena: the robot is not fenced in (leaving the arena will not stop it)")
+        return
     from losavoid.runs import run_scenario
 
     sc = scenario if duration is None else scenario.model_copy(update={"duration": duration})
-    run = run_scenario(sc)
-    traj = run.trajectory
+    traj = run_scenario(sc).trajectory
     if not fence.contains_path(traj["x"], traj["y"]):
         warn(
             f"{scenario.name}: the simulated run reaches x {traj['x'].min():.1f} .. "
             f"{traj['x'].max():.1f}, y {traj['y'].min():.1f} .. {traj['y'].max():.1f} m, "
-            f"beyond --arena {text} (less {margin:g} m): the robot will be stopped at the fence"
+            f"beyond the --arena (less its {fence.margin:g} m margin): the robot will be "
+            "stopped at the fence"
         )
-    return fence
 
 
 def warn_link_budget(url: str, rate: float, key: bytes | None) -> None:

@@ -5,11 +5,28 @@ names and QoS of ``losavoid.robot.ros2_msgs`` are ROS 2's, so ROS 2 nodes on
 the same domain see losavoid's topics as their own (``ros2 topic echo
 /cmd_vel`` works).
 
-Network: by default a participant stays on the loopback interface with
-multicast off (``LOOPBACK_CONFIG``: unicast discovery to 127.0.0.1), so
-nothing leaves the machine. When ``CYCLONEDDS_URI`` is set, Cyclone DDS reads
-that configuration instead (a user's own network set-up). The domain id is
-``ROS_DOMAIN_ID`` if set, else 0.
+Discovery (``discovery_config``) is ROS 2's own, read from the same environment rcl reads
+and turned into Cyclone DDS settings exactly as ``rmw_cyclonedds_cpp`` does, so a stock ROS 2
+node with the same environment (none, by default) sees losavoid's participants and topics:
+
+* ``ROS_AUTOMATIC_DISCOVERY_RANGE``: ``SUBNET`` (unset or empty: ROS 2's default) leaves
+  Cyclone's defaults: multicast discovery on the machine's chosen interface, so every host on
+  the subnet finds the topics, ``/cmd_vel`` included, unauthenticated (as in ROS 2 itself;
+  SROS2, DDS security, is the secure path, and losavoid does not configure it);
+  ``LOCALHOST``: no multicast, unicast discovery to localhost; ``OFF``: no discovery at all
+  (a domain tag no other process has); ``SYSTEM_DEFAULT``: Cyclone's defaults, untouched. Any
+  other value is taken as ``LOCALHOST`` with a warning, as rcl does;
+* ``ROS_STATIC_PEERS``: ``;``-separated addresses added as unicast peers (with ``SUBNET``
+  and ``LOCALHOST``; ignored with a warning for ``OFF`` and ``SYSTEM_DEFAULT``);
+* ``ROS_LOCALHOST_ONLY=1`` (deprecated in ROS 2, still honoured): ``LOCALHOST``, and the
+  static peers ignored;
+* ``ROS_DOMAIN_ID``: the domain (0 if unset);
+* ``CYCLONEDDS_URI``: appended after those settings, as rmw_cyclonedds does (it wins).
+
+``localhost=True`` (``--localhost`` on the command line, or ``LOSAVOID_ROS2_LOCALHOST=1``)
+is stricter than ROS 2's ``LOCALHOST``: the participant binds the loopback interface only
+(``LOOPBACK_CONFIG``), so nothing of it is reachable from another host, and it still finds
+and is found by ROS 2 nodes on the same machine (they reach it by unicast on localhost).
 
 Poses (``Ros2PoseSource``): ``geometry_msgs/PoseStamped`` or
 ``nav_msgs/Odometry`` on one topic per body (``robot``, ``obstacle_0``, ...),
@@ -47,6 +64,8 @@ log = logging.getLogger("losavoid.ros2")
 ROBOT_BODY = "robot"
 OBSTACLE_PREFIX = "obstacle_"
 WORLD_FRAME = "world"
+ODOM_FRAME = "odom"  # REP 105: the odometry frame; diff_drive_controller's and TurtleBot's
+TF_TOPIC = "/tf"
 DEFAULT_CMD_TOPIC = "/cmd_vel"
 DEFAULT_POSE_TOPIC = "/robot/pose"
 DEFAULT_ODOM_TOPIC = "/odom"
@@ -68,6 +87,79 @@ LOOPBACK_CONFIG = """<?xml version="1.0" encoding="UTF-8"?>
   </Domain>
 </CycloneDDS>
 """
+
+
+RANGES = ("SUBNET", "LOCALHOST", "OFF", "SYSTEM_DEFAULT")
+LOCALHOST_ENV = "LOSAVOID_ROS2_LOCALHOST"
+MAX_PEER_LENGTH = 255  # rmw's RMW_DISCOVERY_OPTIONS_STATIC_PEERS_MAX_LENGTH - 1
+
+
+def _xml_attr(text: str) -> str:
+    return text.replace("&", "&amp;").replace('"', "&quot;").replace("<", "&lt;")
+
+
+def discovery_settings(env: dict | None = None) -> tuple[str, list[str]]:
+    """(range, static peers) from ``env`` as rcl reads them (module docstring)."""
+    env = os.environ if env is None else env
+    if env.get("ROS_LOCALHOST_ONLY", "")[:1] == "1":
+        return "LOCALHOST", []
+    raw = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
+    if raw == "":
+        rng = "SUBNET"
+    elif raw in RANGES:
+        rng = raw
+    else:
+        log.warning(
+            "ros2: invalid value %r for ROS_AUTOMATIC_DISCOVERY_RANGE, assuming localhost only",
+            raw,
+        )
+        rng = "LOCALHOST"
+    peers = []
+    if rng != "OFF":
+        for peer in env.get("ROS_STATIC_PEERS", "").split(";"):
+            if not peer:
+                continue
+            if len(peer) > MAX_PEER_LENGTH:
+                log.warning("ros2: static peer %r is too long; skipped", peer[:40])
+                continue
+            peers.append(peer)
+    return rng, peers
+
+
+def discovery_config(env: dict | None = None, localhost: bool = False) -> str:
+    """The Cyclone DDS configuration a participant gets (module docstring), '' for none."""
+    env = os.environ if env is None else env
+    rng, peers = discovery_settings(env)
+    parts = []
+    if rng in ("OFF", "SYSTEM_DEFAULT") and peers:
+        log.warning("ros2: ROS_STATIC_PEERS ignored with discovery range %s", rng)
+    add_local = rng == "LOCALHOST"
+    add_peers = rng in ("SUBNET", "LOCALHOST")
+    no_multicast = rng in ("LOCALHOST", "OFF")
+    if add_local or (add_peers and peers) or no_multicast:
+        xml = "<CycloneDDS><Domain>"
+        if no_multicast:
+            xml += "<General><AllowMulticast>false</AllowMulticast></General>"
+        if rng == "OFF":
+            xml += "<Discovery><ParticipantIndex>none</ParticipantIndex>"
+            xml += f"<Tag>ros_discovery_off_{os.getpid()}</Tag>"
+        else:
+            xml += "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
+            xml += "<MaxAutoParticipantIndex>32</MaxAutoParticipantIndex>"
+        if add_local or (add_peers and peers):
+            xml += "<Peers>"
+            if add_local:
+                xml += '<Peer address="localhost"/>'
+            for p in peers if add_peers else []:
+                xml += f'<Peer address="{_xml_attr(p)}"/>'
+            xml += "</Peers>"
+        xml += "</Discovery></Domain></CycloneDDS>"
+        parts.append(xml)
+    if env.get("CYCLONEDDS_URI"):
+        parts.append(env["CYCLONEDDS_URI"])
+    if localhost or env.get(LOCALHOST_ENV, "") == "1":
+        parts.append(LOOPBACK_CONFIG)
+    return ",".join(parts)
 
 
 def default_obstacle_topic(j: int) -> str:
@@ -92,32 +184,45 @@ def domain_id_from_env(value: int | None = None) -> int:
     return int(value)
 
 
-_domains: dict[int, Domain] = {}
+_domains: dict[int, tuple[str, Domain | None]] = {}
 _domains_lock = threading.Lock()
 
 
-def _domain(domain_id: int) -> Domain | None:
-    """The process's Domain for ``domain_id`` on loopback (None: CYCLONEDDS_URI decides)."""
-    if os.environ.get("CYCLONEDDS_URI"):
-        return None
+def _domain(domain_id: int, localhost: bool) -> Domain | None:
+    """The process's Domain for ``domain_id`` with ``discovery_config`` (None: Cyclone's own
+    defaults, as a ROS 2 node on the default range gets them).
+
+    One configuration per domain and process, as rmw_cyclonedds has it: a second node asking
+    for another one on the same domain is an error.
+    """
+    config = discovery_config(localhost=localhost)
     with _domains_lock:
-        if domain_id not in _domains:
-            _domains[domain_id] = Domain(domain_id, LOOPBACK_CONFIG)
-        return _domains[domain_id]
+        if domain_id in _domains:
+            have, domain = _domains[domain_id]
+            if have != config:
+                raise Ros2Error(
+                    f"domain {domain_id}: already open in this process with other discovery "
+                    "settings"
+                )
+            return domain
+        domain = Domain(domain_id, config) if config else None
+        _domains[domain_id] = (config, domain)
+        return domain
 
 
 class Ros2Node:
     """One DDS participant on ROS 2 domain ``domain_id``; topics resolve under ``namespace``."""
 
-    def __init__(self, domain_id: int | None = None, namespace: str = ""):
+    def __init__(self, domain_id: int | None = None, namespace: str = "", localhost: bool = False):
         self.domain_id = domain_id_from_env(domain_id)
+        self.localhost = localhost
         if namespace:
             try:
                 msgs.resolve_topic("x", namespace)
             except msgs.Ros2NameError as err:
                 raise Ros2Error(str(err)) from None
         self.namespace = namespace
-        self._domain = _domain(self.domain_id)
+        self._domain = _domain(self.domain_id, localhost)
         self.participant = DomainParticipant(self.domain_id)
         self._topics: dict[str, Topic] = {}
         self._entities: list = []
@@ -222,20 +327,24 @@ class Ros2PoseSource(PoseSource):
         node: Ros2Node,
         topics: dict[str, str],
         kind: str | dict[str, str] = "pose",
-        frame_id: str = WORLD_FRAME,
+        frame_id: str | dict[str, str] = WORLD_FRAME,
         max_jump: float = 1.0,
         clock: Callable[[], float] = time.monotonic,
+        world_frame: str = WORLD_FRAME,
     ):
         kinds = kind if isinstance(kind, dict) else dict.fromkeys(topics, kind)
         for body, k in kinds.items():
             if k not in ("pose", "odom"):
                 raise Ros2Error(f"pose kind of {body}: {k!r}, expected 'pose' or 'odom'")
+        frames = frame_id if isinstance(frame_id, dict) else dict.fromkeys(topics, frame_id)
         super().__init__("ros2:" + ",".join(f"{b}={t}" for b, t in topics.items()), clock)
-        self.node, self.frame_id, self.max_jump = node, frame_id, max_jump
+        self.node, self.body_frames, self.max_jump = node, frames, max_jump
+        self.world_frame = world_frame
         self.topics = dict(topics)
         self._good: dict[str, BodyPose] = {}
         self._reported: dict[str, str] = {}
         self._readers = []
+        self.tf = TfBuffer(node) if any(f != world_frame for f in frames.values()) else None
         for body, topic in topics.items():
             msg_type = msgs.Odometry if kinds[body] == "odom" else msgs.PoseStamped
             self._readers.append(
@@ -274,7 +383,14 @@ class Ros2PoseSource(PoseSource):
             return
         with self._lock:
             last = self._good.get(body)
-        x, y, z, yaw, t, problem = check_pose(sample, kind, self.frame_id, last, self.max_jump)
+        frame = self.body_frames[body]
+        x, y, z, yaw, t, problem = check_pose(sample, kind, frame, None, self.max_jump)
+        if not problem and frame != self.world_frame:  # into the world frame by /tf
+            x, y, yaw, problem = self.tf.to_parent(self.world_frame, frame, x, y, yaw)
+        if not problem and last is not None:
+            jump = math.hypot(x - last.x, y - last.y)
+            if jump > self.max_jump:
+                problem = f"jumped {jump:.2f} m (max {self.max_jump:g} m)"
         pose = BodyPose(body, x, y, z, yaw, not problem, t, now)
         if problem:
             self._problem(body, topic, problem)
@@ -288,6 +404,49 @@ class Ros2PoseSource(PoseSource):
 
     def _release(self) -> None:
         self._readers.clear()  # the readers themselves go with the node
+
+
+class TfBuffer:
+    """The latest planar transform per (parent, child) from ``/tf`` and ``/tf_static``.
+
+    One hop only: a pose in ``odom`` goes into ``world`` through a ``world`` -> ``odom``
+    transform, as a localisation node (or ``sim-ros2``) publishes it; a chain is not followed.
+    """
+
+    def __init__(self, node: Ros2Node):
+        self._lock = threading.Lock()
+        self._latest: dict[tuple[str, str], tuple[float, float, float]] = {}
+        node.subscription(TF_TOPIC, msgs.TFMessage, msgs.default_qos(100), self._on_data)
+        node.subscription("/tf_static", msgs.TFMessage, msgs.tf_static_qos(), self._on_data)
+
+    def _on_data(self, reader: DataReader) -> None:
+        try:
+            samples = reader.take(16)
+        except Exception:  # a DDS error must not kill DDS's listener thread
+            return
+        for s in samples:
+            if not getattr(s.sample_info, "valid_data", True):
+                continue
+            for tf in s.transforms:
+                tr, q = tf.transform.translation, tf.transform.rotation
+                vals = (tr.x, tr.y, q.x, q.y, q.z, q.w)
+                if not all(math.isfinite(v) for v in vals):
+                    continue
+                with self._lock:
+                    key = (tf.header.frame_id, tf.child_frame_id)
+                    self._latest[key] = (tr.x, tr.y, msgs.quaternion_yaw(q))
+
+    def to_parent(
+        self, parent: str, child: str, x: float, y: float, yaw: float
+    ) -> tuple[float, float, float, str]:
+        """(x, y, yaw) of a pose in ``child`` expressed in ``parent``, and a problem or ''."""
+        with self._lock:
+            t = self._latest.get((parent, child))
+        if t is None:
+            return x, y, yaw, f"no transform {parent} -> {child} on /tf or /tf_static yet"
+        tx, ty, tyaw = t
+        c, s = math.cos(tyaw), math.sin(tyaw)
+        return tx + c * x - s * y, ty + s * x + c * y, yaw + tyaw, ""
 
 
 def pose_topics(
@@ -344,6 +503,10 @@ class Ros2CommandSink:
         else:
             self.writer.write(tw)
         self.sent += 1
+
+    def matched(self) -> bool:
+        """True once a subscriber of this topic and message type has matched the writer."""
+        return bool(self.writer.get_matched_subscriptions())
 
     def send(self, speed: float, turn_rate: float) -> bool:
         """Publish one command; False (and nothing sent) once stopped or if not finite."""

@@ -14,6 +14,14 @@ import typer
 from losavoid.clierrors import fail as _fail
 from losavoid.clierrors import scenario_or_fail as _scenario
 
+LocalhostFlag = Annotated[
+    bool,
+    typer.Option(
+        "--localhost",
+        help="DDS on the loopback interface only (default: ROS 2's discovery, the subnet)",
+    ),
+]
+
 
 def _positive(name: str, value: float) -> None:
     if not (value > 0 and value < float("inf")):
@@ -37,13 +45,16 @@ def sim_ros2_command(
     mcap: Annotated[Path | None, typer.Option(help="Foxglove channels of the world")] = None,
     live: Annotated[bool, typer.Option(help="serve them on a Foxglove WebSocket")] = False,
     port: Annotated[int, typer.Option(help="--live WebSocket port (127.0.0.1)")] = 8765,
+    localhost: LocalhostFlag = False,
 ) -> None:
     """Be a ROS 2 robot: the scenario's robot and obstacles in real time over DDS.
 
-    Publishes /robot/pose, /obstacle_j/pose (PoseStamped, frame world) and /odom;
-    drives the robot with /cmd_vel (Twist). The scenario clock starts with the
-    first non-zero command; at the end OUT/summary.json has the keys of `losavoid run`.
-    DDS stays on loopback unless CYCLONEDDS_URI names another configuration.
+    Publishes /robot/pose, /obstacle_j/pose (PoseStamped, frame world), /odom (frame
+    odom) and /tf (world -> odom); drives the robot with /cmd_vel (Twist or
+    TwistStamped). The scenario clock starts with the first non-zero command; at the
+    end OUT/summary.json has the keys of `losavoid run`. Discovery is ROS 2's
+    (ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_STATIC_PEERS, ROS_DOMAIN_ID): by default the
+    whole subnet sees /cmd_vel, unauthenticated; --localhost keeps it on loopback.
     """
     from rich.console import Console
     from rich.progress import Progress
@@ -67,7 +78,7 @@ def sim_ros2_command(
         if live:
             console.print(f"Foxglove live view on ws://127.0.0.1:{scene.port}")
     try:
-        node = Ros2Node(domain_id, namespace)
+        node = Ros2Node(domain_id, namespace, localhost)
         sim = SimRos2(
             sc,
             node,
@@ -102,6 +113,7 @@ def sim_ros2_command(
             _fail(f"interrupted at t = {sim.world.t:.2f} s; wrote {write_summary(partial, out)}", 1)
         _fail("interrupted", 1)
     finally:
+        sim.close()
         node.close()
         if scene is not None:
             scene.close()
@@ -130,6 +142,10 @@ PoseKind = Annotated[
     str, typer.Option(help="--ros2: the robot topic's type: pose (PoseStamped) or odom (Odometry)")
 ]
 Stamped = Annotated[bool, typer.Option(help="--ros2: TwistStamped instead of Twist")]
+Frame = Annotated[
+    str | None,
+    typer.Option(help="--ros2: the robot poses' frame_id (default world; odom with odom kind)"),
+]
 DomainId = Annotated[
     int | None, typer.Option(help="--ros2: domain id (default: ROS_DOMAIN_ID or 0)")
 ]
@@ -152,25 +168,46 @@ def open_log(path: Path | None, sc, live_port: int | None):
     return writer
 
 
-def settings(cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace):
+def settings(
+    cmd_topic,
+    pose_topic,
+    obstacle_topic,
+    pose_kind,
+    stamped,
+    domain_id,
+    namespace,
+    frame=None,
+    localhost=False,
+):
     """``Ros2Settings`` from the ``robot`` command's options (bad ones: exit 2)."""
     from losavoid.robot.ros2_robot import Ros2Settings
 
     if pose_kind not in ("pose", "odom"):
         _fail(f"--pose-kind: {pose_kind!r}, expected pose or odom")
+    if frame is not None and (
+        not frame or frame.startswith("/") or any(c.isspace() for c in frame)
+    ):
+        _fail(f"--frame: {frame!r} is not a frame id (no leading slash, no spaces)")
     return Ros2Settings(
         cmd_topic=cmd_topic,
         pose_topic=pose_topic,
         obstacle_topics=tuple(obstacle_topic or ()),
         pose_kind=pose_kind,
         stamped=stamped,
+        frame_id=frame,
         domain_id=domain_id,
         namespace=namespace,
+        localhost=localhost,
     )
 
 
-def run_ros2(sc, config, ros2_settings, log_path: Path | None, live_port: int | None = None):
-    """Run the robot runtime over ROS 2; returns (runtime, RunStats)."""
+def run_ros2(
+    sc, config, ros2_settings, log_path: Path | None, live_port: int | None = None, before_run=None
+):
+    """Run the robot runtime over ROS 2; returns (runtime, RunStats).
+
+    ``before_run()`` is called once every setting was accepted, before the loop starts.
+    """
     from losavoid.robot.ros2 import Ros2Error
     from losavoid.robot.ros2_robot import build_runtime
 
@@ -189,6 +226,8 @@ def run_ros2(sc, config, ros2_settings, log_path: Path | None, live_port: int | 
         + f", commands to {node.dds_topic(ros2_settings.cmd_topic)}"
     )
     try:
+        if before_run is not None:
+            before_run()
         result = runtime.run()
     finally:
         poses.close()

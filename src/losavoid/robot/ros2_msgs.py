@@ -155,6 +155,33 @@ class Odometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
     twist: TwistWithCovariance = field(default_factory=TwistWithCovariance)
 
 
+@dataclass
+@final
+class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
+    """geometry_msgs/Transform: the child frame's origin and orientation in the parent's."""
+
+    translation: Vector3 = field(default_factory=Vector3)
+    rotation: Quaternion = field(default_factory=Quaternion)
+
+
+@dataclass
+@final
+class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+    """geometry_msgs/TransformStamped: ``header.frame_id`` (parent) to ``child_frame_id``."""
+
+    header: Header = field(default_factory=Header)
+    child_frame_id: str = ""
+    transform: Transform = field(default_factory=Transform)
+
+
+@dataclass
+@final
+class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+    """tf2_msgs/TFMessage: what ``/tf`` and ``/tf_static`` carry."""
+
+    transforms: t.sequence[TransformStamped] = field(default_factory=list)
+
+
 MESSAGE_TYPES = (
     Time,
     Header,
@@ -169,6 +196,9 @@ MESSAGE_TYPES = (
     PoseWithCovariance,
     TwistWithCovariance,
     Odometry,
+    Transform,
+    TransformStamped,
+    TFMessage,
 )
 
 _DDS_NAME = re.compile(r"^(\w+)::msg::dds_::(\w+)_$")
@@ -252,6 +282,16 @@ def sensor_qos(depth: int = 5) -> Qos:
     )
 
 
+def tf_static_qos(depth: int = 100) -> Qos:
+    """``/tf_static``'s profile: reliable, keep last ``depth``, transient local; XCDR1."""
+    return Qos(
+        Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+        Policy.History.KeepLast(depth),
+        Policy.Durability.TransientLocal,
+        _XCDR1,
+    )
+
+
 # --- conversions ---------------------------------------------------------------------------
 def stamp(seconds: float) -> Time:
     """A ``Time`` from seconds (epoch-based, >= 0)."""
@@ -279,6 +319,17 @@ def pose_stamped(x: float, y: float, yaw: float, time_s: float, frame_id: str) -
     return PoseStamped(
         header=Header(stamp=stamp(time_s), frame_id=frame_id),
         pose=Pose(position=Point(x=x, y=y, z=0.0), orientation=yaw_quaternion(yaw)),
+    )
+
+
+def transform_stamped(
+    parent: str, child: str, x: float, y: float, yaw: float, time_s: float
+) -> TransformStamped:
+    """A planar transform: ``child``'s origin at (x, y) m and rotated ``yaw`` in ``parent``."""
+    return TransformStamped(
+        header=Header(stamp=stamp(time_s), frame_id=parent),
+        child_frame_id=child,
+        transform=Transform(translation=Vector3(x=x, y=y, z=0.0), rotation=yaw_quaternion(yaw)),
     )
 
 

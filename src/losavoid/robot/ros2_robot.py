@@ -5,6 +5,11 @@ it a pose source (``Ros2PoseSource``) and, in place of the firmware link, a
 ``Ros2CommandLink`` with the same methods (``arm``, ``cmd_vel``,
 ``heartbeat``, ``estop``, ``poll``):
 
+* ``arm()`` first waits (``match_timeout`` s) for a subscriber of the command topic with the
+  same message type to match: a robot that takes ``TwistStamped`` does not hear ``Twist``
+  (Jazzy's diff_drive_controller), and a run would otherwise "complete" with the robot
+  standing still; none -> ``NoSubscriberError`` and the run ends with an e-stop, naming the
+  topic and the type;
 * ``cmd_vel(v, omega, ttl)`` publishes a ``geometry_msgs/Twist`` (or
   ``TwistStamped``); refused before ``arm()``, as on the serial link;
 * ``heartbeat()`` (before ARM: the robot holds still) publishes a zero Twist;
@@ -32,6 +37,8 @@ from losavoid.robot import protocol
 from losavoid.robot import ros2_msgs as msgs
 from losavoid.robot.ros2 import (
     ACTIVE_TOPIC,
+    ODOM_FRAME,
+    WORLD_FRAME,
     Ros2CommandSink,
     Ros2Node,
     Ros2PoseSource,
@@ -55,12 +62,22 @@ class _NoFrames:
     counts: dict = field(default_factory=dict)
 
 
+class NoSubscriberError(RuntimeError):
+    """No subscriber of the command topic (with our message type) matched before ARM."""
+
+
 class Ros2CommandLink:
     """The runtime's command link over a ROS 2 velocity topic (module docstring)."""
 
-    def __init__(self, sink: Ros2CommandSink, clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        sink: Ros2CommandSink,
+        clock: Callable[[], float] = time.monotonic,
+        match_timeout: float = 2.0,
+    ):
         self.sink = sink
         self.clock = clock
+        self.match_timeout = match_timeout
         self.t0 = clock()
         self.link = _LinkState()
         self.receiver = _NoFrames()
@@ -82,7 +99,23 @@ class Ros2CommandLink:
         return (self.sender.seq - 1) % protocol.SEQ_MOD
 
     def arm(self) -> int:
-        """Allow motion commands from now on."""
+        """Allow motion commands from now on, once a subscriber matched (module docstring)."""
+        if not self.armed:
+            end = self.clock() + self.match_timeout
+            while not self.sink.matched():
+                if self.clock() >= end:
+                    kind = "geometry_msgs/msg/" + ("TwistStamped" if self.sink.stamped else "Twist")
+                    other = (
+                        "Twist (drop --stamped)"
+                        if self.sink.stamped
+                        else "TwistStamped (--stamped)"
+                    )
+                    raise NoSubscriberError(
+                        f"no subscriber of {self.sink.topic} ({kind}) matched in "
+                        f"{self.match_timeout:g} s: is the robot's controller running on this "
+                        f"domain, and does it take {other}?"
+                    )
+                time.sleep(0.02)
         self.armed = True
         return self._next("Arm")
 
@@ -161,10 +194,18 @@ class Ros2Settings:
     obstacle_topics: Sequence[str] = ()
     pose_kind: str = "pose"  # the robot's topic: "pose" (PoseStamped) or "odom" (Odometry)
     stamped: bool = False  # TwistStamped instead of Twist
-    frame_id: str = "world"
+    frame_id: str | None = None  # the robot's poses' frame; None: world, odom for Odometry
+    world_frame: str = WORLD_FRAME  # the obstacles' frame, where the scenario is laid out
     max_jump: float = 1.0  # m
     domain_id: int | None = None
     namespace: str = ""
+    localhost: bool = False  # bind loopback only (ros2.Ros2Node)
+
+    @property
+    def robot_frame(self) -> str:
+        if self.frame_id is not None:
+            return self.frame_id
+        return ODOM_FRAME if self.pose_kind == "odom" else self.world_frame
 
 
 def build_runtime(
@@ -172,11 +213,14 @@ def build_runtime(
 ) -> tuple[Runtime, Ros2Node, Ros2PoseSource]:
     """The runtime wired to ROS 2 (raises ``Ros2Error`` on a bad setting, before anything runs)."""
     topics = pose_topics(len(scenario.obstacles), settings.pose_topic, settings.obstacle_topics)
-    node = Ros2Node(settings.domain_id, settings.namespace)
+    node = Ros2Node(settings.domain_id, settings.namespace, settings.localhost)
     for t in [settings.cmd_topic, *topics.values()]:
         node.dds_topic(t)  # every name checked first
     kinds = dict.fromkeys(topics, "pose") | {"robot": settings.pose_kind}
-    poses = Ros2PoseSource(node, topics, kinds, settings.frame_id, settings.max_jump)
+    frames = dict.fromkeys(topics, settings.world_frame) | {"robot": settings.robot_frame}
+    poses = Ros2PoseSource(
+        node, topics, kinds, frames, settings.max_jump, world_frame=settings.world_frame
+    )
     sink = Ros2CommandSink(node, settings.cmd_topic, stamped=settings.stamped)
     runtime = Runtime(scenario, poses, Ros2CommandLink(sink), config, log=ActiveFlagLog(node, log))
     return runtime, node, poses

@@ -9,12 +9,16 @@ from outside.
 
 ``SimRos2`` puts it on ROS 2 topics (defaults):
 
-* subscribes ``/cmd_vel`` (``geometry_msgs/Twist``, ROS 2 default QoS): the
-  latest command is held until a new one comes; a command older than
-  ``cmd_timeout`` s stops the robot (as a base's watchdog does);
+* subscribes ``/cmd_vel`` as ``geometry_msgs/Twist`` and as ``geometry_msgs/TwistStamped``
+  (Jazzy's diff_drive_controller takes only the stamped one; the second type is read by a
+  second participant, as a topic has one type per participant), ROS 2 default QoS: the
+  latest command of either is held until a new one comes; a command older than
+  ``cmd_timeout`` s stops the robot (as a base's watchdog does); DDS's invalid samples (a
+  writer that went away) are skipped;
 * publishes ``/robot/pose`` and ``/obstacle_j/pose`` (``geometry_msgs/PoseStamped``,
-  frame ``world``, sensor-data QoS) and ``/odom`` (``nav_msgs/Odometry``, frame
-  ``world``, child ``base_link``, the twist actually driven) at ``rate`` Hz;
+  frame ``world``, sensor-data QoS), ``/odom`` (``nav_msgs/Odometry`` in frame ``odom``,
+  child ``base_link``, the twist actually driven) and ``/tf`` (``world`` -> ``odom``,
+  identity: the odometry starts where the world does) at ``rate`` Hz;
 * subscribes ``/losavoid/avoidance_active`` (``std_msgs/Bool``), which
   ``losavoid robot --ros2`` publishes: the avoidance metrics come from it (a
   controller that does not publish it gets none: those keys are null).
@@ -47,7 +51,9 @@ from losavoid.robot.ros2 import (
     DEFAULT_CMD_TOPIC,
     DEFAULT_ODOM_TOPIC,
     DEFAULT_POSE_TOPIC,
+    ODOM_FRAME,
     ROBOT_BODY,
+    TF_TOPIC,
     WORLD_FRAME,
     Ros2Node,
     default_obstacle_topic,
@@ -242,6 +248,7 @@ class SimRos2:
         self.active_known = False
         self.commands = 0
         self.bad_commands = 0
+        self.stamped_commands = 0
         sensor = msgs.sensor_qos()
         self.pose_writers = {ROBOT_BODY: node.publisher(pose_topic, msgs.PoseStamped, sensor)}
         for j in range(len(self.world.ox)):
@@ -249,13 +256,30 @@ class SimRos2:
                 default_obstacle_topic(j), msgs.PoseStamped, sensor
             )
         self.odom_writer = node.publisher(odom_topic, msgs.Odometry, sensor)
+        self.tf_writer = node.publisher(TF_TOPIC, msgs.TFMessage, msgs.default_qos(100))
         node.subscription(cmd_topic, msgs.Twist, msgs.default_qos(), on_data=self._on_cmd)
         node.subscription(ACTIVE_TOPIC, msgs.Bool, msgs.default_qos(), on_data=self._on_active)
+        # TwistStamped on the same topic: a topic has one type per participant
+        self.stamped_node = Ros2Node(node.domain_id, node.namespace, node.localhost)
+        self.stamped_node.subscription(
+            cmd_topic, msgs.TwistStamped, msgs.default_qos(), on_data=self._on_cmd_stamped
+        )
+
+    def close(self) -> None:
+        """Delete the second participant (the caller closes ``node``)."""
+        self.stamped_node.close()
 
     def _on_cmd(self, reader) -> None:
-        for s in reader.take(16):
+        self._commands([s for s in reader.take(16) if _valid(s)], stamped=False)
+
+    def _on_cmd_stamped(self, reader) -> None:
+        self._commands([s.twist for s in reader.take(16) if _valid(s)], stamped=True)
+
+    def _commands(self, samples, stamped: bool) -> None:
+        for s in samples:
             v, w = s.linear.x, s.angular.z
             with self._lock:
+                self.stamped_commands += stamped
                 if math.isfinite(v) and math.isfinite(w):
                     self._cmd, self._t_cmd = (v, w), self.clock()
                     self.commands += 1
@@ -265,6 +289,8 @@ class SimRos2:
 
     def _on_active(self, reader) -> None:
         for s in reader.take(16):
+            if not _valid(s):
+                continue
             with self._lock:
                 self._active, self.active_known = bool(s.data), True
 
@@ -306,12 +332,14 @@ class SimRos2:
                 msgs.pose_stamped(float(w.ox[j]), float(w.oy[j]), 0.0, stamp, WORLD_FRAME)
             )
         odom = msgs.Odometry(
-            header=msgs.Header(stamp=msgs.stamp(stamp), frame_id=WORLD_FRAME),
+            header=msgs.Header(stamp=msgs.stamp(stamp), frame_id=ODOM_FRAME),
             child_frame_id="base_link",
         )
-        odom.pose.pose = msgs.pose_stamped(w.x, w.y, w.heading, stamp, WORLD_FRAME).pose
+        odom.pose.pose = msgs.pose_stamped(w.x, w.y, w.heading, stamp, ODOM_FRAME).pose
         odom.twist.twist = msgs.twist(w.v_act, w.w_act)
         self.odom_writer.write(odom)
+        tf = msgs.transform_stamped(WORLD_FRAME, ODOM_FRAME, 0.0, 0.0, 0.0, stamp)
+        self.tf_writer.write(msgs.TFMessage(transforms=[tf]))
 
     def run(
         self,
@@ -362,11 +390,18 @@ class SimRos2:
         return self.world.summary(self.active_known) | {
             "commands_received": self.commands,
             "commands_rejected": self.bad_commands,
+            "commands_stamped": self.stamped_commands,
         }
 
     def partial_summary(self) -> dict:
         """The summary of a run stopped early (Ctrl-C): metrics up to now, ``interrupted_at``."""
         return self._summary() | {"interrupted_at": self.world.t}
+
+
+def _valid(sample) -> bool:
+    """False for DDS's invalid samples (a disposed or unregistered instance: no data)."""
+    info = getattr(sample, "sample_info", None)
+    return info is None or bool(getattr(info, "valid_data", True))
 
 
 def write_summary(summary: dict, out: Path) -> Path:
