@@ -32,14 +32,17 @@ def short_run():
     return run_scenario(sc)
 
 
-def test_live_client_gets_every_channel(short_run):
+@pytest.mark.parametrize(
+    "offer",
+    [SUBPROTOCOLS, ["foxglove.websocket.v1"], ["foxglove.sdk.v1"]],
+    ids=["both", "websocket.v1-only", "sdk.v1-only"],
+)
+def test_live_client_gets_every_channel(short_run, offer):
     log = SceneLog(short_run.scenario, live_port=0)
     url = f"ws://127.0.0.1:{log.port}"
     seen: dict[str, int] = {}
-    with connect(
-        url, subprotocols=SUBPROTOCOLS, open_timeout=10, close_timeout=1, proxy=None
-    ) as ws:
-        assert ws.subprotocol in SUBPROTOCOLS
+    with connect(url, subprotocols=offer, open_timeout=10, close_timeout=1, proxy=None) as ws:
+        assert ws.subprotocol == offer[0]
         channels = {}
         deadline = time.monotonic() + 10
         while set(channels.values()) != set(TOPICS) and time.monotonic() < deadline:
@@ -73,6 +76,21 @@ def test_live_client_gets_every_channel(short_run):
             player.join()
     log.close()  # after the client has closed: a server gone first makes it wait out its timeout
     assert set(seen) == set(TOPICS), f"no message on {set(TOPICS) - set(seen)}"
+
+
+def test_a_client_offering_no_foxglove_subprotocol_is_refused(short_run):
+    from websockets.exceptions import ConnectionClosedError
+
+    log = SceneLog(short_run.scenario, live_port=0)
+    try:
+        with connect(
+            f"ws://127.0.0.1:{log.port}", subprotocols=["chat"], open_timeout=5, proxy=None
+        ) as ws:
+            with pytest.raises(ConnectionClosedError) as err:
+                ws.recv(timeout=5)
+            assert err.value.rcvd.code == 1002
+    finally:
+        log.close()
 
 
 def test_cli_mcap_has_every_channel_with_its_count(tmp_path):

@@ -191,6 +191,7 @@ class SceneLog:
         self._closed = False
         self._writer = None
         self._server = None
+        self._relay = None
         self._mcap_final: Path | None = None
         self._mcap_tmp: Path | None = None
         self._next_static = -math.inf
@@ -214,14 +215,16 @@ class SceneLog:
                 self._writer = foxglove.open_mcap(tmp, allow_overwrite=True, context=ctx)
                 self._mcap_final, self._mcap_tmp = final, tmp
             if live_port is not None:
+                # the SDK's server on a loopback port of its own; the public port is the relay
+                # that also takes the foxglove.websocket.v1 subprotocol (losavoid.foxglove_ws)
+                from losavoid.foxglove_ws import RelayError, SubprotocolRelay
+
                 try:
                     self._server = foxglove.start_server(
-                        name=f"losavoid {scenario.name}",
-                        host=live_host,
-                        port=int(live_port),
-                        context=ctx,
+                        name=f"losavoid {scenario.name}", host="127.0.0.1", port=0, context=ctx
                     )
-                except Exception as err:
+                    self._relay = SubprotocolRelay(live_host, int(live_port), self._server.port)
+                except (Exception, RelayError) as err:
                     raise SceneLogError(
                         f"live_port: cannot serve on {live_host}:{live_port} ({err})"
                     ) from err
@@ -233,7 +236,7 @@ class SceneLog:
     @property
     def port(self) -> int | None:
         """The live server's TCP port (None without a live server)."""
-        return None if self._server is None else int(self._server.port)
+        return None if self._relay is None else self._relay.port
 
     @property
     def mcap_path(self) -> Path | None:
@@ -246,9 +249,7 @@ class SceneLog:
             self._writer = None
         if self._mcap_tmp is not None:
             self._mcap_tmp.unlink(missing_ok=True)
-        if self._server is not None:
-            self._server.stop()
-            self._server = None
+        self._stop_live()
         self._closed = True
 
     def flush(self) -> None:
@@ -265,10 +266,16 @@ class SceneLog:
             self._writer.close()
             self._writer = None
             os.replace(self._mcap_tmp, self._mcap_final)
+        self._stop_live()
+        return self._mcap_final
+
+    def _stop_live(self) -> None:
+        if self._relay is not None:
+            self._relay.stop()
+            self._relay = None
         if self._server is not None:
             self._server.stop()
             self._server = None
-        return self._mcap_final
 
     def __enter__(self) -> SceneLog:
         return self
