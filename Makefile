@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint clean venv
+.PHONY: demo test bench lint clean venv interop
 
 venv: $(STAMP)
 
@@ -23,9 +23,18 @@ test: $(STAMP)
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python bench/run_all.py
 
+# Foxglove's own JavaScript client (@foxglove/ws-protocol, from npm, in a scratch folder of its
+# own) reads a thesis run's live view over foxglove.websocket.v1. Needs Node and npm; not in test.
+INTEROP := .interop
+interop: $(STAMP)
+	rm -rf $(INTEROP) && mkdir -p $(INTEROP)
+	echo '{"name": "losavoid-interop", "private": true}' > $(INTEROP)/package.json
+	cd $(INTEROP) && npm install --no-audit --no-fund --loglevel=error @foxglove/ws-protocol ws protobufjs
+	MPLBACKEND=Agg $(BIN)/python interop/run_interop.py $(INTEROP)
+
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench firmware
 	$(BIN)/ruff format --check src tests bench firmware
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .hypothesis
+	rm -rf $(VENV) out .pytest_cache .hypothesis $(INTEROP)

@@ -15,6 +15,8 @@ topic                  schema                    content
 ``/tf``                foxglove.FrameTransforms  ``world`` -> ``robot``, ``obstacle_j``
 ``/robot/pose``        foxglove.PoseInFrame      robot pose in ``world``
 ``/losavoid/state``    JSON (schema given)       t, d, eta, lambda, active, commands, pose
+``/scene/fault``       foxglove.SceneUpdate      a red cross and the reason where a fault or
+                                                 an e-stop happened (only once one did)
 =====================  ========================  ==========================================
 
 Conventions: frame ``world`` is the scenario's plane (x east, y north, metres,
@@ -58,6 +60,7 @@ from foxglove.messages import (
     Quaternion,
     SceneEntity,
     SceneUpdate,
+    TextPrimitive,
     Timestamp,
     Vector3,
 )
@@ -75,6 +78,7 @@ TOPIC_LOS = "/scene/los"
 TOPIC_TF = "/tf"
 TOPIC_POSE = "/robot/pose"
 TOPIC_STATE = "/losavoid/state"
+TOPIC_FAULT = "/scene/fault"  # made on the first fault only (log_fault)
 SCENE_TOPICS = (TOPIC_ROBOT, TOPIC_OBSTACLES, TOPIC_PATH, TOPIC_DETECTION, TOPIC_LOS)
 TOPICS = (*SCENE_TOPICS, TOPIC_TF, TOPIC_POSE, TOPIC_STATE)
 
@@ -192,6 +196,7 @@ class SceneLog:
         self._writer = None
         self._server = None
         self._relay = None
+        self._fault = None  # /scene/fault, made on the first fault
         self._mcap_final: Path | None = None
         self._mcap_tmp: Path | None = None
         self._next_static = -math.inf
@@ -304,11 +309,51 @@ class SceneLog:
         return ch
 
     def log_json(self, topic: str, t: float, payload: Mapping[str, Any]) -> None:
-        """Log a JSON object on ``topic`` at scenario time ``t`` (s); the channel is made once."""
-        ch = self._json_channel(topic)
+        """Log a JSON object on ``topic`` at scenario time ``t`` (s); the channel is made once,
+        with a JSON schema taken from this first payload's fields if none was declared."""
+        ch = self._json.get(topic) or self._json_channel(topic, json_schema_of(topic, payload))
         ns, _ = self._stamp(t)
         ch.log(dict(payload), log_time=ns)
         self._count(topic)
+
+    def log_fault(self, t: float, x: float, y: float, text: str) -> None:
+        """Mark a fault (an e-stop, a firmware fault) at (x, y) m in ``world`` at time ``t``:
+        a red cross and its text on ``/scene/fault`` (the channel is made on the first)."""
+        if self._fault is None:
+            self._fault = SceneUpdateChannel(TOPIC_FAULT, context=self._context)
+        ns, stamp = self._stamp(t)
+        red = _color(0.9, 0.05, 0.05)
+        arm = 0.25
+        cross = LinePrimitive(
+            type=LinePrimitiveLineType.LineList,
+            pose=_pose(0.0, 0.0),
+            thickness=0.05,
+            scale_invariant=False,
+            points=[
+                Point3(x=x - arm, y=y - arm, z=0.05),
+                Point3(x=x + arm, y=y + arm, z=0.05),
+                Point3(x=x - arm, y=y + arm, z=0.05),
+                Point3(x=x + arm, y=y - arm, z=0.05),
+            ],
+            color=red,
+        )
+        label = TextPrimitive(
+            pose=_pose(x, y + 0.4, z=0.3),
+            billboard=True,
+            font_size=14.0,
+            scale_invariant=True,
+            color=red,
+            text=text,
+        )
+        entity = SceneEntity(
+            timestamp=stamp,
+            frame_id=WORLD,
+            id=f"fault-{self.counts.get(TOPIC_FAULT, 0)}",
+            lines=[cross],
+            texts=[label],
+        )
+        self._fault.log(SceneUpdate(entities=[entity]), log_time=ns)
+        self._count(TOPIC_FAULT)
 
     def _update(self, topic: str, ns: int, entities: list[SceneEntity]) -> None:
         self._scene[topic].log(SceneUpdate(entities=entities), log_time=ns)
@@ -471,6 +516,23 @@ class SceneLog:
         }
         self._state.log(state, log_time=ns)
         self._count(TOPIC_STATE)
+
+
+_JSON_TYPES = ((bool, "boolean"), (int, "integer"), (float, "number"), (str, "string"))
+
+
+def json_schema_of(topic: str, payload: Mapping[str, Any]) -> dict:
+    """A JSON schema naming ``payload``'s fields and their types (a channel never goes out
+    schemaless: Foxglove then cannot plot or decode it by field)."""
+    props: dict[str, Any] = {}
+    for key, value in payload.items():
+        kind = next((name for t, name in _JSON_TYPES if isinstance(value, t)), None)
+        if isinstance(value, Mapping):
+            kind = "object"
+        elif isinstance(value, list | tuple):
+            kind = "array"
+        props[key] = {"type": kind} if kind else {}
+    return {"title": "losavoid" + topic.replace("/", "."), "type": "object", "properties": props}
 
 
 def _finite(v: float | None) -> float | None:

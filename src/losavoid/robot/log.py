@@ -111,6 +111,14 @@ SCHEMAS = {
 }
 
 
+SCENARIO_SCHEMA = {
+    "title": "losavoid.Scenario",
+    "type": "object",
+    "properties": {"json": {"type": "string", "description": "the scenario file as JSON"}},
+}
+FAULT_EVENTS = ("estop", "fault")  # events marked on the 3D view (/scene/fault)
+
+
 def _finite(x: float) -> float | None:
     """JSON has no inf/nan: None stands for 'nothing seen'."""
     return float(x) if math.isfinite(x) else None
@@ -139,11 +147,12 @@ class LogWriter:
             scenario,
             mcap_path=self.path,
             live_port=live_port,
-            json_topics={**{t: SCHEMAS[t] for t in TOPICS}, SCENARIO_TOPIC: None},
+            json_topics={**{t: SCHEMAS[t] for t in TOPICS}, SCENARIO_TOPIC: SCENARIO_SCHEMA},
         )
         self.flush_interval = flush_interval
         self._last_flush = 0.0
         self._last_scene = -math.inf
+        self._last_xy: tuple[float, float] | None = None  # the robot's last measured place
         self.scene.log_json(SCENARIO_TOPIC, 0.0, {"json": scenario.model_dump_json()})
         self.closed = False
 
@@ -181,10 +190,14 @@ class LogWriter:
                 ]
             },
         )
+        robot = next((b for b in bodies if b.name == "robot" and b.valid), None)
+        if robot is not None:
+            self._last_xy = (float(robot.x), float(robot.y))
 
     def measurement(self, t: float, m: dict, command=None) -> None:
         """One measurement (``/losavoid/measurement`` keys); draws the scene every SCENE_PERIOD."""
         self.write("/losavoid/measurement", t, m)
+        self._last_xy = (float(m["x"]), float(m["y"]))
         if t - self._last_scene >= SCENE_PERIOD and math.isfinite(m.get("d", math.inf)):
             self._last_scene = t
             speed, turn = (command.speed, command.turn_rate) if command is not None else (0, 0)
@@ -201,8 +214,11 @@ class LogWriter:
             )
 
     def event(self, t: float, kind: str, detail: str = "") -> None:
-        """A run event: start, ready, arm, estop, end."""
+        """A run event: start, ready, arm, estop, end; an e-stop is also marked in the 3D
+        view where the robot was last seen."""
         self.write("/losavoid/event", t, {"kind": kind, "detail": detail})
+        if kind in FAULT_EVENTS and self._last_xy is not None and not self.closed:
+            self.scene.log_fault(t, *self._last_xy, f"{kind.upper()}: {detail}")
 
     def close(self) -> None:
         """Finish the MCAP file and move it to its final name."""

@@ -76,6 +76,27 @@ def log_trajectory(log: RunLog, scenario=None) -> pd.DataFrame:
     return traj
 
 
+def log_faults(log: RunLog) -> list[dict]:
+    """The run's e-stops and the firmware's first FAULT, in scenario time (s after ARM).
+
+    Each is ``{"t", "kind", "detail"}``; figures mark them (``viz.plots.plot_run``).
+    """
+    from losavoid.robot.log import FAULT_EVENTS
+
+    t_arm = next((e["t"] for e in log.events if e["kind"] == "armed"), 0.0)
+    out = [
+        {"t": e["t"] - t_arm, "kind": e["kind"], "detail": e.get("detail", "")}
+        for e in log.events
+        if e["kind"] in FAULT_EVENTS
+    ]
+    first = next((m for m in log.telem if m.get("state") == "FAULT"), None)
+    if first is not None:
+        out.append(
+            {"t": first["t"] - t_arm, "kind": "firmware", "detail": f"FAULT {first['fault']}"}
+        )
+    return sorted(out, key=lambda f: f["t"])
+
+
 def log_summary(log: RunLog, scenario) -> dict:
     """``losavoid run``'s summary keys for a logged run (None where nothing was logged)."""
     from losavoid.records import record_array
@@ -89,6 +110,7 @@ def log_summary(log: RunLog, scenario) -> dict:
         "control_ticks": len(traj),
         "log_truncated": log.truncated,
     }
+    out["faults"] = log_faults(log)
     if traj.empty:
         return out | {"min_distance": None, "safety_violation": None, "contact": None}
     t = traj["t"].to_numpy()

@@ -189,6 +189,10 @@ def scene_limits(traj: pd.DataFrame, scenario: Scenario) -> tuple[float, float, 
 
 
 def _outcome(summary: dict) -> str:
+    faults = summary.get("faults") or []
+    if faults:  # a run that stopped on a fault: its separation says nothing about the law
+        f = faults[0]
+        return f"STOPPED: {f['kind']} at t = {f['t']:.1f} s ({f['detail']})"
     if summary["contact"]:
         return "CONTACT (separation <= 0)"
     if summary["safety_violation"]:
@@ -246,9 +250,14 @@ def plot_run(
         ax_e.legend(fontsize=8, loc="upper right")
     ax_e.set_ylabel("eta (deg)")
     ax_e.set_xlabel("t (s)")
+    faults = (summary or {}).get("faults") or []
     for ax in (ax_d, ax_e):
         for a, b in spans:
             ax.axvspan(a, b, color="orange", alpha=0.2, lw=0)
+        for n, f in enumerate(faults):  # e-stops and firmware faults (robot runs)
+            ax.axvline(
+                f["t"], color="red", lw=1.2, ls="--", label=f"{f['kind']}" if n == 0 else None
+            )
         ax.grid(alpha=0.3)
     ax_d.set_ylim(0, min(float(traj["d"].max()) * 1.05, 4 * scenario.avoidance.detection_radius))
     handles, _ = ax_d.get_legend_handles_labels()
