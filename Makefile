@@ -33,8 +33,8 @@ interop: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python interop/run_interop.py $(INTEROP)
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests bench firmware
-	$(BIN)/ruff format --check src tests bench firmware
+	$(BIN)/ruff check src tests bench firmware interop
+	$(BIN)/ruff format --check src tests bench firmware interop
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis $(INTEROP)

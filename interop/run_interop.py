@@ -57,7 +57,8 @@ def main() -> int:
     print(f"@foxglove/ws-protocol client, subprotocol {report['subprotocol']}, {report['server']}")
     for topic, ch in sorted(report["channels"].items()):
         problems = "; ".join(ch["problems"]) or "ok"
-        print(f"  {topic:20s} {ch['encoding']:8s} {ch['schema']:26s} {ch['decoded']:6d}  {problems}")
+        row = f"{topic:20s} {ch['encoding']:8s} {ch['schema']:26s} {ch['decoded']:6d}"
+        print(f"  {row}  {problems}")
     missing = set(TOPICS) - set(report["channels"])
     if missing:
         print(f"channels not advertised: {sorted(missing)}")
