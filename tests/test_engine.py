@@ -167,11 +167,9 @@ def test_lazy_range_gives_the_exact_ranges_metrics(hold_course):
     rng = np.random.default_rng(11)
     batch.obs_radius[:, 0] = rng.choice([0.0, 0.2, 0.5, 2.5], n)
     batch.obs_vel[:, 0] = rng.uniform(-0.4, 0.4, (n, 2))
-    batch.trigger["detection_radius"][:] = rng.choice([0.3, 1.0, 1.5, 4.0], n)
-    batch.trigger["release_radius"][:] = batch.trigger["detection_radius"] * rng.choice(
-        [1.0, 1.5], n
-    )
-    batch.trigger["kind"][:] = rng.choice([0, 1], n)
+    batch.method["detection_radius"][:] = rng.choice([0.3, 1.0, 1.5, 4.0], n)
+    batch.method["release_radius"][:] = batch.method["detection_radius"] * rng.choice([1.0, 1.5], n)
+    batch.method["kind"][:] = rng.choice([0, 1], n)
     batch.actuator["turn_error"][::3] = 0.2
     keys = np.arange(n, dtype=np.uint64)
     lazy = simulate_batch(batch, keys, record=False)
@@ -202,12 +200,10 @@ def test_coasting_gives_the_full_steps_metrics(hold_course):
     batch.obs0[:, 0] = meet - 8.0 * vel  # at t = 8 s the obstacle passes `miss` from the robot
     batch.obs_vel[:, 0] = vel
     batch.obs_radius[:, 0] = rng.choice([0.0, 0.2, 1.0], n)
-    batch.trigger["detection_radius"][:] = rng.choice([0.5, 1.5, 2.5], n)
-    batch.trigger["release_radius"][:] = batch.trigger["detection_radius"] * rng.choice(
-        [1.0, 1.3], n
-    )
-    batch.law["side_mode"][:] = rng.choice([0, 1, 2], n)
-    batch.law["lookout"][:] = np.where(batch.law["side_mode"] == 1, 0.5, 0.0)
+    batch.method["detection_radius"][:] = rng.choice([0.5, 1.5, 2.5], n)
+    batch.method["release_radius"][:] = batch.method["detection_radius"] * rng.choice([1.0, 1.3], n)
+    batch.method["side_mode"][:] = rng.choice([0, 1, 2], n)
+    batch.method["lookout"][:] = np.where(batch.method["side_mode"] == 1, 0.5, 0.0)
     batch.actuator["speed_error"][::4] = 0.05
     batch.actuator["bias"][::4] = True
     batch.actuator["turn_error"][1::8] = 0.1
@@ -322,9 +318,9 @@ def test_compiled_half_step_rotation_equals_the_numpy_version(half):
 def test_kernel_cache_is_stamped_with_every_source_file(tmp_path):
     """An edit to a law in another module must recompile the cached kernel, not reuse it."""
     from losavoid import jitcache
-    from losavoid.sim import engine
+    from losavoid.sim import kernel
 
-    locator = engine._kernel._cache._impl.locator
+    locator = kernel.kernel._cache._impl.locator
     assert isinstance(locator, jitcache.PackageInTreeLocator | jitcache.PackageUserDirLocator)
     assert locator.get_source_stamp() == jitcache.source_stamp(jitcache.PACKAGE_DIR)
     (tmp_path / "laws").mkdir()
@@ -341,7 +337,7 @@ def test_read_only_install_falls_back_to_a_stamped_user_cache(monkeypatch, tmp_p
     from numba.core import caching
 
     from losavoid import jitcache
-    from losavoid.sim import engine
+    from losavoid.sim import kernel
 
     def unwritable(self):
         raise OSError("read-only file system")
@@ -351,7 +347,7 @@ def test_read_only_install_falls_back_to_a_stamped_user_cache(monkeypatch, tmp_p
     monkeypatch.setattr(caching.InTreeCacheLocator, "ensure_cache_path", unwritable)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     monkeypatch.setenv("HOME", str(tmp_path))
-    locator = caching.CompileResultCacheImpl(engine._kernel.py_func).locator
+    locator = caching.CompileResultCacheImpl(kernel.kernel.py_func).locator
     assert isinstance(locator, jitcache.PackageUserWideLocator)
     assert locator.get_source_stamp() == jitcache.package_source_stamp()
 
@@ -378,8 +374,7 @@ def test_batch_packs_each_trial_like_its_own_supervisor():
     batch = Batch.from_scenarios(scs)
     for i, s in enumerate(scs):
         for name, pack in [
-            ("law", rec.los_law),
-            ("trigger", rec.trigger),
+            ("method", rec.method_record),
             ("limits", rec.limits),
             ("follower", rec.follower_gains),
             ("path", rec.path_params),
@@ -409,14 +404,14 @@ def test_batch_packs_every_parameter_of_every_method():
     """A batch whose trials differ in any one parameter of any compiled method, sharing every
     other sub-object as a sweep's trials do, packs each trial as that trial alone does."""
     from losavoid.methods import get_method, method_names
-    from losavoid.sim.engine import ENGINE_METHODS
+    from losavoid.sim.engine import engine_methods
 
     base = scenario_with("thesis-2")
     tested = []
     for name in method_names():
         if get_method(name).runs_in != "engine":
             continue
-        assert name in ENGINE_METHODS
+        assert name in engine_methods()
         model = get_method(name).params
         a0 = model(detection_radius=base.avoidance.detection_radius)
         s0 = base.model_copy(update={"avoidance": a0})
@@ -449,4 +444,4 @@ def test_a_lookout_axis_runs_each_value():
     a0 = LosSideParams(detection_radius=base.avoidance.detection_radius, lookout=0.0)
     scs = [base.model_copy(update={"avoidance": a0.model_copy(update={"lookout": v})})
            for v in (0.0, 3.0)]  # fmt: skip
-    assert Batch.from_scenarios(scs).law["lookout"].tolist() == [0.0, 3.0]
+    assert Batch.from_scenarios(scs).method["lookout"].tolist() == [0.0, 3.0]

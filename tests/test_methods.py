@@ -44,7 +44,7 @@ def test_a_taken_name_is_refused():
 def test_the_method_field_must_match_the_name():
     with pytest.raises(ValueError, match="must default to 'brand-new'"):
 
-        @register_method("brand-new", senses="bearing", runs_in="engine")
+        @register_method("brand-new", senses="bearing", runs_in="harness")
         class Wrong(MethodParams):
             method: str = "other"
 

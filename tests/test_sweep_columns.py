@@ -81,7 +81,7 @@ def test_columnar_batch_is_the_per_trial_batch_bit_for_bit(spec, hold_course, tm
         slow = compute._per_trial_batch(plan, columns, trials)
         for f in fields(Batch):
             got, want = getattr(fast, f.name), getattr(slow, f.name)
-            if f.name == "names":
+            if f.name in ("names", "unit"):
                 assert got == want
                 continue
             assert got.dtype == want.dtype and got.shape == want.shape, f.name

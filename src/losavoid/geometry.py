@@ -118,3 +118,10 @@ def eta_rate(d, speed_r, turn_rate_r, eta, speed_o, heading_o, heading_r):
     ``eta' = psi_r' - Vr cos(eta)/d + Vo cos(eta + psi_o - psi_r)/d``.
     """
     return turn_rate_r - los_rate(d, speed_r, eta, speed_o, heading_o, heading_r)
+
+
+@register_jitable
+def apparent_size(surface_range, radius):
+    """Apparent angular size (rad) of a disc of ``radius`` (m) whose surface is that far (m)."""
+    rho = np.maximum(surface_range + radius, radius)
+    return 2.0 * np.arcsin(np.minimum(radius / np.maximum(rho, 1e-12), 1.0))

@@ -37,9 +37,9 @@ import difflib
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Annotated, Any, ClassVar, Literal, Union
+from typing import Annotated, Any, ClassVar, Literal, NamedTuple, Union
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, SerializeAsAny, WrapValidator
 
 SENSES = {
     "nothing": "nothing",
@@ -66,6 +66,84 @@ BUILTIN_MODULES = (
 )
 
 
+class Reading(NamedTuple):
+    """What a compiled method may see of one obstacle at one step (a camera's detection).
+
+    Rows of :class:`Readings`; SI units, radians, counter-clockwise positive.
+    """
+
+    t: float  # s: when the reading was taken (a delayed reading is older than the step)
+    bearing: float  # rad: body-frame bearing of the obstacle (left of the nose positive)
+    size: float  # rad: apparent angular size (nan when not measured)
+    range: float  # m: range to its surface (inf when not measured: bearing-only methods)
+    valid: bool  # a detection at all (False: the other fields mean nothing)
+
+
+class Readings(NamedTuple):
+    """The readings of several obstacles: one (M,) array per :class:`Reading` field.
+
+    Row ``j`` is obstacle (or detection) ``j``; rows with ``valid`` False carry
+    nothing. The engine's sensor fills the nearest obstacle's row only.
+    """
+
+    t: Any
+    bearing: Any
+    size: Any
+    range: Any
+    valid: Any
+
+
+class Own(NamedTuple):
+    """The robot's own motion as its odometry and gyro give it (SI units)."""
+
+    heading: float  # rad: heading (lambda = heading + bearing)
+    speed: float  # m/s: measured speed (nan when not known)
+    turn_rate: float  # rad/s: measured turn rate (nan when not known)
+    dt: float  # s: the control period
+
+
+@dataclass(frozen=True)
+class MethodUnit:
+    """A compiled method: its record, its state and its four functions (all jitable).
+
+    ``record`` and ``state`` are ``typing.NamedTuple`` classes; the functions are
+    numba ``register_jitable`` functions defined at module level (the engine's
+    kernel for the unit is generated from their module and names), pure numpy
+    arithmetic that a robot's ``Supervisor`` calls with Python floats:
+
+    * ``init_state(rec) -> state``;
+    * ``sense(rec, state, readings, own) -> state``: the measurement folded in
+      (filters, latches, size to range); ``readings`` a :class:`Readings`,
+      ``own`` an :class:`Own`;
+    * ``command(rec, state, readings, own, speed_tr, turn_tr) -> (speed, turn_rate,
+      active, state)``: the command (m/s, rad/s) from the follower's (``*_tr``)
+      and the method's state; ``active`` whether avoidance is on (the follower's
+      integrators freeze). The robot's limits are applied after it;
+    * ``reach(rec) -> (trigger, rel, reach)`` (m): ``reach`` the range beyond which the
+      method ignores a reading (the engine then measures no bearing); ``trigger``
+      and ``rel`` the ranges at which the method's command may change with no
+      reading (it may skip evaluating the range exactly away from the three);
+    * ``perceived_range(rec, range, size) -> m``: the range the method takes a
+      reading at (from its apparent size for a size-sensing method);
+    * ``uses_size(rec) -> bool``: whether the engine's sensor measures the
+      apparent size (with the bearing noise of each edge).
+
+    ``quiet_when_blind``: with no valid reading and avoidance off the command is
+    the follower's and the state stays as it is (the engine may then coast).
+    """
+
+    name: str
+    record: type
+    state: type
+    init_state: Callable
+    sense: Callable
+    command: Callable
+    reach: Callable
+    perceived_range: Callable
+    uses_size: Callable
+    quiet_when_blind: bool = False
+
+
 class UnknownMethodError(ValueError):
     """A method name that is not registered (the message suggests the nearest name)."""
 
@@ -87,13 +165,20 @@ class MethodParams(BaseModel):
 
 @dataclass(frozen=True)
 class MethodEntry:
-    """A registered method: its name, parameter model, what it senses and where it runs."""
+    """A registered method: its name, parameter model, what it senses and where it runs.
+
+    An ``engine`` method also has its compiled ``unit`` (:class:`MethodUnit`); its
+    parameter model's ``to_record(scenario)`` gives the unit's record. ``certify``
+    says what ``losavoid certify`` covers for it ("" when nothing).
+    """
 
     name: str
     params: type[MethodParams]
     senses: str
     runs_in: str
     summary: str
+    unit: MethodUnit | None = None
+    certify: str = ""
 
     @property
     def senses_label(self) -> str:
@@ -103,18 +188,33 @@ class MethodEntry:
 
 _REGISTRY: dict[str, MethodEntry] = {}
 _LOADED = False
+_GENERATION = [0]  # bumped by every registration (the schema's union is rebuilt on change)
+ENTRY_POINT_GROUP = "losavoid.methods"  # modules of other packages that register methods
 
 
-def register_method(name: str, *, senses: Senses, runs_in: RunsIn) -> Callable:
+def register_method(
+    name: str,
+    *,
+    senses: Senses,
+    runs_in: RunsIn,
+    unit: MethodUnit | None = None,
+    certify: str = "",
+) -> Callable:
     """Class decorator: register a parameter model as method ``name``.
 
     The model's ``method`` field must be ``Literal[name]`` with default
-    ``name``. Raises ValueError if the name is taken or the declaration is bad.
+    ``name``. An ``engine`` method names its compiled ``unit`` and its model
+    has ``to_record(scenario)``. Raises ValueError if the name is taken or the
+    declaration is bad. A method registered after ``losavoid.scenario`` was
+    imported is still a valid ``avoidance.method`` (the schema looks it up when
+    it validates).
     """
     if senses not in SENSES:
         raise ValueError(f"method {name!r}: senses {senses!r} is not one of {sorted(SENSES)}")
     if runs_in not in ("engine", "harness"):
         raise ValueError(f"method {name!r}: runs_in {runs_in!r} is not 'engine' or 'harness'")
+    if (runs_in == "engine") != (unit is not None):
+        raise ValueError(f"method {name!r}: an engine method needs a unit, a harness one none")
 
     def decorator(cls: type[MethodParams]) -> type[MethodParams]:
         if name in _REGISTRY:
@@ -122,10 +222,14 @@ def register_method(name: str, *, senses: Senses, runs_in: RunsIn) -> Callable:
         field = cls.model_fields.get("method")
         if field is None or field.default != name:
             raise ValueError(f"method {name!r}: {cls.__name__}.method must default to {name!r}")
+        if unit is not None and not callable(getattr(cls, "to_record", None)):
+            raise ValueError(f"method {name!r}: {cls.__name__} needs to_record(scenario)")
         cls.senses = senses
         cls.runs_in = runs_in
         doc = (cls.__doc__ or "").strip().splitlines()
-        _REGISTRY[name] = MethodEntry(name, cls, senses, runs_in, doc[0] if doc else "")
+        summary = doc[0] if doc else ""
+        _REGISTRY[name] = MethodEntry(name, cls, senses, runs_in, summary, unit, certify)
+        _GENERATION[0] += 1
         return cls
 
     return decorator
@@ -137,6 +241,10 @@ def _load_builtins() -> None:
         _LOADED = True
         for module in BUILTIN_MODULES:
             importlib.import_module(module)
+        from importlib.metadata import entry_points
+
+        for ep in entry_points(group=ENTRY_POINT_GROUP):
+            ep.load()  # the module registers its methods when imported
 
 
 def _order(entry: MethodEntry) -> int:
@@ -160,6 +268,15 @@ def get_method(name: str) -> MethodEntry:
     raise UnknownMethodError(f"unknown method {name!r}{hint} (known: {', '.join(method_names())})")
 
 
+def unit_named(name: str) -> MethodUnit:
+    """The compiled unit called ``name`` of a registered method (KeyError if none)."""
+    _load_builtins()
+    for e in _REGISTRY.values():
+        if e.unit is not None and e.unit.name == name:
+            return e.unit
+    raise KeyError(f"no registered method has the compiled unit {name!r}")
+
+
 def parse_method_list(text: str) -> list[str]:
     """``"los,orca"`` -> ``["los", "orca"]``, every name checked (UnknownMethodError)."""
     names = [n.strip() for n in text.split(",") if n.strip()]
@@ -180,23 +297,57 @@ def _default_method(value: Any) -> Any:
 
 
 def avoidance_union() -> Any:
-    """The annotated type of ``Scenario.avoidance``: every method's model, tagged by ``method``."""
+    """Every registered method's model, tagged by ``method`` (as registered now)."""
     _load_builtins()
     models = tuple(get_method(n).params for n in method_names())
     union = models[0] if len(models) == 1 else Union[models]  # noqa: UP007 (a runtime tuple)
     return Annotated[union, Field(discriminator="method"), BeforeValidator(_default_method)]
 
 
+_ADAPTER: list = [None, -1]  # the TypeAdapter of avoidance_union() and its registry generation
+
+
+def validate_avoidance(value: Any, handler: Any) -> MethodParams:
+    """``Scenario.avoidance``'s validator: the union of the methods registered *now*.
+
+    A method registered after ``losavoid.scenario`` was imported is valid too; a
+    model instance of a registered method passes as it is. Errors carry the
+    field path as pydantic's union does (``avoidance.<method>.<field>``).
+    """
+    _load_builtins()
+    entry = _REGISTRY.get(value.method) if isinstance(value, MethodParams) else None
+    if entry is not None and entry.params is type(value):
+        return value
+    if _ADAPTER[1] != _GENERATION[0]:
+        from pydantic import TypeAdapter
+
+        _ADAPTER[0], _ADAPTER[1] = TypeAdapter(avoidance_union()), _GENERATION[0]
+    if isinstance(value, MethodParams):
+        value = value.model_dump()
+    return _ADAPTER[0].validate_python(value)
+
+
+AvoidanceField = Annotated[SerializeAsAny[MethodParams], WrapValidator(validate_avoidance)]
+
+
 __all__ = [
     "BUILTIN_MODULES",
     "DEFAULT_METHOD",
+    "ENTRY_POINT_GROUP",
     "SENSES",
+    "AvoidanceField",
     "MethodEntry",
     "MethodParams",
+    "MethodUnit",
+    "Own",
+    "Reading",
+    "Readings",
     "UnknownMethodError",
     "avoidance_union",
     "get_method",
     "method_names",
     "parse_method_list",
     "register_method",
+    "unit_named",
+    "validate_avoidance",
 ]

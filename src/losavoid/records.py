@@ -1,6 +1,6 @@
 """Parameter records: named parameters for the laws, one ``NamedTuple`` per concern.
 
-Each record (``LosLaw``, ``Trigger``, ``Limits``, ``FollowerGains``,
+Each record (``LosRecord``, ``Limits``, ``FollowerGains``,
 ``PathParams``, ...) is a ``typing.NamedTuple`` defined once, beside the
 function that reads it; those functions read fields by name (``p.gain``),
 never by index. The same record serves three places:
@@ -11,7 +11,7 @@ never by index. The same record serves three places:
   registers, so a law reads ``p.gain`` as cheaply as a local variable;
 * a batch of trials: a numpy structured (packed) array with one field per record field
   (:func:`record_dtype`), i.e. one named column per parameter, which a sweep
-  fills column by column (``batch.law["gain"][:] = gains``). The engine turns
+  fills column by column (``batch.method["gain"][:] = gains``). The engine turns
   row ``i`` back into the record once per trial with :func:`load`.
 
 Field types are taken from the annotations: ``float`` (float64), ``int``

@@ -23,7 +23,7 @@ import pandas as pd
 from losavoid.atomic import dumps_strict
 from losavoid.outputs import check_folder_target, output_lock, staged_folder
 from losavoid.scenario import Scenario, scenario_warnings
-from losavoid.sim.engine import ENGINE_METHODS, simulate
+from losavoid.sim.engine import engine_methods, simulate
 
 # what a run folder holds; anything else in it makes save_run refuse (it would be lost)
 RUN_FILES = frozenset(
@@ -63,7 +63,7 @@ def run_scenario(scenario: Scenario, seed: int = 0) -> Run:
 
     Raises :class:`NonFiniteError` if any recorded state is NaN or infinite.
     """
-    if scenario.avoidance.method in ENGINE_METHODS:
+    if scenario.avoidance.method in engine_methods():
         result = simulate(scenario, seeds=seed, record=True)
     else:  # a position-based baseline: the harness, same robot and loop
         from losavoid.experiments.baselines.harness import simulate_scenarios

@@ -15,7 +15,7 @@ from pydantic import ConfigDict, Field, ValidationError, model_validator
 
 from losavoid.laws.los import LosParams
 from losavoid.limits import run_size_problem
-from losavoid.methods import avoidance_union, method_names
+from losavoid.methods import AvoidanceField, method_names
 from losavoid.nobool import NoBoolNumbers
 from losavoid.yamlio import clip, read_yaml, shorten, shown_path
 
@@ -73,6 +73,12 @@ class Robot(_Model):
     speed_limits: tuple[NonNeg, Pos] = (0.0, 2.0)
     turn_rate_limit: Pos = 3.0
     tracking_error: TrackingError = TrackingError()
+    accel_limit: Pos | None = Field(
+        None, description="m/s^2: the speed command changes at most this fast (None: at once)"
+    )
+    turn_accel_limit: Pos | None = Field(
+        None, description="rad/s^2: the turn-rate command changes at most this fast (None: at once)"
+    )
 
     @model_validator(mode="after")
     def _limits(self) -> Robot:
@@ -157,9 +163,10 @@ class Follower(_Model):
 
 
 # ``avoidance``: the method's parameters, chosen by ``avoidance.method`` (default ``los``,
-# the thesis's law); every registered method's model (see losavoid.methods).
+# the thesis's law); the model of any method registered when a scenario is validated (see
+# losavoid.methods.validate_avoidance: methods registered after this import count too).
 Avoidance = LosParams
-AvoidanceParams = avoidance_union()
+AvoidanceParams = AvoidanceField
 
 
 _OBSTACLE_KIND_KEYS: dict[str, set[str]] = {

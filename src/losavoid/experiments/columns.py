@@ -53,7 +53,7 @@ def _nonneg(v):
 
 # plain parameters: dotted path -> (batch record, field, check)
 _PLAIN: dict[str, tuple[str, str, Callable]] = {
-    "avoidance.gain": ("law", "gain", _pos),
+    "avoidance.gain": ("method", "gain", _pos),
     "sensor.bearing_noise": ("sensor", "bearing_noise", _nonneg),
     "safety_distance": ("metric", "safety_distance", _nonneg),
     "rejoin_tolerance": ("metric", "rejoin_tolerance", _pos),
@@ -90,9 +90,19 @@ def _obstacle_plain(parts: tuple) -> tuple[int, str] | None:
 
 
 def columnar_supported(base: Scenario, names) -> bool:
-    """Can every parameter in ``names`` be applied as a column over ``base``?"""
+    """Can every parameter in ``names`` be applied as a column over ``base``?
+
+    The ``avoidance.*`` columns are the line-of-sight unit's record fields; another
+    method's parameters go through one validated scenario per trial.
+    """
+    from losavoid.laws.los_family import LOS_UNIT
+    from losavoid.methods import get_method
+
+    los_unit = get_method(base.avoidance.method).unit is LOS_UNIT
     for path in names:
         parts = split_path(path)
+        if path.startswith("avoidance.") and not los_unit:
+            return False
         if path in _PLAIN or path in _SPECIAL:
             continue
         if path in _ROBOT_START:
@@ -157,7 +167,7 @@ def columnar_batch(
                 return None
             ok = np.array([v in TRIGGER_KINDS for v in values], bool)
             _require(ok)
-            batch.trigger["kind"] = [TRIGGER_KINDS[v] for v in values]
+            batch.method["kind"] = [TRIGGER_KINDS[v] for v in values]
             continue
         col = _numeric(values)
         if col is None:
@@ -185,7 +195,7 @@ def columnar_batch(
 
 def _apply_special(batch: Batch, base: Scenario, cols: dict[str, np.ndarray]) -> None:
     a, r = base.avoidance, base.robot
-    trig = batch.trigger
+    trig = batch.method
     if "avoidance.detection_radius" in cols:
         v = cols["avoidance.detection_radius"]
         _require(_pos(v))

@@ -21,7 +21,7 @@ from losavoid.experiments.overrides import build_scenario
 from losavoid.experiments.sweep_spec import SweepSpecError, _obstacle_derived, split_path
 from losavoid.experiments.trials import SweepPlan, trial_columns, trial_overrides, trial_seeding
 from losavoid.scenario import Scenario
-from losavoid.sim.engine import ENGINE_METHODS, Batch, simulate_batch
+from losavoid.sim.engine import Batch, engine_methods, simulate_batch
 
 INDEX_COLUMNS = ("trial", "point", "replicate", "seed")
 _ENGINE_LOCK = threading.Lock()  # one engine call per process at a time (it is parallel itself)
@@ -101,8 +101,16 @@ def _tiled_batch(runs: list[tuple[object, int]]) -> Batch:
         for f in dataclass_fields(Batch):
             vals = [getattr(p, f.name) for p in parts]
             kw[f.name] = (
-                [x for v in vals for x in v] if isinstance(vals[0], list) else np.concatenate(vals)
+                (
+                    [x for v in vals for x in v]
+                    if isinstance(vals[0], list)
+                    else np.concatenate(vals)
+                )
+                if not isinstance(vals[0], str)
+                else vals[0]
             )
+            if isinstance(vals[0], str) and len(set(vals)) != 1:
+                raise ValueError(f"{f.name}: {sorted(set(vals))}")
     except ValueError:  # e.g. different numbers of obstacles: pad the general way
         return Batch.from_scenarios([s for s, n in runs for _ in range(n)])
     return Batch(**kw)
@@ -146,7 +154,7 @@ def compute_chunk_full(
     columns = trial_columns(plan, trials, gens)
     wanted = [t - a for t in plan.spec.record if a <= t < b]
     (first,) = trial_overrides(plan, columns, [0])
-    if _trial_scenario(_base_scenario(plan), first, a).avoidance.method not in ENGINE_METHODS:
+    if _trial_scenario(_base_scenario(plan), first, a).avoidance.method not in engine_methods():
         from losavoid.experiments.baselines.harness import simulate_scenarios
 
         base = _base_scenario(plan)  # a position-based baseline: the harness, trial by trial

@@ -10,33 +10,16 @@ eta = +pi/2). The law sees only an angle: no obstacle position or velocity.
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 from numba import types
 from numba.extending import overload, register_jitable
 
 from losavoid.geometry import HALF_PI, eta_from_bearing, wrap_angle
 
-# orbit-side rules (LosLaw.side_mode)
+# orbit-side rules (laws.los_family.LosRecord.side_mode)
 SIDE_LEFT = 0  # the thesis: obstacle always on the left
 SIDE_LOS_RATE = 1  # los-side: from the sign of the LOS rate at detection, latched
 SIDE_NEAR = 2  # los-near: the side with the smaller |eta| at detection, latched
-
-
-class LosLaw(NamedTuple):
-    """Parameters of the LOS law (read by ``losavoid.laws.supervisor.supervisor_step``).
-
-    ``side_mode`` picks the orbit-side rule (``SIDE_*``); ``rate_window`` (s)
-    is the time constant of the LOS-rate filter of ``los-side`` and
-    ``lookout`` (m) how far beyond the detection radius that filter already
-    reads bearings (0 for the other rules).
-    """
-
-    gain: float  # k, 1/s
-    side_mode: int = SIDE_LEFT
-    rate_window: float = 0.5  # s
-    lookout: float = 0.0  # m
 
 
 @register_jitable

@@ -1,39 +1,21 @@
 """Method ``los``: the thesis's law, ``psi_ca' = -k eta`` with the obstacle kept on the left.
 
 Senses the line-of-sight angle only (the range reading feeds the trigger and
-nothing else). Compiled in the engine (``losavoid.sim.engine``).
+nothing else). Compiled in the engine, as every line-of-sight method, by the
+unit of ``losavoid.laws.los_family``.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Literal
 
-from pydantic import Field, model_validator
-
-from losavoid.methods import MethodParams, register_method
-
-Pos = Annotated[float, Field(gt=0.0)]
+from losavoid.laws.los_family import LOS_UNIT, LosFamilyParams, Pos
+from losavoid.methods import register_method
 
 
-class LosFamilyParams(MethodParams):
-    """Parameters every line-of-sight law shares: gain k (1/s) and the trigger's radii (m)."""
-
-    gain: Annotated[float, Field(gt=0.0, description="k, 1/s")] = 1.5
-    trigger: Literal["range", "range_ahead"] = "range"
-    release_radius: Annotated[
-        float | None, Field(gt=0.0, description="m, >= detection_radius: latch until beyond it")
-    ] = None
-
-    @model_validator(mode="after")
-    def _release(self):
-        if self.release_radius is not None and self.release_radius < self.detection_radius:
-            raise ValueError(
-                f"release_radius {self.release_radius} < detection_radius {self.detection_radius}"
-            )
-        return self
-
-
-@register_method("los", senses="bearing", runs_in="engine")
+@register_method(
+    "los", senses="bearing", runs_in="engine", unit=LOS_UNIT, certify="every entry eta"
+)
 class LosParams(LosFamilyParams):
     """The thesis's law: orbit side fixed (obstacle on the left), trigger ``range``."""
 

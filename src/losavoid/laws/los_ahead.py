@@ -9,11 +9,17 @@ from __future__ import annotations
 
 from typing import Literal
 
-from losavoid.laws.los import LosFamilyParams
+from losavoid.laws.los_family import LOS_UNIT, LosFamilyParams
 from losavoid.methods import register_method
 
 
-@register_method("los-ahead", senses="bearing", runs_in="engine")
+@register_method(
+    "los-ahead",
+    senses="bearing",
+    runs_in="engine",
+    unit=LOS_UNIT,
+    certify="not covered: releases inside R when the obstacle is abeam",
+)
 class LosAheadParams(LosFamilyParams):
     """The thesis's law with trigger ``range_ahead`` (on only while the obstacle is ahead)."""
 

@@ -12,17 +12,25 @@ Compiled in the engine.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
-from losavoid.laws.los import LosFamilyParams
+from losavoid.laws.avoidance import SIDE_NEAR
+from losavoid.laws.los_family import LOS_UNIT, LosFamilyParams
 from losavoid.methods import register_method
 
 
-@register_method("los-near", senses="bearing", runs_in="engine")
+@register_method(
+    "los-near",
+    senses="bearing",
+    runs_in="engine",
+    unit=LOS_UNIT,
+    certify="entries with |eta| <= pi/2 (the side choice guarantees it)",
+)
 class LosNearParams(LosFamilyParams):
     """LOS law on the side with the smaller |eta| at detection (latched)."""
 
     method: Literal["los-near"] = "los-near"
+    side_mode: ClassVar[int] = SIDE_NEAR
 
 
 __all__ = ["LosNearParams"]

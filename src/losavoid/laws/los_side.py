@@ -19,18 +19,22 @@ Compiled in the engine.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
-import numpy as np
-from numba.extending import register_jitable
 from pydantic import Field
 
-from losavoid.geometry import wrap_angle
-from losavoid.laws.los import LosFamilyParams
+from losavoid.laws.avoidance import SIDE_LOS_RATE
+from losavoid.laws.los_family import LOS_UNIT, LosFamilyParams, los_rate_filter
 from losavoid.methods import register_method
 
 
-@register_method("los-side", senses="bearing", runs_in="engine")
+@register_method(
+    "los-side",
+    senses="bearing",
+    runs_in="engine",
+    unit=LOS_UNIT,
+    certify="every entry eta (latched side: the law or its mirror image)",
+)
 class LosSideParams(LosFamilyParams):
     """LOS law whose orbit side follows the sign of the LOS rate at detection (latched)."""
 
@@ -41,27 +45,13 @@ class LosSideParams(LosFamilyParams):
     lookout: Annotated[
         float, Field(ge=0.0, description="m beyond detection_radius the filter starts reading")
     ] = 1.0
+    side_mode: ClassVar[int] = SIDE_LOS_RATE
 
-
-@register_jitable
-def los_rate_filter(lam_f, rate_f, tracking, lam_meas, dt, window):
-    """One step of the fading-memory (alpha-beta) filter of the LOS angle and its rate.
-
-    ``lam_meas = psi_r + beta`` (rad) is this step's reading; ``tracking``
-    false starts the filter at it with rate 0. Gains ``alpha = 1 - theta^2``,
-    ``beta = (1 - theta)^2`` with ``theta = exp(-dt / window)``. Returns the
-    filtered angle (rad, not wrapped) and rate (rad/s).
-    """
-    theta = np.exp(-dt / window)
-    a, b = 1.0 - theta * theta, (1.0 - theta) * (1.0 - theta)
-    pred = lam_f + rate_f * dt
-    resid = wrap_angle(lam_meas - pred)
-    new_lam = pred + a * resid
-    new_rate = rate_f + b * resid / dt
-    return (
-        tracking * new_lam + (1.0 - tracking) * lam_meas,
-        tracking * new_rate + (1.0 - tracking) * 0.0,
-    )
+    def to_record(self, scenario=None):
+        """The family's record with this filter's ``rate_window`` (s) and ``lookout`` (m)."""
+        return (
+            super().to_record(scenario)._replace(rate_window=self.rate_window, lookout=self.lookout)
+        )
 
 
 __all__ = ["LosSideParams", "los_rate_filter"]

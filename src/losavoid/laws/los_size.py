@@ -18,14 +18,19 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
-from numba.extending import register_jitable
 from pydantic import Field
 
-from losavoid.laws.los import LosFamilyParams
+from losavoid.laws.los_family import LOS_UNIT, LosFamilyParams, apparent_size, range_from_size
 from losavoid.methods import register_method
 
 
-@register_method("los-size", senses="bearing+size", runs_in="engine")
+@register_method(
+    "los-size",
+    senses="bearing+size",
+    runs_in="engine",
+    unit=LOS_UNIT,
+    certify="as los, when the obstacle is the assumed size (detected at R)",
+)
 class LosSizeParams(LosFamilyParams):
     """LOS law triggered by the obstacle's apparent angular size (known diameter), no range."""
 
@@ -33,23 +38,9 @@ class LosSizeParams(LosFamilyParams):
     trigger: Literal["size"] = "size"
     diameter: Annotated[float, Field(gt=0.0, description="assumed obstacle diameter D, m")] = 0.4
 
-
-@register_jitable
-def apparent_size(surface_range, radius):
-    """Apparent angular size (rad) of a disc of ``radius`` (m) whose surface is that far (m)."""
-    rho = np.maximum(surface_range + radius, radius)
-    return 2.0 * np.arcsin(np.minimum(radius / np.maximum(rho, 1e-12), 1.0))
-
-
-@register_jitable
-def range_from_size(size, diameter):
-    """The surface range (m) at which a ``diameter``-wide disc shows apparent ``size`` (rad).
-
-    A size of 0 or less (nothing seen) gives about ``1e300`` m: never within any radius.
-    """
-    half = np.minimum(np.maximum(0.5 * size, 0.0), 0.5 * np.pi)
-    r = 0.5 * diameter
-    return r / np.maximum(np.sin(half), 1e-300) - r
+    def to_record(self, scenario=None):
+        """The family's record with the ``size`` trigger's assumed ``diameter`` (m)."""
+        return super().to_record(scenario)._replace(diameter=self.diameter)
 
 
 def size_threshold(diameter: float, surface_range: float) -> float:

@@ -10,44 +10,38 @@ from __future__ import annotations
 
 import numpy as np
 
-from losavoid.laws.avoidance import SIDE_LEFT, SIDE_LOS_RATE, SIDE_NEAR, LosLaw
 from losavoid.laws.supervisor import Limits
 from losavoid.laws.tracking import FollowerGains
-from losavoid.laws.triggers import TRIGGER_KINDS, Trigger
+from losavoid.methods import MethodUnit, get_method, method_names
 from losavoid.paths import PATH_KINDS, PathParams
 from losavoid.scenario import Scenario
 
-# the avoidance methods the compiled laws cover (see losavoid.methods)
-ENGINE_METHODS = ("los", "los-ahead", "los-side", "los-near", "los-size")
-SIDE_MODES = {"los-side": SIDE_LOS_RATE, "los-near": SIDE_NEAR}
+
+def engine_methods() -> tuple[str, ...]:
+    """The registered methods compiled in the engine (those with a unit), in registry order."""
+    return tuple(n for n in method_names() if get_method(n).runs_in == "engine")
 
 
 def check_engine_method(s: Scenario) -> None:
-    """Raise ValueError unless the scenario's method is one the compiled laws run."""
+    """Raise ValueError unless the scenario's method is one the compiled engine runs."""
     m = s.avoidance.method
-    if m not in ENGINE_METHODS:
+    if get_method(m).runs_in != "engine":
         raise ValueError(
             f"avoidance.method {m!r} is not compiled in the engine (engine methods: "
-            f"{', '.join(ENGINE_METHODS)}); baselines run in losavoid.experiments.baselines"
+            f"{', '.join(engine_methods())}); baselines run in losavoid.experiments.baselines"
         )
 
 
-def los_law(s: Scenario) -> LosLaw:
-    """The LOS law's gain k (1/s) and orbit-side rule (``los-side``: its filter's settings)."""
+def method_unit(s: Scenario) -> MethodUnit:
+    """The compiled unit of the scenario's method (``losavoid.methods.MethodUnit``)."""
     check_engine_method(s)
-    a = s.avoidance
-    mode = SIDE_MODES.get(a.method, SIDE_LEFT)
-    if a.method == "los-side":
-        return LosLaw(a.gain, mode, a.rate_window, a.lookout)
-    return LosLaw(a.gain, mode)
+    return get_method(s.avoidance.method).unit
 
 
-def trigger(s: Scenario) -> Trigger:
-    """Trigger kind and radii (m); no release radius means release at R."""
-    a = s.avoidance
-    release = a.release_radius if a.release_radius is not None else a.detection_radius
-    diameter = a.diameter if a.method == "los-size" else 0.0
-    return Trigger(TRIGGER_KINDS[a.trigger], a.detection_radius, release, diameter)
+def method_record(s: Scenario) -> tuple:
+    """The method unit's record of the scenario's avoidance parameters (its ``to_record``)."""
+    check_engine_method(s)
+    return s.avoidance.to_record(s)
 
 
 def limits(s: Scenario) -> Limits:

@@ -1,15 +1,17 @@
-"""Supervisor: path following + LOS avoidance + limits -> Command.
+"""Supervisor: path following + an avoidance method + limits -> Command.
 
-``track_path`` (the follower's commands) and ``supervisor_step`` (trigger,
-law, limits) are the functions both the simulator's compiled kernel and the
-robot runtime call, in that order. ``Supervisor`` is their object face
+``track_path`` (the follower's commands), the method unit's ``sense`` and
+``command`` (``losavoid.methods.MethodUnit``) and ``apply_limits`` are the
+functions both the simulator's compiled kernel and the robot runtime call, in
+that order. ``Supervisor`` is their object face
 (docs/architecture.md, "The Supervisor contract"):
 ``step(own_pose, measurement, t, state)`` returns ``(Command, state)`` with
 the state an explicit value. The follower's integrators freeze while the
 previous step's avoidance was on.
 
-Turn-rate command: ``psi_c' = clip(psi_tr' + active * (-k eta), +-turn_rate_limit)``;
-speed command: the follower's, clipped to ``[speed_min, speed_max]``.
+For the line-of-sight methods the turn-rate command is
+``psi_c' = clip(psi_tr' + active * (-k eta), +-turn_rate_limit)`` and the speed
+command the follower's, clipped to ``[speed_min, speed_max]``.
 """
 
 from __future__ import annotations
@@ -20,17 +22,12 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import register_jitable
 
-from losavoid.geometry import eta_from_bearing
-from losavoid.laws.avoidance import LosLaw, los_avoidance_turn_rate, orbit_eta, orbit_side
-from losavoid.laws.los_side import los_rate_filter
-from losavoid.laws.los_size import range_from_size
 from losavoid.laws.tracking import FollowerGains, path_follower
-from losavoid.laws.triggers import TRIGGER_SIZE, Trigger, trigger_on
 from losavoid.paths import PATH_NONE, PathParams, path_errors
 
 
 class Limits(NamedTuple):
-    """Actuator limits (read by :func:`track_path` and :func:`supervisor_step`)."""
+    """Actuator limits (read by :func:`track_path` and :func:`apply_limits`)."""
 
     speed_min: float  # m/s
     speed_max: float  # m/s
@@ -71,32 +68,14 @@ def track_path(
     return speed, turn, int_along, int_cross, np.abs(e_cross)
 
 
-@register_jitable(inline="always")  # inlined in the engine: no call per step
-def supervisor_step(
-    speed_tr, turn_tr, meas_range, meas_bearing, active_prev, law, trigger, limits, side_prev,
-    lam_rate,
-):  # fmt: skip
-    """Tracking commands + the LOS law while triggered + limits -> the command.
-
-    The law (a :class:`~losavoid.laws.avoidance.LosLaw`) sees only
-    ``meas_bearing`` (rad, body frame); ``meas_range`` (m, ``inf`` when
-    nothing is seen) feeds only the trigger (a
-    :class:`~losavoid.laws.triggers.Trigger`). The orbit side (+1: obstacle on
-    the left, the thesis; -1: on the right) is ``side_prev`` unless avoidance
-    switches on now, when ``law.side_mode`` chooses it (``lam_rate``, rad/s, is
-    the filtered LOS rate ``los-side`` uses). All arguments but the records are
-    floats or arrays that broadcast. Returns ``(speed, turn_rate, active, eta,
-    side)`` in m/s, rad/s, bool, rad, +-1.
-    """
-    active = trigger_on(trigger, meas_range, meas_bearing, active_prev)
-    eta_left = eta_from_bearing(meas_bearing)
-    side = orbit_side(law.side_mode, active > active_prev, side_prev, eta_left, lam_rate)
-    eta = orbit_eta(eta_left, side)
-    turn = turn_tr + active * los_avoidance_turn_rate(eta, law.gain)
+@register_jitable(inline="always")
+def apply_limits(speed, turn, limits):
+    """A method's command clipped to the robot's limits: speed to ``[speed_min, speed_max]``
+    (m/s), turn rate to ``+-turn_rate_limit`` (rad/s). Broadcasts."""
     limit = limits.turn_rate_limit
     turn = np.minimum(np.maximum(turn, -limit), limit)
-    speed = np.minimum(np.maximum(speed_tr, limits.speed_min), limits.speed_max)
-    return speed, turn, active, eta, side
+    speed = np.minimum(np.maximum(speed, limits.speed_min), limits.speed_max)
+    return speed, turn
 
 
 @dataclass(frozen=True)
@@ -131,43 +110,76 @@ class Command:
 
 @dataclass(frozen=True)
 class SupervisorState:
-    """Explicit supervisor state: trigger latch, follower integrators, orbit side, LOS filter.
+    """Explicit supervisor state: the follower's integrators and the method's own state.
 
-    ``side`` is +1 (obstacle kept on the left) or -1; ``lam``, ``lam_rate`` (rad,
-    rad/s) the LOS-angle filter of ``los-side``, ``tracking`` whether it runs.
+    ``active`` is whether avoidance was on at the last step (the follower's
+    integrators freeze while it is); ``method`` the method unit's state (a
+    ``NamedTuple``, e.g. ``laws.los_family.LosState``; None: the unit's initial
+    state). ``eta`` and ``side`` read the method state's fields of that name
+    (0 and +1 when it has none).
     """
 
     active: bool = False
     int_along: float = 0.0
     int_cross: float = 0.0
-    eta: float = 0.0
-    side: float = 1.0
-    lam: float = 0.0
-    lam_rate: float = 0.0
-    tracking: bool = False
+    method: tuple | None = None
+
+    @property
+    def eta(self) -> float:
+        """The method's last eta (rad), 0 if it has none."""
+        return float(getattr(self.method, "eta", 0.0))
+
+    @property
+    def side(self) -> float:
+        """The method's orbit side (+1 left, -1 right), +1 if it has none."""
+        return float(getattr(self.method, "side", 1.0))
+
+
+def readings_of(measurements, t: float):
+    """``Measurement`` (or a sequence of them) -> a ``methods.Readings`` of (M,) arrays.
+
+    A measurement with a non-finite bearing is no detection (``valid`` False).
+    """
+    from losavoid.methods import Readings
+
+    ms = [measurements] if isinstance(measurements, Measurement) else list(measurements)
+    bearing = np.array([float(m.bearing) for m in ms], float).reshape(-1)
+    return Readings(
+        np.full(len(ms), float(t)),
+        bearing,
+        np.array([float(m.size) for m in ms], float).reshape(-1),
+        np.array([float(m.range) for m in ms], float).reshape(-1),
+        np.isfinite(bearing),
+    )
 
 
 class Supervisor:
     """The supervisor: ``step(own_pose, measurement, t, state) -> (Command, state)``.
 
-    Built from parameter records (or from a scenario with :meth:`from_scenario`);
-    it keeps them private and calls the same functions as the compiled engine.
+    Built from parameter records and a method unit (or from a scenario with
+    :meth:`from_scenario`); it keeps them private and calls the same functions
+    as the compiled engine: ``track_path``, the unit's ``sense`` and
+    ``command``, then ``apply_limits``.
     """
 
     def __init__(
         self,
         path: PathParams,
         follower: FollowerGains,
-        law: LosLaw,
-        trigger: Trigger,
+        method: tuple,
         limits: Limits,
         dt: float,
         waypoints: np.ndarray | None = None,
+        unit=None,
     ):
+        if unit is None:
+            from losavoid.laws.los_family import LOS_UNIT
+
+            unit = LOS_UNIT
+        self._unit = unit
         self._path = PathParams(*path)
         self._follower = FollowerGains(*follower)
-        self._law = LosLaw(*law)
-        self._trigger = Trigger(*trigger)
+        self._method = unit.record(*method)
         self._limits = Limits(*limits)
         wp = np.zeros((0, 2)) if waypoints is None else np.asarray(waypoints, float)
         wp = wp.reshape(-1, 2)
@@ -182,17 +194,30 @@ class Supervisor:
         return cls(
             rec.path_params(scenario),
             rec.follower_gains(scenario),
-            rec.los_law(scenario),
-            rec.trigger(scenario),
+            rec.method_record(scenario),
             rec.limits(scenario),
             scenario.dt,
             rec.waypoints(scenario),
+            unit=rec.method_unit(scenario),
         )
 
     def step(
-        self, own_pose: Pose, measurement: Measurement, t: float, state: SupervisorState
+        self,
+        own_pose: Pose,
+        measurement,
+        t: float,
+        state: SupervisorState,
+        own_speed: float = np.nan,
+        own_turn_rate: float = np.nan,
     ) -> tuple[Command, SupervisorState]:
-        """Commands for one control period of ``dt`` seconds at time ``t`` (s)."""
+        """Commands for one control period of ``dt`` seconds at time ``t`` (s).
+
+        ``measurement``: a :class:`Measurement` or a sequence of them (several
+        obstacles); ``own_speed`` (m/s) and ``own_turn_rate`` (rad/s) the robot's
+        odometry and gyro, nan when not known.
+        """
+        from losavoid.methods import Own
+
         speed_tr, turn_tr, ia, ic, _deviation = track_path(
             self._path,
             self._wx,
@@ -209,33 +234,22 @@ class Supervisor:
             self.dt,
             state.active,
         )
-        law, trig = self._law, self._trigger
-        meas_range = measurement.range
-        if trig.kind == TRIGGER_SIZE:  # a camera: the range the known-size obstacle would be at
-            size = measurement.size
-            meas_range = np.inf if not np.isfinite(size) else range_from_size(size, trig.diameter)
-        seen = meas_range <= max(trig.detection_radius, trig.release_radius) + law.lookout
-        lam, rate, tracking = state.lam, state.lam_rate, False
-        if seen and np.isfinite(measurement.bearing):
-            lam, rate = los_rate_filter(
-                lam, rate, state.tracking, own_pose.heading + measurement.bearing, self.dt,
-                law.rate_window,
-            )  # fmt: skip
-            tracking = True
-        speed, turn, active, eta, side = supervisor_step(
-            speed_tr, turn_tr, meas_range, measurement.bearing, state.active, law, trig,
-            self._limits, state.side, rate,
-        )  # fmt: skip
+        u, rec = self._unit, self._method
+        mstate = state.method if state.method is not None else u.init_state(rec)
+        readings = readings_of(measurement, t)
+        own = Own(own_pose.heading, float(own_speed), float(own_turn_rate), self.dt)
+        mstate = u.sense(rec, mstate, readings, own)
+        speed, turn, active, mstate = u.command(rec, mstate, readings, own, speed_tr, turn_tr)
+        speed, turn = apply_limits(speed, turn, self._limits)
+        mstate = type(mstate)(*(_plain(v) for v in mstate))
         return (
             Command(float(speed), float(turn)),
-            SupervisorState(
-                bool(active),
-                float(ia),
-                float(ic),
-                float(eta),
-                float(side),
-                float(lam),
-                float(rate),
-                tracking,
-            ),
+            SupervisorState(bool(active), float(ia), float(ic), mstate),
         )
+
+
+def _plain(v):
+    """A numpy scalar as the Python bool or float it holds (a state prints and compares plainly)."""
+    if isinstance(v, bool | np.bool_):
+        return bool(v)
+    return float(v) if isinstance(v, float | np.floating) else v

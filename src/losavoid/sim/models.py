@@ -93,11 +93,13 @@ def unicycle_step(x, y, heading, cos_h, sin_h, speed, turn_rate, dt):
 
 
 class Actuator(NamedTuple):
-    """Bounded actuator tracking errors (read with :func:`actual_commands` by the engine)."""
+    """The actuator: bounded tracking errors and acceleration limits (``sim.world.actuate``)."""
 
     speed_error: float  # bound dv on |Vr - Vc| (m/s)
     turn_error: float  # bound on |psi_r' - psi_c'| (rad/s)
     bias: bool  # the error is exactly +bound every step, not a uniform draw
+    accel_limit: float = 0.0  # m/s^2 on the speed command (0: none; see sim.world.actuate)
+    turn_accel_limit: float = 0.0  # rad/s^2 on the turn-rate command (0: none)
 
 
 @register_jitable
