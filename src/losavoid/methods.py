@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar, Literal, NamedTuple, Union
@@ -190,6 +191,7 @@ _REGISTRY: dict[str, MethodEntry] = {}
 _LOADED = False
 _GENERATION = [0]  # bumped by every registration (the schema's union is rebuilt on change)
 ENTRY_POINT_GROUP = "losavoid.methods"  # modules of other packages that register methods
+METHODS_ENV = "LOSAVOID_METHODS"  # comma-separated modules imported on first use (and by workers)
 
 
 def register_method(
@@ -235,6 +237,12 @@ def register_method(
     return decorator
 
 
+def unregister_method(name: str) -> None:
+    """Remove method ``name`` from the registry (KeyError if it is not registered)."""
+    del _REGISTRY[name]
+    _GENERATION[0] += 1
+
+
 def _load_builtins() -> None:
     global _LOADED
     if not _LOADED:
@@ -245,6 +253,9 @@ def _load_builtins() -> None:
 
         for ep in entry_points(group=ENTRY_POINT_GROUP):
             ep.load()  # the module registers its methods when imported
+        for module in os.environ.get(METHODS_ENV, "").split(","):
+            if module.strip():
+                importlib.import_module(module.strip())
 
 
 def _order(entry: MethodEntry) -> int:
@@ -334,6 +345,7 @@ __all__ = [
     "BUILTIN_MODULES",
     "DEFAULT_METHOD",
     "ENTRY_POINT_GROUP",
+    "METHODS_ENV",
     "SENSES",
     "AvoidanceField",
     "MethodEntry",

@@ -1,0 +1,1 @@
+"""Avoidance methods defined outside the package, registered the way a user's would be."""
