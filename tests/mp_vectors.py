@@ -80,7 +80,7 @@ class CoreRun:
 
     def __init__(self, script):
         key = _b(script["key"]) if script["key"] is not None else None
-        self.fw = core.Firmware(key=key)
+        self.fw = core.Firmware(key=key, robot_id=script["robot"], session=script["session"])
         self.hal = _Hal(self.fw.m_per_tick)
         driver = sabertooth.make({"mode": script["mode"], "address": 128}, 300)
         self.loop = core.Loop(self.fw, self.hal, driver)
@@ -135,20 +135,24 @@ def run(v, with_core=True):
         dec.append(None if r is None else _h(r))
     out["cobs_decode"] = dec
     out["hmac"] = [_h(codec.Hmac(_b(k)).digest(_b(m))) for k, m in v["hmac"]]
+    ns = [codec.random_nonce() for _ in range(4)]  # the boot nonce works on this port
+    out["nonces"] = all(0 < n <= 0xFFFFFFFF for n in ns) and len(set(ns)) > 1
+    out["kdf"] = [_h(codec.derive_key(_b(k), to, r)) for k, to, r in v["kdf"]]
     enc = []
-    for kind, values, seq, t, key in v["frames"]:
-        mac = codec.Hmac(_b(key)) if key is not None else None
-        enc.append(_h(codec.encode(kind, values, seq, t, mac)))
+    for kind, values, seq, t, key, robot, session in v["frames"]:
+        to_robot = kind in codec.TO_ROBOT_TYPES
+        mac = codec.link_mac(_b(key), to_robot, robot) if key is not None else None
+        enc.append(_h(codec.encode(kind, values, seq, t, mac, robot, session)))
     out["frames"] = enc
     streams = []
-    for key, wire, step in v["streams"]:
-        rx = codec.Receiver(_b(key) if key is not None else None)
+    for key, wire, step, robot, session, to_robot in v["streams"]:
+        rx = codec.Receiver(_b(key) if key is not None else None, robot, session, to_robot)
         data = _b(wire)
         got = []
         for i in range(0, len(data), step):
-            for kind, values, seq, t in rx.feed(data[i : i + step]):
-                got.append([kind, list(values), seq, t])
-        streams.append([got, list(rx.counts), rx.last_seq])
+            for kind, values, seq, t, sn in rx.feed(data[i : i + step]):
+                got.append([kind, list(values), seq, t, sn])
+        streams.append([got, list(rx.counts), rx.last_seq, rx.session])
     out["streams"] = streams
     out["sabertooth"] = [
         [_h(sabertooth.Simplified().drive(a, b)), _h(sabertooth.Packetized(128, 300).drive(a, b))]

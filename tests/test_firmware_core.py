@@ -26,8 +26,8 @@ class Rig:
         self.loop = core.Loop(
             self.fw, self.hal, sabertooth.make({"mode": mode, "address": 128}, timeout)
         )
-        self.tx = proto.Sender(key=key)
-        self.telem = proto.Receiver(key=key)
+        self.tx = proto.Sender(key, robot=self.fw.robot_id, session=self.fw.session)
+        self.telem = proto.Receiver(key, robot=self.fw.robot_id)
         self.duties = []
 
     def send(self, message):
@@ -157,17 +157,19 @@ def test_forged_and_replayed_frames_do_nothing_and_are_counted():
     rig = Rig()
     rig.send(proto.Arm())
     rig.run(10)
-    forged = proto.encode(proto.CmdVel(800, 0, 0), 30000, 0, b"wrong-key-wrong-key-wrong-key!!!")
+    forged = proto.encode(
+        proto.CmdVel(800, 0, 0), 30000, 0, b"wrong-key-wrong-key-wrong-key!!!", session=rig.fw.session
+    )
     rig.link.inbox += forged
     rig.run(100)
     assert rig.fw.target_v == 0.0
-    replay = proto.encode(proto.Arm(), 0, 0, KEY)  # the first ARM again
+    replay = proto.encode(proto.Arm(), 1, 0, KEY, session=rig.fw.session)  # the first ARM again
     rig.link.inbox += replay
     rig.run(30)
     t = rig.telemetry()[-1]
     assert t.rejected_by_reason["tag"] == 1 and t.rejected_by_reason["seq"] == 1
-    assert t.last_seq == 0
-    rig.send(proto.CmdVel(300, 0, 0))  # the genuine sender continues at seq 1
+    assert t.last_seq == 1
+    rig.send(proto.CmdVel(300, 0, 0))  # the genuine sender continues at seq 2
     rig.run(20)
     assert rig.fw.target_v == 0.3
 
@@ -277,6 +279,57 @@ def test_telemetry_encoder_counts_wrap_instead_of_failing():
     assert proto.Receiver().feed(fw.telem(0))[0].message.ticks_left == -(2**31) + 5
 
 
+def test_reflection_telem_sent_back_moves_nothing_and_never_feeds_the_watchdog():
+    """The firmware once took its own TELEM back: its replay counter jumped to the TELEM's seq
+    (the PC's genuine ESTOP was then refused as seq) and echoes kept the link-silence FAULT
+    away. Now an echoed TELEM is refused (direction) before anything moves."""
+    rig = Rig()
+    rig.send(proto.Arm())
+    rig.run(200, every=20, message=proto.CmdVel(400, 0, 0))
+    rig.fw.tx_seq = 2000
+    last_seq, last_valid = rig.fw.rx.last_seq, rig.fw.last_valid
+    echo = rig.fw.telem(rig.clock())
+    rig.link.inbox += echo
+    rig.run(1)
+    assert (rig.fw.rx.last_seq, rig.fw.last_valid) == (last_seq, last_valid)
+    assert rig.fw.rx.counts[codec.DIRECTION] == 1
+    rig.send(proto.Estop())  # the PC's genuine ESTOP is still taken
+    rig.run(1)
+    assert rig.fw.state == core.ESTOP
+    # echoes alone, for longer than the fault timeout, are silence: FAULT
+    rig.send(proto.Arm())
+    for _ in range(12):
+        rig.link.inbox += rig.fw.telem(rig.clock())
+        rig.run(100)
+    assert rig.fw.state == core.FAULT and rig.fw.fault == core.FAULT_LINK
+
+
+def test_frames_from_before_a_reboot_and_for_another_robot_are_refused():
+    rig = Rig(robot_id=3)
+    rig.send(proto.Arm())
+    old = [rig.tx.encode(proto.CmdVel(800, 0, 0), 0) for _ in range(3)]
+    rebooted = core.Firmware(key=KEY, robot_id=3)  # a new boot: a new session nonce
+    assert rebooted.session != rig.fw.session
+    for data in old:
+        rebooted.feed(data, 10)
+    other = proto.Sender(KEY, robot=4, session=rebooted.session)
+    rebooted.feed(other.encode(proto.Arm(), 0), 10)
+    assert rebooted.state == core.DISARMED and rebooted.last_valid == 0
+    assert rebooted.rx.counts[codec.SESSION] == 3 and rebooted.rx.counts[codec.ROBOT] == 1
+
+
+def test_imu_frames_go_out_after_telem_when_the_hal_has_an_imu():
+    rig = Rig()
+    rig.run(100)
+    assert [type(m) for m in rig.telemetry()] == [proto.Telem] * 5  # no read_imu: no IMU
+    rig.loop.read_imu = lambda: (rig.clock() - 1, 0.25, -0.5, 9.81)
+    rig.run(40)
+    msgs = rig.telemetry()
+    imu = [m for m in msgs if isinstance(m, proto.Imu)]
+    assert len(imu) == 2 and [type(m) for m in msgs][:2] == [proto.Telem, proto.Imu]
+    assert imu[0].gyro_z == pytest.approx(0.25) and imu[0].accel_y == pytest.approx(9.81)
+
+
 actions = st.one_of(
     st.just(("arm",)),
     st.just(("estop",)),
@@ -311,7 +364,9 @@ def test_state_machine_invariants_under_any_frame_sequence(script):
         if kind == "forged":
             rig.run(1)  # frames still waiting are acted on first
             before = (rig.fw.state, rig.fw.target_v, rig.fw.target_w, rig.fw.rx.last_seq)
-            rig.link.inbox += proto.encode(proto.CmdVel(800, 0, 0), 60000, 0, b"z" * 32)
+            rig.link.inbox += proto.encode(
+                proto.CmdVel(800, 0, 0), 60000, 0, b"z" * 32, session=rig.fw.session
+            )
             rig.run(1)
             assert (rig.fw.state, rig.fw.target_v, rig.fw.target_w, rig.fw.rx.last_seq) == before
             continue

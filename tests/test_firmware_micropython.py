@@ -21,8 +21,9 @@ FIRMWARE = Path(__file__).parents[1] / "firmware" / "losavoid_fw"
 KEY = bytes(range(40, 72))
 
 
-def _random_message(r: random.Random) -> proto.Message:
-    kind = r.choice(list(proto.MsgType))
+def _random_message(r: random.Random, way: proto.Direction | None = None) -> proto.Message:
+    kinds = sorted(proto.TYPES[way]) if way is not None else list(proto.MsgType)
+    kind = r.choice(kinds)
     if kind is proto.MsgType.CMD_VEL:
         return proto.CmdVel(r.randint(-32768, 32767), r.randint(-32768, 32767), r.randint(0, 65535))
     if kind is proto.MsgType.TELEM:
@@ -31,13 +32,19 @@ def _random_message(r: random.Random) -> proto.Message:
             r.randint(-(2**31), 2**31 - 1),
             *[r.randint(-32768, 32767) for _ in range(4)],
             r.randint(0, 3),
-            r.randint(0, 2),
-            r.randint(0, 65535),
-            tuple(r.randint(0, 65535) for _ in range(6)),
+            r.randint(0, 5),
+            r.randint(0, 2**32 - 1),
+            r.randint(0, 2**32 - 1),
+            tuple(r.randint(0, 65535) for _ in range(len(proto.REASONS))),
         )
-    return {proto.MsgType.ARM: proto.Arm, proto.MsgType.ESTOP: proto.Estop}.get(
-        kind, proto.Heartbeat
-    )()
+    if kind is proto.MsgType.IMU:
+        return proto.Imu.from_wire(
+            r.randint(0, 2**32 - 1), r.randint(-(2**31), 2**31 - 1), r.randint(-32768, 32767),
+            r.randint(-32768, 32767),
+        )
+    if kind is proto.MsgType.ARM:
+        return proto.Arm(r.randint(0, 2**32 - 1))
+    return {proto.MsgType.ESTOP: proto.Estop}.get(kind, proto.Heartbeat)()
 
 
 def _mutate(r: random.Random, wire: bytes) -> bytes:
@@ -94,42 +101,67 @@ def make_vectors(seed: int = 13) -> tuple[dict, dict]:
     hm = [(r.randbytes(n), r.randbytes(r.randint(0, 120))) for n in (0, 1, 16, 32, 64, 65, 100)]
     v["hmac"] = [[k.hex(), m.hex()] for k, m in hm]
     e["hmac"] = [hmac.new(k, m, hashlib.sha256).hexdigest() for k, m in hm]
+    kdf = [(r.randbytes(r.randint(16, 64)), r.random() < 0.5, r.randint(0, 255)) for _ in range(8)]
+    v["kdf"] = [[k.hex(), to, rb] for k, to, rb in kdf]
+    e["kdf"] = [
+        proto.derive_key(k, proto.Direction.TO_ROBOT if to else proto.Direction.TO_HOST, rb).hex()
+        for k, to, rb in kdf
+    ]
     frames = []
     for _ in range(40):
         msg = _random_message(r)
         key = r.choice([None, KEY, r.randbytes(r.randint(1, 80))])
-        frames.append((msg, r.randint(0, 65535), r.randint(0, 2**32 - 1), key))
+        ids = (r.randint(0, 255), r.randint(0, 2**32 - 1))
+        frames.append((msg, r.randint(0, 2**32 - 1), r.randint(0, 2**32 - 1), key, ids))
     v["frames"] = [
-        [int(m.TYPE), list(m.fields()), s, t, None if k is None else k.hex()]
-        for m, s, t, k in frames
+        [int(m.TYPE), list(m.fields()), s, t, None if k is None else k.hex(), *ids]
+        for m, s, t, k, ids in frames
     ]
-    e["frames"] = [proto.encode(m, s, t, k).hex() for m, s, t, k in frames]
+    e["frames"] = [
+        proto.encode(m, s, t, k, robot=ids[0], session=ids[1]).hex() for m, s, t, k, ids in frames
+    ]
     v["streams"], e["streams"] = [], []
-    for i in range(12):
+    for i in range(16):
         key = KEY if i % 3 else None
-        tx = proto.Sender(key=key, seq=r.choice([0, 65530, r.randint(0, 65535)]))
+        way = proto.Direction.TO_ROBOT if i % 2 else proto.Direction.TO_HOST
+        robot, session = r.choice([0, 7]), r.randint(1, 2**32 - 1)
+        rx_session = session if way == proto.Direction.TO_ROBOT else None  # the PC learns it
+        tx = proto.Sender(key, robot, way, session, seq=r.choice([1, 2**32 - 20, 65530]))
+        back = proto.Sender(key, robot, proto.Direction(1 - way), session)
         wire = bytearray()
         for _ in range(r.randint(3, 15)):
-            good = tx.encode(_random_message(r), r.randint(0, 2**32 - 1))
+            good = tx.encode(_random_message(r, way), r.randint(0, 2**32 - 1))
             pick = r.random()
-            if pick < 0.4:
+            if pick < 0.3:
                 wire += _mutate(r, good)
-            elif pick < 0.5:
+            elif pick < 0.4:
                 wire += good + good  # replayed at once
+            elif pick < 0.5:
+                wire += proto.encode(_random_message(r, way), min(tx.seq + 20000, 2**32 - 1), 0, b"x" * 32,
+                                     robot=robot, session=session)
             elif pick < 0.6:
-                wire += proto.encode(_random_message(r), (tx.seq + 20000) % 65536, 0, b"x" * 32)
+                wire += back.encode(_random_message(r, proto.Direction(1 - way)), 0)  # reflected
+            elif pick < 0.65:
+                wire += proto.encode(_random_message(r, way), tx.seq, 0, key, robot=robot ^ 1,
+                                     session=session)  # another robot's
+            elif pick < 0.7:
+                wire += proto.encode(_random_message(r, way), tx.seq, 0, key, robot=robot,
+                                     session=session ^ 0x100)  # another session's
             else:
                 wire += good
         if i == 5:
             wire += b"\x05" * 200 + b"\x00"
         step = r.randint(1, 60)
-        rx = proto.Receiver(key=key)
+        rx = proto.Receiver(key, robot, way, rx_session)
         got = []
         for j in range(0, len(wire), step):
             for f in rx.feed(bytes(wire[j : j + step])):
-                got.append([int(f.message.TYPE), list(f.message.fields()), f.seq, f.t_ms])
-        v["streams"].append([None if key is None else key.hex(), bytes(wire).hex(), step])
-        e["streams"].append([got, [rx.counts[k] for k in proto.REASONS], rx.last_seq])
+                got.append([int(f.message.TYPE), list(f.message.fields()), f.seq, f.t_ms,
+                            f.session])
+        v["streams"].append([None if key is None else key.hex(), bytes(wire).hex(), step, robot,
+                             rx_session, way == proto.Direction.TO_ROBOT])
+        e["streams"].append([got, [rx.counts[k] for k in proto.REASONS], rx.last_seq,
+                             rx.session])
     v["sabertooth"] = [[r.uniform(-1.2, 1.2), r.uniform(-1.2, 1.2)] for _ in range(20)] + [
         [0.0, 0.0],
         [1.0, -1.0],
@@ -139,16 +171,28 @@ def make_vectors(seed: int = 13) -> tuple[dict, dict]:
 
 
 def _core_script_signed() -> dict:
-    tx = proto.Sender(key=KEY)
-    frames = [[0, tx.encode(proto.Arm(), 0).hex()]]
+    session, robot = 0x0BADCAFE, 2
+    tx = proto.Sender(KEY, robot, session=session)
+    frames = [[0, tx.encode(proto.Arm(77), 0).hex()]]
     for t in range(20, 600, 20):
         frames.append([t, tx.encode(proto.CmdVel(450, 600, 0), t).hex()])
-    frames.append([300, proto.encode(proto.CmdVel(900, 0, 0), 40000, 0, b"y" * 32).hex()])
-    return {"key": KEY.hex(), "mode": "simplified", "ms": 2000, "frames": frames}
+    frames.append([300, proto.encode(proto.CmdVel(900, 0, 0), 40000, 0, b"y" * 32, robot=robot,
+                                     session=session).hex()])
+    # its own TELEM sent back, twice, with a seq far ahead: refused, and no link activity
+    echo = proto.Sender(KEY, robot, proto.Direction.TO_HOST, session, seq=50_000)
+    for t in (700, 1500):
+        frames.append([t, echo.encode(proto.Telem(0, 0, 0, 0, 0, 0, 1, 0, 0), t).hex()])
+    # a frame from before a reboot (another session) and one for another robot
+    frames.append([710, proto.encode(proto.Arm(1), 900, 0, KEY, robot=robot,
+                                     session=session + 1).hex()])
+    frames.append([720, proto.encode(proto.Arm(1), 900, 0, KEY, robot=robot + 1,
+                                     session=session).hex()])
+    return {"key": KEY.hex(), "mode": "simplified", "ms": 2000, "frames": frames,
+            "robot": robot, "session": session}
 
 
 def _core_script_packetized() -> dict:
-    tx = proto.Sender()
+    tx = proto.Sender(session=0x5E55)
     frames = [[5, tx.encode(proto.Arm(), 5).hex()]]
     for t in range(10, 500, 30):
         frames.append([t, tx.encode(proto.CmdVel(-300, -200, 100), t).hex()])
@@ -157,11 +201,12 @@ def _core_script_packetized() -> dict:
     frames.append([800, tx.encode(proto.Arm(), 800).hex()])
     for t in range(810, 1200, 20):
         frames.append([t, tx.encode(proto.CmdVel(200, 0, 0), t).hex()])
-    return {"key": None, "mode": "packetized", "ms": 1500, "frames": frames}
+    return {"key": None, "mode": "packetized", "ms": 1500, "frames": frames, "robot": 0,
+            "session": 0x5E55}
 
 
 def _check_against_host(out: dict, expected: dict) -> None:
-    for name in ("crc", "cobs_encode", "cobs_decode", "hmac", "frames", "streams"):
+    for name in ("crc", "cobs_encode", "cobs_decode", "hmac", "kdf", "frames", "streams"):
         assert out[name] == expected[name], name
 
 
@@ -211,6 +256,7 @@ def test_cpython_matches_host_libraries(vectors, cpython_out):
 
 def test_micropython_matches_host_libraries(vectors, micropython_out):
     _check_against_host(micropython_out["out"], vectors[1])
+    assert micropython_out["out"]["nonces"] is True  # random, non-zero session nonces
 
 
 def test_micropython_core_and_driver_match_cpython(cpython_out, micropython_out):
@@ -229,6 +275,8 @@ def test_core_traces_behave(cpython_out):
     assert states[10] == 1 and states[600] == 1  # ARMED while commanded
     assert states[1990] == 3  # FAULT after the silence
     assert signed["counts"][3] == 1  # the forged frame
+    assert signed["counts"][6] == 2  # its own TELEM echoed: refused, FAULT still at 1990
+    assert signed["counts"][7] == 1 and signed["counts"][8] == 1  # other robot, old session
     v_set = {t: v for t, _s, _f, v, *_ in signed["trace"]}
     assert v_set[500] == pytest.approx(0.45)
     st = {t: s for t, s, *_ in packetized["trace"]}

@@ -1,31 +1,42 @@
 """Frame codec for MicroPython: COBS, CRC-16/DNP and HMAC-SHA256 on ``hashlib.sha256`` only.
 
-The same wire format as the PC side (docs/robot.md, "Wire format"); the tests run this file under
-MicroPython and CPython with the same vectors and against the PC side's ``cobs``/``crc``
-packages. Only ``struct`` and ``hashlib`` are imported: MicroPython has no ``hmac`` module, so
-HMAC (RFC 2104) is built here over ``hashlib.sha256``.
+The same wire format (version 2) as the PC side (docs/robot.md, "Wire format"); the tests run
+this file under MicroPython and CPython with the same vectors and against the PC side's
+``cobs``/``crc``/``hmac``. Only ``struct`` and ``hashlib`` are imported (``os`` for the boot
+nonce, if the port has it): MicroPython has no ``hmac`` module, so HMAC (RFC 2104) and HKDF
+(RFC 5869) are built here over ``hashlib.sha256``.
+
+A frame binds its direction (flag ``FROM_ROBOT``), its robot (byte 2) and the firmware's
+session (its boot nonce, bytes 3-6) under a tag made with that direction's derived key; its
+32-bit counter never wraps within a session, so the replay window is "greater than the last".
 """
 
 import hashlib
 import struct
 
-VERSION = 1
+VERSION = 2
 CMD_VEL = 1
 ARM = 2
 ESTOP = 3
 HEARTBEAT = 4
 TELEM = 5
+IMU = 6
+TO_ROBOT_TYPES = (CMD_VEL, ARM, ESTOP, HEARTBEAT)
+TO_HOST_TYPES = (TELEM, IMU)
 FLAG_TAGGED = 0x01
+FLAG_FROM_ROBOT = 0x02
+FLAGS_KNOWN = FLAG_TAGGED | FLAG_FROM_ROBOT
 TAG_LEN = 8
 CRC_LEN = 2
-HEADER = "<BBHI"
-HEADER_LEN = 8
+HEADER = "<BBBIII"
+HEADER_LEN = 15
 PAYLOAD_FORMATS = {
     CMD_VEL: "<hhH",
-    ARM: "<",
+    ARM: "<I",
     ESTOP: "<",
     HEARTBEAT: "<",
-    TELEM: "<iihhhhBBH6H",
+    TELEM: "<iihhhhBBII9H",
+    IMU: "<Iihh",
 }
 PAYLOAD_LENS = {}
 for _k in PAYLOAD_FORMATS:
@@ -33,8 +44,8 @@ for _k in PAYLOAD_FORMATS:
 MIN_RAW = HEADER_LEN + CRC_LEN
 MAX_RAW = HEADER_LEN + max(PAYLOAD_LENS.values()) + TAG_LEN + CRC_LEN
 MAX_ENCODED = MAX_RAW + MAX_RAW // 254 + 1
-SEQ_MOD = 65536
-SEQ_WINDOW = 32768
+SEQ_MAX = 0xFFFFFFFF  # the counter never wraps: a session ends before it would
+KDF_SALT = b"losavoid frames v2"
 # rejection reasons, the index into Receiver.counts (and TELEM's rejected field)
 SYNC = 0
 LENGTH = 1
@@ -42,7 +53,10 @@ CRC = 2
 TAG = 3
 SEQ = 4
 DECODE = 5
-REASONS = ("sync", "length", "crc", "tag", "seq", "decode")
+DIRECTION = 6
+ROBOT = 7
+SESSION = 8
+REASONS = ("sync", "length", "crc", "tag", "seq", "decode", "direction", "robot", "session")
 
 
 def _crc_table():
@@ -150,10 +164,53 @@ def equal(a, b):
     return d == 0
 
 
-def pack(kind, values, seq, t_ms, mac=None):
-    """Raw frame bytes (before COBS) of message ``kind`` with payload ``values``."""
-    flags = FLAG_TAGGED if mac is not None else 0
-    body = struct.pack(HEADER, (VERSION << 4) | kind, flags, seq & 0xFFFF, t_ms & 0xFFFFFFFF)
+def derive_key(key, to_robot, robot):
+    """HKDF-SHA256 (RFC 5869) of the shared ``key``: one direction's key of one robot's link."""
+    prk = Hmac(KDF_SALT).digest(key)
+    info = (b"to-robot" if to_robot else b"to-host") + bytes((robot,))
+    return Hmac(prk).digest(info + b"\x01")
+
+
+def link_mac(key, to_robot, robot):
+    """The Hmac of one direction of ``robot``'s link, or None without a key."""
+    if key is None:
+        return None
+    return Hmac(derive_key(key, to_robot, robot))
+
+
+def random_nonce():
+    """A random non-zero u32: the session (boot nonce) of this run of the firmware."""
+    n = 0
+    try:
+        import os
+
+        b = os.urandom(4)
+        n = b[0] | (b[1] << 8) | (b[2] << 16) | (b[3] << 24)
+    except (ImportError, AttributeError, NotImplementedError, OSError):
+        import random
+
+        n = random.getrandbits(32)
+    return n or 1
+
+
+def pack(kind, values, seq, t_ms, mac=None, robot=0, session=0, from_robot=None):
+    """Raw frame bytes (before COBS) of message ``kind`` with payload ``values``.
+
+    ``mac`` is the direction's :func:`link_mac`; ``from_robot`` defaults to the type's own
+    direction (TELEM and IMU go to the PC, the rest to the robot).
+    """
+    if from_robot is None:
+        from_robot = kind in TO_HOST_TYPES
+    flags = (FLAG_TAGGED if mac is not None else 0) | (FLAG_FROM_ROBOT if from_robot else 0)
+    body = struct.pack(
+        HEADER,
+        (VERSION << 4) | kind,
+        flags,
+        robot & 0xFF,
+        session & 0xFFFFFFFF,
+        seq & 0xFFFFFFFF,
+        t_ms & 0xFFFFFFFF,
+    )
     body += struct.pack(PAYLOAD_FORMATS[kind], *values)
     if mac is not None:
         body += mac.tag(body)
@@ -161,15 +218,17 @@ def pack(kind, values, seq, t_ms, mac=None):
     return body + bytes((c & 0xFF, c >> 8))
 
 
-def encode(kind, values, seq, t_ms, mac=None):
+def encode(kind, values, seq, t_ms, mac=None, robot=0, session=0, from_robot=None):
     """Wire bytes: COBS of :func:`pack` plus the 0x00 delimiter."""
-    return cobs_encode(pack(kind, values, seq, t_ms, mac)) + b"\x00"
+    return cobs_encode(pack(kind, values, seq, t_ms, mac, robot, session, from_robot)) + b"\x00"
 
 
-def unpack(raw, mac=None):
-    """Check one raw frame: (kind, values, seq, t_ms) or an int rejection reason.
+def unpack(raw, mac=None, robot=None, to_robot=True):
+    """Check one raw frame: (kind, values, seq, t_ms, session) or an int rejection reason.
 
-    Checks length, CRC, header, length for the type, then the tag; not the sequence.
+    Checks length, CRC, header, length for the type, direction (``to_robot``: this end is the
+    robot), the robot byte (if ``robot`` is not None), then the tag under ``mac`` (this
+    direction's key); not the session or the sequence.
     """
     n = len(raw)
     if n < MIN_RAW or n > MAX_RAW:
@@ -177,14 +236,22 @@ def unpack(raw, mac=None):
     body = raw[: n - CRC_LEN]
     if crc16_dnp(body) != raw[n - 2] | (raw[n - 1] << 8):
         return CRC
-    ver_type, flags, seq, t_ms = struct.unpack_from(HEADER, body, 0)
+    ver_type, flags, robot_id, session, seq, t_ms = struct.unpack_from(HEADER, body, 0)
     kind = ver_type & 0x0F
-    if ver_type >> 4 != VERSION or kind not in PAYLOAD_FORMATS or flags & ~FLAG_TAGGED & 0xFF:
+    if ver_type >> 4 != VERSION or kind not in PAYLOAD_FORMATS or flags & ~FLAGS_KNOWN & 0xFF:
         return DECODE
     tagged = flags & FLAG_TAGGED
     expected = HEADER_LEN + PAYLOAD_LENS[kind] + (TAG_LEN if tagged else 0)
     if len(body) != expected:
         return LENGTH
+    from_robot = flags & FLAG_FROM_ROBOT
+    if to_robot:
+        if from_robot or kind not in TO_ROBOT_TYPES:
+            return DIRECTION
+    elif not from_robot or kind not in TO_HOST_TYPES:
+        return DIRECTION
+    if robot is not None and robot_id != robot:
+        return ROBOT
     if mac is not None:
         if not tagged:
             return TAG
@@ -193,33 +260,43 @@ def unpack(raw, mac=None):
     elif tagged:
         return TAG
     values = struct.unpack_from(PAYLOAD_FORMATS[kind], body, HEADER_LEN)
-    return (kind, values, seq, t_ms)
+    return (kind, values, seq, t_ms, session)
 
 
 def seq_advances(seq, last):
-    """True if ``seq`` is ahead of ``last`` by 1 .. 32767 modulo 65536 (or ``last`` is None)."""
-    if last is None:
-        return True
-    d = (seq - last) % SEQ_MOD
-    return 0 < d < SEQ_WINDOW
+    """True if ``seq`` is greater than ``last`` (or ``last`` is None): no wrap, no window."""
+    return last is None or seq > last
 
 
 class Receiver:
     """Bytes in, accepted frames out; rejections counted in ``counts`` by reason index.
 
-    The replay state ``last_seq`` moves only after a frame passed every check.
+    ``to_robot`` True is the firmware's end (frames from the PC); ``robot`` is this robot's id;
+    ``session`` the boot nonce every frame must carry (None: learnt from the first frame that
+    passes every other check, as the PC does). The replay state (``last_seq``, ``session``)
+    moves only after a frame passed every check.
     """
 
-    def __init__(self, key=None):
-        self.mac = Hmac(key) if key is not None else None
+    def __init__(self, key=None, robot=0, session=None, to_robot=True):
+        self.to_robot = to_robot
+        self.robot = robot
+        self.session = session
+        self.mac = link_mac(key, to_robot, robot)
         self.last_seq = None
-        self.counts = [0, 0, 0, 0, 0, 0]
+        self.counts = [0] * len(REASONS)
         self.accepted = 0
         self._buf = bytearray()
         self._overflow = False
 
+    def reset(self, session=None):
+        """A new session: forget the replay state and any partial frame."""
+        self.session = session
+        self.last_seq = None
+        self._buf = bytearray()
+        self._overflow = False
+
     def feed(self, data):
-        """Consume bytes; return a list of accepted (kind, values, seq, t_ms)."""
+        """Consume bytes; return a list of accepted (kind, values, seq, t_ms, session)."""
         out = []
         start = 0
         n = len(data)
@@ -253,13 +330,18 @@ class Receiver:
         if raw is None:
             self.counts[SYNC] += 1
             return None
-        r = unpack(raw, self.mac)
+        r = unpack(raw, self.mac, self.robot, self.to_robot)
         if isinstance(r, int):
             self.counts[r] += 1
+            return None
+        session = r[4]
+        if session == 0 or (self.session is not None and session != self.session):
+            self.counts[SESSION] += 1
             return None
         if not seq_advances(r[2], self.last_seq):
             self.counts[SEQ] += 1
             return None
+        self.session = session
         self.last_seq = r[2]
         self.accepted += 1
         return r

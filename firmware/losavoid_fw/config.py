@@ -56,6 +56,11 @@ PID = {
     "speed_window": 1,  # control steps the wheel speed is measured over (counts / time)
 }
 
+# The link: which robot this is (frames for another robot id are refused).
+LINK = {
+    "robot_id": 0,  # u8, the byte every frame to or from this robot carries
+}
+
 # Motor driver.
 DRIVER = {
     "mode": "simplified",  # "simplified" or "packetized" (Sabertooth serial modes)

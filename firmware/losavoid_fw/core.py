@@ -16,6 +16,12 @@ Watchdog (times on the firmware's clock, stamped on receipt, never the sender's 
 2. no valid frame of any kind for ``fault_timeout_ms`` while ARMED: FAULT, duty 0 at once.
 
 Time is an integer ms count that does not wrap (the board loop accumulates ``ticks_diff``).
+
+Session (the receive path, docs/robot.md "Wire format"): at boot the firmware draws a random
+nonce, its session; every frame it sends carries it and every frame it accepts must carry it,
+so frames recorded before a reboot are refused. Only frames to this robot, from the PC, under
+this session, with a counter above the last accepted one and a valid tag are acted on, and only
+those count as link activity (``last_valid``): an echoed TELEM never feeds the watchdog.
 """
 
 from . import codec, config, control, sabertooth
@@ -33,15 +39,29 @@ STATE_NAMES = ("DISARMED", "ARMED", "ESTOP", "FAULT")
 class Firmware:
     """One robot's firmware state. Feed it bytes and encoder counts; it returns duties."""
 
-    def __init__(self, key=None, limits=None, watchdog=None, robot=None, pid=None, loop=None):
+    def __init__(
+        self,
+        key=None,
+        limits=None,
+        watchdog=None,
+        robot=None,
+        pid=None,
+        loop=None,
+        robot_id=None,
+        session=None,
+    ):
         self.limits = config.merged(config.LIMITS, limits or {})
         self.watchdog = config.merged(config.WATCHDOG, watchdog or {})
         self.robot = config.merged(config.ROBOT, robot or {})
         self.pid_cfg = config.merged(config.PID, pid or {})
         self.loop = config.merged(config.LOOP, loop or {})
-        self.rx = codec.Receiver(key)
-        self.mac = self.rx.mac
-        self.tx_seq = 0
+        self.key = key
+        self.robot_id = config.LINK["robot_id"] if robot_id is None else robot_id
+        self.session = session if session else codec.random_nonce()
+        self.rx = codec.Receiver(key, self.robot_id, self.session, True)
+        self.mac = codec.link_mac(key, False, self.robot_id)  # signs what this end sends
+        self.tx_seq = 1
+        self.armed_by = 0  # the PC's run nonce from the last accepted ARM
         self.lin, self.ang = control.limiter_pair(self.limits)
         self.pid_left = control.WheelPid(self.pid_cfg)
         self.pid_right = control.WheelPid(self.pid_cfg)
@@ -66,13 +86,14 @@ class Firmware:
     # --- frames in -------------------------------------------------------------------------
     def feed(self, data, now_ms):
         """Consume link bytes received at ``now_ms``; act on every accepted frame."""
-        for kind, values, _seq, _t in self.rx.feed(data):
+        for kind, values, _seq, _t, _session in self.rx.feed(data):
             self.handle(kind, values, now_ms)
 
     def handle(self, kind, values, now_ms):
         """Act on one accepted frame."""
         self.last_valid = now_ms
         if kind == codec.ARM:
+            self.armed_by = values[0]
             self._zero()
             self.state = ARMED
             self.fault = FAULT_NONE
@@ -97,7 +118,16 @@ class Firmware:
             self.target_v = v_mm / 1000.0
             self.target_w = w_mrad / 1000.0
             self.cmd_deadline = now_ms + ttl
-        # HEARTBEAT: only refreshes last_valid; TELEM from the PC is ignored
+        # HEARTBEAT: only refreshes last_valid (TELEM and IMU never pass the receiver here)
+
+    def new_session(self):
+        """Start a new session (new nonce, fresh replay state) and stop: the PC's frames of the
+        old session are refused from now on. Called when the send counter would wrap."""
+        self.session = codec.random_nonce()
+        self.rx.reset(self.session)
+        self.tx_seq = 1
+        self._zero()
+        self.state = DISARMED
 
     def _zero(self):
         self.target_v = 0.0
@@ -194,6 +224,7 @@ class Firmware:
 
         counts = [c & 0xFFFF for c in self.rx.counts]
         last = self.rx.last_seq if self.rx.last_seq is not None else 0
+        armed_by = self.armed_by
         return (
             i32(self.ticks[0]),
             i32(self.ticks[1]),
@@ -204,26 +235,46 @@ class Firmware:
             self.state,
             self.fault,
             last,
-            counts[0],
-            counts[1],
-            counts[2],
-            counts[3],
-            counts[4],
-            counts[5],
+            armed_by,
+        ) + tuple(counts)
+
+    def _frame(self, kind, values, now_ms):
+        if self.tx_seq > codec.SEQ_MAX:
+            self.new_session()
+        data = codec.encode(
+            kind, values, self.tx_seq, now_ms, self.mac, self.robot_id, self.session, True
         )
+        self.tx_seq += 1
+        return data
 
     def telem(self, now_ms):
         """One TELEM frame (wire bytes), signed if a key is set."""
-        data = codec.encode(codec.TELEM, self.telem_values(), self.tx_seq, now_ms, self.mac)
-        self.tx_seq = (self.tx_seq + 1) % codec.SEQ_MOD
-        return data
+        return self._frame(codec.TELEM, self.telem_values(), now_ms)
+
+    def imu(self, now_ms, sample):
+        """One IMU frame from ``sample`` = (t_ms board clock, gyro_z rad/s CCW +, accel_x,
+        accel_y m/s^2), as the HAL's ``read_imu()`` returns it."""
+        t_ms, gz, ax, ay = sample
+
+        def clamp(x, lo, hi):
+            return max(lo, min(hi, int(round(x))))
+
+        values = (
+            int(t_ms) & 0xFFFFFFFF,
+            clamp(gz * 1e6, -(2**31), 2**31 - 1),
+            clamp(ax * 1000.0, -32768, 32767),
+            clamp(ay * 1000.0, -32768, 32767),
+        )
+        return self._frame(codec.IMU, values, now_ms)
 
 
 class Loop:
     """Glue between a Firmware and a board: call :meth:`poll` as often as possible.
 
     ``hal`` provides ``link`` (``read() -> bytes or None``, ``write(bytes)``), ``encoders``
-    (``read() -> (left, right)``), ``driver_port`` (``write(bytes)``) and ``wdt`` (``feed()``).
+    (``read() -> (left, right)``), ``driver_port`` (``write(bytes)``) and ``wdt`` (``feed()``);
+    optionally ``read_imu()``: None (no IMU) or (t_ms board clock, gyro_z rad/s CCW +, accel_x,
+    accel_y m/s^2), sent as an IMU frame after every TELEM.
     """
 
     def __init__(self, fw, hal, driver=None):
@@ -233,6 +284,7 @@ class Loop:
         self.next_control = None
         self.next_telem = None
         self.telem_dropped = 0
+        self.read_imu = getattr(hal, "read_imu", None)
         hal.driver_port.write(self.driver.start())
 
     def poll(self, now_ms):
@@ -257,6 +309,9 @@ class Loop:
                 self.next_control = now_ms + period
         if now_ms >= self.next_telem:
             if not self.hal.link.write(fw.telem(now_ms)):
+                self.telem_dropped += 1
+            sample = self.read_imu() if self.read_imu is not None else None
+            if sample is not None and not self.hal.link.write(fw.imu(now_ms, sample)):
                 self.telem_dropped += 1
             period = fw.loop["telem_period_ms"]
             self.next_telem += period

@@ -18,6 +18,8 @@ from pathlib import Path
 import yaml
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
+from losavoid.inputfile import InputFileError, read_bounded
+
 MAX_FILE_BYTES = 4 * 1024 * 1024  # 4 MiB: every real scenario, sweep or spec is a few kB
 MAX_DEPTH = 64  # nested lists/mappings
 MAX_NODES = 1_000_000  # values after alias expansion
@@ -159,12 +161,9 @@ def read_yaml(path: str | Path, error: type[Exception]) -> object:
     path = Path(path)
     name = clip(str(path), 200)
     try:
-        with open(path, "rb") as f:
-            raw = f.read(MAX_FILE_BYTES + 1)
-    except OSError as err:
-        raise error(f"{name}: cannot read: {err.strerror or err}") from None
-    except ValueError as err:  # e.g. a NUL byte in the path
-        raise error(f"{name}: cannot read: {err}") from None
+        raw = read_bounded(path, MAX_FILE_BYTES)  # a FIFO or a device is refused, never read
+    except InputFileError as err:
+        raise error(f"{name}: {err}") from None
     if len(raw) > MAX_FILE_BYTES:
         raise error(
             f"{name}: too large: more than {MAX_FILE_BYTES:,} bytes (input files are a few kB)"

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import signal
 import time
 from collections import Counter
@@ -78,13 +79,25 @@ class CommandLink:
     """The firmware's side of the link: numbered (and signed) frames out, TELEM in.
 
     Motion before ``arm()`` is refused (``RefusedError``), as an environment refuses
-    ``step`` before ``reset``; ``estop()`` disarms again.
+    ``step`` before ``reset``; ``estop()`` disarms again. Frames go to robot ``robot`` (u8) in
+    the firmware's session, learnt from its first accepted TELEM; until then nothing is sent
+    (the firmware would refuse it; counted as ``no session``). ``nonce`` (random u32) is this
+    run's: ARM carries it, and only a TELEM whose ``armed_by`` is it counts as armed by this
+    run (:meth:`armed_here`; not a recording of an earlier run's, nor another PC's).
     """
 
-    def __init__(self, link, key: bytes | None, clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        link,
+        key: bytes | None,
+        clock: Callable[[], float] = time.monotonic,
+        robot: int = 0,
+        nonce: int | None = None,
+    ):
         self.link = link
-        self.sender = protocol.Sender(key)
-        self.receiver = protocol.Receiver(key)
+        self.sender = protocol.Sender(key, robot=robot)
+        self.receiver = protocol.Receiver(key, robot=robot)
+        self.nonce = nonce if nonce else int.from_bytes(os.urandom(4), "little") or 1
         self.clock = clock
         self.t0 = clock()
         self.armed = False
@@ -92,6 +105,9 @@ class CommandLink:
 
     def _send(self, message) -> int:
         seq = self.sender.seq
+        if self.receiver.session is None:
+            self.sent["no session"] += 1
+            return seq
         t_ms = int((self.clock() - self.t0) * 1000.0)
         self.link.send(self.sender.encode(message, t_ms))
         self.sent[type(message).__name__] += 1
@@ -100,7 +116,11 @@ class CommandLink:
     def arm(self) -> int:
         """Send ARM; motion commands are allowed from now on."""
         self.armed = True
-        return self._send(protocol.Arm())
+        return self._send(protocol.Arm(self.nonce))
+
+    def armed_here(self, telem: protocol.Telem) -> bool:
+        """True if ``telem`` reports ARMED by this run's ARM (its nonce)."""
+        return telem.state == protocol.State.ARMED and telem.armed_by == self.nonce
 
     def cmd_vel(self, v: float, omega: float, ttl: float) -> int:
         """Send CMD_VEL (m/s, rad/s, ttl s); its seq. Raises RefusedError before ``arm()``."""
@@ -123,6 +143,8 @@ class CommandLink:
         frames = []
         while (chunk := self.link.receive(0.0)) is not None:
             frames += self.receiver.feed(chunk)
+        if self.receiver.session is not None:
+            self.sender.session = self.receiver.session
         return frames
 
 
@@ -321,7 +343,7 @@ class Runtime:
             elif phase == "arming":
                 if why:
                     raise _FaultError(why)
-                if self.telem is not None and self.telem.state == protocol.State.ARMED:
+                if self.telem is not None and _armed_here(self.link, self.telem):
                     phase = "control"  # scenario time starts now (the obstacle's too)
                     self.stats.t_arm = self.t_telem
                     self._event("armed")
@@ -359,6 +381,8 @@ class Runtime:
         if self.link.link.state == "lost":
             raise _FaultError("link lost")
         state = self.telem.state
+        if armed and state == protocol.State.ARMED and not _armed_here(self.link, self.telem):
+            raise _FaultError("firmware ARMED by another run's ARM (armed_by does not match)")
         if armed and state != protocol.State.ARMED:
             name = protocol.State(state).name
             fault = protocol.Fault(self.telem.fault).name
@@ -408,6 +432,12 @@ class Runtime:
         self.stats.t_end = self._t()
         with contextlib.suppress(Exception):
             self._event("estop", reason)
+
+
+def _armed_here(link, telem: protocol.Telem) -> bool:
+    """ARMED, by this run's ARM where the link can tell (a ROS 2 base has no firmware nonce)."""
+    check = getattr(link, "armed_here", None)
+    return check(telem) if check is not None else telem.state == protocol.State.ARMED
 
 
 class _FaultError(RuntimeError):
