@@ -2,11 +2,15 @@
 
 Fuzz (exits 1 on any crash or any accepted bad frame):
 
-* signed link (host receiver, key set): >= 1,000,000 inputs: random garbage, bit flips, byte
-  substitutions, truncations, insertions, deletions, two frames spliced, an immediate replay,
-  a frame signed with the wrong key. "Bad" = any accepted frame that is not authentic (the
-  trial's genuine frame, or the other genuine frame a splice may rebuild whole), or more than
-  one frame accepted from one input.
+* signed link (a receiver at the robot's end, key set, session fixed): >= 1,000,000 inputs:
+  random garbage, bit flips, byte substitutions, truncations, insertions, deletions, two frames
+  spliced, an immediate replay, a frame signed with the wrong key, and genuine frames that must
+  still be refused: reflected (the robot's own TELEM sent back), reordered (an older genuine
+  frame after a newer one), wrapped (a genuine frame from 25,536 .. 40,000 or 65,536 frames
+  back, what a 16-bit window took as ahead), another robot's, and one from before a reboot
+  (another session, seq ahead). "Bad" = any accepted frame that is not authentic and current
+  (the trial's genuine frame, or the other genuine frame a splice may rebuild whole), or more
+  than one frame accepted from one input.
 * differential: the firmware codec (run under CPython) gets a share of the same inputs and must
   accept and reject exactly what the host receiver does, with the same counters.
 * unsigned link (CRC only): single-bit flips of the raw frame (which CRC-16 always detects)
@@ -33,24 +37,52 @@ N_DIFF_EVERY = 8  # every 8th input also goes through the firmware codec
 N_UNSIGNED = 200_000
 
 
-def random_message(r: random.Random) -> proto.Message:
+def random_message(r: random.Random, to_robot: bool = True) -> proto.Message:
+    """A message of one direction (the PC's to the robot, or the robot's to the PC)."""
     k = r.random()
-    if k < 0.7:
-        return proto.CmdVel(r.randint(-800, 800), r.randint(-4000, 4000), r.choice((0, 250)))
+    if not to_robot:
+        if k < 0.8:
+            return proto.Telem(
+                r.randint(-(10**6), 10**6), r.randint(-(10**6), 10**6), 400, 410, 400, 0, 1, 0, 7
+            )
+        return proto.Imu(r.randint(0, 10**6), 0.1, 0.2, -0.3)
     if k < 0.8:
-        return proto.Heartbeat()
-    if k < 0.85:
-        return proto.Arm()
+        return proto.CmdVel(r.randint(-800, 800), r.randint(-4000, 4000), r.choice((0, 250)))
     if k < 0.9:
-        return proto.Estop()
-    return proto.Telem(
-        r.randint(-(10**6), 10**6), r.randint(-(10**6), 10**6), 400, 410, 400, 0, 1, 0, 7
-    )
+        return proto.Heartbeat()
+    if k < 0.95:
+        return proto.Arm(r.randint(1, 2**32 - 1))
+    return proto.Estop()
+
+
+SESSION = 0x5E5510E5
+ROBOT = 3
+STALE = ("reflected", "reordered", "wrapped", "other-robot", "before-reboot")
+
+
+def stale(r: random.Random, kind: str, seq: int) -> bytes:
+    """A genuine frame (right key) that the robot's end must still refuse after frame ``seq``."""
+    m = random_message(r, to_robot=True)
+    ids = {"robot": ROBOT, "session": SESSION}
+    if kind == "reflected":
+        back = random_message(r, to_robot=False)
+        return proto.encode(back, seq + r.randint(1, 10**6), 0, KEY, **ids)
+    if kind == "reordered":
+        return proto.encode(m, seq - r.randint(0, 50), 0, KEY, **ids)
+    if kind == "wrapped":
+        back = r.choice((r.randint(25_536, 40_000), 65_536, 32_768))
+        return proto.encode(m, seq - back, 0, KEY, **ids)
+    if kind == "other-robot":
+        return proto.encode(m, seq + 1, 0, KEY, robot=ROBOT + 1, session=SESSION)
+    return proto.encode(m, seq + r.randint(1, 10**6), 0, KEY, robot=ROBOT, session=SESSION ^ 1)
 
 
 def mutate(r: random.Random, good: bytes, other: bytes, seq: int) -> tuple[str, bytes]:
     """One fuzz input derived from the genuine wire frame ``good`` (seq ``seq``)."""
-    kind = r.randrange(10)
+    kind = r.randrange(15)
+    if kind >= 10:
+        name = STALE[kind - 10]
+        return name, good + stale(r, name, seq)
     b = bytearray(good)
     body = len(b) - 1  # never the trailing delimiter (that just drops the frame)
     if kind == 0:
@@ -86,18 +118,21 @@ def mutate(r: random.Random, good: bytes, other: bytes, seq: int) -> tuple[str, 
         return "replay", good + good
     if kind == 8:
         m = random_message(r)
-        return "forged", proto.encode(m, (seq + r.randint(1, 30000)) % 65536, 0, WRONG)
+        return "forged", proto.encode(
+            m, seq + r.randint(1, 30000), 0, WRONG, robot=ROBOT, session=SESSION
+        )
     return "zeros", bytes(b[: r.randrange(body)]) + b"\x00" + bytes(b[r.randrange(body) :])
 
 
 def fuzz_signed() -> tuple[int, int, dict[str, int], int, int]:
     r = random.Random(20261215)
-    host = proto.Receiver(key=KEY)
-    ref = proto.Receiver(key=KEY)  # the differential run's host receiver
-    fw = codec.Receiver(KEY)
+    way = proto.Direction.TO_ROBOT
+    host = proto.Receiver(KEY, ROBOT, way, SESSION)
+    ref = proto.Receiver(KEY, ROBOT, way, SESSION)  # the differential run's host receiver
+    fw = codec.Receiver(KEY, ROBOT, SESSION)
     crashes = bad = disagree = diff_n = 0
     by_kind: dict[str, int] = {}
-    tx = proto.Sender(key=KEY)
+    tx = proto.Sender(KEY, ROBOT, way, SESSION, seq=100_000)
     other = tx.encode(proto.Heartbeat(), 0)
     other_frame = proto.unpack(cobs.decode(other[:-1]), KEY)
     t0 = time.perf_counter()
@@ -107,6 +142,7 @@ def fuzz_signed() -> tuple[int, int, dict[str, int], int, int]:
         kind, data = mutate(r, good, other, seq)
         by_kind[kind] = by_kind.get(kind, 0) + 1
         host.reset()
+        host.session = SESSION  # the robot's end: its session is fixed
         try:
             frames = host.feed(data)
         except Exception:
@@ -121,8 +157,10 @@ def fuzz_signed() -> tuple[int, int, dict[str, int], int, int]:
         if i % N_DIFF_EVERY == 0:
             diff_n += 1
             ref.reset()
+            ref.session = SESSION
             ref.counts = dict.fromkeys(proto.REASONS, 0)
-            fw.last_seq, fw._buf, fw._overflow, fw.counts = None, bytearray(), False, [0] * 6
+            fw.reset(SESSION)
+            fw.counts = [0] * len(codec.REASONS)
             try:
                 got_fw = [f[2] for f in fw.feed(data)]
             except Exception:
@@ -139,14 +177,15 @@ def fuzz_signed() -> tuple[int, int, dict[str, int], int, int]:
 
 def fuzz_unsigned() -> tuple[int, int, int, int]:
     r = random.Random(7)
-    rx = proto.Receiver()
+    rx = proto.Receiver(None, 0, proto.Direction.TO_ROBOT, SESSION)
     flips_accepted = multi_accepted = multi_n = crashes = 0
     for i in range(N_UNSIGNED):
-        raw = proto.pack(random_message(r), i % 65536, i)
+        raw = proto.pack(random_message(r), i, i, session=SESSION)
         bad = bytearray(raw)
         bit = r.randrange(8 * len(raw))
         bad[bit // 8] ^= 1 << (bit % 8)
         rx.reset()
+        rx.session = SESSION
         try:
             if rx.feed(cobs.encode(bytes(bad)) + b"\x00"):
                 flips_accepted += 1
@@ -160,6 +199,7 @@ def fuzz_unsigned() -> tuple[int, int, int, int]:
             continue
         multi_n += 1
         rx.reset()
+        rx.session = SESSION
         try:
             multi_accepted += len(rx.feed(cobs.encode(bytes(multi)) + b"\x00"))
         except Exception:
@@ -171,20 +211,20 @@ def cost_us() -> dict[str, float]:
     """us per frame, best of 5 interleaved rounds of 20,000 frames each."""
     n = 20_000
     msg = proto.CmdVel(412, -1234, 250)
-    mac = codec.Hmac(KEY)
+    mac = codec.link_mac(KEY, True, 0)
     fields = msg.fields()
-    signed = [proto.encode(msg, s % 65536, s, KEY) for s in range(n)]
-    plain = [proto.encode(msg, s % 65536, s) for s in range(n)]
+    signed = [proto.encode(msg, s + 1, s, KEY, session=SESSION) for s in range(n)]
+    plain = [proto.encode(msg, s + 1, s, session=SESSION) for s in range(n)]
 
     def host_encode(key):
-        return lambda: [proto.encode(msg, s % 65536, s, key) for s in range(n)]
+        return lambda: [proto.encode(msg, s + 1, s, key, session=SESSION) for s in range(n)]
 
     def fw_encode(m):
-        return lambda: [codec.encode(1, fields, s % 65536, s, m) for s in range(n)]
+        return lambda: [codec.encode(1, fields, s + 1, s, m, 0, SESSION) for s in range(n)]
 
     def host_decode(frames, key):
         def go():
-            rx = proto.Receiver(key=key)
+            rx = proto.Receiver(key, 0, proto.Direction.TO_ROBOT, SESSION)
             for f in frames:
                 rx.feed(f)
 
@@ -192,7 +232,7 @@ def cost_us() -> dict[str, float]:
 
     def fw_decode(frames, key):
         def go():
-            rx = codec.Receiver(key)
+            rx = codec.Receiver(key, 0, SESSION)
             for f in frames:
                 rx.feed(f)
 

@@ -34,8 +34,10 @@ class FakeRobot:
         self.master, self.slave = os.openpty()
         tty.setraw(self.slave)
         self.device = os.ttyname(self.slave)
-        self.receiver = protocol.Receiver(key)
-        self.sender = protocol.Sender(key)
+        self.session = int.from_bytes(os.urandom(4), "little") | 1  # this "boot"
+        self.receiver = protocol.Receiver(key, 0, protocol.Direction.TO_ROBOT, self.session)
+        self.sender = protocol.Sender(key, 0, protocol.Direction.TO_HOST, self.session)
+        self.armed_by = 0
         self.x, self.y, self.yaw = start
         self.ox, self.oy = obstacle
         self.ovx, self.ovy = obstacle_velocity
@@ -95,6 +97,7 @@ class FakeRobot:
                     int(self.state),
                     0,
                     self.receiver.last_seq or 0,
+                    self.armed_by,
                     tuple(min(65535, self.receiver.counts[r]) for r in protocol.REASONS),
                 )
                 with contextlib.suppress(OSError):
@@ -107,6 +110,7 @@ class FakeRobot:
         m = f.message
         if isinstance(m, protocol.Arm):
             self.state = protocol.State.ARMED
+            self.armed_by = m.nonce
             if self.t_arm is None:
                 self.t_arm = now
         elif isinstance(m, protocol.Estop):

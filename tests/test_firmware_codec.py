@@ -3,7 +3,6 @@
 import hashlib
 import hmac
 
-import pytest
 from cobs import cobs
 from crc import Calculator, Crc16
 from hypothesis import given
@@ -178,8 +177,15 @@ def test_firmware_refuses_its_own_frames_reflected_other_robots_and_other_sessio
     echoed = codec.encode(codec.TELEM, (0,) * 19, 5000, 0, codec.link_mac(KEY, False, 3), 3, 7)
     assert rx.feed(echoed) == [] and rx.counts[codec.DIRECTION] == 1
     # a keyholder's TELEM marked as going to the robot is refused too (wrong type that way)
-    odd = proto.encode(proto.Telem(0, 0, 0, 0, 0, 0, 0, 0, 0), 9, 0, KEY, robot=3, session=7,
-                       direction=proto.Direction.TO_ROBOT)
+    odd = proto.encode(
+        proto.Telem(0, 0, 0, 0, 0, 0, 0, 0, 0),
+        9,
+        0,
+        KEY,
+        robot=3,
+        session=7,
+        direction=proto.Direction.TO_ROBOT,
+    )
     assert rx.feed(odd) == [] and rx.counts[codec.DIRECTION] == 2
     assert rx.feed(_cmd(10, robot=4)) == [] and rx.counts[codec.ROBOT] == 1
     assert rx.feed(_cmd(10, robot=3, session=8)) == [] and rx.counts[codec.SESSION] == 1

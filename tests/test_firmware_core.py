@@ -158,7 +158,11 @@ def test_forged_and_replayed_frames_do_nothing_and_are_counted():
     rig.send(proto.Arm())
     rig.run(10)
     forged = proto.encode(
-        proto.CmdVel(800, 0, 0), 30000, 0, b"wrong-key-wrong-key-wrong-key!!!", session=rig.fw.session
+        proto.CmdVel(800, 0, 0),
+        30000,
+        0,
+        b"wrong-key-wrong-key-wrong-key!!!",
+        session=rig.fw.session,
     )
     rig.link.inbox += forged
     rig.run(100)

@@ -39,7 +39,9 @@ def _random_message(r: random.Random, way: proto.Direction | None = None) -> pro
         )
     if kind is proto.MsgType.IMU:
         return proto.Imu.from_wire(
-            r.randint(0, 2**32 - 1), r.randint(-(2**31), 2**31 - 1), r.randint(-32768, 32767),
+            r.randint(0, 2**32 - 1),
+            r.randint(-(2**31), 2**31 - 1),
+            r.randint(-32768, 32767),
             r.randint(-32768, 32767),
         )
     if kind is proto.MsgType.ARM:
@@ -137,16 +139,24 @@ def make_vectors(seed: int = 13) -> tuple[dict, dict]:
             elif pick < 0.4:
                 wire += good + good  # replayed at once
             elif pick < 0.5:
-                wire += proto.encode(_random_message(r, way), min(tx.seq + 20000, 2**32 - 1), 0, b"x" * 32,
-                                     robot=robot, session=session)
+                wire += proto.encode(
+                    _random_message(r, way),
+                    min(tx.seq + 20000, 2**32 - 1),
+                    0,
+                    b"x" * 32,
+                    robot=robot,
+                    session=session,
+                )
             elif pick < 0.6:
                 wire += back.encode(_random_message(r, proto.Direction(1 - way)), 0)  # reflected
             elif pick < 0.65:
-                wire += proto.encode(_random_message(r, way), tx.seq, 0, key, robot=robot ^ 1,
-                                     session=session)  # another robot's
+                wire += proto.encode(
+                    _random_message(r, way), tx.seq, 0, key, robot=robot ^ 1, session=session
+                )  # another robot's
             elif pick < 0.7:
-                wire += proto.encode(_random_message(r, way), tx.seq, 0, key, robot=robot,
-                                     session=session ^ 0x100)  # another session's
+                wire += proto.encode(
+                    _random_message(r, way), tx.seq, 0, key, robot=robot, session=session ^ 0x100
+                )  # another session's
             else:
                 wire += good
         if i == 5:
@@ -156,12 +166,20 @@ def make_vectors(seed: int = 13) -> tuple[dict, dict]:
         got = []
         for j in range(0, len(wire), step):
             for f in rx.feed(bytes(wire[j : j + step])):
-                got.append([int(f.message.TYPE), list(f.message.fields()), f.seq, f.t_ms,
-                            f.session])
-        v["streams"].append([None if key is None else key.hex(), bytes(wire).hex(), step, robot,
-                             rx_session, way == proto.Direction.TO_ROBOT])
-        e["streams"].append([got, [rx.counts[k] for k in proto.REASONS], rx.last_seq,
-                             rx.session])
+                got.append(
+                    [int(f.message.TYPE), list(f.message.fields()), f.seq, f.t_ms, f.session]
+                )
+        v["streams"].append(
+            [
+                None if key is None else key.hex(),
+                bytes(wire).hex(),
+                step,
+                robot,
+                rx_session,
+                way == proto.Direction.TO_ROBOT,
+            ]
+        )
+        e["streams"].append([got, [rx.counts[k] for k in proto.REASONS], rx.last_seq, rx.session])
     v["sabertooth"] = [[r.uniform(-1.2, 1.2), r.uniform(-1.2, 1.2)] for _ in range(20)] + [
         [0.0, 0.0],
         [1.0, -1.0],
@@ -176,19 +194,33 @@ def _core_script_signed() -> dict:
     frames = [[0, tx.encode(proto.Arm(77), 0).hex()]]
     for t in range(20, 600, 20):
         frames.append([t, tx.encode(proto.CmdVel(450, 600, 0), t).hex()])
-    frames.append([300, proto.encode(proto.CmdVel(900, 0, 0), 40000, 0, b"y" * 32, robot=robot,
-                                     session=session).hex()])
+    frames.append(
+        [
+            300,
+            proto.encode(
+                proto.CmdVel(900, 0, 0), 40000, 0, b"y" * 32, robot=robot, session=session
+            ).hex(),
+        ]
+    )
     # its own TELEM sent back, twice, with a seq far ahead: refused, and no link activity
     echo = proto.Sender(KEY, robot, proto.Direction.TO_HOST, session, seq=50_000)
     for t in (700, 1500):
         frames.append([t, echo.encode(proto.Telem(0, 0, 0, 0, 0, 0, 1, 0, 0), t).hex()])
     # a frame from before a reboot (another session) and one for another robot
-    frames.append([710, proto.encode(proto.Arm(1), 900, 0, KEY, robot=robot,
-                                     session=session + 1).hex()])
-    frames.append([720, proto.encode(proto.Arm(1), 900, 0, KEY, robot=robot + 1,
-                                     session=session).hex()])
-    return {"key": KEY.hex(), "mode": "simplified", "ms": 2000, "frames": frames,
-            "robot": robot, "session": session}
+    frames.append(
+        [710, proto.encode(proto.Arm(1), 900, 0, KEY, robot=robot, session=session + 1).hex()]
+    )
+    frames.append(
+        [720, proto.encode(proto.Arm(1), 900, 0, KEY, robot=robot + 1, session=session).hex()]
+    )
+    return {
+        "key": KEY.hex(),
+        "mode": "simplified",
+        "ms": 2000,
+        "frames": frames,
+        "robot": robot,
+        "session": session,
+    }
 
 
 def _core_script_packetized() -> dict:
@@ -201,8 +233,14 @@ def _core_script_packetized() -> dict:
     frames.append([800, tx.encode(proto.Arm(), 800).hex()])
     for t in range(810, 1200, 20):
         frames.append([t, tx.encode(proto.CmdVel(200, 0, 0), t).hex()])
-    return {"key": None, "mode": "packetized", "ms": 1500, "frames": frames, "robot": 0,
-            "session": 0x5E55}
+    return {
+        "key": None,
+        "mode": "packetized",
+        "ms": 1500,
+        "frames": frames,
+        "robot": 0,
+        "session": 0x5E55,
+    }
 
 
 def _check_against_host(out: dict, expected: dict) -> None:

@@ -24,6 +24,7 @@ def test_settings_table_matches_config():
         **config.LOOP,
         **config.ROBOT,
         **config.PID,
+        **config.LINK,
         "address": config.DRIVER["address"],
         "baud": config.DRIVER["baud"],
     }

@@ -44,7 +44,11 @@ def test_crc16_dnp_equals_the_crc_package(data):
 
 def test_byte_layout_of_a_signed_cmd_vel():
     raw = proto.pack(
-        proto.CmdVel(300, -150, 250), seq=0x12345678, t_ms=0x01020304, key=KEY, robot=9,
+        proto.CmdVel(300, -150, 250),
+        seq=0x12345678,
+        t_ms=0x01020304,
+        key=KEY,
+        robot=9,
         session=0xA1B2C3D4,
     )
     assert raw[0] == 0x21  # version 2, type CMD_VEL
@@ -88,7 +92,6 @@ def test_round_trip(message, seq, t_ms, key, robot, session):
 
 @given(messages, u32, keys, st.data())
 def test_every_single_bit_flip_is_rejected(message, seq, key, data):
-    way = proto.direction_of(message.TYPE)
     raw = proto.pack(message, seq, 7, key, session=SESSION)
     bit = data.draw(st.integers(0, 8 * len(raw) - 1))
     bad = bytearray(raw)
@@ -159,8 +162,15 @@ def test_reasons_counted():
     assert rx.feed(cobs.encode(good) + b"\x00")[0].seq == 5
     rx.feed(cobs.encode(good) + b"\x00")  # replayed
     assert rx.counts == {
-        "sync": 1, "length": 1, "crc": 1, "tag": 2, "seq": 1, "decode": 1,
-        "direction": 1, "robot": 1, "session": 1,
+        "sync": 1,
+        "length": 1,
+        "crc": 1,
+        "tag": 2,
+        "seq": 1,
+        "decode": 1,
+        "direction": 1,
+        "robot": 1,
+        "session": 1,
     }
     assert rx.accepted == 1
 

@@ -102,7 +102,8 @@ def test_wrong_key_never_arms(tmp_path):
     assert stats.status == "estop"
     assert stats.reason == "no telemetry from the firmware"  # its TELEM fails our tag check too
     assert fake.frames == []
-    assert fake.receiver.counts["tag"] > 5
+    assert link.receiver.counts["tag"] > 5  # the robot's TELEM, under another key
+    assert link.sent["no session"] > 5  # nothing sent without the firmware's session
 
 
 def test_motion_before_arm_is_refused():
@@ -113,6 +114,7 @@ def test_motion_before_arm_is_refused():
             sent.append(data)
 
     link = CommandLink(Sink(), None)
+    link.receiver.session = 99  # as after the firmware's first TELEM
     with pytest.raises(RefusedError):
         link.cmd_vel(0.5, 0.0, 0.2)
     assert sent == [] and link.sent["refused"] == 1
@@ -121,7 +123,7 @@ def test_motion_before_arm_is_refused():
     link.estop()
     with pytest.raises(RefusedError):
         link.cmd_vel(0.5, 0.0, 0.2)
-    rx = protocol.Receiver()
+    rx = protocol.Receiver(direction=protocol.Direction.TO_ROBOT, session=99)
     kinds = [type(f.message).__name__ for f in rx.feed(b"".join(sent))]
     assert kinds == ["Arm", "CmdVel", "Estop", "Estop", "Estop"]
 

@@ -32,7 +32,7 @@ class Pc:
 
     def __init__(self, robot, link, key=KEY):
         self.robot, self.link = robot, link
-        self.tx, self.rx = proto.Sender(key), proto.Receiver(key)
+        self.tx, self.rx = proto.Sender(key, session=robot.fw.session), proto.Receiver(key)
 
     def send(self, msg):
         self.link.inbox += self.tx.encode(msg, 0)
@@ -217,6 +217,11 @@ def test_process_end_to_end_over_a_real_pty_and_udp(tmp_path):
         start = first.body("robot")
         port_ = serial.Serial(device, 115200, timeout=0)
         tx, rx = proto.Sender(KEY), proto.Receiver(KEY)
+        t_end = time.monotonic() + 2.0
+        while rx.session is None and time.monotonic() < t_end:  # learn the firmware's session
+            rx.feed(port_.read(4096))
+            time.sleep(0.01)
+        tx.session = rx.session
         port_.write(tx.encode(proto.Arm(), 0))
         t_end = time.monotonic() + 2.0
         telem = []

@@ -236,7 +236,7 @@ class Firmware:
             self.fault,
             last,
             armed_by,
-        ) + tuple(counts)
+        ) + tuple(counts)  # noqa: RUF005 (plain concatenation: MicroPython-safe)
 
     def _frame(self, kind, values, now_ms):
         if self.tx_seq > codec.SEQ_MAX:

@@ -135,8 +135,8 @@ class LinkProxy:
         self.t_cut: float | None = None
         self.drop_p = 0.0
         self.corrupt_p = 0.0
-        self._telem_rx = protocol.Receiver(key)
-        self._cmd_rx = protocol.Receiver(key)
+        self._telem_rx = protocol.Receiver(key, direction=protocol.Direction.TO_HOST)
+        self._cmd_rx = protocol.Receiver(key, direction=protocol.Direction.TO_ROBOT)
         self._bufs = {"to_robot": bytearray(), "to_runtime": bytearray()}
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -158,7 +158,11 @@ class LinkProxy:
         last = self._cmd_rx.last_seq or 0
         wrong = bytes(b ^ 0x5A for b in (self.key or bytes(32)))
         frame = protocol.encode(
-            protocol.CmdVel.from_si(2.0, 0.0, 1.0), (last + 1000) % 65536, 0, wrong
+            protocol.CmdVel.from_si(2.0, 0.0, 1.0),
+            min(last + 1000, protocol.SEQ_MAX),
+            0,
+            wrong,
+            session=self._telem_rx.session or 0,
         )
         self.inject(frame, "forged")
 
@@ -169,7 +173,10 @@ class LinkProxy:
         if not old:
             return False
         f = old[-1]
-        self.inject(protocol.encode(f.message, f.seq, f.t_ms, self.key), "replayed")
+        again = protocol.encode(
+            f.message, f.seq, f.t_ms, self.key, robot=f.robot, session=f.session
+        )  # the same bytes as the genuine frame
+        self.inject(again, "replayed")
         return True
 
     # -- the copy loop --------------------------------------------------------

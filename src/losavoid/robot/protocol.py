@@ -35,7 +35,7 @@ ARM          2     4      nonce u32: the PC's run nonce, echoed in TELEM's ``arm
                           DISARMED / ESTOP / FAULT (the only way out of a latched stop)
 ESTOP        3     0      stop now and latch until the next ARM
 HEARTBEAT    4     0      keep the link alive without commanding motion
-TELEM        5     42     ticks_left i32, ticks_right i32 (encoder counts, CCW wheel +),
+TELEM        5     44     ticks_left i32, ticks_right i32 (encoder counts, CCW wheel +),
                           speed_left i16, speed_right i16 (mm/s, measured), v_set i16 (mm/s),
                           omega_set i16 (mrad/s) (the setpoint after the limits), state u8
                           (0 DISARMED, 1 ARMED, 2 ESTOP, 3 FAULT), fault u8 (:class:`Fault`),
@@ -103,9 +103,7 @@ class Direction(IntEnum):
 
 
 TYPES = {
-    Direction.TO_ROBOT: frozenset(
-        {MsgType.CMD_VEL, MsgType.ARM, MsgType.ESTOP, MsgType.HEARTBEAT}
-    ),
+    Direction.TO_ROBOT: frozenset({MsgType.CMD_VEL, MsgType.ARM, MsgType.ESTOP, MsgType.HEARTBEAT}),
     Direction.TO_HOST: frozenset({MsgType.TELEM, MsgType.IMU}),
 }
 
@@ -433,7 +431,9 @@ def unpack(
     if len(body) != expected:
         raise FrameError("length", f"{kind.name} frame of {n} bytes (expected {expected + 2})")
     if direction is not None and (way != direction or kind not in TYPES[direction]):
-        raise FrameError("direction", f"{kind.name} going {way.name} (this end takes {direction.name})")
+        raise FrameError(
+            "direction", f"{kind.name} going {way.name} (this end takes {direction.name})"
+        )
     if kind not in TYPES[way]:
         raise FrameError("direction", f"{kind.name} never goes {way.name}")
     if robot is not None and robot_id != robot:

@@ -108,6 +108,7 @@ class CommandLink:
         if self.receiver.session is None:
             self.sent["no session"] += 1
             return seq
+        self.sender.session = self.receiver.session
         t_ms = int((self.clock() - self.t0) * 1000.0)
         self.link.send(self.sender.encode(message, t_ms))
         self.sent[type(message).__name__] += 1
@@ -143,8 +144,6 @@ class CommandLink:
         frames = []
         while (chunk := self.link.receive(0.0)) is not None:
             frames += self.receiver.feed(chunk)
-        if self.receiver.session is not None:
-            self.sender.session = self.receiver.session
         return frames
 
 

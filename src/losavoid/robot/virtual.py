@@ -34,7 +34,7 @@ import typer
 
 from losavoid.robot import mocap_udp
 from losavoid.scenario import Scenario
-from losavoid_fw import core, hal_host, sabertooth
+from losavoid_fw import codec, core, hal_host, sabertooth
 
 ROBOT_BODY = "robot"
 
@@ -169,6 +169,7 @@ class VirtualRobot:
     plant: PlantParams = PlantParams()
     wiggle: Wiggle = Wiggle()
     t0: float = 0.0
+    robot_id: int = 0  # u8, the robot byte of its frames
     fw: core.Firmware = field(init=False)
     hal: hal_host.HostHal = field(init=False)
     loop: core.Loop = field(init=False)
@@ -177,7 +178,7 @@ class VirtualRobot:
 
     def __post_init__(self) -> None:
         self.now = self.t0
-        self.fw = core.Firmware(key=self.key)
+        self.fw = core.Firmware(key=self.key, robot_id=self.robot_id)
         self._clock_ms = lambda: int(round((self.now - self.t0) * 1000.0))
         self.hal = hal_host.HostHal(
             self.link,
@@ -376,12 +377,7 @@ def virtual_robot_command(
     finally:
         link.close()
     fw = robot.fw
-    rejected = ", ".join(
-        f"{r} {c}"
-        for r, c in zip(
-            ("sync", "length", "crc", "tag", "seq", "decode"), fw.rx.counts, strict=True
-        )
-    )
+    rejected = ", ".join(f"{r} {c}" for r, c in zip(codec.REASONS, fw.rx.counts, strict=True))
     print(
         f"stopped: {core.STATE_NAMES[fw.state]}, {fw.rx.accepted} frames accepted, "
         f"rejected: {rejected}; {counts['mocap_frames']} capture frames sent",
