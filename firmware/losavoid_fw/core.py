@@ -224,8 +224,7 @@ class Firmware:
 
         counts = [c & 0xFFFF for c in self.rx.counts]
         last = self.rx.last_seq if self.rx.last_seq is not None else 0
-        armed_by = self.armed_by
-        return (
+        head = (
             i32(self.ticks[0]),
             i32(self.ticks[1]),
             i16(self.speed[0] * 1000.0),
@@ -235,8 +234,9 @@ class Firmware:
             self.state,
             self.fault,
             last,
-            armed_by,
-        ) + tuple(counts)  # noqa: RUF005 (plain concatenation: MicroPython-safe)
+            self.armed_by,
+        )
+        return head + tuple(counts)
 
     def _frame(self, kind, values, now_ms):
         if self.tx_seq > codec.SEQ_MAX:
