@@ -100,6 +100,21 @@ def test_mocap_stop_stops_the_robot(tmp_path):
     assert f["stop_latency"] <= f["setpoint_zero_latency"] + _wheel_lag(f) + f["resolution"], f
 
 
+def test_a_frozen_pose_stream_stops_the_robot_within_the_freshness_limit(tmp_path):
+    """A relay that keeps sending one pose datagram: the receive time stays fresh, the capture
+    stamp does not advance. The robot is at rest within max_pose_age plus the firmware's
+    controlled stop (ramp under the deceleration limit, then the wheel PID's brake)."""
+    s = _sil(tmp_path, ["mocap-freeze@1.0"], duration=3.0)
+    (f,) = s["faults"]
+    r = s["runtime"]
+    assert r["status"] == "estop" and "repeated" in r["reason"], r["reason"]
+    assert f["speed_at_fault"] > 0.1  # moving when the stream froze
+    assert r["t_end"] - r["t_arm"] <= f["t"] + r["max_pose_age"] + 0.5
+    assert f["setpoint_zero_latency"] is not None and f["stop_latency"] is not None
+    assert f["setpoint_zero_latency"] <= r["max_pose_age"] + ramp_down_time(f) + 0.5, f
+    assert f["stop_latency"] <= f["setpoint_zero_latency"] + _wheel_lag(f) + f["resolution"], f
+
+
 def test_sigkill_of_the_runtime_leaves_the_firmware_to_stop_the_motors(tmp_path):
     s = _sil(tmp_path, ["kill-runtime@1.0"], duration=3.0)
     (f,) = s["faults"]

@@ -20,6 +20,8 @@ Fault specs (``parse_fault``), T in s of scenario time (0 at ARM):
                     ahead, is sent to the robot
 ``replay@T``        at T, a genuine frame recorded at least 0.5 s earlier is sent again
 ``mocap-stop@T``    from T on, no motion-capture datagram reaches the runtime
+``mocap-freeze@T``  from T on, the relay sends the last datagram before T again in place of
+                    each new one (a frozen pose stream that keeps arriving)
 ``kill-runtime@T``  at T the runtime process gets SIGKILL
 ==================  ===============================================================
 """
@@ -27,6 +29,7 @@ Fault specs (``parse_fault``), T in s of scenario time (0 at ARM):
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import random
 import select
@@ -38,7 +41,16 @@ from dataclasses import dataclass, field
 
 from losavoid.robot import protocol
 
-KINDS = ("link-cut", "drop", "corrupt", "forge", "replay", "mocap-stop", "kill-runtime")
+KINDS = (
+    "link-cut",
+    "drop",
+    "corrupt",
+    "forge",
+    "replay",
+    "mocap-stop",
+    "mocap-freeze",
+    "kill-runtime",
+)
 WITH_P = ("drop", "corrupt")
 
 
@@ -75,8 +87,8 @@ def parse_fault(spec: str) -> Fault:
         t = float(t_raw)
     except ValueError:
         t = -1.0
-    if not t >= 0:
-        raise FaultSpecError(f"--fault {spec!r}: time {t_raw!r} must be a number >= 0 (s)")
+    if not (math.isfinite(t) and t >= 0):
+        raise FaultSpecError(f"--fault {spec!r}: time {t_raw!r} must be a finite number >= 0 (s)")
     p = 0.0
     if kind in WITH_P:
         try:
@@ -288,6 +300,8 @@ class PoseRelay:
         self.port = self.sock.getsockname()[1]
         self.dest = ("127.0.0.1", forward_port)
         self.stopped_at: float | None = None
+        self.frozen_at: float | None = None
+        self._last: bytes | None = None
         self.forwarded = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True, name="pose relay")
@@ -295,6 +309,10 @@ class PoseRelay:
 
     def stop_forwarding(self) -> None:
         self.stopped_at = time.monotonic()
+
+    def freeze(self) -> None:
+        """From now on send the last datagram again in place of each new one."""
+        self.frozen_at = time.monotonic()
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -304,6 +322,10 @@ class PoseRelay:
                 continue
             except OSError:
                 return
+            if self.frozen_at is None or self._last is None:
+                self._last = data
+            else:
+                data = self._last  # frozen: the same datagram, again and again
             if self.stopped_at is None:
                 with contextlib.suppress(OSError):
                     self.sock.sendto(data, self.dest)

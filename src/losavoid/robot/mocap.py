@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from urllib.parse import parse_qsl, urlsplit
 
 from losavoid.robot import mocap_udp
+from losavoid.robot.freshness import BodyFreshness, FreshnessRules
 
 POLL = 0.05  # s: how often workers look at their stop flag
 CONNECT_TIMEOUT = 5.0  # s
@@ -55,6 +56,7 @@ class BodyPose:
     valid: bool
     capture_time: float
     receive_time: float
+    frame: int | None = None  # the source's frame number, if it has one (LSMC: u16, wraps)
 
 
 def yaw_from_quaternion(w: float, x: float, y: float, z: float) -> float:
@@ -75,6 +77,8 @@ class PoseSource:
         self.frames = 0
         self.errors = 0
         self.last_error = ""
+        self.rules = FreshnessRules()  # the robot command sets these from its options
+        self._fresh: dict[str, BodyFreshness] = {}
 
     def _run(self, target: Callable[[], None]) -> None:
         def guarded() -> None:
@@ -91,10 +95,22 @@ class PoseSource:
         self._thread.start()
 
     def _store(self, poses: list[BodyPose]) -> None:
+        """Keep each pose that is new by its capture stamp (``losavoid.robot.freshness``); an
+        invalid pose is always kept (the runtime stops on it)."""
         with self._lock:
             for p in poses:
-                self._poses[p.name] = p
+                fresh = self._fresh.get(p.name)
+                if fresh is None or fresh.rules is not self.rules:
+                    fresh = self._fresh[p.name] = BodyFreshness(self.rules)
+                if not p.valid or fresh.admit(p.capture_time, p.receive_time, p.frame):
+                    self._poses[p.name] = p
             self.frames += 1
+
+    def stale_cause(self, name: str) -> str:
+        """Why body ``name``'s samples were refused since its last fresh pose ('' if none)."""
+        with self._lock:
+            fresh = self._fresh.get(name)
+            return fresh.cause() if fresh is not None else ""
 
     def latest(self, name: str) -> BodyPose | None:
         """The latest pose of body ``name``, or None if never seen."""
@@ -151,7 +167,7 @@ class UdpPoseSource(PoseSource):
                 continue
             self._store(
                 [
-                    BodyPose(b.name, b.x, b.y, b.z, b.yaw, b.valid, frame.t, now)
+                    BodyPose(b.name, b.x, b.y, b.z, b.yaw, b.valid, frame.t, now, frame.frame)
                     for b in frame.bodies
                 ]
             )
@@ -297,7 +313,14 @@ class ReplayPoseSource(PoseSource):
             self._store(
                 [
                     BodyPose(
-                        b["name"], b["x"], b["y"], 0.0, b["yaw"], b["valid"], b["capture_t"], now
+                        b["name"],
+                        b["x"],
+                        b["y"],
+                        0.0,
+                        b["yaw"],
+                        b["valid"],
+                        b["capture_t"] / self.speed,  # the capture clock played at `speed`
+                        now,
                     )
                     for b in rec["bodies"]
                 ]

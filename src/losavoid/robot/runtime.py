@@ -6,7 +6,10 @@ overruns) the loop
 
 1. reads the firmware's frames (TELEM) from the link without waiting;
 2. reads the robot's and the obstacles' latest poses; a pose older than
-   ``max_pose_age`` s (by receive time) or marked invalid is a fault;
+   ``max_pose_age`` s (by receive time) or marked invalid is a fault; the sources keep
+   only poses whose capture stamp advances in step with their arrival
+   (``losavoid.robot.freshness``), so a frozen, repeated, late or reordered stream ages
+   out, and the fault names the cause;
 3. turns them into the ``Measurement`` the law may see (body-frame bearing,
    range to the surface for the trigger) and calls the same ``Supervisor``
    the simulator calls;
@@ -283,7 +286,9 @@ class Runtime:
                 return None, [], f"{name} pose invalid"
             age = now - p.receive_time
             if age > cfg.max_pose_age:
-                return None, [], f"{name} pose {age:.3f} s old (max {cfg.max_pose_age:g})"
+                cause = getattr(self.poses, "stale_cause", lambda _n: "")(name)
+                cause = f": {cause}" if cause else ""
+                return None, [], f"{name} pose {age:.3f} s old (max {cfg.max_pose_age:g}){cause}"
         return robot, obstacles, ""
 
     # -- the loop -----------------------------------------------------------

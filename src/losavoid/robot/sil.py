@@ -256,6 +256,8 @@ def _drive(runtime_proc, proxy: LinkProxy, relay: PoseRelay, faults, total, prog
                 rec["injected"] = proxy.replay()
             elif f.kind == "mocap-stop":
                 relay.stop_forwarding()
+            elif f.kind == "mocap-freeze":
+                relay.freeze()
             elif f.kind == "kill-runtime":
                 runtime_proc.send_signal(signal.SIGKILL)
             fired.append(rec)
@@ -275,7 +277,7 @@ def _rejected_at_robot(proxy: LinkProxy, t0: float) -> dict[str, int]:
 def _fault_figures(rec: dict, proxy: LinkProxy, period: float, ttl: float) -> dict:
     t0 = rec.pop("_t_mono")
     rec["rejected_at_robot"] = _rejected_at_robot(proxy, t0)
-    if rec["kind"] in ("link-cut", "mocap-stop", "kill-runtime"):
+    if rec["kind"] in ("link-cut", "mocap-stop", "mocap-freeze", "kill-runtime"):
         before = [x for x in proxy.telem if x.t < t0]
         tm = before[-1].telem if before else None
         speed = (abs(tm.speed_left_mm_s) + abs(tm.speed_right_mm_s)) / 2000.0 if tm else 0.0
@@ -388,7 +390,7 @@ def sil_command(
         list[str] | None,
         typer.Option(
             help="KIND@T or KIND:P@T, T in s after ARM; kinds: link-cut, drop:P, corrupt:P, "
-            "forge, replay, mocap-stop, kill-runtime (repeatable)"
+            "forge, replay, mocap-stop, mocap-freeze, kill-runtime (repeatable)"
         ),
     ] = None,
     rate: Annotated[float, typer.Option(help="control rate, Hz")] = 50.0,
