@@ -1,5 +1,6 @@
 """Pose freshness: capture stamps that do not advance in step with arrivals are refused."""
 
+import itertools
 import math
 
 import pytest
@@ -81,7 +82,7 @@ def test_lsmc_frame_numbers_wrap_at_65536():
 def test_kept_stamps_strictly_increase_whatever_arrives(samples):
     f = BodyFreshness()
     kept = [c for c, r in sorted(samples, key=lambda s: s[1]) if f.admit(c, r)]
-    assert all(b > a for a, b in zip(kept, kept[1:], strict=False))
+    assert all(b > a for a, b in itertools.pairwise(kept))
 
 
 @pytest.mark.parametrize("bad", [{"max_lag": math.nan}, {"max_lag": 0}, {"clock_tolerance": -1}])
