@@ -31,6 +31,10 @@ FAULTS = {
     "nan": (msgs.pose_stamped(math.nan, 0.0, 0.0, 1.0, "world"), "position.x is nan"),
     "frame": (msgs.pose_stamped(0.0, 0.0, 0.785, 1.0, "map"), "frame_id 'map'"),
     "jump": (msgs.pose_stamped(10.0, 0.0, 0.785, 1.0, "world"), "jumped 9.9"),
+    # a publisher repeating one PoseStamped, and one whose stamps go backwards: valid poses
+    # whose capture stamp does not advance, refused by the freshness check, so they age out
+    "repeated": ("repeat", "repeated"),
+    "backwards": ("backwards", "reordered"),
 }
 
 
@@ -59,11 +63,18 @@ def test_bad_pose_topic_stops_the_robot(fault, caplog):
 
     def publish():
         t0 = time.monotonic()
+        frozen = None
         while not stop.is_set():
             t = time.monotonic() - t0
             w_obs.write(msgs.pose_stamped(5.0, 5.0, 0.0, time.time(), "world"))
             if t < FAULT_AT:
                 w_robot.write(_robot_pose(t))
+            elif bad == "repeat":
+                frozen = frozen or _robot_pose(t)
+                w_robot.write(frozen)
+            elif bad == "backwards":
+                stamp = time.time() - 2.0 * (t - FAULT_AT) - 0.05
+                w_robot.write(msgs.pose_stamped(0.01 * t, 0.01 * t, 0.785, stamp, "world"))
             elif bad is not None:
                 w_robot.write(bad)
             drain()
@@ -85,6 +96,9 @@ def test_bad_pose_topic_stops_the_robot(fault, caplog):
     assert stats.status == "estop", stats
     if fault == "stale":
         assert "robot pose" in stats.reason and "old" in stats.reason
+    elif fault in ("repeated", "backwards"):
+        assert "robot pose" in stats.reason and "old" in stats.reason
+        assert cause in stats.reason, stats.reason  # one line naming the cause
     else:
         assert stats.reason == "robot pose invalid"
         lines = [r.getMessage() for r in caplog.records if r.name == "losavoid.ros2"]
