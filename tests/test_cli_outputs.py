@@ -31,11 +31,9 @@ def test_version():
 
 
 def test_error_lines_print_brackets_literally(capsys):
-    import typer
-
-    with pytest.raises(typer.Exit) as info:
+    with pytest.raises(SystemExit) as info:
         fail("pip install 'losavoid[video]' [bold]not bold[/bold]")
-    assert info.value.exit_code == 2
+    assert info.value.code == 2
     err = capsys.readouterr().err
     assert "pip install 'losavoid[video]' [bold]not bold[/bold]" in err
 

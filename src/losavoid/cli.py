@@ -12,7 +12,7 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
-from losavoid.clierrors import fail, warn
+from losavoid.clierrors import OneLineErrors, fail, warn
 from losavoid.scenario import ScenarioError, builtin_names, load_scenario
 from losavoid.viz.figures import FigureFormat
 
@@ -22,6 +22,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=OneLineErrors,
 )
 console = Console()
 

@@ -9,16 +9,59 @@ from __future__ import annotations
 from typing import NoReturn
 
 import typer
+import typer.core
+
+try:  # the click typer runs on: its own copy in newer typer releases
+    from typer import _click as click
+except ImportError:  # pragma: no cover - older typer on the installed click
+    import click
 from rich.console import Console
 from rich.markup import escape
 
 err_console = Console(stderr=True)
 
 
+class Failed(SystemExit):
+    """The exit :func:`fail` raises: a ``SystemExit``, so no ``except Exception`` (nor typer's
+    ``Exit``, a RuntimeError, caught with the errors around it) can catch it and report it a
+    second time as ``error: 2``."""
+
+    @property
+    def exit_code(self) -> int:
+        return int(self.code)
+
+
 def fail(message: str, code: int = 2) -> NoReturn:
     """Print ``error: MESSAGE`` (markup-free) and exit with ``code`` (2: bad input)."""
     err_console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
-    raise typer.Exit(code)
+    raise Failed(code)
+
+
+class OneLineErrors(typer.core.TyperGroup):
+    """The app's command group: a usage error (a bad or missing option) is one ``error:`` line
+    naming the command and the option, exit 2, instead of a framed usage box."""
+
+    def main(self, *args, **kwargs):
+        import sys
+
+        kwargs["standalone_mode"] = False
+        try:
+            rv = super().main(*args, **kwargs)
+        except click.exceptions.NoArgsIsHelpError as err:
+            typer.echo(err.ctx.get_help())
+            sys.exit(0)
+        except click.ClickException as err:
+            ctx = getattr(err, "ctx", None)
+            where = f"{ctx.command_path}: " if ctx is not None else ""
+            line = " ".join(err.format_message().split())
+            err_console.print(
+                f"[bold red]error:[/] {escape(where + line)}", highlight=False, soft_wrap=True
+            )
+            sys.exit(err.exit_code)
+        except typer.Abort:
+            err_console.print("[bold red]error:[/] aborted", highlight=False)
+            sys.exit(1)
+        sys.exit(rv if isinstance(rv, int) else 0)
 
 
 def warn(message: str) -> None:

@@ -6,11 +6,14 @@ it and exit code 2; a run that ends in an e-stop exits 1.
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from losavoid import cliopts
 from losavoid.clierrors import fail as _fail
 from losavoid.clierrors import scenario_or_fail as _scenario
 from losavoid.robot import ros2_commands as ros2_options
@@ -25,11 +28,6 @@ def _key(path: Path | None) -> bytes | None:
         return load_key(str(path))
     except ValueError as err:
         _fail(str(err))
-
-
-def _positive(name: str, value: float) -> None:
-    if not value > 0:
-        _fail(f"--{name}: must be > 0 (got {value})")
 
 
 def robot_command(
@@ -47,12 +45,29 @@ def robot_command(
     key_file: Annotated[
         Path | None, typer.Option(help="shared key (hex text) to sign frames with")
     ] = None,
-    rate: Annotated[float, typer.Option(help="control rate, Hz")] = 50.0,
-    start_delay: Annotated[float, typer.Option(help="s of standing still before ARM")] = 5.0,
-    ttl: Annotated[float, typer.Option(help="s a velocity command stays valid")] = 0.2,
-    max_pose_age: Annotated[float, typer.Option(help="s after which a pose is stale")] = 0.2,
+    rate: Annotated[float, typer.Option(help="control rate, Hz", callback=cliopts.RATE)] = 50.0,
+    start_delay: Annotated[
+        float, typer.Option(help="s of standing still before ARM", callback=cliopts.START_DELAY)
+    ] = 5.0,
+    ttl: Annotated[
+        float, typer.Option(help="s a velocity command stays valid", callback=cliopts.TTL)
+    ] = 0.2,
+    max_pose_age: Annotated[
+        float, typer.Option(help="s after which a pose is stale", callback=cliopts.POSE_AGE)
+    ] = 0.2,
+    max_pose_lag: Annotated[
+        float,
+        typer.Option(
+            help="s a pose may arrive later than its stream's capture progress allows",
+            callback=cliopts.POSE_LAG,
+        ),
+    ] = 0.1,
+    robot_id: Annotated[
+        int, typer.Option(help="the robot's id on the link (0-255)", callback=cliopts.ROBOT_ID)
+    ] = 0,
     duration: Annotated[
-        float | None, typer.Option(help="s of control (default: the scenario's)")
+        float | None,
+        typer.Option(help="s of control (default: the scenario's)", callback=cliopts.DURATION),
     ] = None,
     log: Annotated[Path | None, typer.Option(help="MCAP log to write")] = None,
     stats: Annotated[Path | None, typer.Option(help="JSON file for the run's figures")] = None,
@@ -73,27 +88,68 @@ def robot_command(
     at --rate Hz until its duration; e-stops on Ctrl-C, a stale pose, lost
     telemetry or any fault.
     """
-    from losavoid.robot.links import LinkError, open_link, parse_link_url
-    from losavoid.robot.mocap import PoseSourceError, open_pose_source
-    from losavoid.robot.runtime import CommandLink, Runtime, RuntimeConfig
+    from losavoid.robot.freshness import FreshnessRules
+    from losavoid.robot.runtime import RuntimeConfig
 
     sc = _scenario(scenario)
     key = _key(key_file)
-    for name, value in (("rate", rate), ("ttl", ttl), ("max-pose-age", max_pose_age)):
-        _positive(name, value)
-    if start_delay < 0:
-        _fail(f"--start-delay: must be >= 0 (got {start_delay})")
-    config = RuntimeConfig(
-        rate=rate, start_delay=start_delay, ttl=ttl, max_pose_age=max_pose_age, duration=duration
+    run = _RobotRun(
+        config=RuntimeConfig(
+            rate=rate,
+            start_delay=start_delay,
+            ttl=ttl,
+            max_pose_age=max_pose_age,
+            duration=duration,
+        ),
+        rules=FreshnessRules(max_lag=max_pose_lag),
+        robot_id=robot_id,
+        live_port=port if live else None,
     )
-    if ros2:  # ROS 2 topics as pose source and command sink (losavoid.robot.ros2_robot)
-        settings = ros2_options.settings(
-            cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace
-        )
-        runtime, result = ros2_options.run_ros2(sc, config, settings, log, port if live else None)
-        return report_run(sc, runtime, result, rate, stats)
-    if mocap is None or link is None:
-        _fail("--mocap and --link: both needed (or --ros2)")
+    with _locked_targets(log, stats):  # --log and --stats checked (and held) before any work
+        if ros2:  # ROS 2 topics as pose source and command sink (losavoid.robot.ros2_robot)
+            settings = ros2_options.settings(
+                cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace
+            )
+            runtime, result = ros2_options.run_ros2(
+                sc, run.config, settings, log, run.live_port, run.rules
+            )
+            return report_run(sc, runtime, result, rate, stats)
+        if mocap is None or link is None:
+            _fail("--mocap and --link: both needed (or --ros2)")
+        _drive(sc, key, run, mocap, link, log, stats)
+
+
+@dataclasses.dataclass(frozen=True)
+class _RobotRun:
+    config: object
+    rules: object
+    robot_id: int
+    live_port: int | None
+
+
+@contextlib.contextmanager
+def _locked_targets(*files: Path | None):
+    """Each output file checked (not a folder, its folder a folder) and locked, or exit 2."""
+    from losavoid.outputs import OutputError, check_file_target, output_lock
+
+    with contextlib.ExitStack() as stack:
+        try:
+            for f in files:
+                if f is not None:
+                    check_file_target(f)
+                    stack.enter_context(output_lock(f))
+        except OutputError as err:
+            _fail(str(err))
+        yield
+
+
+def _drive(sc, key, run: _RobotRun, mocap: str, link: str, log, stats) -> None:
+    """The runtime over a serial/XBee/UDP link with poses from ``mocap``."""
+    from losavoid.robot.links import LinkError, open_link, parse_link_url
+    from losavoid.robot.mocap import PoseSourceError, open_pose_source
+    from losavoid.robot.runtime import CommandLink, Runtime
+
+    config = run.config
     try:
         parse_link_url(link)  # a bad link URL fails before anything is opened
     except LinkError as err:
@@ -102,6 +158,7 @@ def robot_command(
         poses = open_pose_source(mocap)
     except PoseSourceError as err:
         _fail(f"--mocap: {err}")
+    poses.rules = run.rules
     try:
         raw = open_link(link)
     except LinkError as err:
@@ -109,16 +166,16 @@ def robot_command(
         _fail(f"--link: {err}")
     writer = None
     try:
-        if log is not None or live:
-            writer = ros2_options.open_log(log, sc, port if live else None)
-        runtime = Runtime(sc, poses, CommandLink(raw, key), config, log=writer)
+        if log is not None or run.live_port is not None:
+            writer = ros2_options.open_log(log, sc, run.live_port)
+        runtime = Runtime(sc, poses, CommandLink(raw, key, robot=run.robot_id), config, log=writer)
         result = runtime.run()
     finally:
         raw.close()
         poses.close()
         if writer is not None:
             writer.close()
-    report_run(sc, runtime, result, rate, stats)
+    report_run(sc, runtime, result, config.rate, stats)
 
 
 def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
@@ -133,6 +190,7 @@ def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
         "t_arm": result.t_arm,
         "ttl": runtime.config.ttl,
         "max_pose_age": runtime.config.max_pose_age,
+        "pose_refused": getattr(runtime.poses, "refused_counts", lambda: {})(),
         "min_range": result.min_range if result.min_range != float("inf") else None,
         "pc_rejected": dict(runtime.link.receiver.counts),
         "link_stats": dict(getattr(raw, "stats", {})),  # XBee: tx_status_* per radio status

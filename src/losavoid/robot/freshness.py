@@ -64,7 +64,8 @@ class BodyFreshness:
     receive: float | None = None  # of the last kept sample, s (this machine's clock)
     frame: int | None = None
     floor: float = math.inf  # the smallest one-way delay seen (plus drift), s
-    refused: dict[str, int] = field(default_factory=dict)
+    refused: dict[str, int] = field(default_factory=dict)  # since the last kept sample
+    total: dict[str, int] = field(default_factory=dict)  # over the whole stream
     last_refusal: str = ""
 
     def admit(self, capture: float, receive: float, frame: int | None = None) -> bool:
@@ -73,6 +74,7 @@ class BodyFreshness:
         if why:
             kind = why.split(":", 1)[0]
             self.refused[kind] = self.refused.get(kind, 0) + 1
+            self.total[kind] = self.total.get(kind, 0) + 1
             self.last_refusal = why
             return False
         delay = receive - capture

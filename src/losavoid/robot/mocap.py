@@ -106,6 +106,11 @@ class PoseSource:
                     self._poses[p.name] = p
             self.frames += 1
 
+    def refused_counts(self) -> dict[str, dict[str, int]]:
+        """Samples refused as not fresh, per body and cause, over the whole stream."""
+        with self._lock:
+            return {n: dict(f.total) for n, f in self._fresh.items() if f.total}
+
     def stale_cause(self, name: str) -> str:
         """Why body ``name``'s samples were refused since its last fresh pose ('' if none)."""
         with self._lock:

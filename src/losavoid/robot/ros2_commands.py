@@ -169,7 +169,9 @@ def settings(cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_i
     )
 
 
-def run_ros2(sc, config, ros2_settings, log_path: Path | None, live_port: int | None = None):
+def run_ros2(
+    sc, config, ros2_settings, log_path: Path | None, live_port: int | None = None, rules=None
+):
     """Run the robot runtime over ROS 2; returns (runtime, RunStats)."""
     from losavoid.robot.ros2 import Ros2Error
     from losavoid.robot.ros2_robot import build_runtime
@@ -179,6 +181,8 @@ def run_ros2(sc, config, ros2_settings, log_path: Path | None, live_port: int | 
         if log_path is not None or live_port is not None:
             writer = open_log(log_path, sc, live_port)
         runtime, node, poses = build_runtime(sc, config, ros2_settings, log=writer)
+        if rules is not None:  # the pose freshness thresholds (losavoid.robot.freshness)
+            poses.rules = rules
     except Ros2Error as err:
         if writer is not None:
             writer.close()

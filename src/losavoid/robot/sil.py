@@ -38,6 +38,7 @@ from typing import Annotated
 
 import typer
 
+from losavoid import cliopts
 from losavoid.robot.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
 
 STARTUP_TIMEOUT = 60.0  # s for the virtual robot to print its link (imports on a loaded machine)
@@ -46,6 +47,28 @@ STARTUP_TIMEOUT = 60.0  # s for the virtual robot to print its link (imports on 
 # the robot's default (0.2 s) unless told otherwise (--max-pose-age).
 RIG_MAX_POSE_AGE = 0.5  # s
 SETTLE_TIMEOUT = 3.0  # s to wait, after the runtime has gone, for the wheels to come to rest
+SIL_FILES = frozenset({"summary.json", "log.mcap", "run.png", "speeds.png", "rig"})
+
+
+class Interrupted(BaseException):
+    """SIGTERM or SIGINT during a rig run: unwinds to the clean-up, which stops every child
+    process, and the summary still gets written (``ended``)."""
+
+
+def _raise_interrupted(signum, _frame):
+    raise Interrupted(signal.Signals(signum).name)
+
+
+def _on_signals(handler):
+    """Install ``handler`` for SIGTERM and SIGINT; the previous handlers (or {} off the main
+    thread, where signals cannot be caught)."""
+    old = {}
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        try:
+            old[sig] = signal.signal(sig, handler)
+        except ValueError:  # not the main thread
+            break
+    return old
 
 
 def write_json(path: str | Path, data: dict) -> Path:
@@ -152,6 +175,8 @@ def run_sil(
     measured: list[dict] = []
     robot_err = open(rig / "virtual-robot.err", "w")  # noqa: SIM115 (closed in finally)
     runtime_out = open(rig / "runtime.out", "w")  # noqa: SIM115
+    ended = "completed"
+    previous = _on_signals(_raise_interrupted)
     try:
         robot_proc = subprocess.Popen(
             [
@@ -201,18 +226,29 @@ def run_sil(
         measured = _drive(runtime_proc, proxy, relay, faults, total, progress)
         runtime_proc.wait(timeout=total + STARTUP_TIMEOUT)
         _wait_for_rest(proxy, time.monotonic(), SETTLE_TIMEOUT)  # the robot's own stop, measured
+    except Interrupted as sig:
+        ended = f"interrupted by {sig}"
     finally:
-        _stop(runtime_proc)
-        _stop(robot_proc)
-        if proxy is not None:
-            proxy.close()
-        relay.close()
-        robot_err.close()
-        runtime_out.close()
-    summary = _summarise(
-        scenario, out, log_path, stats_path, proxy, measured, rate, ttl, runtime_proc, plots
-    )
+        _on_signals(signal.SIG_IGN)  # a second signal must not cut the clean-up short
+        try:
+            _stop(runtime_proc)  # SIGTERM: the runtime e-stops and writes its figures
+            _stop(robot_proc)
+            if proxy is not None:
+                proxy.close()
+            relay.close()
+            robot_err.close()
+            runtime_out.close()
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+    if proxy is None:  # interrupted before the rig was up
+        summary = {"name": scenario.name, "rig": True, "faults": [], "runtime": {}}
+    else:
+        summary = _summarise(
+            scenario, out, log_path, stats_path, proxy, measured, rate, ttl, runtime_proc, plots
+        )
     summary["seed"] = seed
+    summary["ended"] = ended
     write_json(out / "summary.json", summary)
     return summary
 
@@ -393,15 +429,25 @@ def sil_command(
             "forge, replay, mocap-stop, mocap-freeze, kill-runtime (repeatable)"
         ),
     ] = None,
-    rate: Annotated[float, typer.Option(help="control rate, Hz")] = 50.0,
-    start_delay: Annotated[float, typer.Option(help="s of standing still before ARM")] = 5.0,
-    ttl: Annotated[float, typer.Option(help="s a velocity command stays valid")] = 0.2,
+    rate: Annotated[float, typer.Option(help="control rate, Hz", callback=cliopts.RATE)] = 50.0,
+    start_delay: Annotated[
+        float, typer.Option(help="s of standing still before ARM", callback=cliopts.START_DELAY)
+    ] = 5.0,
+    ttl: Annotated[
+        float, typer.Option(help="s a velocity command stays valid", callback=cliopts.TTL)
+    ] = 0.2,
     duration: Annotated[
-        float | None, typer.Option(help="s of control (default: the scenario's)")
+        float | None,
+        typer.Option(help="s of control (default: the scenario's)", callback=cliopts.DURATION),
     ] = None,
-    seed: Annotated[int, typer.Option(help="seed of the drop/corrupt draws")] = 0,
+    seed: Annotated[
+        int, typer.Option(help="seed of the drop/corrupt draws", callback=cliopts.SEED)
+    ] = 0,
     max_pose_age: Annotated[
-        float, typer.Option(help="s after which the runtime takes a pose for stale")
+        float,
+        typer.Option(
+            help="s after which the runtime takes a pose for stale", callback=cliopts.POSE_AGE
+        ),
     ] = RIG_MAX_POSE_AGE,
 ) -> None:
     """Run a scenario in the software-in-the-loop rig (virtual robot + runtime), with faults.
@@ -410,6 +456,8 @@ def sil_command(
     """
     from rich.progress import Progress
 
+    from losavoid.clierrors import warn
+    from losavoid.outputs import OutputError, check_folder_target, output_lock, staged_folder
     from losavoid.robot.commands import _fail, _scenario
 
     sc = _scenario(scenario)
@@ -417,26 +465,32 @@ def sil_command(
         faults = [parse_fault(f) for f in fault or []]
     except FaultSpecError as err:
         _fail(str(err))
-    if not rate > 0 or not ttl > 0 or not max_pose_age > 0 or start_delay < 0:
-        _fail("--rate, --ttl and --max-pose-age must be > 0, --start-delay >= 0")
     total = duration if duration is not None else sc.duration
-    with Progress(transient=True) as bar:
-        task = bar.add_task(f"sil {sc.name}", total=total)
-        try:
-            summary = run_sil(
-                scenario,
-                out,
-                faults,
-                rate,
-                start_delay,
-                ttl,
-                duration,
-                seed,
-                progress=lambda ts: bar.update(task, completed=min(ts, total)),
-                max_pose_age=max_pose_age,
-            )
-        except RuntimeError as err:
-            _fail(str(err), 1)
+    for f in faults:
+        if f.t > total:
+            warn(f"--fault {f.label}: after the run's end ({total:g} s of control): never fires")
+    try:
+        with output_lock(out):  # a second rig on the same --out is refused at once
+            check_folder_target(out, SIL_FILES)
+            with Progress(transient=True) as bar, staged_folder(out) as stage:
+                task = bar.add_task(f"sil {sc.name}", total=total)
+                try:
+                    summary = run_sil(
+                        scenario,
+                        stage,
+                        faults,
+                        rate,
+                        start_delay,
+                        ttl,
+                        duration,
+                        seed,
+                        progress=lambda ts: bar.update(task, completed=min(ts, total)),
+                        max_pose_age=max_pose_age,
+                    )
+                except RuntimeError as err:
+                    _fail(str(err), 1)
+    except OutputError as err:
+        _fail(str(err))
     md, sim = summary.get("min_distance"), summary["sim"]["min_distance"]
     typer.echo(
         f"{sc.name}: rig min separation {md if md is None else round(md, 3)} m, "
@@ -447,6 +501,8 @@ def sil_command(
         extra = f", stop latency {lat * 1e3:.0f} ms" if lat is not None else ""
         typer.echo(f"  {f['spec']} at {f['t']:.2f} s{extra}; rejected {f['rejected_at_robot']}")
     typer.echo(f"  wrote {out / 'summary.json'}, {out / 'log.mcap'}, {out / 'run.png'}")
+    if summary["ended"] != "completed":
+        _fail(f"rig run {summary['ended']}; every process it started was stopped", 1)
 
 
 def replay_command(

@@ -32,6 +32,7 @@ from typing import Annotated
 
 import typer
 
+from losavoid import cliopts
 from losavoid.robot import mocap_udp
 from losavoid.scenario import Scenario
 from losavoid_fw import codec, core, hal_host, sabertooth
@@ -315,15 +316,30 @@ def virtual_robot_command(
     pty_link: Annotated[
         Path | None, typer.Option(help="also write the pseudo-terminal's path to this file")
     ] = None,
-    rate: Annotated[float, typer.Option(help="motion-capture frames per second, Hz")] = 100.0,
+    rate: Annotated[
+        float, typer.Option(help="motion-capture frames per second, Hz", callback=cliopts.RATE)
+    ] = 100.0,
     wiggle: Annotated[
-        float, typer.Option(help="m RMS of smooth lateral noise on the obstacles (hand-pushed)")
+        float,
+        typer.Option(
+            help="m RMS of smooth lateral noise on the obstacles (hand-pushed)",
+            callback=cliopts.bounded(0.0, 10.0, unit="m"),
+        ),
     ] = 0.0,
-    seed: Annotated[int, typer.Option(help="seed of the wiggle")] = 0,
+    seed: Annotated[int, typer.Option(help="seed of the wiggle", callback=cliopts.SEED)] = 0,
+    robot_id: Annotated[
+        int, typer.Option(help="the robot's id on the link (0-255)", callback=cliopts.ROBOT_ID)
+    ] = 0,
     driver: Annotated[
         str, typer.Option(help="Sabertooth serial mode simulated: simplified or packetized")
     ] = "simplified",
-    tau: Annotated[float, typer.Option(help="s, the motors' mechanical time constant")] = 0.08,
+    tau: Annotated[
+        float,
+        typer.Option(
+            help="s, the motors' mechanical time constant",
+            callback=cliopts.bounded(0.0, 10.0, lo_open=True, unit="s"),
+        ),
+    ] = 0.08,
 ) -> None:
     """Run the firmware core as a virtual robot on a pseudo-terminal; publish motion capture.
 
@@ -349,14 +365,15 @@ def virtual_robot_command(
             key = load_key(str(key_file))
         except ValueError as err:
             fail(str(err))
-    if not rate > 0:
-        fail(f"--rate: must be > 0 (got {rate})")
-    if wiggle < 0:
-        fail(f"--wiggle: must be >= 0 (got {wiggle})")
+    if pty_link is not None:
+        from losavoid.outputs import OutputError, check_file_target
+
+        try:
+            check_file_target(pty_link)
+        except OutputError as err:
+            fail(f"--pty-link: {err}")
     if driver not in ("simplified", "packetized"):
         fail(f"--driver: {driver!r} (expected simplified or packetized)")
-    if not tau > 0:
-        fail(f"--tau: must be > 0 (got {tau})")
     link = hal_host.PtyLink()
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
@@ -369,6 +386,7 @@ def virtual_robot_command(
             PlantParams(tau=tau, driver_mode=driver),
             Wiggle(wiggle, seed),
             t0=time.monotonic(),
+            robot_id=robot_id,
         )
         if pty_link is not None:  # before the link line: a reader of either finds both
             write_atomic(pty_link, link.slave_path + "\n")
