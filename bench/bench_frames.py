@@ -32,7 +32,7 @@ from losavoid_fw import codec
 
 KEY = bytes(range(100, 132))
 WRONG = bytes(range(1, 33))
-N_SIGNED = int(sys.argv[1]) if len(sys.argv) > 1 else 1_000_000
+N_SIGNED = 1_000_000  # or the first command-line argument
 N_DIFF_EVERY = 8  # every 8th input also goes through the firmware codec
 N_UNSIGNED = 200_000
 
@@ -258,6 +258,9 @@ def cost_us() -> dict[str, float]:
 
 
 def main() -> int:
+    global N_SIGNED
+    if len(sys.argv) > 1:
+        N_SIGNED = int(sys.argv[1])
     t0 = time.perf_counter()
     crashes, bad, by_kind, disagree, diff_n = fuzz_signed()
     kinds = ", ".join(f"{k} {v:,}" for k, v in sorted(by_kind.items()))
