@@ -71,8 +71,22 @@ def proof_constants(spec: CertifySpec, gain: float, n: int = 241) -> LawGains:
     )
 
 
+CERTIFIABLE = ("los", "los-side", "los-near", "los-size")
+"""The methods whose law the certificate describes (``losavoid.certify.variants``)."""
+
+
 def spec_from_scenario(sc: Scenario, source: str = "scenario") -> CertifySpec:
-    """The certify problem of a scenario's robot, follower, obstacles and law (module doc)."""
+    """The certify problem of a scenario's robot, follower, obstacles and law (module doc).
+
+    Only a scenario whose ``avoidance.method`` is one of :data:`CERTIFIABLE` has a problem:
+    any other method (a baseline's gain is not the LOS gain) is refused in one line.
+    """
+    method = getattr(sc.avoidance, "method", "los")
+    if method not in CERTIFIABLE:
+        raise SpecError(
+            f"{source}: avoidance.method: certify cannot certify {method!r}; it certifies "
+            f"{', '.join(CERTIFIABLE)} (the line-of-sight law and its variants)"
+        )
     lo, hi = sc.robot.speed_limits
     if lo <= 0.0:
         raise SpecError(

@@ -33,7 +33,7 @@ from losavoid.yamlio import read_yaml, shorten
 
 
 class _Strict(NoBoolNumbers):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)  # every number finite
 
 
 class RobotBounds(_Strict):
@@ -70,13 +70,19 @@ class LawGains(_Strict):
     lambda_v: float = Field(ge=0.0, description="lambda_v, 1/s")
 
 
+MAX_STEP = 2.0  # s: ten times the default abstraction step; each step is face-lifted in
+# sub-steps of about 0.025 s, so a longer step costs minutes and certifies less
+
+
 class ReachOptions(_Strict):
     """Grid options of the reachability solve (see :mod:`losavoid.certify.reach`)."""
 
     n_d: int = Field(400, ge=8, description="cells along d")
     n_eta: int = Field(720, ge=16, description="cells along eta (full circle)")
     d_min: float | None = Field(None, gt=0.0, description="lowest d of the grid, m")
-    step: float | None = Field(None, gt=0.0, description="abstraction time step, s")
+    step: float | None = Field(
+        None, gt=0.0, le=MAX_STEP, description="abstraction time step, s (at most 2 s)"
+    )
     refine: int = Field(
         0, ge=0, le=3, description="levels of refinement where the value jumps (0: uniform)"
     )
@@ -109,6 +115,12 @@ class CertifySpec(_Strict):
             raise ValueError(
                 f"detection_radius ({self.detection_radius}) must exceed "
                 f"safety_distance ({self.safety_distance})"
+            )
+        d_min = self.reach.d_min
+        if d_min is not None and d_min >= self.detection_radius:
+            raise ValueError(
+                f"reach.d_min ({d_min}) must be below detection_radius "
+                f"({self.detection_radius}): the grid runs from d_min up to R"
             )
         return self
 
