@@ -42,7 +42,10 @@ class CbfParams(MethodParams):
 
     method: Literal["cbf"] = "cbf"
     lookahead: Annotated[float, Field(gt=0.0, description="look-ahead distance l, m")] = 0.2
-    alpha: Annotated[float, Field(gt=0.0, description="class-K gain, 1/s")] = 0.5
+    alpha: Annotated[
+        float,
+        Field(gt=0.0, le=1000.0, description="class-K gain, 1/s (past 1000 the QP is ill-posed)"),
+    ] = 0.5
     margin: Annotated[float, Field(ge=0.0, description="clearance beyond dsf, m")] = 0.1
     turn_weight: Annotated[float, Field(gt=0.0, description="cost weight of w, (m/rad)^2")] = 0.1
     solver: Literal["closed-form", "osqp"] = "closed-form"
