@@ -20,6 +20,8 @@ Fault specs (``parse_fault``), T in s of scenario time (0 at ARM):
                     ahead, is sent to the robot
 ``replay@T``        at T, a genuine frame recorded at least 0.5 s earlier is sent again
 ``mocap-stop@T``    from T on, no motion-capture datagram reaches the runtime
+``mocap-freeze@T``  from T on, the relay sends the last datagram before T again in place of
+                    each new one (a frozen pose stream that keeps arriving)
 ``kill-runtime@T``  at T the runtime process gets SIGKILL
 ==================  ===============================================================
 """
@@ -27,6 +29,7 @@ Fault specs (``parse_fault``), T in s of scenario time (0 at ARM):
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import random
 import select
@@ -38,7 +41,16 @@ from dataclasses import dataclass, field
 
 from losavoid.robot import protocol
 
-KINDS = ("link-cut", "drop", "corrupt", "forge", "replay", "mocap-stop", "kill-runtime")
+KINDS = (
+    "link-cut",
+    "drop",
+    "corrupt",
+    "forge",
+    "replay",
+    "mocap-stop",
+    "mocap-freeze",
+    "kill-runtime",
+)
 WITH_P = ("drop", "corrupt")
 
 
@@ -75,8 +87,8 @@ def parse_fault(spec: str) -> Fault:
         t = float(t_raw)
     except ValueError:
         t = -1.0
-    if not t >= 0:
-        raise FaultSpecError(f"--fault {spec!r}: time {t_raw!r} must be a number >= 0 (s)")
+    if not (math.isfinite(t) and t >= 0):
+        raise FaultSpecError(f"--fault {spec!r}: time {t_raw!r} must be a finite number >= 0 (s)")
     p = 0.0
     if kind in WITH_P:
         try:
@@ -135,8 +147,8 @@ class LinkProxy:
         self.t_cut: float | None = None
         self.drop_p = 0.0
         self.corrupt_p = 0.0
-        self._telem_rx = protocol.Receiver(key)
-        self._cmd_rx = protocol.Receiver(key)
+        self._telem_rx = protocol.Receiver(key, direction=protocol.Direction.TO_HOST)
+        self._cmd_rx = protocol.Receiver(key, direction=protocol.Direction.TO_ROBOT)
         self._bufs = {"to_robot": bytearray(), "to_runtime": bytearray()}
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -158,7 +170,11 @@ class LinkProxy:
         last = self._cmd_rx.last_seq or 0
         wrong = bytes(b ^ 0x5A for b in (self.key or bytes(32)))
         frame = protocol.encode(
-            protocol.CmdVel.from_si(2.0, 0.0, 1.0), (last + 1000) % 65536, 0, wrong
+            protocol.CmdVel.from_si(2.0, 0.0, 1.0),
+            min(last + 1000, protocol.SEQ_MAX),
+            0,
+            wrong,
+            session=self._telem_rx.session or 0,
         )
         self.inject(frame, "forged")
 
@@ -169,7 +185,10 @@ class LinkProxy:
         if not old:
             return False
         f = old[-1]
-        self.inject(protocol.encode(f.message, f.seq, f.t_ms, self.key), "replayed")
+        again = protocol.encode(
+            f.message, f.seq, f.t_ms, self.key, robot=f.robot, session=f.session
+        )  # the same bytes as the genuine frame
+        self.inject(again, "replayed")
         return True
 
     # -- the copy loop --------------------------------------------------------
@@ -281,6 +300,8 @@ class PoseRelay:
         self.port = self.sock.getsockname()[1]
         self.dest = ("127.0.0.1", forward_port)
         self.stopped_at: float | None = None
+        self.frozen_at: float | None = None
+        self._last: bytes | None = None
         self.forwarded = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True, name="pose relay")
@@ -288,6 +309,10 @@ class PoseRelay:
 
     def stop_forwarding(self) -> None:
         self.stopped_at = time.monotonic()
+
+    def freeze(self) -> None:
+        """From now on send the last datagram again in place of each new one."""
+        self.frozen_at = time.monotonic()
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -297,6 +322,10 @@ class PoseRelay:
                 continue
             except OSError:
                 return
+            if self.frozen_at is None or self._last is None:
+                self._last = data
+            else:
+                data = self._last  # frozen: the same datagram, again and again
             if self.stopped_at is None:
                 with contextlib.suppress(OSError):
                     self.sock.sendto(data, self.dest)
