@@ -40,8 +40,8 @@ class Rig:
         self.loop = fw_core.Loop(
             self.fw, self.hal, fw_driver.make({"mode": mode, "address": 128}, timeout)
         )
-        self.tx = proto.Sender(key=key)
-        self.telem = proto.Receiver(key=key)
+        self.tx = proto.Sender(key, robot=self.fw.robot_id, session=self.fw.session)
+        self.telem = proto.Receiver(key, robot=self.fw.robot_id)
         self.duties = []  # what the simulated driver applies (quantized by its bytes)
         self.states = []
         self.trace = []  # the core's own floats: duties, twist setpoint, wheel speeds

@@ -47,7 +47,7 @@ class Shadow:
     """A float32 core fed exactly what the rig's double core read, at the same times."""
 
     def __init__(self, rig, fw32):
-        self.fw = fw32.core.Firmware(key=KEY)
+        self.fw = fw32.core.Firmware(key=KEY, session=rig.fw.session)
         self.port = hal_host.SimSabertooth("simplified")
         self.bytes_primary, self.bytes_shadow, self.duties_primary = [], [], []
         self.trace, self.states = [], []

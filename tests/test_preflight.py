@@ -75,25 +75,30 @@ def test_link_budget_warns_when_the_baud_cannot_carry_the_rates(url, warns):
     key = bytes(range(32))
     b = preflight.link_budget(url, 50.0, 20, key)
     assert (b.warning() != "") == warns
-    # on a plain serial line CMD_VEL needs about 13 kbit/s and TELEM about 26 kbit/s at the
-    # defaults; the XBee's API frames add 18 bytes to each
+    # on a plain serial line CMD_VEL needs about 16 kbit/s and TELEM about 36 kbit/s at the
+    # defaults (wire format 2, signed); the XBee's API frames add 18 bytes to each
     if url.startswith("serial"):
-        assert 10_000 < b.command_bps < 16_000 and 20_000 < b.telem_bps < 30_000
+        assert 12_000 < b.command_bps < 20_000 and 25_000 < b.telem_bps < 40_000
     if url.startswith("xbee"):
         assert b.command_bps > 18_000
 
 
-def test_robot_cli_warns_about_the_baud_and_checks_the_preflight_options(tmp_path):
+def test_robot_cli_warns_about_the_baud_and_checks_the_preflight_options(capsys):
     runner = CliRunner()
     base = ["robot", "--scenario", "thesis-2", "--mocap", "udp://127.0.0.1:1"]
     res = runner.invoke(app, [*base, "--link", "udp://127.0.0.1:1", "--start-tolerance", "x"])
     assert res.exit_code == 2 and "--start-tolerance" in res.output
     res = runner.invoke(app, [*base, "--link", "udp://127.0.0.1:1", "--arena", "0,0,1"])
     assert res.exit_code == 2 and "--arena" in res.output
-    res = runner.invoke(
-        app,
-        [*base, "--link", "serial:///nonexistent?baud=9600", "--arena", "-1,-1,10,10"],
-    )
-    assert "cannot carry the traffic" in res.output
-    assert "the simulated run reaches x 0.0 .. 14.1" in res.output  # thesis-2 needs 15 x 15 m
-    assert res.exit_code == 2 and "--link" in res.output.strip().splitlines()[-1]
+    # the warnings, which the command prints once every option was accepted and the link opened
+    from losavoid.robot import preflight_options
+    from losavoid.scenario import load_scenario
+
+    preflight_options.warn_link_budget("serial:///dev/ttyX?baud=9600", 50.0, bytes(range(32)))
+    fence = preflight_options.arena("-1,-1,10,10", 0.3)
+    preflight_options.warn_arena(fence, load_scenario("thesis-2"), None)
+    preflight_options.warn_arena(None, load_scenario("thesis-2"), None)
+    err = capsys.readouterr().err
+    assert "cannot carry the traffic" in err
+    assert "the simulated run reaches x 0.0 .. 14.1" in err  # thesis-2 needs 15 x 15 m
+    assert "no --arena: the robot is not fenced in" in err

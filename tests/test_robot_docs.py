@@ -26,6 +26,7 @@ def test_settings_table_matches_config():
         **config.PID,
         **config.SAFETY,
         **config.KILL,
+        **config.LINK,
         "address": config.DRIVER["address"],
         "baud": config.DRIVER["baud"],
     }

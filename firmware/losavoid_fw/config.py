@@ -77,6 +77,11 @@ PID = {
     "speed_window": 1,  # control steps the wheel speed is measured over (counts / time)
 }
 
+# The link: which robot this is (frames for another robot id are refused).
+LINK = {
+    "robot_id": 0,  # u8, the byte every frame to or from this robot carries
+}
+
 # Motor driver.
 DRIVER = {
     "mode": "simplified",  # "simplified" or "packetized" (Sabertooth serial modes)
@@ -90,7 +95,7 @@ KILL = {
 }
 
 # The sections a robot config file (JSON, ``robot.json`` on the board) may override.
-SECTIONS = ("LIMITS", "WATCHDOG", "LOOP", "ROBOT", "PID", "DRIVER", "SAFETY", "KILL")
+SECTIONS = ("LIMITS", "WATCHDOG", "LOOP", "ROBOT", "PID", "DRIVER", "SAFETY", "KILL", "LINK")
 
 
 def load(path):

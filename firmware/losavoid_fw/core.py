@@ -28,6 +28,12 @@ Wheel signs (``config.ROBOT``): the encoder sign turns counts into forward dista
 sign turns a forward duty into the motor's; ``losavoid bringup direction`` measures both.
 
 Time is an integer ms count that does not wrap (the board loop accumulates ``ticks_diff``).
+
+Session (the receive path, docs/robot.md "Wire format"): at boot the firmware draws a random
+nonce, its session; every frame it sends carries it and every frame it accepts must carry it,
+so frames recorded before a reboot are refused. Only frames to this robot, from the PC, under
+this session, with a counter above the last accepted one and a valid tag are acted on, and only
+those count as link activity (``last_valid``): an echoed TELEM never feeds the watchdog.
 """
 
 from . import codec, config, control, sabertooth
@@ -55,7 +61,16 @@ class Firmware:
     """One robot's firmware state. Feed it bytes and encoder counts; it returns duties."""
 
     def __init__(
-        self, key=None, limits=None, watchdog=None, robot=None, pid=None, loop=None, safety=None
+        self,
+        key=None,
+        limits=None,
+        watchdog=None,
+        robot=None,
+        pid=None,
+        loop=None,
+        robot_id=None,
+        session=None,
+        safety=None,
     ):
         self.limits = config.merged(config.LIMITS, limits or {})
         self.watchdog = config.merged(config.WATCHDOG, watchdog or {})
@@ -63,9 +78,13 @@ class Firmware:
         self.pid_cfg = config.merged(config.PID, pid or {})
         self.loop = config.merged(config.LOOP, loop or {})
         self.safety = config.merged(config.SAFETY, safety or {})
-        self.rx = codec.Receiver(key)
-        self.mac = self.rx.mac
-        self.tx_seq = 0
+        self.key = key
+        self.robot_id = config.LINK["robot_id"] if robot_id is None else robot_id
+        self.session = session if session else codec.random_nonce()
+        self.rx = codec.Receiver(key, self.robot_id, self.session, True)
+        self.mac = codec.link_mac(key, False, self.robot_id)  # signs what this end sends
+        self.tx_seq = 1
+        self.armed_by = 0  # the PC's run nonce from the last accepted ARM
         self.lin, self.ang = control.limiter_pair(self.limits)
         self.pid_left = control.WheelPid(self.pid_cfg)
         self.pid_right = control.WheelPid(self.pid_cfg)
@@ -95,10 +114,14 @@ class Firmware:
         self._brake_from = (0.0, 0.0)
 
     @classmethod
-    def from_config(cls, cfg, key=None):
+    def from_config(cls, cfg, key=None, robot_id=None, session=None):
         """A Firmware from a robot config dict (``config.load``: {section: {key: value}})."""
+        if robot_id is None:
+            robot_id = config.merged(config.LINK, cfg.get("LINK", {}))["robot_id"]
         return cls(
             key=key,
+            robot_id=robot_id,
+            session=session,
             limits=cfg.get("LIMITS"),
             watchdog=cfg.get("WATCHDOG"),
             robot=cfg.get("ROBOT"),
@@ -110,13 +133,14 @@ class Firmware:
     # --- frames in -------------------------------------------------------------------------
     def feed(self, data, now_ms):
         """Consume link bytes received at ``now_ms``; act on every accepted frame."""
-        for kind, values, _seq, _t in self.rx.feed(data):
+        for kind, values, _seq, _t, _session in self.rx.feed(data):
             self.handle(kind, values, now_ms)
 
     def handle(self, kind, values, now_ms):
         """Act on one accepted frame."""
         self.last_valid = now_ms
         if kind == codec.ARM:
+            self.armed_by = values[0]
             self._zero()
             if self.killed:  # refused while the kill input is active
                 self.state = FAULT
@@ -150,7 +174,16 @@ class Firmware:
             self.target_v = v
             self.target_w = w
             self.cmd_deadline = now_ms + ttl
-        # HEARTBEAT: only refreshes last_valid; TELEM from the PC is ignored
+        # HEARTBEAT: only refreshes last_valid (TELEM and IMU never pass the receiver here)
+
+    def new_session(self):
+        """Start a new session (new nonce, fresh replay state) and stop: the PC's frames of the
+        old session are refused from now on. Called when the send counter would wrap."""
+        self.session = codec.random_nonce()
+        self.rx.reset(self.session)
+        self.tx_seq = 1
+        self._zero()
+        self.state = DISARMED
 
     def _zero(self):
         self.target_v = 0.0
@@ -325,7 +358,7 @@ class Firmware:
 
         counts = [c & 0xFFFF for c in self.rx.counts]
         last = self.rx.last_seq if self.rx.last_seq is not None else 0
-        return (
+        head = (
             i32(self.ticks[0]),
             i32(self.ticks[1]),
             i16(self.speed[0] * 1000.0),
@@ -335,19 +368,38 @@ class Firmware:
             self.state,
             self.fault,
             last,
-            counts[0],
-            counts[1],
-            counts[2],
-            counts[3],
-            counts[4],
-            counts[5],
+            self.armed_by,
         )
+        return head + tuple(counts)
+
+    def _frame(self, kind, values, now_ms):
+        if self.tx_seq > codec.SEQ_MAX:
+            self.new_session()
+        data = codec.encode(
+            kind, values, self.tx_seq, now_ms, self.mac, self.robot_id, self.session, True
+        )
+        self.tx_seq += 1
+        return data
 
     def telem(self, now_ms):
         """One TELEM frame (wire bytes), signed if a key is set."""
-        data = codec.encode(codec.TELEM, self.telem_values(), self.tx_seq, now_ms, self.mac)
-        self.tx_seq = (self.tx_seq + 1) % codec.SEQ_MOD
-        return data
+        return self._frame(codec.TELEM, self.telem_values(), now_ms)
+
+    def imu(self, now_ms, sample):
+        """One IMU frame from ``sample`` = (t_ms board clock, gyro_z rad/s CCW +, accel_x,
+        accel_y m/s^2), as the HAL's ``read_imu()`` returns it."""
+        t_ms, gz, ax, ay = sample
+
+        def clamp(x, lo, hi):
+            return max(lo, min(hi, int(round(x))))
+
+        values = (
+            int(t_ms) & 0xFFFFFFFF,
+            clamp(gz * 1e6, -(2**31), 2**31 - 1),
+            clamp(ax * 1000.0, -32768, 32767),
+            clamp(ay * 1000.0, -32768, 32767),
+        )
+        return self._frame(codec.IMU, values, now_ms)
 
 
 class Loop:
@@ -356,7 +408,9 @@ class Loop:
     ``hal`` provides ``link`` (``read() -> bytes or None``, ``write(bytes) -> bool``),
     ``encoders`` (``read() -> (left, right)`` int counts), ``driver_port`` (``write(bytes)``),
     ``wdt`` (``feed()``) and ``kill`` (``active() -> bool``, or None on a board without a kill
-    input). docs/robot.md "Porting to another board" and ``hal_check`` say it in full.
+    input); optionally ``read_imu()``: None (no IMU) or (t_ms board clock, gyro_z rad/s CCW +,
+    accel_x, accel_y m/s^2), sent as an IMU frame after every TELEM. docs/robot.md "Porting to
+    another board" and ``hal_check`` say it in full.
     """
 
     def __init__(self, fw, hal, driver=None):
@@ -366,6 +420,7 @@ class Loop:
         self.next_control = None
         self.next_telem = None
         self.telem_dropped = 0
+        self.read_imu = getattr(hal, "read_imu", None)
         hal.driver_port.write(self.driver.start())
 
     def poll(self, now_ms):
@@ -393,6 +448,9 @@ class Loop:
                 self.next_control = now_ms + period
         if now_ms >= self.next_telem:
             if not self.hal.link.write(fw.telem(now_ms)):
+                self.telem_dropped += 1
+            sample = self.read_imu() if self.read_imu is not None else None
+            if sample is not None and not self.hal.link.write(fw.imu(now_ms, sample)):
                 self.telem_dropped += 1
             period = fw.loop["telem_period_ms"]
             self.next_telem += period

@@ -202,7 +202,13 @@ def settings(
 
 
 def run_ros2(
-    sc, config, ros2_settings, log_path: Path | None, live_port: int | None = None, before_run=None
+    sc,
+    config,
+    ros2_settings,
+    log_path: Path | None,
+    live_port: int | None = None,
+    rules=None,
+    before_run=None,
 ):
     """Run the robot runtime over ROS 2; returns (runtime, RunStats).
 
@@ -216,6 +222,8 @@ def run_ros2(
         if log_path is not None or live_port is not None:
             writer = open_log(log_path, sc, live_port)
         runtime, node, poses = build_runtime(sc, config, ros2_settings, log=writer)
+        if rules is not None:  # the pose freshness thresholds (losavoid.robot.freshness)
+            poses.rules = rules
     except Ros2Error as err:
         if writer is not None:
             writer.close()

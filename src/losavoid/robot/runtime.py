@@ -6,7 +6,10 @@ overruns) the loop
 
 1. reads the firmware's frames (TELEM) from the link without waiting;
 2. reads the robot's and the obstacles' latest poses; a pose older than
-   ``max_pose_age`` s (by receive time) or marked invalid is a fault;
+   ``max_pose_age`` s (by receive time) or marked invalid is a fault; the sources keep
+   only poses whose capture stamp advances in step with their arrival
+   (``losavoid.robot.freshness``), so a frozen, repeated, late or reordered stream ages
+   out, and the fault names the cause;
 3. turns them into the ``Measurement`` the law may see (body-frame bearing,
    range to the surface for the trigger) and calls the same ``Supervisor``
    the simulator calls;
@@ -31,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import signal
 import time
 from collections import Counter
@@ -81,13 +85,25 @@ class CommandLink:
     """The firmware's side of the link: numbered (and signed) frames out, TELEM in.
 
     Motion before ``arm()`` is refused (``RefusedError``), as an environment refuses
-    ``step`` before ``reset``; ``estop()`` disarms again.
+    ``step`` before ``reset``; ``estop()`` disarms again. Frames go to robot ``robot`` (u8) in
+    the firmware's session, learnt from its first accepted TELEM; until then nothing is sent
+    (the firmware would refuse it; counted as ``no session``). ``nonce`` (random u32) is this
+    run's: ARM carries it, and only a TELEM whose ``armed_by`` is it counts as armed by this
+    run (:meth:`armed_here`; not a recording of an earlier run's, nor another PC's).
     """
 
-    def __init__(self, link, key: bytes | None, clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        link,
+        key: bytes | None,
+        clock: Callable[[], float] = time.monotonic,
+        robot: int = 0,
+        nonce: int | None = None,
+    ):
         self.link = link
-        self.sender = protocol.Sender(key)
-        self.receiver = protocol.Receiver(key)
+        self.sender = protocol.Sender(key, robot=robot)
+        self.receiver = protocol.Receiver(key, robot=robot)
+        self.nonce = nonce if nonce else int.from_bytes(os.urandom(4), "little") or 1
         self.clock = clock
         self.t0 = clock()
         self.armed = False
@@ -95,6 +111,10 @@ class CommandLink:
 
     def _send(self, message) -> int:
         seq = self.sender.seq
+        if self.receiver.session is None:
+            self.sent["no session"] += 1
+            return seq
+        self.sender.session = self.receiver.session
         t_ms = int((self.clock() - self.t0) * 1000.0)
         self.link.send(self.sender.encode(message, t_ms))
         self.sent[type(message).__name__] += 1
@@ -103,7 +123,11 @@ class CommandLink:
     def arm(self) -> int:
         """Send ARM; motion commands are allowed from now on."""
         self.armed = True
-        return self._send(protocol.Arm())
+        return self._send(protocol.Arm(self.nonce))
+
+    def armed_here(self, telem: protocol.Telem) -> bool:
+        """True if ``telem`` reports ARMED by this run's ARM (its nonce)."""
+        return telem.state == protocol.State.ARMED and telem.armed_by == self.nonce
 
     def cmd_vel(self, v: float, omega: float, ttl: float) -> int:
         """Send CMD_VEL (m/s, rad/s, ttl s); its seq. Raises RefusedError before ``arm()``."""
@@ -265,7 +289,9 @@ class Runtime:
                 return None, [], f"{name} pose invalid"
             age = now - p.receive_time
             if age > cfg.max_pose_age:
-                return None, [], f"{name} pose {age:.3f} s old (max {cfg.max_pose_age:g})"
+                cause = getattr(self.poses, "stale_cause", lambda _n: "")(name)
+                cause = f": {cause}" if cause else ""
+                return None, [], f"{name} pose {age:.3f} s old (max {cfg.max_pose_age:g}){cause}"
         return robot, obstacles, ""
 
     # -- the loop -----------------------------------------------------------
@@ -325,7 +351,7 @@ class Runtime:
             elif phase == "arming":
                 if why:
                     raise _FaultError(why)
-                if self.telem is not None and self.telem.state == protocol.State.ARMED:
+                if self.telem is not None and _armed_here(self.link, self.telem):
                     phase = "control"  # scenario time starts now (the obstacle's too)
                     self.stats.t_arm = self.t_telem
                     self._event("armed")
@@ -378,6 +404,8 @@ class Runtime:
         if self.link.link.state == "lost":
             raise _FaultError("link lost")
         state = self.telem.state
+        if armed and state == protocol.State.ARMED and not _armed_here(self.link, self.telem):
+            raise _FaultError("firmware ARMED by another run's ARM (armed_by does not match)")
         if armed and state != protocol.State.ARMED:
             name = protocol.State(state).name
             fault = protocol.Fault(self.telem.fault).name
@@ -427,6 +455,12 @@ class Runtime:
         self.stats.t_end = self._t()
         with contextlib.suppress(Exception):
             self._event("estop", reason)
+
+
+def _armed_here(link, telem: protocol.Telem) -> bool:
+    """ARMED, by this run's ARM where the link can tell (a ROS 2 base has no firmware nonce)."""
+    check = getattr(link, "armed_here", None)
+    return check(telem) if check is not None else telem.state == protocol.State.ARMED
 
 
 class _FaultError(RuntimeError):
