@@ -231,12 +231,20 @@ def step_command(
         fail(f"--target: must be in (0, 0.8] m/s (got {target})")
     if plot.suffix.lower() not in (".png", ".pdf", ".svg"):
         fail(f"--plot: {plot}: unknown format (use .png, .pdf or .svg)")
+    from losavoid.outputs import OutputError, check_file_target, output_lock
+
     cfg = _config(config)
     robot, pid = section(cfg, "ROBOT"), section(cfg, "PID")
-    with _session(link, key_file) as s:
-        model, _ = _run(lambda: bringup.identify(s, robot, pid))
-        result = _run(lambda: bringup.step_test(s, model, target))
-    bringup.plot_step(result, plot)
+    with contextlib.ExitStack() as held:
+        try:  # the figure's target checked and locked before the robot moves
+            check_file_target(plot)
+            held.enter_context(output_lock(plot))
+        except OutputError as err:
+            fail(f"--plot: {err}")
+        with _session(link, key_file) as s:
+            model, _ = _run(lambda: bringup.identify(s, robot, pid))
+            result = _run(lambda: bringup.step_test(s, model, target))
+        bringup.plot_step(result, plot)
     typer.echo(
         f"step to {target:g} m/s: rise {result.rise_time[0]:.3f}/{result.rise_time[1]:.3f} s, "
         f"overshoot {100 * max(result.overshoot):.1f} %, steady error "
