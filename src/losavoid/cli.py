@@ -67,6 +67,10 @@ def run(
     live: Annotated[bool, typer.Option(help="serve a Foxglove live view while playing")] = False,
     port: Annotated[int, typer.Option(help="--live WebSocket port")] = 8765,
     rate: Annotated[float, typer.Option(help="--live playback factor (1 = real time)")] = 1.0,
+    camera: Annotated[
+        str | None,
+        typer.Option(help="camera in the loop: a camera YAML (docs/camera.md) or 'default'"),
+    ] = None,
 ) -> None:
     """Simulate one scenario; write summary.json, trajectory.parquet and run.png to OUT."""
     from losavoid.outputs import OutputError, check_folder_target, output_lock
@@ -85,7 +89,19 @@ def run(
     try:
         with output_lock(out):  # held from before the simulation to the folder swap
             check_folder_target(out, RUN_FILES)
-            result = run_scenario(sc, seed=seed)
+            camera_log, extra = None, None
+            if camera is not None:  # vision in the loop (losavoid.perception)
+                from losavoid.perception.command import CameraRunError, camera_files, camera_run
+
+                try:
+                    result, camera_log, notes = camera_run(sc, camera, seed=seed)
+                except CameraRunError as err:
+                    fail(str(err))
+                for line in notes:
+                    warn(line)
+                extra = camera_files(camera_log, result, fmt.value, dpi)
+            else:
+                result = run_scenario(sc, seed=seed)
             for line in result.summary["warnings"]:
                 warn(line)
             if mcap is not None or live:
@@ -93,7 +109,10 @@ def run(
                 from losavoid.foxglove_scene import SceneLogError
 
                 try:
-                    export_run(result, mcap, live, port=port, speed=rate, console=console)
+                    export_run(
+                        result, mcap, live, port=port, speed=rate, console=console,
+                        camera_log=camera_log,
+                    )  # fmt: skip
                 except SceneLogError as err:
                     fail(str(err))
             paths = save_run(
@@ -105,6 +124,7 @@ def run(
                 dpi=dpi,
                 progress=True,
                 locked=True,
+                extra=extra,
             )
     except (OutputError, NonFiniteError, RuntimeError) as err:
         fail(str(err))

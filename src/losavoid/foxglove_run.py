@@ -95,10 +95,19 @@ def export_run(
     speed: float = 1.0,
     log_rate: float = DEFAULT_LOG_RATE,
     console: Console | None = None,
+    camera_log=None,
 ) -> Path | None:
-    """Write ``mcap`` and/or serve a live view at ``speed`` times real time; returns the MCAP."""
+    """Write ``mcap`` and/or serve a live view at ``speed`` times real time; returns the MCAP.
+
+    ``camera_log`` (a run with the camera in the loop): its kept frames go to
+    ``/camera/image`` and every frame's detection or miss to ``/camera/detection``.
+    """
     console = console or Console()
     with SceneLog(run.scenario, mcap, port if live else None) as log:
+        if camera_log is not None:
+            from losavoid.perception.foxglove import log_camera
+
+            log_camera(log, camera_log)
         if live:
             console.print(
                 f"Foxglove live view on ws://127.0.0.1:{log.port} (open a Foxglove WebSocket "

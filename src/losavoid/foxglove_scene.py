@@ -203,6 +203,7 @@ class SceneLog:
         self._pose_channel = PoseInFrameChannel(TOPIC_POSE, context=ctx)
         self._state = foxglove.Channel(TOPIC_STATE, schema=STATE_SCHEMA, context=ctx)
         self._json: dict[str, foxglove.Channel] = {}
+        self._images: dict = {}  # topic -> CompressedImageChannel, made on first use
         schemas = json_topics if isinstance(json_topics, Mapping) else dict.fromkeys(json_topics)
         for topic, schema in schemas.items():
             self._json_channel(topic, schema)
@@ -301,6 +302,21 @@ class SceneLog:
         ch = self._json_channel(topic)
         ns, _ = self._stamp(t)
         ch.log(dict(payload), log_time=ns)
+        self._count(topic)
+
+    def log_image(self, topic: str, t: float, data: bytes, fmt: str = "jpeg") -> None:
+        """Log a compressed image (``fmt``: jpeg or png bytes) on ``topic`` at time ``t`` (s)."""
+        from foxglove.channels import CompressedImageChannel
+        from foxglove.messages import CompressedImage
+
+        if not topic.startswith("/") or topic in TOPICS:
+            raise ValueError(f"topic: {topic!r} must start with '/' and not be one of {TOPICS}")
+        ch = self._images.get(topic)
+        if ch is None:
+            ch = self._images[topic] = CompressedImageChannel(topic, context=self._context)
+        ns, stamp = self._stamp(t)
+        ch.log(CompressedImage(timestamp=stamp, frame_id="camera", data=data, format=fmt),
+               log_time=ns)  # fmt: skip
         self._count(topic)
 
     def _update(self, topic: str, ns: int, entities: list[SceneEntity]) -> None:

@@ -28,7 +28,7 @@ from losavoid.sim.engine import ENGINE_METHODS, simulate
 # what a run folder holds; anything else in it makes save_run refuse (it would be lost)
 RUN_FILES = frozenset(
     {"summary.json", "scenario.json", "trajectory.parquet", "run.gif", "run.mp4"}
-    | {f"run.{fmt}" for fmt in ("png", "pdf", "svg")}
+    | {f"{name}.{fmt}" for name in ("run", "camera") for fmt in ("png", "pdf", "svg")}
 )
 
 
@@ -97,12 +97,15 @@ def save_run(
     progress: bool = False,
     *,
     locked: bool = False,
+    extra=None,
 ) -> list[Path]:
     """Write the run's files into the folder ``out`` (replaced whole); returns the paths.
 
     The figure is ``run.{fmt}`` (png, pdf or svg) at ``dpi``; ``animate`` adds
     ``run.{video}`` (gif or mp4), with a progress bar when ``progress``.
     ``locked``: the caller already holds :func:`~losavoid.outputs.output_lock` on ``out``.
+    ``extra``: a function of the staged folder that writes more files there (the camera
+    figure of ``run --camera``) and returns their names.
     Raises :class:`~losavoid.outputs.OutputError` (one line) when ``out`` cannot be written.
     """
     import matplotlib.pyplot as plt
@@ -132,4 +135,6 @@ def save_run(
             if animate:
                 animate_run(run.trajectory, run.scenario, stage / f"run.{video}", progress=progress)
                 names.append(f"run.{video}")
+            if extra is not None:
+                names += extra(stage)
     return [out / n for n in names]

@@ -31,6 +31,11 @@ TRAJECTORY_COLUMNS: dict[str, tuple[str, str]] = {
     "active": ("1", "avoidance active (bool)"),
     "path_deviation": ("m", "distance from the reference path"),
     "nearest": ("1", "index (from 0) of the obstacle the sensor reports"),
+    # runs with the camera in the loop (losavoid run --camera)
+    "camera_seen": ("1", "a camera detection reached the estimator this step (bool)"),
+    "camera_bearing": ("rad", "body-frame bearing the supervisor read (nan: nothing seen)"),
+    "camera_size": ("rad", "apparent angular size the supervisor read (nan: nothing seen)"),
+    "pan": ("rad", "pan servo angle, CCW (left) positive"),
 }
 _OBSTACLE = re.compile(r"obstacle(\d+)_([xy])")
 
