@@ -109,3 +109,21 @@ def test_a_bad_camera_file_is_one_line_and_exit_2(tmp_path):
     assert res.exit_code == 2
     assert "camera.hfov_deg" in res.output and "500" in res.output
     assert not (tmp_path / "o").exists()
+
+
+def test_the_estimate_is_held_for_the_hold_time_then_dropped_and_follows_the_gyro():
+    from losavoid.perception.estimator import ObstacleEstimator
+    from losavoid.perception.imu import GyroModel
+
+    est = ObstacleEstimator(GyroModel(noise_density=0.0), math.radians(0.2), hold=0.5)
+    for _ in range(10):  # a static obstacle 0.3 rad left, seen at 10 Hz, robot still
+        est.gyro(0.0, 0.1)
+        est.detection(0.3, 0.2, t_capture=est.t)
+    assert est.measurement().bearing == pytest.approx(0.3, abs=1e-3)
+    for _ in range(4):  # lost while the robot turns left at 0.5 rad/s: the bearing falls
+        est.gyro(0.5, 0.1)
+    m = est.measurement()
+    assert m.bearing == pytest.approx(0.3 - 0.2, abs=0.01) and m.size == 0.2
+    est.gyro(0.5, 0.2)  # 0.6 s since seen > hold: nothing
+    m = est.measurement()
+    assert math.isnan(m.size) and m.range == math.inf

@@ -66,6 +66,19 @@ def robot_command(
     stamped: ros2_options.Stamped = False,
     domain_id: ros2_options.DomainId = None,
     namespace: ros2_options.Namespace = "",
+    camera: Annotated[
+        str | None,
+        typer.Option(
+            help="obstacle from a camera (USB index, video file or image folder), "
+            "pose from odometry and gyro: no --mocap"
+        ),
+    ] = None,
+    camera_config: Annotated[
+        str, typer.Option(help="camera YAML (docs/camera.md) or 'default'")
+    ] = "default",
+    camera_timeout: Annotated[
+        float, typer.Option(help="s without a new camera frame before the robot stops")
+    ] = 0.5,
 ) -> None:
     """Drive a robot through a scenario: motion capture in, signed velocity commands out.
 
@@ -92,30 +105,52 @@ def robot_command(
         )
         runtime, result = ros2_options.run_ros2(sc, config, settings, log, port if live else None)
         return report_run(sc, runtime, result, rate, stats)
-    if mocap is None or link is None:
-        _fail("--mocap and --link: both needed (or --ros2)")
-    try:
-        parse_link_url(link)  # a bad link URL fails before anything is opened
-    except LinkError as err:
-        _fail(f"--link: {err}")
-    try:
-        poses = open_pose_source(mocap)
-    except PoseSourceError as err:
-        _fail(f"--mocap: {err}")
+    perception = None
+    if camera is not None:  # losavoid.robot.camera_runtime: no motion capture
+        if mocap is not None or link is None:
+            _fail("--camera: give --link and no --mocap (the pose comes from odometry)")
+        try:
+            parse_link_url(link)
+        except LinkError as err:
+            _fail(f"--link: {err}")
+        from losavoid.robot.camera_runtime import open_perception
+
+        try:
+            perception = open_perception(sc, camera, camera_config, camera_timeout)
+        except ValueError as err:
+            _fail(str(err))
+        poses = perception.pose
+    elif mocap is None or link is None:
+        _fail("--mocap and --link: both needed (or --ros2, or --camera)")
+    if perception is None:
+        try:
+            parse_link_url(link)  # a bad link URL fails before anything is opened
+        except LinkError as err:
+            _fail(f"--link: {err}")
+        try:
+            poses = open_pose_source(mocap)
+        except PoseSourceError as err:
+            _fail(f"--mocap: {err}")
     try:
         raw = open_link(link)
     except LinkError as err:
         poses.close()
+        if perception is not None:
+            perception.close()
         _fail(f"--link: {err}")
     writer = None
     try:
         if log is not None or live:
             writer = ros2_options.open_log(log, sc, port if live else None)
-        runtime = Runtime(sc, poses, CommandLink(raw, key), config, log=writer)
+        runtime = Runtime(
+            sc, poses, CommandLink(raw, key), config, log=writer, perception=perception
+        )
         result = runtime.run()
     finally:
         raw.close()
         poses.close()
+        if perception is not None:
+            perception.close()
         if writer is not None:
             writer.close()
     report_run(sc, runtime, result, rate, stats)

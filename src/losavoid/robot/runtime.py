@@ -206,8 +206,11 @@ class Runtime:
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
         progress: Callable[[str, float], None] | None = None,
+        perception=None,
     ):
         self.scenario = scenario
+        # camera mode (losavoid.robot.camera_runtime): the obstacle from images, no obstacle poses
+        self.perception = perception
         self.supervisor = make_supervisor(scenario)
         self.poses = poses
         self.link = link
@@ -219,6 +222,8 @@ class Runtime:
         self.state = SupervisorState()
         self.duration = config.duration if config.duration is not None else scenario.duration
         self.radii = {f"{OBSTACLE_PREFIX}{j}": o.radius for j, o in enumerate(scenario.obstacles)}
+        if perception is not None:
+            self.radii = {}
         self.telem: protocol.Telem | None = None
         self.t_telem = -math.inf
         self._last_pose_rx: dict[str, float] = {}
@@ -235,6 +240,8 @@ class Runtime:
     def _read_telem(self, t: float) -> None:
         for frame in self.link.poll():
             msg = frame.message
+            if self.perception is not None:
+                self.perception.on_message(msg, t + self.t0)
             if isinstance(msg, protocol.Telem):
                 if self.telem is None:  # continue after what the firmware accepted last
                     self.link.sender.resume_after(msg.last_seq)  # (a restarted runtime)
@@ -263,6 +270,8 @@ class Runtime:
             age = now - p.receive_time
             if age > cfg.max_pose_age:
                 return None, [], f"{name} pose {age:.3f} s old (max {cfg.max_pose_age:g})"
+        if self.perception is not None:
+            return robot, obstacles, self.perception.fault(now)
         return robot, obstacles, ""
 
     # -- the loop -----------------------------------------------------------
@@ -367,9 +376,11 @@ class Runtime:
     def _control(self, robot: BodyPose, obstacles: list, t: float, ts: float) -> None:
         m = measure(robot, obstacles)
         own = Pose(robot.x, robot.y, robot.yaw)
-        cmd, self.state = self.supervisor.step(
-            own, Measurement(m["bearing"], m["range"]), ts, self.state
-        )
+        meas = Measurement(m["bearing"], m["range"])
+        if self.perception is not None:  # bearing and size from the camera, no range
+            meas = self.perception.measurement(t + self.t0)
+            m |= {"bearing": meas.bearing, "size": meas.size}
+        cmd, self.state = self.supervisor.step(own, meas, ts, self.state)
         seq = self.link.cmd_vel(cmd.speed, cmd.turn_rate, self.config.ttl)
         sent = self.clock()
         latency = sent - robot.receive_time
