@@ -226,6 +226,9 @@ app.command("sweep")(sweep_command)
 app.command("sweep-plot")(sweep_plot_command)
 app.command("certify")(certify_command)
 app.command("compare")(compare_command)
+from losavoid.perception.command import calibrate_command  # noqa: E402
+
+app.command("calibrate")(calibrate_command)
 from losavoid.robot.ros2_commands import register as register_ros2  # noqa: E402
 
 register_ros2(app)
