@@ -197,3 +197,15 @@ def test_robot_camera_missing_device_is_one_line_exit_2(tmp_path):
     assert res.exit_code == 2
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and "camera 63: cannot open device 63" in lines[0]
+
+
+def test_dead_reckoning_drift_on_a_simulated_run_gyro_against_wheels():
+    from losavoid.robot.dead_reckoning import drift_trial
+
+    gyro = drift_trial("thesis-2", use_gyro=True)
+    wheels = drift_trial("thesis-2", use_gyro=False)
+    assert gyro["distance"] > 20.0
+    assert gyro["position_error"] < 0.02 * gyro["distance"]  # the 1 % wheel radius, mostly
+    assert abs(gyro["heading_error"]) < math.radians(0.5)
+    # a 0.5 % difference of the wheels turns the wheels-only heading by about 20 deg
+    assert abs(wheels["heading_error"]) > math.radians(10.0)

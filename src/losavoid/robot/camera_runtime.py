@@ -148,12 +148,29 @@ class CameraPerception:
 
     # -- the runtime's hooks -------------------------------------------------
     def on_message(self, msg, now: float) -> None:
-        """A frame's message from the board at runtime clock ``now`` (s)."""
+        """A frame's message from the board at runtime clock ``now`` (s).
+
+        Each TELEM advances the filter on the gyro (a rest update while both wheels are
+        still: the bias is learnt while the robot waits to ARM) and the odometry on the
+        encoder counts, with the gyro rate less the filter's bias.
+        """
         self.imu.on_message(msg, now)
         self.odometry_rate.on_message(msg, now)
         if type(msg).__name__ == "Telem":
+            still = msg.speed_left_mm_s == 0 and msg.speed_right_mm_s == 0
+            self._advance(now, still)
             rate = self.imu.rate(now)
+            if rate is not None:
+                rate -= self.estimator.filter.bias
             self.pose.update(msg.ticks_left, msg.ticks_right, now, rate)
+
+    def _advance(self, now: float, still: bool = False) -> None:
+        rate = self.imu.rate(now)
+        if rate is None:
+            rate, still = self.odometry_rate.rate(now) or 0.0, False  # no gyro: no bias
+        dt = now - self.estimator.t
+        if dt > 0:
+            self.estimator.gyro(rate, dt, still)
 
     def fault(self, now: float) -> str:
         """Why the camera cannot be trusted now ('' when it can): one line."""
@@ -164,12 +181,7 @@ class CameraPerception:
 
     def measurement(self, now: float) -> Measurement:
         """Advance the filter to ``now`` on the gyro, apply the queued detections, measure."""
-        rate = self.imu.rate(now)
-        if rate is None:
-            rate = self.odometry_rate.rate(now) or 0.0
-        dt = now - self.estimator.t
-        if dt > 0:
-            self.estimator.gyro(rate, dt)
+        self._advance(now)
         with self._lock:
             ready = list(self._queue)
             self._queue.clear()

@@ -11,7 +11,7 @@ as much as it was put down wrong. Each step moves along the chord at the mean he
 Drift: the distance has the encoders' scale error (the wheel radius as measured: 1 % of the
 distance driven for 1 % of radius) and the heading the gyro's (its bias left after the
 rest updates times the time, plus its scale error times the angle turned); docs/camera.md
-gives the drift measured with ``bench/bench_perception.py``.
+gives the drift measured with ``bench/bench_perception.py`` (:func:`drift_trial`).
 
 It is a pose source: ``latest(name)`` returns a
 :class:`~losavoid.robot.mocap.BodyPose` of the robot (``None`` before the first TELEM),
@@ -21,6 +21,8 @@ with the receive time of the TELEM frame it integrated last.
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from losavoid.robot.mocap import BodyPose
 
@@ -88,4 +90,61 @@ class DeadReckoning:
         """Nothing to release (the pose-source interface)."""
 
 
-__all__ = ["DeadReckoning", "wheel_geometry"]
+def drift_trial(
+    scenario: str = "thesis-2",
+    use_gyro: bool = True,
+    radius_error: float = 0.01,
+    mismatch: float = 0.005,
+    rest: float = 5.0,
+    telem_period: float = 0.02,
+    seed: int = 0,
+) -> dict:
+    """Dead reckoning's drift on a simulated run of ``scenario`` (the engine's trajectory).
+
+    The wheels' true travel between TELEM frames comes from the recorded poses; the
+    encoders count it with the firmware's resolution on wheels ``radius_error`` larger
+    than configured, the right one ``mismatch`` larger than the left; the gyro is an
+    MPU-6050 whose bias the filter learnt in ``rest`` s
+    standing still. Returns the distance driven (m) and the end errors (m, rad).
+    """
+    from losavoid.perception.imu import MPU6050, LosFilter
+    from losavoid.runs import run_scenario
+    from losavoid.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    traj = run_scenario(sc).trajectory
+    m_per_tick, base = wheel_geometry()
+    dt = sc.dt
+    every = max(round(telem_period / dt), 1)
+    x, y = traj["x"].to_numpy(), traj["y"].to_numpy()
+    psi = np.unwrap(traj["heading"].to_numpy())
+    ds = np.hypot(np.diff(x), np.diff(y))
+    dpsi = np.diff(psi)
+    wheel_l = np.concatenate(([0.0], np.cumsum(ds - 0.5 * base * dpsi)))
+    wheel_r = np.concatenate(([0.0], np.cumsum(ds + 0.5 * base * dpsi)))
+    # each count is longer than configured; the right wheel's a little more than the left's
+    count_l = m_per_tick * (1.0 + radius_error - 0.5 * mismatch)
+    count_r = m_per_tick * (1.0 + radius_error + 0.5 * mismatch)
+    f = LosFilter(MPU6050)
+    still = MPU6050.measure(np.zeros(round(rest / dt)), dt, seed=seed)
+    for w in still:
+        f.gyro_sample(w, dt, still=True)
+    gyro = MPU6050.measure(np.diff(psi) / dt, dt, seed=seed + 1)
+    dr = DeadReckoning((x[0], y[0], psi[0]), m_per_tick, base)
+    for k in range(0, len(x), every):
+        rate = None
+        if use_gyro and k > 0:
+            rate = float(np.mean(gyro[k - every : k])) - f.bias
+        dr.update(int(np.floor(wheel_l[k] / count_l)), int(np.floor(wheel_r[k] / count_r)),
+                  k * dt, rate)  # fmt: skip
+    p = dr.latest("robot")
+    k = (len(x) - 1) // every * every
+    return {
+        "distance": dr.distance,
+        "position_error": math.hypot(p.x - x[k], p.y - y[k]),
+        "heading_error": math.remainder(dr.heading - psi[k], 2 * math.pi),
+        "bias_error": f.bias - MPU6050.offset,
+    }
+
+
+__all__ = ["DeadReckoning", "drift_trial", "wheel_geometry"]
