@@ -7,7 +7,8 @@
    one ``cv2.cvtColor`` to grey (every detector starts with one).
 2. Rendering time per frame: sphere, tag, with blur and noise, through a distorted lens.
 3. Accuracy at 640x480, fx = 554 (60 deg): RMS bearing and size errors against the truth
-   over a sweep of distances, bearings, blur and noise (n images per cell).
+   over a sweep of distances, bearings, blur and noise (n images per cell), and the error
+   model fitted from the same images (``losavoid.perception.error_model``).
 4. The gyro filter's MPU-6050 trial (10 s still, 60 s turning) and the dead reckoning's
    drift on a simulated thesis-2 run (encoders quantised, wheel radius 1 % off, gyro).
 
@@ -16,6 +17,7 @@ Prints figures; asserts nothing. ``make bench`` runs it.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 
@@ -24,6 +26,7 @@ import numpy as np
 from losavoid.perception.accuracy import accuracy_sweep, rms_table
 from losavoid.perception.camera import CameraMount, PinholeCamera
 from losavoid.perception.detectors import AprilTagDetector, BlobDetector, MarkerDetector
+from losavoid.perception.error_model import fit_error_model
 from losavoid.perception.imu import MPU6050
 from losavoid.perception.imu_trial import gyro_trial
 from losavoid.perception.render import Faults, Renderer, Target
@@ -121,6 +124,15 @@ def accuracy() -> None:
                   f"{c['bearing_rms_deg']:11.4f} {c['bearing_rms_px']:6.3f} "
                   f"{c['size_rms_deg']:9.4f} {c['size_rms_px']:6.3f} "
                   f"{c['size_rms_rel']:8.2%}")  # fmt: skip
+        model = fit_error_model(rows, CAM.fx, kind)
+        print(f"    fitted error model ({kind}): per apparent size (px) and blur (px): n, "
+              "detected, bearing mean/std (px), size mean/std (px)")  # fmt: skip
+        for (lo, hi), cells in zip(itertools.pairwise(model.size_edges), model.cells, strict=True):
+            for blur, c in zip(model.blurs, cells, strict=True):
+                if c.n:
+                    print(f"    {lo:5g}-{hi:<5g} blur {blur:g}: n {c.n:3d}, {c.detect:5.0%}, "
+                          f"bearing {c.bearing_mean:+.3f}/{c.bearing_std:.3f}, "
+                          f"size {c.size_mean:+.3f}/{c.size_std:.3f}")  # fmt: skip
 
 
 def gyro_and_odometry() -> None:

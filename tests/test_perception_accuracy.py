@@ -97,3 +97,22 @@ def test_distortion_is_rendered_and_undone():
     assert abs(found.bearing - b) * cam.fx < 0.5
     # an ideal camera reading the same image is off by pixels: the distortion matters
     assert abs(MarkerDetector(CAM).detect(img).bearing - b) * cam.fx > 3.0
+
+
+def test_the_error_model_fitted_from_rendered_images_reproduces_them():
+    from losavoid.perception.error_model import ErrorModel, fit_error_model
+
+    rows = accuracy_sweep(
+        CAM, Target(kind="marker"), MarkerDetector(CAM), (0.6, 1.0, 3.0, 6.0), BEARINGS, (0, 6)
+    )
+    model = ErrorModel.from_dict(fit_error_model(rows, CAM.fx, "marker").to_dict())
+    far = model.cell(2 * math.atan(0.08 / 6.0) * CAM.fx, 0.0)  # a 7-pixel tag: never found
+    near = model.cell(2 * math.atan(0.08 / 0.6) * CAM.fx, 0.0)
+    assert far.n == 5 and far.detect == 0.0
+    assert near.n == 5 and near.detect == 1.0 and near.bearing_std < 0.5
+    rng = np.random.default_rng(0)
+    assert model.measure(0.1, 2 * math.atan(0.08 / 6.0), 0.0, CAM.fx, rng) is None
+    draws = [model.measure(0.1, 0.26, 0.0, CAM.fx, rng) for _ in range(400)]
+    b = np.array([d[0] for d in draws])
+    assert abs(b.mean() - 0.1) * CAM.fx < 0.2 + abs(near.bearing_mean)
+    assert b.std() * CAM.fx == pytest.approx(near.bearing_std, rel=0.2, abs=0.02)
