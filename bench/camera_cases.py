@@ -5,7 +5,9 @@ range-triggered run (the scenario's own law and trigger, true range) and camera 
 (`losavoid run --camera`: rendered images, the colour-blob detector, the gyro filter,
 los-size; no range in the control path) at 60 and 120 deg field of view, with and
 without the pan servo. Prints one row per run: minimum separation (m), whether it kept the
-safety distance, detections and misses. Manual (about 3 minutes per seed):
+safety distance, detections and misses, the share of steps the supervisor had a bearing
+(held), and the bearing error of the estimate held while no detection came for over
+0.1 s (the obstacle out of view or missed: the filter's prediction). Manual (about 3 minutes per seed):
 
     flock /tmp/losavoid-cpu.lock .venv/bin/python bench/camera_cases.py [--seeds N]
 """
@@ -15,6 +17,8 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
+
 from losavoid.perception.config import CameraConfig
 from losavoid.perception.loop import resize_obstacles, run_camera, size_law
 from losavoid.runs import run_scenario
@@ -23,12 +27,24 @@ from losavoid.scenario import load_scenario
 CASES = ("thesis-1", "thesis-2", "thesis-3", "thesis-4")
 
 
+def gap_error(run) -> float:
+    """RMS bearing error (deg) of the estimate held more than 0.1 s after a detection."""
+    traj = run.trajectory
+    t = traj["t"].to_numpy()
+    seen_t = np.where(traj["camera_seen"].to_numpy(), t, -np.inf)
+    since = t - np.maximum.accumulate(seen_t)
+    truth = np.remainder(traj["lambda"] - traj["heading"] + np.pi, 2 * np.pi) - np.pi
+    err = np.remainder(traj["camera_bearing"] - truth + np.pi, 2 * np.pi) - np.pi
+    gap = (since > 0.1) & np.isfinite(err)
+    return float(np.degrees(np.sqrt(np.mean(err[gap] ** 2)))) if gap.any() else float("nan")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=1)
     args = ap.parse_args()
     print(f"{'case':9} {'run':22} {'seed':>4} {'min d (m)':>9} {'safe':>5} "
-          f"{'frames':>6} {'det':>5} {'miss':>5} {'held':>5} {'s':>5}")  # fmt: skip
+          f"{'frames':>6} {'det':>5} {'miss':>5} {'held':>5} {'gap err':>8} {'s':>5}")  # fmt: skip
     for name in CASES:
         sc, _ = resize_obstacles(load_scenario(name), 0.2)
         ref = run_scenario(sc).summary
@@ -50,7 +66,7 @@ def main() -> None:
                     print(f"{name:9} {label:22} {seed:4} {s['min_distance']:9.3f} "
                           f"{'yes' if ok else 'NO':>5} {s['camera_frames']:6} "
                           f"{s['camera_detections']:5} {s['camera_misses']:5} "
-                          f"{s['camera_estimate_held']:5.2f} "
+                          f"{s['camera_estimate_held']:5.2f} {gap_error(run):7.2f}° "
                           f"{time.perf_counter() - t0:5.1f}", flush=True)  # fmt: skip
 
 
