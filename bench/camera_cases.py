@@ -7,7 +7,8 @@ los-size; no range in the control path) at 60 and 120 deg field of view, with an
 without the pan servo. Prints one row per run: minimum separation (m), whether it kept the
 safety distance, detections and misses, the share of steps the supervisor had a bearing
 (held), and the bearing error of the estimate held while no detection came for over
-0.1 s (the obstacle out of view or missed: the filter's prediction). Manual (about 3 minutes per seed):
+0.1 s (the obstacle out of view or missed: the filter's prediction). Manual (about 5
+minutes per seed):
 
     flock /tmp/losavoid-cpu.lock .venv/bin/python bench/camera_cases.py [--seeds N]
 """
