@@ -8,7 +8,8 @@
   ``rho`` the size is ``2 atan(s / 2 rho)``; the ``los-size`` trigger's ``diameter`` is
   then ``s`` (``2 asin`` and ``2 atan`` differ by 0.3 % at 1 m for s = 0.16 m).
 * :class:`BlobDetector`: an unmarked obstacle of one colour, by an HSV threshold and the
-  moments of its largest connected region. The bearing is the mean of the directions of
+  moments of its largest connected region (found first on every second pixel, then
+  measured at full resolution in a window around it). The bearing is the mean of the directions of
   the region's left and right edges, the size the angle between them (for a sphere at the
   camera's height that is exactly ``2 asin(r / rho)``, perspective included); the edges
   are ``centroid -+ 2 sqrt(mu20 / m00)``, the horizontal semi-extent of a filled ellipse.
@@ -42,6 +43,9 @@ class Detection:
     confidence: float
     center: tuple[float, float]
     corners: np.ndarray | None = None
+
+
+COARSE = 2  # the blob detector's first pass reads every COARSE-th pixel each way
 
 
 def _grey(image: np.ndarray) -> np.ndarray:
@@ -209,15 +213,30 @@ class BlobDetector:
         _check_image(image, self.camera)
         if image.ndim != 3:
             raise ValueError("image: the colour detector needs a BGR image")
-        mask = self.mask(image)
+        # coarse pass on every second pixel: where the largest region is
+        coarse = self.mask(np.ascontiguousarray(image[::COARSE, ::COARSE]))
+        n, _labels, stats, _ = cv2.connectedComponentsWithStats(coarse, connectivity=8)
+        if n <= 1:
+            return None
+        k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        if stats[k, cv2.CC_STAT_AREA] * COARSE * COARSE < 0.5 * self.min_area:
+            return None
+        height, width = image.shape[:2]
+        cx0, cy0, cw, ch = (int(stats[k, j]) for j in range(4))
+        rx0, ry0 = max(COARSE * cx0 - 2 * COARSE, 0), max(COARSE * cy0 - 2 * COARSE, 0)
+        rx1 = min(COARSE * (cx0 + cw) + 2 * COARSE, width)
+        ry1 = min(COARSE * (cy0 + ch) + 2 * COARSE, height)
+        # fine pass in that window, at full resolution
+        mask = self.mask(np.ascontiguousarray(image[ry0:ry1, rx0:rx1]))
         n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             return None
         k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
         if stats[k, cv2.CC_STAT_AREA] < self.min_area:
             return None
-        x0, y0, w, h = (int(stats[k, j]) for j in range(4))
-        region = (labels[y0 : y0 + h, x0 : x0 + w] == k).astype(np.uint8)
+        lx0, ly0, w, h = (int(stats[k, j]) for j in range(4))
+        region = (labels[ly0 : ly0 + h, lx0 : lx0 + w] == k).astype(np.uint8)
+        x0, y0 = rx0 + lx0, ry0 + ly0
         m = cv2.moments(region, binaryImage=True)
         m00 = m["m00"]
         u = x0 + m["m10"] / m00
