@@ -2,9 +2,10 @@
 
 The camera (320 x 240, fx = 250) makes one pixel ``1 / fx`` = 0.23 deg. The bounds:
 
-* blob (a sphere, HSV threshold and image moments): its centre averages every edge pixel,
-  so the bearing is good to a small fraction of a pixel (bound 0.25 px); its size is the
-  distance between two edges each placed within half a pixel (bound 1 px, RMS);
+* blob (a sphere, HSV threshold and image moments): its centre and its extent average
+  every edge pixel, so the bearing is good to a small fraction of a pixel (bound 0.25 px)
+  and the size, from two edges each placed within a quarter of a pixel, to 0.5 px (RMS),
+  with blur 3 px (sideways, the vertical extent it is measured on keeps it);
 * marker (sub-pixel corners): each corner within half a pixel, the centre from four of
   them (bearing bound 0.5 px), the size from two edges of two corners each (bound 1 px),
   clean and with blur 3 px and noise 8 grey levels.
@@ -41,7 +42,7 @@ def test_blob_bearing_and_size_within_pixel_bounds():
     rows = accuracy_sweep(
         CAM, Target(kind="disc"), BlobDetector(CAM), (1.0, 2.0, 3.5), BEARINGS, (0, 3), (0, 8)
     )
-    _check(rms_table(rows, CAM.fx), bearing_px=0.25, size_px=1.0)
+    _check(rms_table(rows, CAM.fx), bearing_px=0.25, size_px=0.5)
 
 
 def test_marker_bearing_and_size_within_pixel_bounds():

@@ -9,10 +9,12 @@
   then ``s`` (``2 asin`` and ``2 atan`` differ by 0.3 % at 1 m for s = 0.16 m).
 * :class:`BlobDetector`: an unmarked obstacle of one colour, by an HSV threshold and the
   moments of its largest connected region (found first on every second pixel, then
-  measured at full resolution in a window around it). The bearing is the mean of the directions of
-  the region's left and right edges, the size the angle between them (for a sphere at the
-  camera's height that is exactly ``2 asin(r / rho)``, perspective included); the edges
-  are ``centroid -+ 2 sqrt(mu20 / m00)``, the horizontal semi-extent of a filled ellipse.
+  measured at full resolution in a window around it). The bearing is the mean of the
+  directions of the region's left and right edges (for a sphere at the camera's height
+  exactly its centre's, perspective included); the edges are ``centroid -+ 2 sqrt(mu20 /
+  m00)``, the horizontal semi-extent of a filled ellipse. The size is the angle between
+  the top and bottom of the region (``centroid -+ 2 sqrt(mu02 / m00)``): a sphere's is
+  ``2 asin(r / rho)`` too, and a turning robot's motion blur, sideways, does not widen it.
 * :class:`AprilTagDetector` (optional, ``pip install losavoid[apriltag]``): the same
   tag through ``pupil-apriltags``.
 
@@ -261,7 +263,9 @@ class BlobDetector:
             return Detection(float(bearing), size, 0.5 * conf, (u, v))
         if cut_left or cut_right or cut_v:
             return None  # cut on two sides: neither its size nor its centre is known
-        return Detection(float(0.5 * (left + right)), float(left - right), conf, (u, v))
+        # the size from the vertical extent: the robot's turns blur images sideways only
+        size_v = float(angle_between([[u, v - half_v]], [[u, v + half_v]], self.camera)[0])
+        return Detection(float(0.5 * (left + right)), size_v, conf, (u, v))
 
 
 DETECTORS = {"marker": MarkerDetector, "blob": BlobDetector, "apriltag": AprilTagDetector}

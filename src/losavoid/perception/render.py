@@ -144,9 +144,13 @@ class Renderer:
         out = img.astype(np.float32)
         if faults.gain != 1.0:
             out *= faults.gain
-        if faults.blur > 0.5:
-            n = round(faults.blur)
-            kernel = np.full((1, n), 1.0 / n, np.float32)
+        if faults.blur > 0.5:  # a box of the blur's length, centred (half weights at the ends)
+            n = faults.blur
+            m = int(np.ceil(n)) | 1  # odd: the kernel's centre on a pixel
+            kernel = np.ones((1, m), np.float32)
+            edge = 0.5 * (n - (m - 2))
+            kernel[0, 0] = kernel[0, -1] = edge
+            kernel /= kernel.sum()
             out = cv2.filter2D(out, -1, kernel, borderType=cv2.BORDER_REPLICATE)
         if faults.noise > 0.0:
             noise = self._bank[self._rng.integers(len(self._bank))]
