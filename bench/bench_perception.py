@@ -111,7 +111,7 @@ def accuracy() -> None:
     print("accuracy at 640x480, fx = 554 px (1 px = 0.103 deg): RMS over the cell's images")
     half = 0.5 * CAM.horizontal_fov()
     bearings = np.linspace(-0.6 * half, 0.6 * half, 7)
-    sweeps = (("disc", BlobDetector(CAM), np.linspace(0.8, 6.0, 8)),
+    sweeps = (("disc", BlobDetector(CAM), np.linspace(1.2, 6.0, 8)),  # wholly in view
               ("marker", MarkerDetector(CAM), np.linspace(0.6, 4.0, 8)))  # fmt: skip
     for kind, det, dists in sweeps:
         rows = accuracy_sweep(CAM, Target(kind=kind), det, dists, bearings, (0, 3, 8), (0, 3, 8))
