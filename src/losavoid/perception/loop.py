@@ -193,14 +193,13 @@ def run_camera(scenario, config: CameraConfig, seed: int = 0, base=None, keep_ev
     import pandas as pd
 
     from losavoid.geometry import eta_from_los, wrap_angle
-    from losavoid.laws.triggers import TRIGGER_SIZE
     from losavoid.runs import Run, first_non_finite
     from losavoid.sim.engine import TRAJ_COLUMNS
     from losavoid.sim.metrics import steps_to_seconds
 
-    sup = Supervisor.from_scenario(scenario)
-    if sup._trigger.kind != TRIGGER_SIZE:
+    if scenario.avoidance.method != "los-size":
         raise ValueError("avoidance: the camera loop needs a size trigger (los-size)")
+    sup = Supervisor.from_scenario(scenario)
     world = make_world(scenario, seed)
     cam = CameraSim(config, seed, base, keep_every)
     servo, mount = config.servo(), cam.mount
