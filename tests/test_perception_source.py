@@ -209,3 +209,21 @@ def test_dead_reckoning_drift_on_a_simulated_run_gyro_against_wheels():
     assert abs(gyro["heading_error"]) < math.radians(0.5)
     # a 0.5 % difference of the wheels turns the wheels-only heading by about 20 deg
     assert abs(wheels["heading_error"]) > math.radians(10.0)
+
+
+def test_an_image_claiming_huge_dimensions_is_refused_before_decoding(tmp_path):
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    ihdr = struct.pack(">IIBBBBB", 60000, 60000, 8, 2, 0, 0, 0)  # 3.6 G pixels, RGB
+    (tmp_path / "bomb.png").write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr)
+                                        + chunk(b"IEND", b""))  # fmt: skip
+    with pytest.raises(
+        CameraError, match=r"bomb\.png: (60000x60000 pixels, too large|too many pixels)"
+    ):
+        open_camera(str(tmp_path)).read()

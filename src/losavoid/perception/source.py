@@ -155,10 +155,25 @@ class FolderSource(CameraSource):
             data = np.fromfile(path, np.uint8)
         except OSError as err:
             raise CameraError(f"camera {self.name}: {path.name}: {err.strerror}") from None
+        self._check_dimensions(path)
         image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
         image = self._checked(image, path.name)
         self.frames += 1
         return CameraFrame(self.clock(), image, self.frames - 1, (self.frames - 1) / self.fps)
+
+    def _check_dimensions(self, path: Path) -> None:
+        """Refuse an image whose header claims more than MAX_IMAGE_PIXELS (a bomb)."""
+        from PIL import Image, UnidentifiedImageError
+
+        try:
+            with Image.open(path) as im:  # reads the header only
+                w, h = im.size
+        except Image.DecompressionBombError:
+            raise CameraError(f"camera {self.name}: {path.name}: too many pixels") from None
+        except (UnidentifiedImageError, OSError, ValueError):
+            return  # not for PIL to judge: OpenCV's decode says whether it is readable
+        if w * h > MAX_IMAGE_PIXELS:
+            raise CameraError(f"camera {self.name}: {path.name}: {w}x{h} pixels, too large")
 
 
 def open_camera(spec: str, fps: float = 30.0, clock=time.monotonic, size=None) -> CameraSource:
