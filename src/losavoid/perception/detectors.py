@@ -216,15 +216,19 @@ class BlobDetector:
         if image.ndim != 3:
             raise ValueError("image: the colour detector needs a BGR image")
         # coarse pass on every second pixel: where the largest region is
-        coarse = self.mask(np.ascontiguousarray(image[::COARSE, ::COARSE]))
-        n, _labels, stats, _ = cv2.connectedComponentsWithStats(coarse, connectivity=8)
-        if n <= 1:
-            return None
-        k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-        if stats[k, cv2.CC_STAT_AREA] * COARSE * COARSE < 0.5 * self.min_area:
-            return None
         height, width = image.shape[:2]
-        cx0, cy0, cw, ch = (int(stats[k, j]) for j in range(4))
+        small = cv2.resize(image, (width // COARSE, height // COARSE),
+                           interpolation=cv2.INTER_NEAREST)  # fmt: skip
+        contours, _ = cv2.findContours(self.mask(small), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_SIMPLE)  # fmt: skip
+        if not contours:
+            return None
+        rects = [cv2.boundingRect(c) for c in contours]
+        areas = [cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True) + 1.0 for c in contours]
+        best = int(np.argmax(areas))
+        if areas[best] * COARSE * COARSE < 0.5 * self.min_area:
+            return None
+        cx0, cy0, cw, ch = rects[best]
         rx0, ry0 = max(COARSE * cx0 - 2 * COARSE, 0), max(COARSE * cy0 - 2 * COARSE, 0)
         rx1 = min(COARSE * (cx0 + cw) + 2 * COARSE, width)
         ry1 = min(COARSE * (cy0 + ch) + 2 * COARSE, height)
