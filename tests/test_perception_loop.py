@@ -127,3 +127,24 @@ def test_the_estimate_is_held_for_the_hold_time_then_dropped_and_follows_the_gyr
     est.gyro(0.5, 0.2)  # 0.6 s since seen > hold: nothing
     m = est.measurement()
     assert math.isnan(m.size) and m.range == math.inf
+
+
+def test_the_camera_runs_world_replays_the_engine_bit_for_bit():
+    from losavoid.perception.loop import make_world
+    from losavoid.runs import run_scenario
+    from losavoid.scenario import load_scenario
+
+    data = load_scenario("thesis-3").model_dump(mode="json")
+    data["duration"] = 10.0
+    data["robot"]["tracking_error"] = {"speed": 0.05, "turn_rate": 0.1, "kind": "random"}
+    data["obstacles"].append(
+        {"start": {"x": 8.0, "y": 1.0}, "kind": "pursuit", "speed": 0.2, "radius": 0.2}
+    )
+    sc = scenario_from_dict(data)
+    traj = run_scenario(sc, seed=3).trajectory
+    world = make_world(sc, 3)
+    for k in range(len(traj) - 1):
+        world.step(traj["speed"][k], traj["turn_rate"][k], bool(traj["active"][k]))
+    last = traj.iloc[-1]
+    assert (world.x, world.y) == (last["x"], last["y"])
+    assert (world.ox[1], world.oy[1]) == (last["obstacle1_x"], last["obstacle1_y"])

@@ -17,9 +17,9 @@ One control step of ``dt`` at ``t = k dt``, in the engine's order:
 4. **pan servo**: commanded by the estimator's policy, moved within its rate limit;
 5. **world**: the actuators' tracking errors and the motion of robot and obstacles.
 
-The world (5, the truth read in 1 and the metrics) is :func:`make_world`, the one place to
-change for another world step. Its state, motions and metrics are the engine's, so a
-camera run and an engine run of a scenario differ only in what the controller sees.
+The world (5, the truth read in 1 and the metrics) is :func:`make_world`: the simulator's
+own world step (``sim.world.step_worlds``) and the engine's metrics, so a camera run and
+an engine run of a scenario differ only in what the controller sees.
 """
 
 from __future__ import annotations
@@ -39,14 +39,43 @@ from losavoid.perception.render import Faults, Renderer, camera_pose
 def make_world(scenario, seed: int = 0):
     """The world a camera run steps: the one place to change for another world step.
 
-    Today ``losavoid.robot.sim_ros2.SimWorld`` (the engine's actuator errors, obstacle
-    motions, unicycle step and metrics, one command at a time): ``x, y, heading`` (m, rad),
-    ``ox, oy, radius`` (m) of the obstacles, ``w_act`` (rad/s, the turn rate applied over
-    the last step), ``t`` (s), ``step(speed, turn_rate, active)`` and ``summary(True)``.
+    A ``losavoid.robot.sim_ros2.SimWorld`` (its state, separation, path deviation and the
+    engine's metrics) whose step is the simulator's own compiled world step,
+    ``losavoid.sim.world.step_worlds`` (actuator limits and errors, obstacle motions,
+    unicycle): ``x, y, heading`` (m, rad), ``ox, oy, radius`` (m) of the obstacles,
+    ``w_act`` (rad/s, the turn rate achieved over the last step), ``t`` (s),
+    ``step(speed, turn_rate, active)`` and ``summary(True)``.
     """
     from losavoid.robot.sim_ros2 import SimWorld
+    from losavoid.sim.engine import Batch
+    from losavoid.sim.params import Obstacles
+    from losavoid.sim.world import step_worlds
 
-    return SimWorld(scenario, seed)
+    class _World(SimWorld):
+        def __init__(self):
+            super().__init__(scenario, seed)
+            b = Batch.from_scenarios([scenario])
+            self._act = b.actuator
+            self._obstacles = Obstacles(b.n_obs, b.obs0, b.obs_radius, b.obs_kind, b.obs_vel,
+                                        b.obs_speed, b.sched_t, b.sched_v, b.n_sched)  # fmt: skip
+            self._keys = np.array([self.key], np.uint64)
+            self._pose = np.array([[self.x, self.y, self.heading, self.cos_h, self.sin_h]])
+            self._prev = np.array([[float(b.path["cruise"][0]), 0.0]])
+            self._obs = b.obs0.astype(float).copy()
+            self._achieved = np.zeros((1, 2))
+
+        def step(self, speed: float, turn_rate: float, active: bool = False) -> None:
+            self.observe(active)
+            cmd = np.array([[speed, turn_rate]], float)
+            step_worlds(self.k, self.dt, self._keys, self._act, self._pose, self._prev, cmd,
+                        self._obs, self._obstacles, self._achieved)  # fmt: skip
+            n = len(self.ox)
+            self.ox[:], self.oy[:] = self._obs[0, :n, 0], self._obs[0, :n, 1]
+            self.x, self.y, self.heading, self.cos_h, self.sin_h = (float(v) for v in self._pose[0])
+            self.v_act, self.w_act = (float(v) for v in self._achieved[0])
+            self.k += 1
+
+    return _World()
 
 
 @dataclass
