@@ -227,3 +227,15 @@ def test_an_image_claiming_huge_dimensions_is_refused_before_decoding(tmp_path):
         CameraError, match=r"bomb\.png: (60000x60000 pixels, too large|too many pixels)"
     ):
         open_camera(str(tmp_path)).read()
+
+
+def test_the_boards_imu_message_feeds_the_gyro_and_goes_stale():
+    from losavoid.robot import protocol
+    from losavoid.robot.camera_runtime import IMU_MAX_AGE, BoardImu
+
+    imu = BoardImu()
+    assert imu.rate(0.0) is None
+    imu.on_message(protocol.Imu(t_ms=10, gyro_z=0.25, accel_x=0.0, accel_y=0.0), 5.0)
+    imu.on_message(protocol.Telem(0, 0, 0, 0, 0, 0, 0, 0, 0), 5.01)  # not an IMU frame
+    assert imu.rate(5.05) == 0.25 and imu.samples == 1
+    assert imu.rate(5.0 + IMU_MAX_AGE + 0.01) is None
