@@ -91,7 +91,6 @@ class CameraPerception:
         timeout: float = 0.5,
         clock=time.monotonic,
         base=None,
-        log=None,
     ):
         self.source = source
         self.config = config
@@ -107,7 +106,6 @@ class CameraPerception:
             config.gyro(), math.radians(config.bearing_noise_deg), config.hold, None,
             self.mount.yaw, t0=clock(),
         )  # fmt: skip
-        self.log = log
         self._queue: deque = deque()
         self._lock = threading.Lock()
         self._error = ""
