@@ -172,7 +172,7 @@ def test_times_are_step_counts_times_dt_not_running_sums():
     sc = load_scenario("thesis-2")  # dt = 0.01 s
     run = run_scenario(sc)
     s, traj = run.summary, run.trajectory
-    n_active = int(traj["active"].sum())
+    n_active = int(traj["active"].iloc[:-1].sum())  # the last sample starts no step
     assert s["avoidance_time"] == n_active / 100  # the float nearest to the decimal
     assert repr(s["avoidance_time"]) == repr(round(n_active * 0.01, 10))
     for key in ("time_of_min_distance", "detection_time", "time_to_rejoin"):

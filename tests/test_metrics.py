@@ -55,7 +55,7 @@ def _reference(seq) -> dict:
         "time_of_min_distance": t[np.argmin(sep)],
         "safety_violation": sep.min() < SAFETY,
         "contact": sep.min() <= 0.0,
-        "avoidance_time": DT * len(on),
+        "avoidance_time": DT * np.count_nonzero(active[:-1]),  # the last sample starts no step
         "detection_time": t[on[0]] if len(on) else np.nan,
         "max_path_deviation": dev.max(),
         "final_path_deviation": dev[-1],
@@ -100,3 +100,23 @@ def test_a_large_batch_is_finished_block_by_block_to_the_same_metrics():
     assert list(blocks) == list(whole)
     for name, values in whole.items():
         np.testing.assert_array_equal(blocks[name], values, err_msg=name)
+
+
+def test_avoidance_on_for_a_whole_run_is_the_duration_not_one_step_more():
+    """A 10 s run with the obstacle always inside the detection radius avoids for 10 s: the
+    final sample (t = duration) starts no step (it once read 10.01 s)."""
+    from losavoid.runs import run_scenario
+    from losavoid.scenario import scenario_from_dict
+
+    sc = scenario_from_dict(
+        {
+            "duration": 10.0,
+            "dt": 0.01,
+            "robot": {"start": {"x": 0, "y": 0}, "speed": 0.3, "speed_limits": [0.1, 0.5]},
+            "avoidance": {"gain": 1.5, "detection_radius": 100.0},
+            "obstacles": [{"start": {"x": 3, "y": 0.5}}],
+        }
+    )
+    s = run_scenario(sc).summary
+    assert s["avoidance_time"] == 10.0
+    assert s["detection_time"] == 0.0

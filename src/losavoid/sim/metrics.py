@@ -9,7 +9,9 @@ reported metrics (all SI):
 * ``time_of_min_distance`` (s);
 * ``safety_violation``: ``min_distance < safety_distance`` (closer than dsf);
 * ``contact``: ``min_distance <= 0`` (the robot's centre reached the obstacle's surface);
-* ``avoidance_time`` (s): time with avoidance active (steps with avoidance on times dt);
+* ``avoidance_time`` (s): time with avoidance active: the steps ``[t_k, t_k + dt)`` that start
+  with avoidance on, times dt. The last sample (``t = duration``) starts no step and is not
+  counted, so ``avoidance_time <= duration``;
 * ``detection_time`` (s): first time avoidance was on (nan if never);
 * ``max_path_deviation`` (m): largest distance from the path;
 * ``final_path_deviation`` (m): distance from the path at the end;
@@ -212,7 +214,10 @@ def _finish_block(acc: np.ndarray, safety_distance, dt, tolerance) -> dict[str, 
         "time_of_min_distance": steps_to_seconds(_steps(acc["time_of_min"], dt), dt),
         "safety_violation": separation < safety_distance,
         "contact": separation <= 0.0,
-        "avoidance_time": steps_to_seconds(acc["avoidance_steps"], dt),
+        # the last sample starts no step: an avoidance still on at the end is not counted twice
+        "avoidance_time": steps_to_seconds(
+            np.maximum(acc["avoidance_steps"] - (acc["active"] > 0.5), 0.0), dt
+        ),
         "detection_time": detect,
         "max_path_deviation": acc["max_deviation"],
         "final_path_deviation": acc["final_deviation"],
