@@ -17,6 +17,7 @@ from losavoid.laws.los import LosParams
 from losavoid.limits import run_size_problem
 from losavoid.methods import avoidance_union, method_names
 from losavoid.nobool import NoBoolNumbers
+from losavoid.unit_checks import unit_warnings
 from losavoid.yamlio import clip, read_yaml, shorten, shown_path
 
 NonNeg = Annotated[float, Field(ge=0.0)]
@@ -291,7 +292,9 @@ def scenario_warnings(sc: Scenario) -> list[str]:
 
     Times are simulated in whole steps of ``dt``; a duration or sensor delay off that
     grid is rounded to the nearest step. A follower turn-rate bound b large against the
-    avoidance gain k is legal but can undo the avoidance (docs/scenarios.md).
+    avoidance gain k is legal but can undo the avoidance (docs/scenarios.md); the line says what
+    to change. Values that look like degrees where radians are expected, or lengths far off the
+    encounter's scale, are named too (:func:`losavoid.unit_checks.unit_warnings`).
     """
     out = []
     if _off_grid(sc.duration, sc.dt):
@@ -307,13 +310,21 @@ def scenario_warnings(sc: Scenario) -> list[str]:
     gain = getattr(sc.avoidance, "gain", None)  # LOS-family methods; baselines have none
     ratio = sc.tracking_turn_rate / gain if gain else 0.0
     if sc.path.kind != "none" and ratio > WIDE_TRACKING_RATIO:  # path none: no follower
-        given = "the robot's turn_rate_limit" if sc.follower.turn_rate_limit is None else "given"
+        b = sc.tracking_turn_rate
+        if sc.follower.turn_rate_limit is None:
+            given = "null: the robot's turn_rate_limit"
+        elif "turn_rate_limit" in sc.follower.model_fields_set:
+            given = "given"
+        else:
+            given = "the default"
         out.append(
-            f"follower.turn_rate_limit: b = {sc.tracking_turn_rate:g} rad/s ({given}) is large "
-            f"against avoidance.gain k = {gain:g} 1/s (b/k = {ratio:.2g} rad > "
-            f"{WIDE_TRACKING_RATIO:g}): the path follower can cancel the avoidance; "
-            f"the default is b = {DEFAULT_TRACKING_TURN_RATE:g} rad/s"
+            f"follower.turn_rate_limit: b = {b:g} rad/s ({given}) is large against "
+            f"avoidance.gain k = {gain:g} 1/s (b/k = {ratio:.2g} rad > {WIDE_TRACKING_RATIO:g}): "
+            f"the path follower can cancel the avoidance; set follower.turn_rate_limit <= "
+            f"{WIDE_TRACKING_RATIO * gain:.3g} rad/s or avoidance.gain >= "
+            f"{b / WIDE_TRACKING_RATIO:.3g} 1/s"
         )
+    out += unit_warnings(sc)
     return out
 
 
