@@ -75,3 +75,73 @@ def test_run_prints_the_unit_warning_and_records_it(tmp_path, hold_course):
     assert "warning: robot.start.heading: 90 rad" in res.output
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert any(w.startswith("robot.start.heading") for w in summary["warnings"])
+
+
+def _crossing(from_left: bool, ratio: float, method: str = "los") -> dict:
+    """The benchmark's robot (0.5 m/s on y = 0) and an obstacle crossing at 90 deg, meeting at 8 m."""
+    vy = -0.5 * ratio if from_left else 0.5 * ratio
+    return {
+        "duration": 30.0,
+        "dt": 0.05,
+        "robot": {"start": {"x": 0, "y": 0}, "speed": 0.5, "speed_limits": [0.0, 0.7]},
+        "path": {"kind": "line"},
+        "avoidance": {"method": method, "detection_radius": 2.0},
+        "obstacles": [{"start": {"x": 8.0, "y": -16 * vy}, "velocity": {"x": 0, "y": vy}}],
+    }
+
+
+def test_a_crossing_from_the_left_at_the_robots_speed_warns_with_the_benchmarks_rate():
+    lines = scenario_warnings(scenario_from_dict(_crossing(True, 1.0)))
+    bench = [w for w in lines if "benchmark" in w]
+    assert len(bench) == 1, lines
+    assert bench[0].startswith("obstacles.0: crosses from the left at 1 times the robot's speed")
+    assert "turns right, into this one" in bench[0] and "39 of 60 such trials (65 %)" in bench[0]
+    assert any("no worst-case certificate covers it" in w for w in lines), lines
+
+
+def test_a_slow_crossing_and_one_from_the_right_get_no_encounter_warning():
+    assert scenario_warnings(scenario_from_dict(_crossing(True, 0.5))) == []
+    assert scenario_warnings(scenario_from_dict(_crossing(False, 0.75))) == []
+    # los-side picks its side: from the right at 0.75 it did lose some trials
+    (line,) = scenario_warnings(scenario_from_dict(_crossing(False, 0.75, "los-side")))
+    assert "crosses from the right" in line and "4 of 60" in line
+
+
+def test_an_obstacle_that_never_comes_within_the_detection_radius_gets_no_line():
+    far = _crossing(True, 1.0)
+    far["obstacles"][0]["start"]["x"] = 40.0  # crosses y = 0 far ahead
+    far["duration"] = 10.0  # the robot reaches x = 5 m; the obstacle crosses y = 0 at x = 40
+    assert scenario_warnings(scenario_from_dict(far)) == []
+
+
+def test_a_pursuer_twice_as_fast_on_a_circle_warns(hold_course):
+    data = copy.deepcopy(hold_course)
+    data["path"] = {"kind": "circle", "radius": 3.0, "center": {"x": 0, "y": 3}}
+    data["obstacles"] = [{"start": {"x": 4, "y": 0}, "kind": "pursuit", "speed": 1.0}]
+    lines = scenario_warnings(scenario_from_dict(data))
+    assert any(w.startswith("obstacles.0: pursues the robot at 2 times") for w in lines), lines
+    assert any("speed 1 m/s is not below the robot's 0.5 m/s" in w for w in lines), lines
+
+
+def test_a_position_based_method_gets_no_los_benchmark_line():
+    assert scenario_warnings(scenario_from_dict(_crossing(True, 1.0, "orca"))) == []
+
+
+def test_a_sweep_says_which_points_are_encounters_the_law_loses(tmp_path):
+    import yaml
+
+    from losavoid.experiments.sweep_warnings import sweep_warnings
+    from losavoid.experiments.trials import load_plan
+
+    base = _crossing(True, 1.0)
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    (tmp_path / "sweep.yaml").write_text(
+        "name: s\nbase: base.yaml\naxes:\n  obstacles.0.velocity.y: {values: [-0.125, -0.5]}\n"
+        "  avoidance.gain: {values: [1.0, 2.0]}\ntrials: 3\nseed: 1\n"
+    )
+    lines = sweep_warnings(load_plan(tmp_path / "sweep.yaml"))
+    bench = [w for w in lines if "benchmark" in w]
+    assert len(bench) == 1, lines
+    assert bench[0].startswith("2 of 4 points (obstacles.0.velocity.y=-0.5, avoidance.gain=1;")
+    assert "crosses from the left at 1 times" in bench[0]
+    assert all("-0.125" not in w for w in lines)

@@ -17,6 +17,7 @@ from losavoid.laws.los import LosParams
 from losavoid.limits import run_size_problem
 from losavoid.methods import avoidance_union, method_names
 from losavoid.nobool import NoBoolNumbers
+from losavoid.encounter_check import encounter_warnings
 from losavoid.unit_checks import unit_warnings
 from losavoid.yamlio import clip, read_yaml, shorten, shown_path
 
@@ -325,6 +326,7 @@ def scenario_warnings(sc: Scenario) -> list[str]:
             f"{b / WIDE_TRACKING_RATIO:.3g} 1/s"
         )
     out += unit_warnings(sc)
+    out += encounter_warnings(sc)
     return out
 
 

@@ -60,6 +60,11 @@ def sweep_command(
     except (SweepSpecError, OutputError) as err:
         _fail(str(err))
     store = ChunkStore(out, plan)
+    from losavoid.clierrors import warn
+    from losavoid.experiments.sweep_warnings import sweep_warnings
+
+    for line in sweep_warnings(plan):
+        warn(line)
     _out.print(
         f"sweep {plan.spec.name!r}: {plan.n_points} point(s) x {plan.spec.trials} trials = "
         f"{plan.n_trials} trials in {plan.n_chunks} chunk(s)",
