@@ -13,11 +13,11 @@ from typing import Annotated, Literal
 
 from pydantic import ConfigDict, Field, ValidationError, model_validator
 
+from losavoid.encounter_check import encounter_warnings
 from losavoid.laws.los import LosParams
 from losavoid.limits import run_size_problem
 from losavoid.methods import avoidance_union, method_names
 from losavoid.nobool import NoBoolNumbers
-from losavoid.encounter_check import encounter_warnings
 from losavoid.unit_checks import unit_warnings
 from losavoid.yamlio import clip, read_yaml, shorten, shown_path
 
