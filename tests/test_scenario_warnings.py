@@ -78,7 +78,7 @@ def test_run_prints_the_unit_warning_and_records_it(tmp_path, hold_course):
 
 
 def _crossing(from_left: bool, ratio: float, method: str = "los") -> dict:
-    """The benchmark's robot (0.5 m/s on y = 0) and a 90 deg crossing meeting at 8 m."""
+    """The benchmark's robot (0.5 m/s on y = 0), an obstacle crossing at 90 deg (meets at 8 m)."""
     vy = -0.5 * ratio if from_left else 0.5 * ratio
     return {
         "duration": 30.0,
