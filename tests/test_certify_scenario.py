@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from helpers import scenario_with
 from losavoid.certify import command as certify_command_mod
 from losavoid.certify import design, theorem
 from losavoid.certify.scenario_spec import (
@@ -15,6 +16,7 @@ from losavoid.certify.scenario_spec import (
     obstacle_speed_max,
     proof_constants,
     spec_from_scenario,
+    speed_floor,
     write_gain,
 )
 from losavoid.certify.spec import SpecError
@@ -78,11 +80,18 @@ def test_cli_spec_files_still_work():
     assert json.loads(res.output)["law"]["gain"] == 0.997  # examples/certify-small-robot.yaml
 
 
-def test_builtin_with_zero_minimum_speed_names_the_field():
-    res = runner.invoke(app, ["certify", "thesis-3"])
-    assert res.exit_code == 2
-    assert "thesis-3: robot.speed_limits: certify needs a minimum speed > 0" in res.output
-    assert "[0.0, 0.7]" in res.output
+def test_a_robot_that_may_stop_is_certified_with_a_named_speed_floor():
+    """thesis-3 (speed_limits [0, 0.7], a line path) once stopped with "certify needs a minimum
+    speed > 0"; now the verdict says how the minimum speed is treated and the spec uses it."""
+    res = runner.invoke(app, ["certify", "thesis-3", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output)
+    assert "robot.speed_limits [0.25, 0.7]" in out["speed_floor"]
+    sc = load_scenario("thesis-3")
+    assert spec_from_scenario(sc).robot.speed_min == 0.25
+    hold = scenario_with("thesis-3", path={"kind": "none"})
+    floor, note = speed_floor(hold)
+    assert floor == 0.5 and "sound for this scenario" in note
 
 
 def test_unknown_source_is_one_line():
@@ -112,11 +121,11 @@ def test_write_gain_that_breaks_the_scenario_loses_nothing(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["s.yaml"]
 
 
-def test_cli_design_writes_the_reach_gain_back(tmp_path, monkeypatch):
-    """The wiring: --design --write-gain puts the reachability design's k into the file.
+SMALL_ROBOT = FIRST_HOUR.parent / "small-robot.yaml"
 
-    The (slow, separately tested) searches are replaced by small real ones.
-    """
+
+def _small_designs(monkeypatch, grid):
+    """Replace the (slow, separately tested) searches by small real ones on ``grid`` cells."""
     real_theorem, real_reach = design.design_theorem, design.design_reach
     monkeypatch.setattr(
         design,
@@ -127,18 +136,45 @@ def test_cli_design_writes_the_reach_gain_back(tmp_path, monkeypatch):
         design,
         "design_reach",
         lambda spec, **kw: real_reach(
-            spec, n_scan=3, coarse=(24, 48), final=(24, 48), refine_evals=1, **kw
+            spec, k_range=(0.5, 2.0), n_scan=2, coarse=grid, final=grid, refine_evals=1, **kw
         ),
     )
     assert certify_command_mod.design_mod is design
+
+
+def test_write_gain_writes_a_gain_only_when_its_certificate_covers_the_scenario(
+    tmp_path, monkeypatch
+):
+    """--design --write-gain writes the reachability design's k when that certificate covers the
+    scenario's obstacles (here a static disc) at every entry angle, and says what it covers."""
+    _small_designs(monkeypatch, (60, 120))
     path = tmp_path / "s.yaml"
-    shutil.copy(FIRST_HOUR, path)
+    shutil.copy(SMALL_ROBOT, path)
     res = runner.invoke(app, ["certify", str(path), "--design", "--write-gain", "--json"])
     assert res.exit_code == 0, res.output
     out = json.loads(res.output)
-    k = out["design"]["reach"]["law"]["gain"]
-    assert out["wrote_gain"] == {"file": str(path), "gain": k, "certificate": "reach"}
+    d = out["design"]["reach"]
+    assert d["details"]["certified"] and d["value"] >= 0.0
+    k = d["law"]["gain"]
+    assert out["wrote_gain"]["gain"] == k and out["wrote_gain"]["certificate"] == "reach"
+    assert "every entry angle" in out["wrote_gain"]["covers"]
     assert load_scenario(path).avoidance.gain == pytest.approx(k)
+
+
+def test_write_gain_refuses_a_gain_that_certifies_nothing(tmp_path, monkeypatch):
+    """The first-hour scenario: no gain certifies even a static obstacle (its b is too wide):
+    the file is left as it was, one error line says why, exit code 1 (it once wrote k = 0.1)."""
+    _small_designs(monkeypatch, (24, 48))
+    path = tmp_path / "s.yaml"
+    shutil.copy(FIRST_HOUR, path)
+    before = path.read_bytes()
+    res = runner.invoke(app, ["certify", str(path), "--design", "--write-gain"])
+    assert res.exit_code == 1, res.output
+    errors = [line for line in res.output.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "not changed" in errors[0], res.output
+    assert "none certifies even a static obstacle" in res.output
+    assert path.read_bytes() == before
+    assert "wrote avoidance.gain" not in res.output
 
 
 @pytest.mark.parametrize(

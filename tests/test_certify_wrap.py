@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from losavoid.certify import adversary, reach
 from losavoid.certify.enclosure import cell_enclosure, crossing_radius, support_normals
@@ -108,3 +109,23 @@ def test_guarded_certificate_survives_the_falsifier_on_the_slow_turner():
         ce_population=16,
     )
     assert np.all(out.entry_minima >= res.value[i, j] - 1e-6)
+
+
+def test_crossing_radius_uses_the_unsaturated_turn_of_a_low_gain():
+    """k = 0.25 never saturates at eta = pi (k pi - b = 0.585 < 2 rad/s): the crossing radius is
+    (Vr_max + Vo)/(k pi - b - dpsi) = 0.97 m, not (Vr_max + Vo)/(w_max - dpsi) = 0.27 m; and the
+    solver's own test (eta' >= 0 just below pi) changes sign there."""
+    import math
+
+    from helpers import small_robot_spec
+
+    spec = parse_spec(small_robot_spec(obstacle_speed=0.02))
+    low = reach.model_record(spec, 0.25, 0.02)
+    want = (0.5 + 0.02) / (0.25 * math.pi - 0.2 - 0.05)
+    assert crossing_radius(low) == pytest.approx(want, rel=1e-12)
+    assert crossing_radius(reach.model_record(spec, 1.0, 0.02)) == pytest.approx(0.52 / 1.95)
+
+    def rate_below_pi(d):  # the largest eta' just below pi, as enclosure._branch bounds it
+        return -0.25 * math.pi + 0.2 + 0.05 + 0.52 / d
+
+    assert rate_below_pi(0.99 * want) > 0.0 > rate_below_pi(1.01 * want)

@@ -16,6 +16,7 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from losavoid.atomic import write_text
@@ -27,13 +28,18 @@ from losavoid.certify.progress import StageProgress, configure_threads, stage, s
 from losavoid.certify.scenario_spec import (
     check_write_gain,
     load_certify_input,
+    speed_floor,
     write_designed_gain,
 )
 from losavoid.certify.spec import CertifySpec, LawGains, SpecError
+from losavoid.certify.verdict import certifies_nothing, suggest_changes, verdict_lines
 from losavoid.clierrors import fail as _fail
 
 console = Console()
 err_console = Console(stderr=True)
+
+SCENARIO_NAMES = {"b": "follower.turn_rate_limit", "k": "avoidance.gain"}
+SPEC_NAMES = {"b": "robot.tracking_turn_rate_bound", "k": "law.gain"}
 
 
 def _num(x) -> str:
@@ -94,7 +100,7 @@ def _law_for_theorem(spec: CertifySpec, designs: dict) -> LawGains | None:
 def _gain_for_reach(spec: CertifySpec, designs: dict, law: LawGains) -> float:
     if spec.law is not None:
         return spec.law.gain
-    if "reach" in designs:
+    if "reach" in designs and designs["reach"].law is not None:
         return designs["reach"].law["gain"]
     return law.gain
 
@@ -192,7 +198,7 @@ def run_certify(
     if do_reach:
         n_d, n_eta = spec.reach.n_d, spec.reach.n_eta
         res = reach_mod.solve(spec, gain)
-        vmax_all, _, refinement = reach_mod.max_safe_speed_refined(
+        vmax_all, res_certified, refinement = reach_mod.max_safe_speed_refined(
             spec,
             gain,
             n_d,
@@ -211,13 +217,16 @@ def run_certify(
         # bisection (and figure) is the same with and without refinement
         v_uniform = refinement["max_speed_uniform"]
         summary["barrier"] = barrier_mod.run(spec, gain, v_uniform, stage(progress, "barrier"))
+        summary["static_certified"] = res_certified is not None or summary["barrier"]["verified"]
         vmax_all = max(vmax_all, summary["barrier"]["max_speed"])
         summary["max_speed_all_entries_safe"] = vmax_all
-        summary["headline_max_speed"] = (
-            f"every entry angle is safe for Vo_max = {vmax_all:.4g} m/s"
-            if vmax_all > 0
-            else "no obstacle speed is certified for every entry angle"
-        )
+        if vmax_all > 0:
+            headline = f"every entry angle is safe for obstacles up to {vmax_all:.4g} m/s"
+        elif summary["static_certified"]:
+            headline = "every entry angle is safe for static obstacles only"
+        else:
+            headline = "no obstacle speed, not even 0, is certified for every entry angle"
+        summary["headline_max_speed"] = headline
         if refine:
             conv = reach_mod.convergence_study(spec, gain, None, (n_d, n_eta))
             summary["convergence"] = {k: v for k, v in conv.items() if not k.endswith("_result")}
@@ -287,13 +296,24 @@ def certify_command(
         check_write_gain(spec, scenario, write_gain, design)
         with stage_progress(progress and (design or reach or falsify)) as sp:
             result = run_certify(s, design, reach, out, do_falsify=falsify, progress=sp)
+        if scenario is not None and speed_floor(scenario)[1]:
+            result["speed_floor"] = speed_floor(scenario)[1]
+        if certifies_nothing(result):
+            names = SCENARIO_NAMES if scenario is not None else SPEC_NAMES
+            k = result["reach"]["gain"] if "reach" in result else result["law"]["gain"]
+            result["suggestions"] = suggest_changes(s, k, names)
         if variants and reach:
             from losavoid.certify.variants import variant_certificates
 
             r = result["reach"]
             result["variants"] = variant_certificates(s, r["gain"], r["max_speed_all_entries_safe"])
+        refused = None
         if write_gain:
-            result["wrote_gain"] = write_designed_gain(spec, result)
+            try:
+                result["wrote_gain"] = write_designed_gain(spec, result, s.obstacle.speed_max)
+            except SpecError as err:
+                refused = str(err)
+                result["write_gain_refused"] = refused
         if out is not None:
             try:
                 out.mkdir(parents=True, exist_ok=True)
@@ -304,7 +324,18 @@ def certify_command(
         _fail(str(err))
     if json_out:
         typer.echo(json.dumps(result, indent=2))
-        return
+    else:
+        print_report(result, s)
+    if refused:
+        _fail(refused, code=1)
+
+
+def print_report(result: dict, spec: CertifySpec) -> None:
+    """The command's text output: the verdict in words first, then the detail."""
+    console.print("[bold]Verdict[/]")
+    for line in verdict_lines(result, spec):
+        console.print(f"  {escape(line)}", highlight=False)
+    console.print()
     console.print(conditions_table(result))
     console.print(
         f"p = {_num(result['p'])}, lambda_min(W) = {_num(result['lambda_min_W'])} "
@@ -314,40 +345,38 @@ def certify_command(
         highlight=False,
     )
     for v in ("as_printed", "corrected"):
-        verdict = "[green]holds[/]" if result["holds"][v] else "[red]does not hold[/]"
-        console.print(
-            f"theorem {v.replace('_', ' ')}: {verdict}; certified Vo_max = "
-            f"{_num(result['vo_max_certified'][v])} m/s"
+        holds = result["holds"][v]
+        verdict = "[green]holds[/]" if holds else "[red]does not hold[/]"
+        admits = (
+            f"admits Vo_max = {_num(result['vo_max_certified'][v])} m/s"
+            if holds
+            else "admits no obstacle (static ones included)"
         )
+        console.print(f"theorem {v.replace('_', ' ')}: {verdict}; {admits}", highlight=False)
     console.print("[bold]proof gaps[/]")
     for g in result["gaps"]:
         mark = "[yellow]applies[/]" if g["applies"] else "does not apply"
-        console.print(f"  {g['id']}. {g['name']}: {mark}: {g['detail']}", highlight=False)
+        console.print(
+            f"  {g['id']}. {escape(g['name'])}: {mark}: {escape(g['detail'])}", highlight=False
+        )
     if "design" in result:
-        t = Table(title="Designed gains (certified Vo_max, m/s)")
+        t = Table(title="Designed gains (certified Vo_max, m/s; - : nothing certified)")
         for c in ("certificate", "Vo_max", "dense grid", "gains", "method"):
             t.add_column(c)
         for name, d in result["design"].items():
             gains = ", ".join(f"{k}={_num(v)}" for k, v in (d["law"] or {}).items()) or "none"
-            t.add_row(name, _num(d["value"]), _num(d["grid_value"]), gains, d["method"])
+            value = _num(d["value"]) if d["law"] is not None else "-"
+            t.add_row(name, value, _num(d["grid_value"]), gains, d["method"])
         console.print(t)
     if "wrote_gain" in result:
         w = result["wrote_gain"]
-        console.print(f"wrote avoidance.gain = {w['gain']:.4g} 1/s to {w['file']}", highlight=False)
+        console.print(
+            f"wrote avoidance.gain = {w['gain']:.4g} 1/s to {escape(w['file'])}: certified for "
+            f"{w['covers']}",
+            highlight=False,
+        )
     if "reach" in result:
-        r = result["reach"]
-        console.print(f"[bold]reachability:[/] {r['headline']}", highlight=False)
-        console.print(f"[bold]reachability:[/] {r['headline_max_speed']}", highlight=False)
-        if "convergence" in r:
-            c = r["convergence"]
-            console.print(
-                f"grid {c['fine']} vs {c['coarse']}: max entry-value difference "
-                f"{c['max_abs_entry_difference']:.3g} m ({r['seconds']:.1f} s at "
-                f"{r['grid'][0]}x{r['grid'][1]})",
-                highlight=False,
-            )
-        for p in r.get("pictures", []):
-            console.print(f"  wrote {p}")
+        _print_reach(result["reach"])
     if "variants" in result:
         t = Table(title="Certified all-entry obstacle speed per LOS method (reachability)")
         for c in ("method", "Vo_max (m/s)", "certificate covers"):
@@ -370,4 +399,48 @@ def certify_command(
                 highlight=False,
             )
         for p in f.get("files", []):
-            console.print(f"  wrote {p}")
+            console.print(f"  wrote {escape(p)}", highlight=False)
+
+
+def _print_reach(r: dict) -> None:
+    """The reachability detail, each line saying which computation it comes from."""
+    cells = r["max_speed_cell_abstraction"]
+    b = r["barrier"]
+    console.print(
+        f"[bold]reachability, cell abstraction at the spec's Vo = {r['obstacle_speed']:.4g} "
+        f"m/s:[/] {escape(r['headline'])}",
+        highlight=False,
+    )
+    console.print(
+        f"[bold]reachability, cell abstraction, largest all-entry speed:[/] {cells:.4g} m/s"
+        if cells > 0 or r.get("static_certified")
+        else "[bold]reachability, cell abstraction:[/] nothing certified",
+        highlight=False,
+    )
+    if b["verified"]:
+        margin = b.get("guaranteed_separation")
+        extra = f", guaranteed separation {margin:.4g} m" if margin is not None else ""
+        console.print(
+            f"[bold]reachability, barrier curve, largest all-entry speed:[/] "
+            f"{b['max_speed']:.4g} m/s{extra}",
+            highlight=False,
+        )
+    else:
+        console.print("[bold]reachability, barrier curve:[/] no curve verified", highlight=False)
+    console.print(
+        f"[bold]reachability (both):[/] {escape(r['headline_max_speed'])}", highlight=False
+    )
+    if "convergence" in r:
+        c = r["convergence"]
+        console.print(
+            f"grid check: the guaranteed separation per entry angle at {c['fine']} cells and at "
+            f"{c['coarse']} cells differ by at most {c['max_abs_entry_difference']:.3g} m "
+            f"(a coarser grid is sound but more conservative; {r['seconds']:.1f} s at "
+            f"{r['grid'][0]}x{r['grid'][1]})",
+            highlight=False,
+        )
+    for p in r.get("pictures", []):
+        console.print(
+            f"  wrote {escape(p)} (cell abstraction at Vo = {r['obstacle_speed']:.4g} m/s)",
+            highlight=False,
+        )

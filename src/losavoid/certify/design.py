@@ -35,6 +35,7 @@ from losavoid.certify import reach
 from losavoid.certify.spec import CertifySpec, LawGains
 
 SQRT2 = math.sqrt(2.0)
+NOTHING = -1.0  # a gain's score when not even a static obstacle is certified
 BOUNDS_LOG10 = {"k": (-2.0, 2.0), "dd": (-4.0, 1.0), "cd": (-4.0, math.log10(0.5 * math.pi))}
 
 
@@ -230,6 +231,9 @@ def design_reach(
 ) -> DesignResult:
     """Maximise the reachability-certified Vo_max (all entry angles safe) over k (1/s).
 
+    When no gain certifies even a static obstacle, ``law`` is None and
+    ``details["certified"]`` False (``value`` 0 then means nothing, not static obstacles).
+
     ``progress(description, done, total)`` after each gain's bisection (total: the scan, the
     refinement budget and the final re-certification).
     """
@@ -241,13 +245,16 @@ def design_reach(
     total = n_scan + refine_evals + 1
 
     def vo_of(logk: float) -> float:
+        """The certified Vo_max (m/s) at gain 10**logk, or -1 when not even a static obstacle is
+        certified (so that a gain certifying static obstacles beats one certifying nothing)."""
         nonlocal n_eval
         key = round(logk, 9)
         if key not in cache:
             n_eval += 1
-            cache[key] = reach.max_safe_obstacle_speed(
+            vo, res = reach.max_safe_obstacle_speed(
                 spec, 10**logk, coarse[0], coarse[1], hi=spec.robot.speed_min, tol=tol
-            )[0]
+            )
+            cache[key] = vo if res is not None else NOTHING
             if progress is not None:
                 progress(f"k = {10**logk:.3g} 1/s", min(n_eval, total - 1), total)
         return cache[key]
@@ -265,23 +272,24 @@ def design_reach(
     )
     best_logk = min(cache, key=lambda g: (-cache[g], g))
     final = final or (spec.reach.n_d, spec.reach.n_eta)
-    vo_final, _ = reach.max_safe_obstacle_speed(
+    vo_final, res_final = reach.max_safe_obstacle_speed(
         spec, 10**best_logk, final[0], final[1], hi=spec.robot.speed_min, tol=tol
     )
+    certified = res_final is not None
     if progress is not None:
         progress(f"k = {10**best_logk:.3g} 1/s re-certified", total, total)
     return DesignResult(
         certificate="reach",
         objective="vo_max",
         value=float(vo_final),
-        law={"gain": float(10**best_logk)},
+        law={"gain": float(10**best_logk)} if certified else None,
         method=(
             f"log grid of {n_scan} gains in [{k_range[0]}, {k_range[1]}] 1/s at "
             f"{coarse[0]}x{coarse[1]}, bounded Brent refinement ({res.nfev} evals), "
             f"winner re-certified at {final[0]}x{final[1]} (bisection tol {tol} m/s)"
         ),
         evaluations=n_eval,
-        grid_value=float(max(scan)),
+        grid_value=float(max(max(scan), 0.0)),
         grid_law={"gain": float(10 ** grid[i])},
         grid_points=n_scan,
         seconds=time.perf_counter() - t0,
@@ -289,7 +297,9 @@ def design_reach(
             "scan_gains": (10**grid).tolist(),
             "scan_vo_max_coarse": scan,
             "coarse_grid": list(coarse),
-            "vo_max_coarse_at_best": cache[best_logk],
+            "vo_max_coarse_at_best": max(cache[best_logk], 0.0),
+            "certified": certified,
+            "best_gain_tried": float(10**best_logk),
         },
     )
 

@@ -31,7 +31,7 @@ The wrap guard. Where the swept ``eta`` range of a sub-step contains ``+-pi`` (m
 law takes both branches, so ``omega`` is bounded by ``[sat(-k pi - b), sat(k pi + b)]`` and the
 linear comparison is not used; elsewhere the range is shifted to the branch it lies on. So the
 enclosures stay sound for slow-turning robots, where ``eta`` reaches ``pi`` at distances above
-``dsf`` (the *crossing radius* ``(Vr_max + Vo) / (turn_rate_limit - dpsi)``, see
+``dsf`` (the *crossing radius* ``(Vr_max + Vo) / (min(k pi - b, turn_rate_limit) - dpsi)``, see
 :func:`crossing_radius`).
 """
 
@@ -73,14 +73,17 @@ class ReachModel(NamedTuple):
 
 
 def crossing_radius(m: ReachModel) -> float:
-    """Largest d (m) at which eta can increase through +-pi: ``(Vr_max + Vo)/(w_max - dpsi)``.
+    """Largest d (m) at which eta can increase through +-pi: ``(Vr_max + Vo)/(w_pi - dpsi)``.
 
-    At ``eta = pi`` the law's saturated turn ``-w_max`` (plus ``dpsi``) must beat the geometric
-    rate ``(Vr cos(pi) ... )/d <= (Vr_max + Vo)/d`` for eta to stay below ``pi``; it cannot
-    decrease through ``-pi`` while ``Vr_min > Vo`` (both terms push it up there). Infinite
-    when ``w_max <= dpsi``.
+    ``w_pi = -sat(-k pi + b) = min(k pi - b, turn_rate_limit)`` is the law's turn away at
+    ``eta = pi`` against the follower's worst ``b``: the saturated ``turn_rate_limit`` when the
+    gain is high enough, ``k pi - b`` when it is not (a low gain never saturates there). It
+    must beat the geometric rate ``(Vr cos(pi) ... )/d <= (Vr_max + Vo)/d`` for eta to stay
+    below ``pi`` (the solver's test, :func:`_branch`); eta cannot decrease through ``-pi`` while
+    ``Vr_min > Vo`` (both terms push it up there). Infinite when ``w_pi <= dpsi``.
     """
-    slack = m.turn_limit - m.turn_error
+    w_pi = -min(max(-m.gain * math.pi + m.tracking, -m.turn_limit), m.turn_limit)
+    slack = w_pi - m.turn_error
     return math.inf if slack <= 0.0 else (m.speed_max + m.obstacle_speed) / slack
 
 

@@ -4,7 +4,8 @@
 built-in name (docs/scenarios.md). From a scenario (SI units, radians):
 
 * ``robot.speed_min``, ``robot.speed_max`` (Vr_min, Vr_max, m/s): ``robot.speed_limits``
-  (the commanded speed stays inside them); Vr_min must be > 0;
+  (the commanded speed stays inside them); a minimum of 0 is treated as :func:`speed_floor`
+  says (and the command prints how);
 * ``robot.turn_rate_limit`` (rad/s): ``robot.turn_rate_limit``;
 * ``robot.tracking_turn_rate_bound`` (b, rad/s): the follower's ``turn_rate_limit``
   (0 for ``path: none``, which does not steer);
@@ -71,14 +72,51 @@ def proof_constants(spec: CertifySpec, gain: float, n: int = 241) -> LawGains:
     )
 
 
-def spec_from_scenario(sc: Scenario, source: str = "scenario") -> CertifySpec:
-    """The certify problem of a scenario's robot, follower, obstacles and law (module doc)."""
-    lo, hi = sc.robot.speed_limits
-    if lo <= 0.0:
-        raise SpecError(
-            f"{source}: robot.speed_limits: certify needs a minimum speed > 0 (Vr_min; the "
-            f"theorem divides by it) (got {list(sc.robot.speed_limits)})"
+STOPPING_FLOOR = 0.5
+"""For a robot that may stop on a path, certify answers for one that keeps at least this share
+of its cruise speed (``robot.speed_limits[0] = STOPPING_FLOOR * robot.speed``), and says so."""
+
+
+def speed_floor(sc: Scenario) -> tuple[float, str | None]:
+    """Vr_min (m/s) certify uses for a scenario, and a sentence when it is not speed_limits[0].
+
+    * ``speed_limits[0] > 0``: that minimum, no sentence;
+    * it is 0 and ``path: none``: the robot holds ``robot.speed`` (nothing slows it but the
+      tracking error ``|dv|``), so ``Vr_min = robot.speed - |dv|``, which is sound;
+    * it is 0 and a path is followed: the follower may slow the robot to a stop, where no
+      moving obstacle can be certified and the theorem (which divides by Vr_min) is
+      undefined; certify then answers for a robot with ``speed_limits[0] = STOPPING_FLOOR *
+      robot.speed`` and names that change: a result for the robot you would run after it.
+    """
+    lo = sc.robot.speed_limits[0]
+    if lo > 0.0:
+        return lo, None
+    dv = abs(sc.robot.tracking_error.speed)
+    if sc.path.kind == "none" and sc.robot.speed - dv > 0.0:
+        v = sc.robot.speed - dv
+        return v, (
+            f"Minimum speed: robot.speed_limits allow 0 m/s, but with path: none the robot holds "
+            f"robot.speed {sc.robot.speed:g} m/s (tracking error {dv:g} m/s), so certify uses "
+            f"Vr_min = {v:.4g} m/s (sound for this scenario)."
         )
+    v = STOPPING_FLOOR * sc.robot.speed
+    return v, (
+        f"Minimum speed: robot.speed_limits [0, {sc.robot.speed_limits[1]:g}] let the follower "
+        f"stop the robot, and a robot that can stop certifies no moving obstacle (the theorem "
+        f"divides by Vr_min); this result is for robot.speed_limits [{v:.4g}, "
+        f"{sc.robot.speed_limits[1]:g}] (Vr_min = {STOPPING_FLOOR:g} x robot.speed): set that "
+        f"minimum to run the robot certified here."
+    )
+
+
+def spec_from_scenario(sc: Scenario, source: str = "scenario") -> CertifySpec:
+    """The certify problem of a scenario's robot, follower, obstacles and law (module doc).
+
+    Vr_min comes from :func:`speed_floor` (a robot that may stop is certified as one that
+    keeps a floor, which :func:`speed_floor` names).
+    """
+    lo, _ = speed_floor(sc)
+    hi = sc.robot.speed_limits[1]
     te = sc.robot.tracking_error
     b = 0.0 if sc.path.kind == "none" else sc.tracking_turn_rate
     data = {
@@ -171,11 +209,34 @@ def check_write_gain(source: str, scenario: Scenario | None, write: bool, design
         )
 
 
-def write_designed_gain(source: str, result: dict) -> dict:
-    """Write the reachability design's gain (the sound certificate's best k) into ``source``.
+def write_designed_gain(source: str, result: dict, wanted: float) -> dict:
+    """Write the reachability design's gain into ``source`` if it covers ``wanted``.
 
-    Returns ``{"file", "gain", "certificate"}`` for the report.
+    ``wanted`` (m/s) is the scenario's fastest obstacle: the gain is written only when the
+    sound certificate guarantees the safety distance at every entry angle for obstacles that
+    fast. Returns ``{"file", "gain", "certificate", "covers"}``; otherwise raises
+    :class:`SpecError` with one line saying what the best gain does certify.
     """
-    gain = float(result["design"]["reach"]["law"]["gain"])
+    d = result["design"]["reach"]
+    certified = d["law"] is not None
+    value = float(d["value"])
+    if not certified or value < wanted:
+        best = (
+            f"the best, k = {d['law']['gain']:.4g} 1/s, certifies obstacles up to {value:.4g} m/s"
+            if certified
+            else "none certifies even a static obstacle at every entry angle"
+        )
+        lo, hi = d["details"]["scan_gains"][0], d["details"]["scan_gains"][-1]
+        raise SpecError(
+            f"--write-gain: {source} not changed: no gain in [{lo:.3g}, {hi:.3g}] 1/s certifies "
+            f"this scenario's obstacles (up to {wanted:.4g} m/s) at every entry angle; {best}"
+        )
+    gain = float(d["law"]["gain"])
     write_gain(source, gain)
-    return {"file": str(source), "gain": gain, "certificate": "reach"}
+    return {
+        "file": str(source),
+        "gain": gain,
+        "certificate": "reach",
+        "covers": f"every entry angle, obstacles up to {value:.4g} m/s "
+        f"(this scenario's fastest: {wanted:.4g} m/s)",
+    }

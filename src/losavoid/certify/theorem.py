@@ -328,13 +328,20 @@ def _gaps(spec: CertifySpec, law: LawGains, conds: dict) -> list[Gap]:
     need = 2.0 * lmax_p * r.speed_max * rem["gamma"] + 2.0 * law.lambda_v * lmax_p
     rem["valid_2.15_needs_lambda_min_W"] = need
     rem["lambda_min_W"] = lmin_w
+    beyond = rem["d"] > spec.detection_radius
+    where = (
+        f" (beyond R = {spec.detection_radius:g} m: the proof's ball ||x|| <= cd/dd lies "
+        "wholly at d > R here, so the worst state found is outside the encounter)"
+        if beyond
+        else ""
+    )
     gaps.append(
         Gap(
             1,
             "remainder bound (2.33)/(2.39) is false",
             rem["violated"],
             (
-                f"at d = {rem['d']:.4g} m, eta = {rem['eta']:.4g} rad: ||f_r|| = "
+                f"at d = {rem['d']:.4g} m{where}, eta = {rem['eta']:.4g} rad: ||f_r|| = "
                 f"{rem['lhs_norm_fr']:.4g} > bound {rem['rhs_bound']:.4g} 1/s; with the true "
                 f"sup ||f_r||/(Vr ||x||) = {rem['gamma']:.4g}, (2.15) would need "
                 f"lambda_min(W) >= {need:.4g} but it is {lmin_w:.4g}"
@@ -361,16 +368,22 @@ def _gaps(spec: CertifySpec, law: LawGains, conds: dict) -> list[Gap]:
     e_pr = conds["2.18"]["as_printed"]["eta0_max"]
     e_co = conds["2.18"]["corrected"]["eta0_range"]
     cover = 0.0 if not math.isfinite(e_pr) else min(e_pr, 0.5 * math.pi) / (0.5 * math.pi)
+    printed = (
+        f"printed covers |eta0| <= {e_pr:.4g} rad ({100 * cover:.3g}% of [-pi/2, pi/2])"
+        if math.isfinite(e_pr)
+        else "printed covers no entry angle (cd < dd/R: the ball does not reach d = R)"
+    )
+    corrected = (
+        f"corrected covers [{e_co[0]:.4g}, {e_co[1]:.4g}] rad"
+        if all(math.isfinite(e) for e in e_co)
+        else "corrected covers no entry angle"
+    )
     gaps.append(
         Gap(
             3,
             "coverage: only |eta(t0)| < cd; head-on never covered; on/off switching not analysed",
             True,
-            (
-                f"printed covers |eta0| <= {e_pr:.4g} rad ({100 * cover:.3g}% of [-pi/2, pi/2]),"
-                f" corrected covers [{e_co[0]:.4g}, {e_co[1]:.4g}] rad; eta0 = pi/2 is not "
-                "covered"
-            ),
+            f"{printed}, {corrected}; eta0 = pi/2 (head-on) is not covered",
             {"printed_fraction": cover, "eta0_max_printed": e_pr, "eta0_range_corrected": e_co},
         )
     )
