@@ -281,6 +281,46 @@ class Scenario(_Model):
         b = self.follower.turn_rate_limit
         return self.robot.turn_rate_limit if b is None else b
 
+    def with_changes(self, changes: dict[str, object], source: str | None = None) -> Scenario:
+        """A new, validated scenario with ``changes`` applied (this one is frozen, unchanged).
+
+        Keys are dotted paths into the scenario file (docs/scenarios.md), list items by index:
+        ``{"avoidance.gain": 2.0, "obstacles.0.velocity.x": -0.3, "sensor.bearing_noise":
+        0.02}``; a mapping value replaces the whole sub-tree (``{"path": {"kind": "line"}}``).
+        SI units and radians, as in the file. A path that names no key, or a value the schema
+        refuses (``avoidance.gain: -5``), raises :class:`ScenarioError` naming the field and
+        the value; the result has the same warnings as a file would
+        (:func:`scenario_warnings`).
+        """
+        tree = self.model_dump()
+        where = source or f"{self.name}: with_changes"
+        for path, value in changes.items():
+            parts = str(path).split(".")
+            node = tree
+            for depth, part in enumerate(parts):
+                key: object = int(part) if isinstance(node, list) and part.isdigit() else part
+                known = (
+                    0 <= key < len(node)
+                    if isinstance(node, list) and isinstance(key, int)
+                    else isinstance(node, dict) and key in node
+                )
+                if not known:
+                    here = ".".join(parts[: depth + 1])
+                    keys = sorted(node) if isinstance(node, dict) else f"0..{len(node) - 1}"
+                    raise ScenarioError(f"{where}: {here}: no such key (known here: {keys})")
+                if depth == len(parts) - 1:
+                    node[key] = value.model_dump() if isinstance(value, _Model) else value
+                else:
+                    node = node[key]
+        return scenario_from_dict(tree, where)
+
+    def model_copy(self, *, update: dict | None = None, deep: bool = False) -> Scenario:
+        """As pydantic's, but an ``update`` is validated (:meth:`with_changes`): a scenario
+        is never built with a value its file would refuse."""
+        if not update:
+            return super().model_copy(deep=deep)
+        return self.with_changes(update)
+
 
 def _off_grid(value: float, dt: float) -> bool:
     """True when ``value`` (s) is not a whole number of steps ``dt`` (s), to 1e-9 relative."""
