@@ -67,8 +67,13 @@ def run(
     live: Annotated[bool, typer.Option(help="serve a Foxglove live view while playing")] = False,
     port: Annotated[int, typer.Option(help="--live WebSocket port")] = 8765,
     rate: Annotated[float, typer.Option(help="--live playback factor (1 = real time)")] = 1.0,
+    panels: Annotated[
+        bool,
+        typer.Option(help="also write each panel alone: run-snapshot-1..4, run-distance, run-eta"),
+    ] = False,
 ) -> None:
-    """Simulate one scenario; write summary.json, trajectory.parquet and run.png to OUT."""
+    """Simulate one scenario; write summary.json, scenario.json, trajectory.parquet and run.png
+    to OUT."""
     from losavoid.outputs import OutputError, check_folder_target, output_lock
     from losavoid.runs import RUN_FILES, NonFiniteError, run_scenario, save_run
     from losavoid.viz.animate import check_animation_format
@@ -105,6 +110,7 @@ def run(
                 dpi=dpi,
                 progress=True,
                 locked=True,
+                panels=panels,
             )
     except (OutputError, NonFiniteError, RuntimeError) as err:
         fail(str(err))
@@ -116,7 +122,7 @@ def run(
         highlight=False,
     )
     for p in [*paths, *([mcap] if mcap else [])]:
-        console.print(f"  wrote {escape(str(p))}", highlight=False)
+        console.print(f"  wrote {escape(str(p))}", highlight=False, soft_wrap=True)
 
 
 def _verdict(s: dict) -> str:

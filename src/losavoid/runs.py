@@ -26,9 +26,11 @@ from losavoid.scenario import Scenario, scenario_warnings
 from losavoid.sim.engine import ENGINE_METHODS, simulate
 
 # what a run folder holds; anything else in it makes save_run refuse (it would be lost)
+_PANELS = ("snapshot-1", "snapshot-2", "snapshot-3", "snapshot-4", "distance", "eta")
 RUN_FILES = frozenset(
     {"summary.json", "scenario.json", "trajectory.parquet", "run.gif", "run.mp4"}
     | {f"run.{fmt}" for fmt in ("png", "pdf", "svg")}
+    | {f"run-{p}.{fmt}" for p in _PANELS for fmt in ("png", "pdf", "svg")}
 )
 
 
@@ -97,12 +99,16 @@ def save_run(
     progress: bool = False,
     *,
     locked: bool = False,
+    panels: bool = False,
 ) -> list[Path]:
     """Write the run's files into the folder ``out`` (replaced whole); returns the paths.
 
     The figure is ``run.{fmt}`` (png, pdf or svg) at ``dpi``; ``animate`` adds
     ``run.{video}`` (gif or mp4), with a progress bar when ``progress``.
     ``locked``: the caller already holds :func:`~losavoid.outputs.output_lock` on ``out``.
+    ``panels``: also each panel alone, ``run-snapshot-1.{fmt}`` ... ``run-distance.{fmt}``,
+    ``run-eta.{fmt}`` (:func:`losavoid.viz.plots.plot_panels`). Every file written is returned,
+    ``scenario.json`` included.
     Raises :class:`~losavoid.outputs.OutputError` (one line) when ``out`` cannot be written.
     """
     import matplotlib.pyplot as plt
@@ -128,7 +134,16 @@ def save_run(
                 save_figure(fig, stage / f"run.{fmt}", dpi=dpi)
             finally:
                 plt.close(fig)
-            names = ["summary.json", "trajectory.parquet", f"run.{fmt}"]
+            names = ["summary.json", "scenario.json", "trajectory.parquet", f"run.{fmt}"]
+            if panels:
+                from losavoid.viz.plots import plot_panels
+
+                for name, panel in plot_panels(run.trajectory, run.scenario, run.summary).items():
+                    try:
+                        save_figure(panel, stage / f"run-{name}.{fmt}", dpi=dpi)
+                    finally:
+                        plt.close(panel)
+                    names.append(f"run-{name}.{fmt}")
             if animate:
                 animate_run(run.trajectory, run.scenario, stage / f"run.{video}", progress=progress)
                 names.append(f"run.{video}")

@@ -4,7 +4,7 @@
 robot track blue with a triangle at the robot pointing along its heading, obstacle
 track red with a star,
 detection and safety circles about the obstacle), d(t) with the safety
-distance and detection radius marked, and eta(t) with the intervals where
+distance and detection radius marked, and eta(t) (rad) with the intervals where
 avoidance is active shaded and the times the nearest obstacle changes marked
 (eta jumps there: it then belongs to another obstacle). Headless (Agg) unless the
 caller chose a backend.
@@ -136,14 +136,13 @@ def plot_snapshot(
                 lw=0.8,
             )
         )
-        ax.add_patch(
+        ax.add_patch(  # filled, with an edge that stays visible however large the view
             plt.Circle(
                 (px, py),
                 drawable_radius(r + scenario.safety_distance, limits),
-                fill=True,
-                color=OBSTACLE_COLOR,
-                alpha=0.15,
-                lw=0,
+                facecolor=(*matplotlib.colors.to_rgb(OBSTACLE_COLOR), 0.15),
+                edgecolor=OBSTACLE_COLOR,
+                lw=0.8,
             )
         )
         if r > 0:
@@ -177,15 +176,46 @@ def _intervals(t: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
 
 
 def scene_limits(traj: pd.DataFrame, scenario: Scenario) -> tuple[float, float, float, float]:
-    xs = [traj["x"].to_numpy()]
-    ys = [traj["y"].to_numpy()]
-    for cx, cy in obstacle_columns(traj):
-        xs.append(traj[cx].to_numpy())
-        ys.append(traj[cy].to_numpy())
+    """The snapshots' view (m): the robot's track, and each obstacle where it is near the robot.
+
+    An obstacle is in the view while its centre is within ``2 (R + radius)`` plus the robot's
+    own span of the robot (a fast obstacle far away would otherwise squash the encounter into
+    a corner); its track beyond that is drawn, clipped at the view's edge.
+    """
+    rx, ry = traj["x"].to_numpy(), traj["y"].to_numpy()
+    xs, ys = [rx], [ry]
+    robot_span = max(float(np.ptp(rx)), float(np.ptp(ry)), 1.0)
+    for j, (cx, cy) in enumerate(obstacle_columns(traj)):
+        ox, oy = traj[cx].to_numpy(), traj[cy].to_numpy()
+        near_r = 2.0 * (scenario.avoidance.detection_radius + scenario.obstacles[j].radius)
+        near = np.hypot(ox - rx, oy - ry) <= max(near_r, 0.5 * robot_span)
+        xs.append(ox[near])
+        ys.append(oy[near])
     x, y = np.concatenate(xs), np.concatenate(ys)
     data_span = max(float(np.ptp(x)), float(np.ptp(y)), 1.0)
     pad = min(scenario.avoidance.detection_radius * 0.6, data_span)  # huge radii: not the view
     return x.min() - pad, x.max() + pad, y.min() - pad, y.max() + pad
+
+
+def snapshot_legend(ax, scenario: Scenario) -> None:
+    """The snapshots' legend, one entry per kind of mark as it is drawn."""
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], color="k", ls="--", lw=0.8, alpha=0.6, label="path"),
+        Line2D([], [], color=ROBOT_COLOR, lw=1.5, marker=">", ms=8, label="robot (nose)"),
+        Line2D([], [], color=OBSTACLE_COLOR, lw=1.0, marker="*", ms=10, label="obstacle"),
+        Patch(
+            facecolor=(*matplotlib.colors.to_rgb(OBSTACLE_COLOR), 0.15),
+            edgecolor=OBSTACLE_COLOR,
+            label=f"safety distance {scenario.safety_distance:g} m",
+        ),
+        Line2D(
+            [], [], color="gray", ls=":", lw=0.8,
+            label=f"detection radius {scenario.avoidance.detection_radius:g} m",
+        ),
+    ]  # fmt: skip
+    ax.legend(handles=handles, loc="best", fontsize=9, framealpha=0.85)
 
 
 def _outcome(summary: dict) -> str:
@@ -194,6 +224,81 @@ def _outcome(summary: dict) -> str:
     if summary["safety_violation"]:
         return f"SAFETY VIOLATION (< {summary['safety_distance']:g} m)"
     return "safety distance kept"
+
+
+ETA_TICKS = (-np.pi, -0.5 * np.pi, 0.0, 0.5 * np.pi, np.pi)
+ETA_LABELS = ("-pi", "-pi/2", "0", "pi/2", "pi")
+
+
+def plot_distance(ax, traj: pd.DataFrame, scenario: Scenario) -> None:
+    """d(t) (m) with the safety distance and detection radius, avoidance shaded; never clipped."""
+    t = traj["t"].to_numpy()
+    d = traj["d"].to_numpy()
+    ax.plot(t, d, color="k", lw=1.2, label="d(t)")
+    ax.axhline(
+        scenario.safety_distance,
+        color=OBSTACLE_COLOR,
+        ls="--",
+        label=f"safety distance {scenario.safety_distance:g} m",
+    )
+    ax.axhline(
+        scenario.avoidance.detection_radius,
+        color="gray",
+        ls=":",
+        label=f"detection radius {scenario.avoidance.detection_radius:g} m",
+    )
+    ax.set_ylabel("separation d (m)")
+    ax.set_xlabel("t (s)")
+    _shade(ax, t, traj["active"].to_numpy())
+    finite = d[np.isfinite(d)]
+    top = max(float(finite.max()) if len(finite) else 1.0, scenario.safety_distance) * 1.05
+    bottom = min(float(finite.min()) * 1.05, 0.0) if len(finite) else 0.0
+    ax.set_ylim(bottom, top)
+    handles, _ = ax.get_legend_handles_labels()
+    shade = Patch(color="orange", alpha=0.2, label="avoidance active")  # legend entry only
+    ax.legend(handles=[*handles, shade], fontsize=9, loc="best")
+
+
+def plot_eta(ax, traj: pd.DataFrame) -> None:
+    """eta(t) in radians (as in every file), ticks at multiples of pi/2, avoidance shaded."""
+    t = traj["t"].to_numpy()
+    eta = traj["eta"].to_numpy().copy()
+    eta[1:][np.abs(np.diff(eta)) > np.pi] = np.nan  # break the line at the +-pi wrap
+    ax.plot(t, eta, color=ROBOT_COLOR, lw=1.2, label="eta(t)")
+    ax.axhline(0.0, color="k", lw=0.6)
+    switches = nearest_switches(traj)
+    for n, ts in enumerate(switches):
+        ax.axvline(
+            ts,
+            color="purple",
+            ls="-.",
+            lw=0.9,
+            label="nearest obstacle changes" if n == 0 else None,
+        )
+    if len(switches):
+        ax.legend(fontsize=9, loc="upper right")
+    ax.set_yticks(ETA_TICKS, ETA_LABELS)
+    ax.set_ylim(-np.pi * 1.05, np.pi * 1.05)
+    ax.set_ylabel("eta (rad)")
+    ax.set_xlabel("t (s)")
+    _shade(ax, t, traj["active"].to_numpy())
+
+
+def _shade(ax, t: np.ndarray, active: np.ndarray) -> None:
+    for a, b in _intervals(t, active):
+        ax.axvspan(a, b, color="orange", alpha=0.2, lw=0)
+    ax.grid(alpha=0.3)
+
+
+def _title(scenario: Scenario, summary: dict | None) -> str:
+    title = scenario.name
+    if summary:
+        title += (
+            f": min separation {summary['min_distance']:.2f} m"
+            f" at t = {summary['time_of_min_distance']:.1f} s,"
+            f" {_outcome(summary)}"
+        )
+    return title
 
 
 def plot_run(
@@ -211,55 +316,43 @@ def plot_run(
         ax = fig.add_subplot(grid[n // 2, n % 2])
         plot_snapshot(ax, traj, scenario, t, lim)
         if n == 0:
-            ax.legend(loc="best", fontsize=8)
-    t = traj["t"].to_numpy()
-    spans = _intervals(t, traj["active"].to_numpy())
+            snapshot_legend(ax, scenario)
     ax_d = fig.add_subplot(grid[0, 2])
-    ax_d.plot(t, traj["d"], color="k", lw=1.2, label="d(t)")
-    ax_d.axhline(
-        scenario.safety_distance,
-        color=OBSTACLE_COLOR,
-        ls="--",
-        label=f"safety distance {scenario.safety_distance:g} m",
-    )
-    ax_d.axhline(
-        scenario.avoidance.detection_radius,
-        color="gray",
-        ls=":",
-        label=f"detection radius {scenario.avoidance.detection_radius:g} m",
-    )
-    ax_d.set_ylabel("separation d (m)")
+    plot_distance(ax_d, traj, scenario)
+    ax_d.set_xlabel("")
     ax_e = fig.add_subplot(grid[1, 2], sharex=ax_d)
-    eta = np.degrees(traj["eta"].to_numpy())
-    eta[1:][np.abs(np.diff(eta)) > 180.0] = np.nan  # break the line at the +-180 deg wrap
-    ax_e.plot(t, eta, color=ROBOT_COLOR, lw=1.2, label="eta(t)")
-    ax_e.axhline(0.0, color="k", lw=0.6)
-    for n, ts in enumerate(nearest_switches(traj)):
-        ax_e.axvline(
-            ts,
-            color="purple",
-            ls="-.",
-            lw=0.9,
-            label="nearest obstacle changes" if n == 0 else None,
-        )
-    if len(nearest_switches(traj)):
-        ax_e.legend(fontsize=8, loc="upper right")
-    ax_e.set_ylabel("eta (deg)")
-    ax_e.set_xlabel("t (s)")
-    for ax in (ax_d, ax_e):
-        for a, b in spans:
-            ax.axvspan(a, b, color="orange", alpha=0.2, lw=0)
-        ax.grid(alpha=0.3)
-    ax_d.set_ylim(0, min(float(traj["d"].max()) * 1.05, 4 * scenario.avoidance.detection_radius))
-    handles, _ = ax_d.get_legend_handles_labels()
-    shade = Patch(color="orange", alpha=0.2, label="avoidance active")  # legend entry only
-    ax_d.legend(handles=[*handles, shade], fontsize=8, loc="upper right")
-    title = scenario.name
-    if summary:
-        title += (
-            f": min separation {summary['min_distance']:.2f} m"
-            f" at t = {summary['time_of_min_distance']:.1f} s,"
-            f" {_outcome(summary)}"
-        )
-    fig.suptitle(title, fontsize=12)
+    plot_eta(ax_e, traj)
+    fig.suptitle(_title(scenario, summary), fontsize=12)
     return fig
+
+
+PANEL_NAMES = ("snapshot-1", "snapshot-2", "snapshot-3", "snapshot-4", "distance", "eta")
+"""The separate panels of :func:`plot_panels`, in the composite's order."""
+
+
+def plot_panels(
+    traj: pd.DataFrame,
+    scenario: Scenario,
+    summary: dict | None = None,
+    times: Sequence[float] | None = None,
+) -> dict[str, Figure]:
+    """The run figure's panels as separate figures (a paper's column width), by name.
+
+    The same drawing as :func:`plot_run`: every snapshot has the legend and the same view.
+    """
+    times = list(times) if times is not None else snapshot_times(traj, scenario)
+    lim = scene_limits(traj, scenario)
+    out: dict[str, Figure] = {}
+    for n, t in enumerate(times[:4]):
+        fig, ax = plt.subplots(figsize=(5, 4.2), constrained_layout=True)
+        plot_snapshot(ax, traj, scenario, t, lim)
+        snapshot_legend(ax, scenario)
+        out[PANEL_NAMES[n]] = fig
+    fig, ax = plt.subplots(figsize=(6, 3.5), constrained_layout=True)
+    plot_distance(ax, traj, scenario)
+    ax.set_title(_title(scenario, summary), fontsize=10)
+    out["distance"] = fig
+    fig, ax = plt.subplots(figsize=(6, 3.5), constrained_layout=True)
+    plot_eta(ax, traj)
+    out["eta"] = fig
+    return out
