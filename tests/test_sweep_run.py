@@ -46,6 +46,12 @@ def test_serial_result_has_one_row_per_trial_and_metadata(serial):
     units = meta["units"]  # units travel with the results
     assert units["avoidance.gain"] == "1/s" and units["obstacles.0.speed_ratio"] == "-"
     assert units["min_distance"] == "m" and units["avoidance_time"] == "s"
+    assert set(units) == set(df.columns)  # the file's columns, no more, no less
+    import pyarrow.parquet as pq
+
+    schema = pq.read_schema(serial)  # and on each column, as in trajectory.parquet
+    for name in df.columns:
+        assert schema.field(name).metadata[b"unit"].decode() == units[name], name
 
 
 def test_chunk_folder_is_removed_after_assembly(spec, serial):

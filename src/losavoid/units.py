@@ -48,7 +48,18 @@ _PARAMETERS = {
     "obstacles.<i>.radius": ("obstacle <i> radius", "m"),
     "obstacles.<i>.start.x": ("obstacle <i> start x", "m"),
     "obstacles.<i>.start.y": ("obstacle <i> start y", "m"),
+    "obstacles.<i>.velocity.x": ("obstacle <i> velocity x", "m/s"),
+    "obstacles.<i>.velocity.y": ("obstacle <i> velocity y", "m/s"),
+    "obstacles.<i>.closest_approach": ("obstacle <i> closest approach (left +)", "m"),
+    "robot.start.x": ("robot start x", "m"),
+    "robot.start.y": ("robot start y", "m"),
+    "path.heading": ("path heading", "rad"),
+    "path.radius": ("path radius", "m"),
+    "rejoin_tolerance": ("rejoin tolerance", "m"),
 }
+
+INDEX_UNITS = {"trial": "1", "point": "1", "replicate": "1"}
+"""The sweep result's bookkeeping columns (indices, dimensionless)."""
 
 
 def parameter_name_unit(path: str) -> tuple[str, str] | None:
@@ -65,11 +76,28 @@ def parameter_name_unit(path: str) -> tuple[str, str] | None:
 
 
 def result_units(columns) -> dict[str, str]:
-    """Unit of each known column of a sweep result (metrics and parameters)."""
+    """Unit of each known column of a sweep result (metrics, parameters, indices)."""
     out = {}
     for c in columns:
         if c in SUMMARY_UNITS:
             out[c] = SUMMARY_UNITS[c]
+        elif c in INDEX_UNITS:
+            out[c] = INDEX_UNITS[c]
         elif (known := parameter_name_unit(c)) is not None:
             out[c] = known[1]
     return out
+
+
+def schema_with_units(schema, extra: dict[str, str] | None = None):
+    """An Arrow schema whose every known column carries ``{"unit": ...}`` field metadata, as
+    a trajectory file's do (``extra``: units of further columns, e.g. a benchmark's)."""
+    import pyarrow as pa
+
+    units = {**result_units(schema.names), **(extra or {})}
+    fields = [
+        f.with_metadata({**(f.metadata or {}), b"unit": units[f.name].encode()})
+        if f.name in units
+        else f
+        for f in schema
+    ]
+    return pa.schema(fields, metadata=schema.metadata)

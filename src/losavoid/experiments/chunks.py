@@ -232,13 +232,19 @@ class ChunkStore:
 
     def assemble(self) -> None:
         """Concatenate every chunk in order into OUT (atomically), then remove the folder."""
-        meta = {METADATA_KEY: json.dumps(sweep_metadata(self.plan), sort_keys=True).encode()}
+        from losavoid.units import result_units, schema_with_units
+
+        info = sweep_metadata(self.plan)
+        if self.plan.n_chunks:  # the units of the columns the file really has
+            info["units"] = result_units(pq.read_schema(self.chunk_path(0)).names)
+        meta = {METADATA_KEY: json.dumps(info, sort_keys=True).encode()}
         try:
             with atomic_open(self.out, "wb") as f:
                 writer = None
                 try:
                     for c in range(self.plan.n_chunks):
                         table = self._read_checked(c).replace_schema_metadata(meta)
+                        table = table.cast(schema_with_units(table.schema))  # units per column
                         if writer is None:
                             writer = pq.ParquetWriter(
                                 f, table.schema, **_parquet_options(table.schema)

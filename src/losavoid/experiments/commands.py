@@ -97,7 +97,9 @@ def sweep_command(
         raise typer.Exit(130) from None
     finally:
         signal.signal(signal.SIGTERM, previous)
-    rate = f", {res.trials_per_second:,.0f} trials/s" if res.computed_trials else ""
+    from losavoid.experiments.sweep import format_rate
+
+    rate = f", {format_rate(res.trials_per_second)} trials/s" if res.computed_trials else ""
     _out.print(
         f"wrote {res.path} (sweep {plan.digest}, {res.n_trials} rows; "
         f"computed {res.computed_trials} trials "

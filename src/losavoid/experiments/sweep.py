@@ -182,6 +182,11 @@ def _run_locked(
     return SweepResult(out, plan.n_trials, plan.n_chunks, len(pending), n_done - n_start, seconds)
 
 
+def format_rate(rate: float) -> str:
+    """A rate with three significant figures, thousands separated (``12,300``, ``0.372``)."""
+    return f"{rate:,.0f}" if rate >= 100 else f"{rate:.3g}"
+
+
 @contextlib.contextmanager
 def _progress(enabled: bool, total: int, done: int):
     if not enabled:
@@ -199,9 +204,14 @@ def _progress(enabled: bool, total: int, done: int):
     from rich.text import Text
 
     class RateColumn(ProgressColumn):
+        """Trials per second computed in this run (completed since start over elapsed time);
+        "first chunk..." until one chunk is done (rich's own speed needs several)."""
+
         def render(self, task):
-            speed = task.finished_speed or task.speed
-            return Text(f"{speed:,.0f} trials/s" if speed else "- trials/s")
+            ran = task.completed - done
+            if ran <= 0 or not task.elapsed:
+                return Text("first chunk...")
+            return Text(f"{format_rate(ran / task.elapsed)} trials/s")
 
     prog = Progress(
         TextColumn("sweep"),
