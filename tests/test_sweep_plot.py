@@ -76,3 +76,22 @@ def test_sweep_plot_names_an_unknown_column(results):
     args = ["sweep-plot", str(path), "--x", "rate", "--metric", "safety_violation"]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 2 and "--x: no column 'rate'" in res.output
+
+
+def test_a_1d_plot_names_the_pooled_axes_and_draws_dsf_on_min_distance():
+    import pandas as pd
+
+    from losavoid.experiments.sweep_stats import summarize
+    from losavoid.viz.sweep_plots import plot_sweep_summary
+
+    df = pd.DataFrame(
+        {"avoidance.gain": [1.0, 1.0, 2.0, 2.0], "robot.speed": [0.3, 0.5] * 2,
+         "min_distance": [0.5, 0.6, 0.2, 0.3]}
+    )  # fmt: skip
+    fig = plot_sweep_summary(
+        summarize(df, "avoidance.gain", "min_distance"), pooled=["robot.speed"],
+        safety_distance=0.3,
+    )  # fmt: skip
+    assert "pooled over robot speed (m/s)" in fig._suptitle.get_text()
+    ax = fig.axes[0]
+    assert any(list(line.get_ydata()) == [0.3, 0.3] for line in ax.get_lines())

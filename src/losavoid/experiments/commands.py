@@ -152,7 +152,9 @@ def sweep_plot_command(
     meta = read_sweep_metadata(results) or {}
     name = meta.get("spec", {}).get("name", results.stem)
     title = f"{name}: {len(df):,} trials" if meta else results.stem
-    fig = plot_sweep_summary(summary, kind=kind, title=title)
+    pooled = [p for p in meta.get("parameters", []) if p not in (x, y)]
+    dsf = meta.get("base_scenario", {}).get("safety_distance")
+    fig = plot_sweep_summary(summary, kind=kind, title=title, pooled=pooled, safety_distance=dsf)
     from losavoid.atomic import write_text
 
     try:

@@ -49,8 +49,21 @@ def _fmt(v) -> str:
     return f"{v:g}" if isinstance(v, float | np.floating) else str(v)
 
 
-def plot_sweep_summary(summary: pd.DataFrame, kind: str = "auto", title: str | None = None):
-    """Draw a summary; returns a matplotlib Figure (``fig.savefig(path)`` to save it)."""
+def plot_sweep_summary(
+    summary: pd.DataFrame,
+    kind: str = "auto",
+    title: str | None = None,
+    pooled: list[str] | None = None,
+    safety_distance: float | None = None,
+):
+    """Draw a summary; returns a matplotlib Figure (``fig.savefig(path)`` to save it).
+
+    ``pooled``: the sweep's other parameters, averaged over in each point (named under the
+    title). ``safety_distance`` (m): drawn as a line on a min-distance plot.
+    """
+    if pooled:
+        note = "pooled over " + ", ".join(parameter_label(p) for p in pooled)
+        title = f"{title}\n{note}" if title else note
     x, y, metric = summary.attrs["x"], summary.attrs.get("y"), summary.attrs["metric"]
     level = summary.attrs.get("level", 0.95)
     stat = summary["kind"].iloc[0] if len(summary) else "mean"
@@ -73,9 +86,18 @@ def plot_sweep_summary(summary: pd.DataFrame, kind: str = "auto", title: str | N
         ax.set_ylabel(what)
         if stat == "rate":
             ax.set_ylim(-0.02, 1.02)
+        if safety_distance is not None and metric == "min_distance":
+            ax.axhline(safety_distance, color="tab:red", ls="--", lw=1.0)
+            ax.annotate(
+                f"dsf {safety_distance:g} m", (0.01, safety_distance), color="tab:red",
+                xycoords=("axes fraction", "data"), fontsize=8, va="bottom",
+            )  # fmt: skip
         ax.grid(alpha=0.3)
-        if y is not None:
-            ax.legend(fontsize=8, title=f"{parameter_label(y)}; bands: {band}", title_fontsize=8)
+        if y is not None:  # beside the axes, never over a line
+            ax.legend(
+                fontsize=8, title=f"{parameter_label(y)}; bands: {band}", title_fontsize=8,
+                loc="upper left", bbox_to_anchor=(1.01, 1.0),
+            )  # fmt: skip
         else:
             ax.set_title(f"bands: {band}", fontsize=9)
     elif kind == "heatmap":
