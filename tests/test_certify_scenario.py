@@ -187,3 +187,17 @@ def test_write_gain_refuses_a_gain_that_certifies_nothing(tmp_path, monkeypatch)
 def test_write_gain_refuses_what_it_cannot_write(args, words):
     res = runner.invoke(app, ["certify", str(SPEC), *args])
     assert res.exit_code == 2 and words in res.output
+
+
+def test_write_gain_keeps_a_file_whose_lists_start_at_their_keys_column(tmp_path):
+    """yaml.safe_dump writes ``obstacles:\\n- start: ...`` (dash at the key's column): writing
+    the gain once produced a file with every mapping at indent 0 (robot: None)."""
+    import yaml
+
+    from losavoid.certify.scenario_spec import write_gain
+
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(load_scenario(FIRST_HOUR).model_dump(mode="json")))
+    write_gain(path, 0.8)
+    sc = load_scenario(path)
+    assert sc.avoidance.gain == 0.8 and sc.robot.speed == 0.5 and len(sc.obstacles) == 2

@@ -185,7 +185,7 @@ def write_gain(path: str | Path, gain: float) -> Path:
     data["avoidance"]["gain"] = float(gain)
     yaml = YAML()
     yaml.width = 4096  # never re-wrap the user's lines
-    if block_seq_indent is None:  # no block sequences: indent is the mappings' indent
+    if not block_seq_indent:  # no block sequences, or dashes at their key's column (offset 0)
         yaml.indent(mapping=indent or 2, sequence=indent or 2, offset=0)
     else:  # ruamel's documented use of its guesses
         yaml.indent(mapping=block_seq_indent, sequence=indent, offset=block_seq_indent)

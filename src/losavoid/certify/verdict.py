@@ -118,13 +118,13 @@ def theorem_lines(result: dict) -> list[str]:
 def verdict_lines(result: dict, spec: CertifySpec) -> list[str]:
     """The whole verdict: reachability (if run), theorem, what is not covered, suggestions."""
     out: list[str] = []
+    if "speed_floor" in result:
+        out.append(result["speed_floor"])
     if "reach" in result:
         out += reach_lines(result["reach"], spec)
     else:
         out.append("Reachability not run: add --reach for the sound certificate.")
     out += theorem_lines(result)
-    if "speed_floor" in result:
-        out.append(result["speed_floor"])
     out.append(f"Not covered by any certificate here: {NOT_COVERED}.")
     for s in result.get("suggestions", []):
         if s["change"] == "no change":
