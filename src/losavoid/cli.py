@@ -12,9 +12,10 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
+from losavoid.cli_options import DpiOption, FormatOption, SeedOption, scenario_first
 from losavoid.clierrors import fail, warn
 from losavoid.scenario import ScenarioError, builtin_names, load_scenario
-from losavoid.viz.figures import FigureFormat
+from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
 
 app = typer.Typer(
     name="losavoid",
@@ -46,12 +47,6 @@ def _main(
     """Collision avoidance for unicycle robots from the line-of-sight angle alone."""
 
 
-FormatOption = Annotated[
-    FigureFormat, typer.Option("--format", help="figure file format", case_sensitive=False)
-]
-DpiOption = Annotated[int, typer.Option(help="figure resolution, dots per inch", min=1)]
-
-
 @app.command()
 def run(
     scenario: Annotated[str, typer.Argument(help="scenario YAML file or built-in name")],
@@ -60,13 +55,18 @@ def run(
     mp4: Annotated[
         bool, typer.Option(help="write the animation as MP4 (needs imageio-ffmpeg)")
     ] = False,
-    seed: Annotated[int, typer.Option(help="seed of the noise and tracking disturbance")] = 0,
+    seed: SeedOption = 0,
     fmt: FormatOption = FigureFormat.png,
-    dpi: DpiOption = 100,
+    dpi: DpiOption = DEFAULT_DPI,
     mcap: Annotated[Path | None, typer.Option(help="also write Foxglove channels here")] = None,
     live: Annotated[bool, typer.Option(help="serve a Foxglove live view while playing")] = False,
     port: Annotated[int, typer.Option(help="--live WebSocket port")] = 8765,
-    rate: Annotated[float, typer.Option(help="--live playback factor (1 = real time)")] = 1.0,
+    playback: Annotated[
+        float, typer.Option(help="--live playback speed, a factor (1 = real time)")
+    ] = 1.0,
+    rate: Annotated[
+        float | None, typer.Option(hidden=True, help="deprecated spelling of --playback")
+    ] = None,
     panels: Annotated[
         bool,
         typer.Option(help="also write each panel alone: run-snapshot-1..4, run-distance, run-eta"),
@@ -85,8 +85,11 @@ def run(
         sc = load_scenario(scenario)
     except (ScenarioError, RuntimeError) as err:
         fail(str(err))
-    if not (rate > 0 and rate < float("inf")):
-        fail(f"rate: must be a positive playback factor, got {rate}")
+    if rate is not None:  # --rate is Hz in sil, robot and sim-ros2; here it was a factor
+        warn("--rate is deprecated in `losavoid run`: use --playback (a factor; --rate is Hz)")
+        playback = rate
+    if not (playback > 0 and playback < float("inf")):
+        fail(f"--playback: must be a positive playback factor, got {playback}")
     try:
         with output_lock(out):  # held from before the simulation to the folder swap
             check_folder_target(out, RUN_FILES)
@@ -98,7 +101,7 @@ def run(
                 from losavoid.foxglove_scene import SceneLogError
 
                 try:
-                    export_run(result, mcap, live, port=port, speed=rate, console=console)
+                    export_run(result, mcap, live, port=port, speed=playback, console=console)
                 except SceneLogError as err:
                     fail(str(err))
             paths = save_run(
@@ -138,7 +141,7 @@ def _verdict(s: dict) -> str:
 def demo(
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out"),
     fmt: FormatOption = FigureFormat.png,
-    dpi: DpiOption = 100,
+    dpi: DpiOption = DEFAULT_DPI,
 ) -> None:
     """Run the thesis's four cases (Figures 3.2-3.5); write pictures and OUT/summary.md."""
     from rich.progress import track
@@ -157,7 +160,11 @@ def demo(
     except (OutputError, OSError) as err:
         fail(str(err))
     console.print(
-        f"wrote {escape(str(out / 'summary.md'))} and {len(rows)} case folders", highlight=False
+        f"wrote {escape(str(out / 'summary.md'))}, {escape(str(out / 'summary.json'))} and "
+        f"{len(rows)} case folders ({', '.join(n for n, _ in rows)}: summary.json, "
+        f"scenario.json, trajectory.parquet, run.{fmt.value})",
+        highlight=False,
+        soft_wrap=True,
     )
 
 
@@ -197,9 +204,11 @@ def write_demo_index(out: Path, rows: list, fmt: str = "png") -> Path:
 @app.command()
 def scenarios() -> None:
     """List the built-in scenarios."""
-    for name in builtin_names():
+    names = builtin_names()
+    width = max(len(n) for n in names)
+    for name in names:
         console.print(
-            f"{name:12s} {load_scenario(name).description}", highlight=False, soft_wrap=True
+            f"{name:<{width}}  {load_scenario(name).description}", highlight=False, soft_wrap=True
         )
 
 
@@ -219,6 +228,7 @@ register_ros2(app)
 from losavoid.robot.commands import register_robot_commands  # noqa: E402
 
 register_robot_commands(app)
+scenario_first(app)  # the scenario first in every command (old --scenario still works)
 
 
 def main() -> None:  # pragma: no cover - console entry

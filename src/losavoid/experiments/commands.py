@@ -13,8 +13,9 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
+from losavoid.cli_options import DpiOption, FormatOption
 from losavoid.clierrors import fail as _fail
-from losavoid.viz.figures import FigureFormat, save_figure
+from losavoid.viz.figures import DEFAULT_DPI, FigureFormat, save_figure
 
 _err = Console(stderr=True)
 _out = Console()
@@ -122,10 +123,8 @@ def sweep_plot_command(
         Path | None, typer.Option(help="picture (.png/.pdf/.svg; default RESULTS.FORMAT)")
     ] = None,
     csv: Annotated[Path | None, typer.Option(help="also save the summary table")] = None,
-    fmt: Annotated[
-        FigureFormat, typer.Option("--format", help="format when --out is not given")
-    ] = FigureFormat.png,
-    dpi: Annotated[int, typer.Option(help="figure resolution, dots per inch", min=1)] = 130,
+    fmt: FormatOption = FigureFormat.png,
+    dpi: DpiOption = DEFAULT_DPI,
 ) -> None:
     """Plot a metric's mean (or rate) against one or two parameters, with intervals."""
     import pandas as pd

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import matplotlib
 
-from losavoid.viz.figures import save_figure
+from losavoid.viz.figures import DEFAULT_DPI, save_figure
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -20,7 +20,7 @@ import numpy as np
 
 def _save(fig, path: Path) -> None:
     """Save atomically (temporary name, then rename) and close the figure."""
-    save_figure(fig, path, dpi=120)
+    save_figure(fig, path, dpi=DEFAULT_DPI)
     plt.close(fig)
 
 

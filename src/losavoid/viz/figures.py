@@ -25,7 +25,11 @@ class FigureFormat(StrEnum):
     svg = "svg"
 
 
-def save_figure(fig: Figure, path: str | Path, dpi: int = 100) -> Path:
+DEFAULT_DPI = 150
+"""Dots per inch of every PNG losavoid draws unless ``--dpi`` says otherwise (one default)."""
+
+
+def save_figure(fig: Figure, path: str | Path, dpi: int = DEFAULT_DPI) -> Path:
     """Save ``fig`` to ``path`` (format from its suffix) via a temporary file and a rename."""
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower()
