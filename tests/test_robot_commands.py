@@ -46,7 +46,7 @@ def test_help(command):
     ],
 )
 def test_robot_bad_input_is_one_line(args, message):
-    code, out = _invoke("robot", "--scenario", "thesis-2", *args)
+    code, out = _invoke("robot", "thesis-2", *args)
     assert code == 2
     assert message in out
     assert len(out.strip().splitlines()) == 1
@@ -70,11 +70,11 @@ def test_wrong_key_file_content(tmp_path):
 
 
 def test_sil_and_replay_bad_input(tmp_path):
-    code, out = _invoke("sil", "--scenario", "thesis-2", "--fault", "meteor@3")
+    code, out = _invoke("sil", "thesis-2", "--fault", "meteor@3")
     assert code == 2 and "unknown kind 'meteor'" in out
-    code, out = _invoke("sil", "--scenario", "thesis-2", "--fault", "drop:1.5@3")
+    code, out = _invoke("sil", "thesis-2", "--fault", "drop:1.5@3")
     assert code == 2 and "drop needs P in (0, 1]" in out
-    code, out = _invoke("sil", "--scenario", "nope-scenario")
+    code, out = _invoke("sil", "nope-scenario")
     assert code == 2 and "nope-scenario" in out
     code, out = _invoke("replay", str(tmp_path / "none.mcap"))
     assert code == 2 and "no such file" in out

@@ -13,21 +13,21 @@ runner = CliRunner()
 @pytest.mark.parametrize(
     ("args", "named"),
     [
-        (["sim-ros2", "--scenario", "nope"], "nope"),
-        (["sim-ros2", "--scenario", "thesis-2", "--rate", "0"], "--rate"),
-        (["sim-ros2", "--scenario", "thesis-2", "--cmd-topic", "/cmd vel"], "'/cmd vel'"),
-        (["sim-ros2", "--scenario", "thesis-2", "--domain-id", "999"], "domain_id: 999"),
-        (["sim-ros2", "--scenario", "thesis-2", "--namespace", "r1"], "namespace: 'r1'"),
-        (["robot", "--ros2", "--scenario", "thesis-2", "--pose-kind", "imu"], "--pose-kind"),
-        (["robot", "--ros2", "--scenario", "thesis-2", "--pose-topic", "/9lives"], "/9lives"),
+        (["sim-ros2", "nope"], "nope"),
+        (["sim-ros2", "thesis-2", "--rate", "0"], "--rate"),
+        (["sim-ros2", "thesis-2", "--cmd-topic", "/cmd vel"], "'/cmd vel'"),
+        (["sim-ros2", "thesis-2", "--domain-id", "999"], "domain_id: 999"),
+        (["sim-ros2", "thesis-2", "--namespace", "r1"], "namespace: 'r1'"),
+        (["robot", "--ros2", "thesis-2", "--pose-kind", "imu"], "--pose-kind"),
+        (["robot", "--ros2", "thesis-2", "--pose-topic", "/9lives"], "/9lives"),
         (
             [
-                *("robot", "--ros2", "--scenario", "thesis-2"),
+                *("robot", "--ros2", "thesis-2"),
                 *("--obstacle-topic", "/a/pose", "--obstacle-topic", "/b/pose"),
             ],
             "obstacle_topic: 2 given, the scenario has 1",
         ),
-        (["robot", "--scenario", "thesis-2"], "--mocap and --link"),
+        (["robot", "thesis-2"], "--mocap and --link"),
     ],
 )
 def test_bad_ros2_settings_exit_2_with_one_line(args, named):

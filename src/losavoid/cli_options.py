@@ -54,9 +54,29 @@ class ScenarioFirstCommand(TyperCommand):
                 f"--scenario is deprecated in `losavoid {ctx.info_name}`: give the scenario "
                 f"first, as in `losavoid {ctx.info_name} SCENARIO ...` (and in run, certify)"
             )
-        elif args and not args[0].startswith("-"):
-            args = ["--scenario", *args]
+        else:
+            i = self._first_bare_word(args)
+            if i is not None:
+                args = [*args[:i], "--scenario", *args[i:]]
         return super().parse_args(ctx, args)
+
+    def _first_bare_word(self, args: list[str]) -> int | None:
+        """Index of the first argument that is neither an option nor an option's value."""
+        takes_value = {
+            o: not getattr(p, "is_flag", False)
+            for p in self.params
+            for o in (*getattr(p, "opts", ()), *getattr(p, "secondary_opts", ()))
+        }
+        i = 0
+        while i < len(args):
+            a = args[i]
+            if a == "--":
+                return i + 1 if i + 1 < len(args) else None
+            if a.startswith("-") and a != "-":
+                i += 2 if takes_value.get(a, False) and "=" not in a else 1
+                continue
+            return i
+        return None
 
     def collect_usage_pieces(self, ctx) -> list[str]:
         """``Usage: losavoid sil SCENARIO [OPTIONS]``: the spelling to use first."""

@@ -183,7 +183,7 @@ def encounter_warnings(sc: Scenario) -> list[str]:
         cell = _cell(method, group, ratio)
         if cell is not None and cell[2] > 0:
             r, n, lost, contact, beyond = cell
-            at = f"at {r:g} times the robot's speed" + (", the fastest measured" if beyond else "")
+            cell_name = f"speed ratio {r:g}" + (", the fastest it measured" if beyond else "")
             turn = (
                 f" ({method} keeps the obstacle on its left: it turns right, into this one)"
                 if group == "crossing-left" and method in ("los", "los-ahead", "los-size")
@@ -192,8 +192,8 @@ def encounter_warnings(sc: Scenario) -> list[str]:
             out.append(
                 f"obstacles.{i}: {_WORDS[group]} at {ratio:.3g} times the robot's speed{turn}; "
                 f"the encounter benchmark measured {lost} of {n} such trials "
-                f"({100.0 * lost / n:.0f} %) {at} under the safety distance, {contact} in "
-                f"contact (docs/compare.md)"
+                f"({100.0 * lost / n:.0f} %) under the safety distance, {contact} in contact "
+                f"({method}, standard suite, {cell_name}; docs/compare.md)"
             )
         if method in BENCHMARK_CELLS and speed >= sc.robot.speed:
             out.append(

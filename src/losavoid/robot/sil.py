@@ -155,9 +155,11 @@ def run_sil(
     try:
         robot_proc = subprocess.Popen(
             [
-                *(robot_command or _losavoid("virtual-robot")),
-                "--scenario",
-                scenario_arg,
+                *(  # a lab's own program keeps the documented --scenario S
+                    [*robot_command, "--scenario", scenario_arg]
+                    if robot_command
+                    else [*_losavoid("virtual-robot"), scenario_arg]
+                ),
                 "--mocap",
                 f"udp://127.0.0.1:{relay.port}",
                 "--key-file",
@@ -171,7 +173,6 @@ def run_sil(
         proxy = LinkProxy(device, key, seed=seed)
         args = [
             "robot",
-            "--scenario",
             scenario_arg,
             "--mocap",
             f"udp://127.0.0.1:{runtime_port}",
