@@ -83,10 +83,11 @@ BENCHMARK_CELLS = {
 }
 
 
-CERTIFIED_SPEED_MAX = 0.0344
+CERTIFIED_SPEED_MAX = 0.0559
 """m/s: the fastest obstacle any certificate in losavoid's docs covers for every entry angle
-(``losavoid certify examples/certify-small-robot.yaml --reach``, 400 x 720 cells: 0.03438 m/s,
-docs/certify.md). Certified speeds scale with the robot; none reaches ``Vr_min``."""
+(``losavoid certify examples/certify-small-robot.yaml --reach``: 0.05586 m/s by the barrier
+curve, 0.03438 m/s by the 400 x 720 cells, docs/certify.md). Certified speeds scale with the
+robot; none reaches ``Vr_min``."""
 
 SAME_COURSE_DEG = 15.0  # |angle between the velocities| below this: overtaking / overtaken
 HEAD_ON_DEG = 165.0  # above this: head-on

@@ -33,7 +33,9 @@ from losavoid.certify.scenario_spec import (
 )
 from losavoid.certify.spec import CertifySpec, LawGains, SpecError
 from losavoid.certify.verdict import certifies_nothing, suggest_changes, verdict_lines
+from losavoid.cli_options import DpiOption, FormatOption
 from losavoid.clierrors import fail as _fail
+from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
 
 console = Console()
 err_console = Console(stderr=True)
@@ -115,6 +117,7 @@ def run_falsify(
     out: Path | None = None,
     progress: StageProgress | None = None,
     tol: float = 1e-3,
+    figure: tuple[str, int] = ("png", DEFAULT_DPI),
 ) -> dict:
     """The time-varying falsifier's first violation speed (m/s) and its witness (JSON-ready).
 
@@ -156,10 +159,11 @@ def run_falsify(
         path = write_text(out / "falsify_witness.json", json.dumps(witness.to_dict()))
         pic = plot_attack(
             replayed,
-            out / "falsify_witness.png",
+            out / f"falsify_witness.{figure[0]}",
             spec.safety_distance,
             f"falsifier witness: Vo = {witness.obstacle_speed:.4g} m/s, eta0 = "
             f"{witness.eta0:.3f} rad, min {replayed['min_distance']:.4f} m",
+            dpi=figure[1],
         )
         report["files"] = [str(path), str(pic)]
     return report
@@ -173,8 +177,10 @@ def run_certify(
     refine: bool = True,
     do_falsify: bool = False,
     progress: StageProgress | None = None,
+    figure: tuple[str, int] = ("png", DEFAULT_DPI),
 ) -> dict:
-    """Everything the command reports, as a JSON-ready dict (pictures written to ``out``)."""
+    """Everything the command reports, as a JSON-ready dict (pictures written to ``out`` as
+    ``figure`` = (format, dpi))."""
     result: dict = {"threads": configure_threads()}
     designs: dict = {}
     if do_design:
@@ -235,12 +241,12 @@ def run_certify(
 
             out.mkdir(parents=True, exist_ok=True)
             summary["pictures"] = [
-                str(plot_value_heatmap(res, out / "reach_value.png")),
-                str(plot_entry_guarantee(res, out / "reach_entry.png")),
+                str(plot_value_heatmap(res, out / f"reach_value.{figure[0]}", dpi=figure[1])),
+                str(plot_entry_guarantee(res, out / f"reach_entry.{figure[0]}", dpi=figure[1])),
             ]
         result["reach"] = summary
     if do_falsify:
-        result["falsify"] = run_falsify(spec, gain, vmax_all, out, progress)
+        result["falsify"] = run_falsify(spec, gain, vmax_all, out, progress, figure=figure)
     return theorem._clean(result)
 
 
@@ -272,6 +278,8 @@ def certify_command(
     progress: Annotated[
         bool, typer.Option("--progress/--no-progress", help="progress bars on stderr")
     ] = True,
+    fmt: FormatOption = FigureFormat.png,
+    dpi: DpiOption = DEFAULT_DPI,
     refine_levels: Annotated[
         int | None,
         typer.Option(
@@ -295,7 +303,9 @@ def certify_command(
             s = s.model_copy(update={"reach": s.reach.model_copy(update={"refine": refine_levels})})
         check_write_gain(spec, scenario, write_gain, design)
         with stage_progress(progress and (design or reach or falsify)) as sp:
-            result = run_certify(s, design, reach, out, do_falsify=falsify, progress=sp)
+            result = run_certify(
+                s, design, reach, out, do_falsify=falsify, progress=sp, figure=(fmt.value, dpi)
+            )
         if scenario is not None and speed_floor(scenario)[1]:
             result["speed_floor"] = speed_floor(scenario)[1]
         if certifies_nothing(result):
@@ -326,6 +336,8 @@ def certify_command(
         typer.echo(json.dumps(result, indent=2))
     else:
         print_report(result, s)
+        if out is not None:
+            console.print(f"  wrote {escape(str(out / 'certify.json'))}", highlight=False)
     if refused:
         _fail(refused, code=1)
 

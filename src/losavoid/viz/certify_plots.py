@@ -18,13 +18,15 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 
-def _save(fig, path: Path) -> None:
-    """Save atomically (temporary name, then rename) and close the figure."""
-    save_figure(fig, path, dpi=DEFAULT_DPI)
+def _save(fig, path: Path, dpi: int = DEFAULT_DPI) -> None:
+    """Save atomically (temporary name, then rename; format from the suffix) and close it."""
+    save_figure(fig, path, dpi=dpi)
     plt.close(fig)
 
 
-def plot_attack(replayed: dict, path: str | Path, safety_distance: float, title: str) -> Path:
+def plot_attack(
+    replayed: dict, path: str | Path, safety_distance: float, title: str, dpi: int = DEFAULT_DPI
+) -> Path:
     """The falsifier's witness in the plane (robot, obstacle, closest pair) and d(t).
 
     ``replayed`` is :func:`losavoid.certify.adversary.replay`'s output (m, s, rad).
@@ -53,11 +55,13 @@ def plot_attack(replayed: dict, path: str | Path, safety_distance: float, title:
     bx.set_ylabel("separation d (m)")
     bx.legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
-    _save(fig, path)
+    _save(fig, path, dpi)
     return path
 
 
-def plot_value_heatmap(res, path: str | Path, title: str | None = None) -> Path:
+def plot_value_heatmap(
+    res, path: str | Path, title: str | None = None, dpi: int = DEFAULT_DPI
+) -> Path:
     """Heatmap of the certified worst-case minimum separation (m) over (eta, d), dsf level set."""
     path = Path(path)
     fig, ax = plt.subplots(figsize=(8, 4.8), constrained_layout=True)
@@ -81,7 +85,7 @@ def plot_value_heatmap(res, path: str | Path, title: str | None = None) -> Path:
         title or f"certified value, k = {res.gain:.3g} 1/s, Vo_max = {res.obstacle_speed:.3g} m/s"
     )
     ax.legend(loc="lower left", fontsize=8)
-    _save(fig, path)
+    _save(fig, path, dpi)
     return path
 
 
@@ -91,6 +95,7 @@ def plot_entry_guarantee(
     falsified_eta: np.ndarray | None = None,
     falsified_min: np.ndarray | None = None,
     title: str | None = None,
+    dpi: int = DEFAULT_DPI,
 ) -> Path:
     """Guaranteed minimum separation (m) vs entry angle at d = R, optional simulated minima."""
     path = Path(path)
@@ -122,5 +127,5 @@ def plot_entry_guarantee(
     ax.set_xlim(-math.pi, math.pi)
     ax.set_title(title or res.headline())
     ax.legend(fontsize=8)
-    _save(fig, path)
+    _save(fig, path, dpi)
     return path
