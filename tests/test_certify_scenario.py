@@ -173,6 +173,7 @@ def test_write_gain_refuses_a_gain_that_certifies_nothing(tmp_path, monkeypatch)
     errors = [line for line in res.output.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "not changed" in errors[0], res.output
     assert "none certifies even a static obstacle" in res.output
+    assert "Design: no gain in [0.5, 2] 1/s certifies even a static obstacle." in res.output
     assert path.read_bytes() == before
     assert "wrote avoidance.gain" not in res.output
 

@@ -125,6 +125,18 @@ def verdict_lines(result: dict, spec: CertifySpec) -> list[str]:
     else:
         out.append("Reachability not run: add --reach for the sound certificate.")
     out += theorem_lines(result)
+    reach_design = result.get("design", {}).get("reach")
+    if reach_design is not None:
+        gains = reach_design["details"]["scan_gains"]
+        span = f"[{gains[0]:.3g}, {gains[-1]:.3g}] 1/s"
+        if reach_design["law"] is None:
+            out.append(f"Design: no gain in {span} certifies even a static obstacle.")
+        else:
+            out.append(
+                f"Design (reachability, gains in {span}): k = {reach_design['law']['gain']:.4g} "
+                f"1/s certifies every entry angle for obstacles up to "
+                f"{_speed(reach_design['value'])}."
+            )
     out.append(f"Not covered by any certificate here: {NOT_COVERED}.")
     for s in result.get("suggestions", []):
         if s["change"] == "no change":
