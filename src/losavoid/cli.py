@@ -13,7 +13,7 @@ from rich.console import Console
 from rich.markup import escape
 
 from losavoid.cli_options import DpiOption, FormatOption, SeedOption, scenario_first
-from losavoid.clierrors import fail, warn
+from losavoid.clierrors import OneLineErrors, fail, warn
 from losavoid.scenario import ScenarioError, builtin_names, load_scenario
 from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
 
@@ -23,6 +23,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=OneLineErrors,
 )
 console = Console()
 

@@ -72,6 +72,10 @@ def proof_constants(spec: CertifySpec, gain: float, n: int = 241) -> LawGains:
     )
 
 
+CERTIFIABLE = ("los", "los-side", "los-near", "los-size")
+"""The methods whose law the certificate describes (``losavoid.certify.variants``)."""
+
+
 STOPPING_FLOOR = 0.5
 """For a robot that may stop on a path, certify answers for one that keeps at least this share
 of its cruise speed (``robot.speed_limits[0] = STOPPING_FLOOR * robot.speed``), and says so."""
@@ -112,9 +116,17 @@ def speed_floor(sc: Scenario) -> tuple[float, str | None]:
 def spec_from_scenario(sc: Scenario, source: str = "scenario") -> CertifySpec:
     """The certify problem of a scenario's robot, follower, obstacles and law (module doc).
 
-    Vr_min comes from :func:`speed_floor` (a robot that may stop is certified as one that
-    keeps a floor, which :func:`speed_floor` names).
+    Only a scenario whose ``avoidance.method`` is one of :data:`CERTIFIABLE` has a problem:
+    any other method (a baseline's gain is not the LOS gain) is refused in one line. Vr_min
+    comes from :func:`speed_floor` (a robot that may stop is certified as one that keeps a
+    floor, which :func:`speed_floor` names).
     """
+    method = getattr(sc.avoidance, "method", "los")
+    if method not in CERTIFIABLE:
+        raise SpecError(
+            f"{source}: avoidance.method: certify cannot certify {method!r}; it certifies "
+            f"{', '.join(CERTIFIABLE)} (the line-of-sight law and its variants)"
+        )
     lo, _ = speed_floor(sc)
     hi = sc.robot.speed_limits[1]
     te = sc.robot.tracking_error
