@@ -13,8 +13,9 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
+from losavoid.cli_options import DpiOption, FormatOption
 from losavoid.clierrors import fail as _fail
-from losavoid.viz.figures import FigureFormat, save_figure
+from losavoid.viz.figures import DEFAULT_DPI, FigureFormat, save_figure
 
 _err = Console(stderr=True)
 _out = Console()
@@ -60,6 +61,11 @@ def sweep_command(
     except (SweepSpecError, OutputError) as err:
         _fail(str(err))
     store = ChunkStore(out, plan)
+    from losavoid.clierrors import warn
+    from losavoid.experiments.sweep_warnings import sweep_warnings
+
+    for line in sweep_warnings(plan):
+        warn(line)
     _out.print(
         f"sweep {plan.spec.name!r}: {plan.n_points} point(s) x {plan.spec.trials} trials = "
         f"{plan.n_trials} trials in {plan.n_chunks} chunk(s)",
@@ -92,7 +98,9 @@ def sweep_command(
         raise typer.Exit(130) from None
     finally:
         signal.signal(signal.SIGTERM, previous)
-    rate = f", {res.trials_per_second:,.0f} trials/s" if res.computed_trials else ""
+    from losavoid.experiments.sweep import format_rate
+
+    rate = f", {format_rate(res.trials_per_second)} trials/s" if res.computed_trials else ""
     _out.print(
         f"wrote {res.path} (sweep {plan.digest}, {res.n_trials} rows; "
         f"computed {res.computed_trials} trials "
@@ -115,10 +123,8 @@ def sweep_plot_command(
         Path | None, typer.Option(help="picture (.png/.pdf/.svg; default RESULTS.FORMAT)")
     ] = None,
     csv: Annotated[Path | None, typer.Option(help="also save the summary table")] = None,
-    fmt: Annotated[
-        FigureFormat, typer.Option("--format", help="format when --out is not given")
-    ] = FigureFormat.png,
-    dpi: Annotated[int, typer.Option(help="figure resolution, dots per inch", min=1)] = 130,
+    fmt: FormatOption = FigureFormat.png,
+    dpi: DpiOption = DEFAULT_DPI,
 ) -> None:
     """Plot a metric's mean (or rate) against one or two parameters, with intervals."""
     import pandas as pd
@@ -145,7 +151,9 @@ def sweep_plot_command(
     meta = read_sweep_metadata(results) or {}
     name = meta.get("spec", {}).get("name", results.stem)
     title = f"{name}: {len(df):,} trials" if meta else results.stem
-    fig = plot_sweep_summary(summary, kind=kind, title=title)
+    pooled = [p for p in meta.get("parameters", []) if p not in (x, y)]
+    dsf = meta.get("base_scenario", {}).get("safety_distance")
+    fig = plot_sweep_summary(summary, kind=kind, title=title, pooled=pooled, safety_distance=dsf)
     from losavoid.atomic import write_text
 
     try:
