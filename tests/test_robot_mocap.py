@@ -39,11 +39,12 @@ def test_udp_source_keeps_the_latest_pose_per_body():
                 mocap_udp.Body("obstacle_0", k != 2, 5.0, 5.0),
             )
             tx.sendto(
-                mocap_udp.encode(mocap_udp.MocapFrame(k, 10.0 + k, bodies)), src.sock.getsockname()
+                mocap_udp.encode(mocap_udp.MocapFrame(k, 10.0 + 0.01 * k, bodies)),
+                src.sock.getsockname(),
             )
         assert _wait(lambda: src.frames == 3)
         robot = src.latest("robot")
-        assert (robot.x, robot.yaw, robot.capture_time) == (3.0, 0.5, 12.0)
+        assert (robot.x, robot.yaw, robot.capture_time) == (3.0, 0.5, 10.02)
         assert robot.receive_time <= time.monotonic()
         assert src.latest("obstacle_0").valid is False  # the last frame marked it untracked
         assert src.latest("nobody") is None

@@ -177,3 +177,29 @@ def test_a_restarted_runtime_continues_after_the_firmwares_last_seq(tmp_path):
     finally:
         poses.close()
         fake.close()
+
+
+def test_a_link_flooded_with_zero_bytes_cannot_hold_the_loop():
+    """A pty flooded with zero bytes once kept CommandLink.poll reading forever (no e-stop):
+    each poll now takes a bounded number of bytes and returns."""
+
+    class Flood:
+        state = "open"
+
+        def __init__(self):
+            self.read = 0
+
+        def receive(self, timeout):
+            self.read += 4096
+            return bytes(4096)
+
+        def send(self, data):
+            pass
+
+    flood = Flood()
+    link = CommandLink(flood, None)
+    assert link.poll() == []
+    from losavoid.robot.runtime import POLL_BUDGET
+
+    assert flood.read <= POLL_BUDGET + 4096
+    assert link.flooded == 1

@@ -12,6 +12,7 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
+from losavoid import cliopts
 from losavoid.clierrors import OneLineErrors, fail, warn
 from losavoid.scenario import ScenarioError, builtin_names, load_scenario
 from losavoid.viz.figures import FigureFormat
@@ -66,11 +67,22 @@ def run(
     dpi: DpiOption = 100,
     mcap: Annotated[Path | None, typer.Option(help="also write Foxglove channels here")] = None,
     live: Annotated[bool, typer.Option(help="serve a Foxglove live view while playing")] = False,
-    port: Annotated[int, typer.Option(help="--live WebSocket port")] = 8765,
-    rate: Annotated[float, typer.Option(help="--live playback factor (1 = real time)")] = 1.0,
+    port: Annotated[int, typer.Option(help="--live WebSocket port", callback=cliopts.PORT)] = 8765,
+    rate: Annotated[
+        float,
+        typer.Option(
+            help="--live playback factor (1 = real time)",
+            callback=cliopts.bounded(0.0, 1000.0, lo_open=True),
+        ),
+    ] = 1.0,
 ) -> None:
     """Simulate one scenario; write summary.json, trajectory.parquet and run.png to OUT."""
-    from losavoid.outputs import OutputError, check_folder_target, output_lock
+    from losavoid.outputs import (
+        OutputError,
+        check_file_target,
+        check_folder_target,
+        output_lock,
+    )
     from losavoid.runs import RUN_FILES, NonFiniteError, run_scenario, save_run
     from losavoid.viz.animate import check_animation_format
 
@@ -86,6 +98,8 @@ def run(
     try:
         with output_lock(out):  # held from before the simulation to the folder swap
             check_folder_target(out, RUN_FILES)
+            if mcap is not None:
+                check_file_target(mcap)  # a folder given for the file: one line, before the run
             result = run_scenario(sc, seed=seed)
             for line in result.summary["warnings"]:
                 warn(line)

@@ -97,6 +97,10 @@ def parse_link_url(url: str) -> LinkURL:
             raise LinkError(f"udp: bad port in {url} (expected udp://host:port, port 1-65535)")
         if not parts.hostname:
             raise LinkError(f"udp: missing host in {url} (expected udp://host:port)")
+        from losavoid.robot.hostnames import host_problem
+
+        if why := host_problem(parts.hostname):
+            raise LinkError(f"udp: {why}")
     return LinkURL(scheme, parts.hostname or "", port, parts.path, options)
 
 
@@ -306,7 +310,7 @@ class UdpLink(_Threaded):
         super().__init__(url or f"udp://{host}:{port}")
         try:
             self.remote = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)[0][4]
-        except OSError as err:
+        except (OSError, UnicodeError) as err:
             raise LinkError(f"udp: cannot resolve {host}: {err}") from None
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("0.0.0.0" if host not in ("127.0.0.1", "localhost") else host, 0))

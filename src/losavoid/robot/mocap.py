@@ -332,6 +332,9 @@ class ReplayPoseSource(PoseSource):
             )
 
 
+OPTION_RANGES = {"timeout": (0.0, 600.0), "speed": (0.01, 100.0)}  # (exclusive lo, hi)
+
+
 def _float_option(options: dict[str, str], key: str, default: float, scheme: str) -> float:
     raw = options.get(key)
     if raw is None:
@@ -340,8 +343,9 @@ def _float_option(options: dict[str, str], key: str, default: float, scheme: str
         value = float(raw)
     except ValueError:
         value = float("nan")
-    if not math.isfinite(value) or value <= 0:
-        raise PoseSourceError(f"{scheme}: bad {key} {raw!r} (a positive number)")
+    lo, hi = OPTION_RANGES.get(key, (0.0, math.inf))
+    if not (math.isfinite(value) and lo < value <= hi):
+        raise PoseSourceError(f"{scheme}: bad {key} {raw!r} (a number in ({lo:g}, {hi:g}])")
     return value
 
 
@@ -409,4 +413,13 @@ def open_pose_source(url: str) -> PoseSource:
         shown = scheme or "(none)"
         raise PoseSourceError(f"{url}: unknown scheme {shown} (known: {', '.join(SOURCES)})")
     options = dict(parse_qsl(parts.query, keep_blank_values=True))
+    try:
+        host = parts.hostname
+    except ValueError as err:
+        raise PoseSourceError(f"{scheme}: {err} in {url}") from None
+    if host:
+        from losavoid.robot.hostnames import host_problem
+
+        if why := host_problem(host):
+            raise PoseSourceError(f"{scheme}: {why}")
     return SOURCES[scheme](parts, options, url)

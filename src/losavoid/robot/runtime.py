@@ -51,6 +51,7 @@ from losavoid.scenario import Scenario
 
 ROBOT_BODY = "robot"
 ARM_RETRY = 0.1  # s between ARM frames until the firmware reports ARMED
+POLL_BUDGET = 16384  # bytes read from the link per tick: ~150 TELEM frames, 3 s at 50 Hz
 OBSTACLE_PREFIX = "obstacle_"
 
 
@@ -105,6 +106,7 @@ class CommandLink:
         self.t0 = clock()
         self.armed = False
         self.sent: Counter[str] = Counter()
+        self.flooded = 0  # polls that stopped at their byte budget
 
     def _send(self, message) -> int:
         seq = self.sender.seq
@@ -142,11 +144,18 @@ class CommandLink:
         for _ in range(repeat):
             self._send(protocol.Estop())
 
-    def poll(self) -> list[protocol.Frame]:
-        """Frames received since the last call (never waits)."""
+    def poll(self, budget: int = POLL_BUDGET) -> list[protocol.Frame]:
+        """Frames received since the last call (never waits), from at most about ``budget``
+        bytes: a link flooded with bytes (a stuck radio, a hostile sender) cannot hold the
+        loop inside this call; what is left waits for the next tick, and if genuine
+        telemetry drowns in it, the telemetry timeout e-stops the run."""
         frames = []
-        while (chunk := self.link.receive(0.0)) is not None:
+        taken = 0
+        while taken < budget and (chunk := self.link.receive(0.0)) is not None:
+            taken += len(chunk)
             frames += self.receiver.feed(chunk)
+        if taken >= budget:
+            self.flooded += 1
         return frames
 
 

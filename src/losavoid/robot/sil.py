@@ -515,25 +515,41 @@ def replay_command(
 
     Prints how many commands the replayed controller reproduces.
     """
+    import stat
+
+    from losavoid.outputs import OutputError, check_folder_target, output_lock
     from losavoid.robot.commands import _fail
     from losavoid.robot.log import read_log
     from losavoid.robot.replay import log_summary, plot_log, replay_controller
 
     if not log.exists():
         _fail(f"{log}: no such file")
+    if not stat.S_ISREG(log.stat().st_mode):  # a FIFO would hang, a folder is no log
+        _fail(f"{log}: not a regular file (an MCAP log written by `losavoid robot --log`)")
+    out = out if out is not None else log.parent
+    try:
+        check_folder_target(out)  # before reading the log
+    except OutputError as err:
+        _fail(str(err))
     try:
         data = read_log(log)
-    except (OSError, ValueError) as err:
-        _fail(f"{log}: not a readable MCAP log ({err})")
-    sc = data.scenario()
+        sc = data.scenario()
+    except Exception as err:  # a truncated or foreign file: the mcap reader raises anything
+        _fail(f"{log}: not a readable MCAP log ({type(err).__name__}: {err})")
     if sc is None or not data.measurements:
         _fail(f"{log}: holds no scenario or no measurements (not a `losavoid robot` log?)")
-    out = out if out is not None else log.parent
-    out.mkdir(parents=True, exist_ok=True)
-    check = replay_controller(data, sc)
-    summary = log_summary(data, sc) | {"replay": check}
-    paths = plot_log(data, sc, out, summary)
-    write_json(out / "replay.json", summary)
+    try:
+        with output_lock(out / "replay.json"):  # one replay at a time writes these files
+            check = replay_controller(data, sc)
+            summary = log_summary(data, sc) | {"replay": check}
+            paths = plot_log(data, sc, out, summary)
+            write_json(out / "replay.json", summary)
+    except OutputError as err:
+        _fail(str(err))
+    except OSError as err:
+        from losavoid.outputs import os_problem
+
+        _fail(str(os_problem(err, out)))
     typer.echo(
         f"{sc.name}: {check['matched']}/{check['commands']} commands reproduced "
         f"(max |dv| {check['max_speed_error']:.2e} m/s, |dw| {check['max_turn_error']:.2e} rad/s)"
