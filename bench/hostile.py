@@ -1,4 +1,9 @@
-"""Hostile-tester cases for the five reliability classes, run through the CLI.
+"""Hostile-tester cases for the reliability classes, run through the CLI.
+
+Classes: 1 hostile input files, 2 sizes, 3 non-finite physics, 4 outputs, 5 sweep resume and
+signals; 6 the command link (reflection, two robots, reboot), 7 the counter's wrap, 8 stale
+poses, 9 certify from scenarios, 10 non-finite options, 11 the rig under signals and sharing,
+12 bad paths and values (6-12 in bench/hostile_robot.py).
 
 Each case is run in a subprocess (memory capped with RLIMIT_AS, wall time capped) and
 passes when the tool fails safe: a bad input gives exit code 2 with one error line and
@@ -34,13 +39,7 @@ TIMEOUT = 40.0  # s: longer counts as a hang
 QUICK = 15.0  # s: a refusal should come well before this
 MEMORY = 6 * 1024**3  # bytes of address space per case
 
-CASES: dict[int, list[tuple[str, Callable[[Path], str | None]]]] = {
-    1: [],
-    2: [],
-    3: [],
-    4: [],
-    5: [],
-}
+CASES: dict[int, list[tuple[str, Callable[[Path], str | None]]]] = {n: [] for n in range(1, 13)}
 
 
 def case(cls: int, name: str):
@@ -815,6 +814,14 @@ def _discard(d):
     return None if "discard" in text else "nothing said about the 2 complete chunks it dropped"
 
 
+# ----------------------------------------------------------------------------- 6-12
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from hostile_robot import register  # noqa: E402
+
+register(case, run, clean_error, _write, SCENARIO, SPEC)
+
+
 # ----------------------------------------------------------------------------- main
 
 
@@ -849,4 +856,4 @@ def main(classes: list[int], only: list[str]) -> int:
 if __name__ == "__main__":
     numbers = [int(a) for a in sys.argv[1:] if a.isdigit()]
     words = [a for a in sys.argv[1:] if not a.isdigit()]
-    sys.exit(main(numbers or [1, 2, 3, 4, 5], words))
+    sys.exit(main(numbers or sorted(CASES), words))

@@ -51,7 +51,9 @@ def _main(
 FormatOption = Annotated[
     FigureFormat, typer.Option("--format", help="figure file format", case_sensitive=False)
 ]
-DpiOption = Annotated[int, typer.Option(help="figure resolution, dots per inch", min=1)]
+DpiOption = Annotated[
+    int, typer.Option(help="figure resolution, dots per inch", callback=cliopts.DPI)
+]
 
 
 @app.command()
@@ -62,7 +64,10 @@ def run(
     mp4: Annotated[
         bool, typer.Option(help="write the animation as MP4 (needs imageio-ffmpeg)")
     ] = False,
-    seed: Annotated[int, typer.Option(help="seed of the noise and tracking disturbance")] = 0,
+    seed: Annotated[
+        int,
+        typer.Option(help="seed of the noise and tracking disturbance", callback=cliopts.SEED),
+    ] = 0,
     fmt: FormatOption = FigureFormat.png,
     dpi: DpiOption = 100,
     mcap: Annotated[Path | None, typer.Option(help="also write Foxglove channels here")] = None,

@@ -13,6 +13,7 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
+from losavoid import cliopts
 from losavoid.clierrors import fail as _fail
 from losavoid.viz.figures import FigureFormat, save_figure
 
@@ -29,14 +30,20 @@ def sweep_command(
     spec: Annotated[Path, typer.Argument(help="sweep YAML file (see docs/sweeps.md)")],
     out: Annotated[Path, typer.Option("--out", help="results Parquet file, one row per trial")],
     workers: Annotated[
-        int | None, typer.Option(help="run on a Dask LocalCluster of N worker processes")
+        int | None,
+        typer.Option(
+            help="run on a Dask LocalCluster of N worker processes", callback=cliopts.WORKERS
+        ),
     ] = None,
     scheduler: Annotated[
         str | None, typer.Option(help="run on an existing Dask cluster (tcp://HOST:PORT)")
     ] = None,
     processes: Annotated[
         int | None,
-        typer.Option(help="local processes (default 1: this process, the engine on every core)"),
+        typer.Option(
+            help="local processes (default 1: this process, the engine on every core)",
+            callback=cliopts.WORKERS,
+        ),
     ] = None,
     resume: Annotated[bool, typer.Option(help="keep chunks already written; run the rest")] = False,
     progress: Annotated[bool, typer.Option(help="show a progress bar")] = True,
@@ -109,8 +116,12 @@ def sweep_plot_command(
     ] = "safety_violation",
     y: Annotated[str | None, typer.Option("--y", help="second parameter")] = None,
     kind: Annotated[str, typer.Option(help="with --y: heatmap or lines")] = "heatmap",
-    bins: Annotated[int | None, typer.Option(help="bin continuous parameters into N")] = None,
-    level: Annotated[float, typer.Option(help="confidence level of the intervals")] = 0.95,
+    bins: Annotated[
+        int | None, typer.Option(help="bin continuous parameters into N", callback=cliopts.BINS)
+    ] = None,
+    level: Annotated[
+        float, typer.Option(help="confidence level of the intervals", callback=cliopts.LEVEL)
+    ] = 0.95,
     out: Annotated[
         Path | None, typer.Option(help="picture (.png/.pdf/.svg; default RESULTS.FORMAT)")
     ] = None,
@@ -118,7 +129,9 @@ def sweep_plot_command(
     fmt: Annotated[
         FigureFormat, typer.Option("--format", help="format when --out is not given")
     ] = FigureFormat.png,
-    dpi: Annotated[int, typer.Option(help="figure resolution, dots per inch", min=1)] = 130,
+    dpi: Annotated[
+        int, typer.Option(help="figure resolution, dots per inch", callback=cliopts.DPI)
+    ] = 130,
 ) -> None:
     """Plot a metric's mean (or rate) against one or two parameters, with intervals."""
     import pandas as pd

@@ -11,6 +11,7 @@ from typing import Annotated
 
 import typer
 
+from losavoid import cliopts
 from losavoid.clierrors import fail as _fail
 from losavoid.clierrors import scenario_or_fail as _scenario
 
@@ -23,20 +24,33 @@ def _positive(name: str, value: float) -> None:
 def sim_ros2_command(
     scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
     out: Annotated[Path, typer.Option(help="folder for summary.json")] = Path("out/sim-ros2"),
-    rate: Annotated[float, typer.Option(help="pose and odometry publish rate, Hz")] = 50.0,
+    rate: Annotated[
+        float, typer.Option(help="pose and odometry publish rate, Hz", callback=cliopts.RATE)
+    ] = 50.0,
     domain_id: Annotated[
-        int | None, typer.Option(help="ROS 2 domain id (default: ROS_DOMAIN_ID or 0)")
+        int | None,
+        typer.Option(
+            help="ROS 2 domain id (default: ROS_DOMAIN_ID or 0)", callback=cliopts.DOMAIN_ID
+        ),
     ] = None,
     namespace: Annotated[str, typer.Option(help="ROS 2 namespace for relative topics")] = "",
     cmd_topic: Annotated[str, typer.Option(help="geometry_msgs/Twist commands")] = "/cmd_vel",
     pose_topic: Annotated[str, typer.Option(help="robot PoseStamped")] = "/robot/pose",
     odom_topic: Annotated[str, typer.Option(help="robot nav_msgs/Odometry")] = "/odom",
-    cmd_timeout: Annotated[float, typer.Option(help="s after which a command lapses")] = 0.5,
-    wait_timeout: Annotated[float, typer.Option(help="s to wait for the first command")] = 60.0,
-    seed: Annotated[int, typer.Option(help="seed of the tracking disturbance")] = 0,
+    cmd_timeout: Annotated[
+        float, typer.Option(help="s after which a command lapses", callback=cliopts.TIMEOUT)
+    ] = 0.5,
+    wait_timeout: Annotated[
+        float, typer.Option(help="s to wait for the first command", callback=cliopts.TIMEOUT)
+    ] = 60.0,
+    seed: Annotated[
+        int, typer.Option(help="seed of the tracking disturbance", callback=cliopts.SEED)
+    ] = 0,
     mcap: Annotated[Path | None, typer.Option(help="Foxglove channels of the world")] = None,
     live: Annotated[bool, typer.Option(help="serve them on a Foxglove WebSocket")] = False,
-    port: Annotated[int, typer.Option(help="--live WebSocket port (127.0.0.1)")] = 8765,
+    port: Annotated[
+        int, typer.Option(help="--live WebSocket port (127.0.0.1)", callback=cliopts.PORT)
+    ] = 8765,
 ) -> None:
     """Be a ROS 2 robot: the scenario's robot and obstacles in real time over DDS.
 
@@ -131,11 +145,16 @@ PoseKind = Annotated[
 ]
 Stamped = Annotated[bool, typer.Option(help="--ros2: TwistStamped instead of Twist")]
 DomainId = Annotated[
-    int | None, typer.Option(help="--ros2: domain id (default: ROS_DOMAIN_ID or 0)")
+    int | None,
+    typer.Option(
+        help="--ros2: domain id (default: ROS_DOMAIN_ID or 0)", callback=cliopts.DOMAIN_ID
+    ),
 ]
 Namespace = Annotated[str, typer.Option(help="--ros2: namespace for relative topics")]
 Live = Annotated[bool, typer.Option(help="serve the log's Foxglove channels live as well")]
-LivePort = Annotated[int, typer.Option(help="--live WebSocket port (127.0.0.1)")]
+LivePort = Annotated[
+    int, typer.Option(help="--live WebSocket port (127.0.0.1)", callback=cliopts.PORT)
+]
 
 
 def open_log(path: Path | None, sc, live_port: int | None):
