@@ -16,7 +16,7 @@ runner = CliRunner()
         (["sim-ros2", "--scenario", "nope"], "nope"),
         (["sim-ros2", "--scenario", "thesis-2", "--rate", "0"], "--rate"),
         (["sim-ros2", "--scenario", "thesis-2", "--cmd-topic", "/cmd vel"], "'/cmd vel'"),
-        (["sim-ros2", "--scenario", "thesis-2", "--domain-id", "999"], "domain_id: 999"),
+        (["sim-ros2", "--scenario", "thesis-2", "--domain-id", "999"], "'--domain-id': 999"),
         (["sim-ros2", "--scenario", "thesis-2", "--namespace", "r1"], "namespace: 'r1'"),
         (["robot", "--ros2", "--scenario", "thesis-2", "--pose-kind", "imu"], "--pose-kind"),
         (["robot", "--ros2", "--scenario", "thesis-2", "--pose-topic", "/9lives"], "/9lives"),
