@@ -419,12 +419,12 @@ print("ok" if p.receive_time == fresh else f"stale pose taken as new (capture {{
         (d / "m").mkdir()
         res = run("run", "thesis-2", "--out", d / "o", "--mcap", d / "m", cwd=d)
         parts = list(d.glob("**/*.part"))
-        return clean_error(res, quick=5.0) or (f"left {parts[0].name}" if parts else None)
+        return clean_error(res) or (f"left {parts[0].name}" if parts else None)
 
     @case(12, "robot --log DIR")
     def _log_dir(d):
         (d / "m").mkdir()
-        return clean_error(run(*robot, "--log", d / "m", cwd=d, timeout=30), quick=5.0)
+        return clean_error(run(*robot, "--log", d / "m", cwd=d, timeout=30))
 
     @case(12, "virtual-robot --pty-link DIR")
     def _pty_dir(d):
