@@ -385,3 +385,17 @@ def test_state_machine_invariants_under_any_frame_sequence(script):
         last_valid = rig.clock()
     if last_valid is not None:
         assert rig.fw.state != core.ARMED  # silence at the end: FAULT (or ESTOP / DISARMED)
+
+
+def test_the_send_counter_never_wraps_a_new_session_starts_disarmed():
+    rig = Rig()
+    rig.send(proto.Arm())
+    rig.run(50, every=20, message=proto.CmdVel(300, 0, 0))
+    old = rig.fw.session
+    rig.fw.tx_seq = codec.SEQ_MAX + 1  # the counter is spent
+    frames = proto.Receiver(KEY).feed(rig.fw.telem(rig.clock()))
+    assert rig.fw.session != old and rig.fw.state == core.DISARMED
+    assert frames[0].seq == 1 and frames[0].session == rig.fw.session
+    rig.send(proto.CmdVel(300, 0, 0))  # the old session's frames are refused now
+    rig.run(1)
+    assert rig.fw.rx.counts[codec.SESSION] == 1 and rig.fw.target_v == 0.0
