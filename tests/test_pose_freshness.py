@@ -103,3 +103,31 @@ def test_every_source_stores_only_fresh_poses_and_names_the_cause():
     bad = BodyPose("robot", math.nan, 2.0, 0.0, 0.0, False, 5.0, 100.6)
     src._store([bad])  # an invalid pose is always stored: the runtime stops on it
     assert src.latest("robot") is bad
+
+
+def test_a_replayed_log_with_a_frozen_pose_ages_out(monkeypatch):
+    """replay:// pose sources go through the same check: a log whose robot pose froze (its
+    capture stamp repeated) plays back as a pose that stops being refreshed."""
+    import time
+
+    from losavoid.robot import log as log_mod
+    from losavoid.robot.mocap import ReplayPoseSource
+
+    def body(t):
+        return {"name": "robot", "x": t, "y": 0.0, "yaw": 0.0, "valid": True, "capture_t": t}
+
+    records = [{"t": 0.01 * k, "bodies": [body(min(0.01 * k, 0.1))]} for k in range(30)]
+
+    class Log:
+        poses = records
+
+    monkeypatch.setattr(log_mod, "read_log", lambda path: Log)
+    src = ReplayPoseSource("x.mcap", speed=1.0)
+    try:
+        time.sleep(0.5)
+        p = src.latest("robot")
+        assert p.capture_time == pytest.approx(0.1)
+        assert time.monotonic() - p.receive_time > 0.15  # not refreshed by the repeats
+        assert "repeated" in src.stale_cause("robot")
+    finally:
+        src.close()
