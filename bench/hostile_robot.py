@@ -219,8 +219,9 @@ print("ok" if p.receive_time == fresh else f"stale pose taken as new (capture {{
 
     # ------------------------------------------------------------------ 9: certify
 
-    apf = scenario_text.replace("avoidance: {gain: 1.5,", "avoidance: {method: apf, gain: 0.05,")
-    cbf = scenario_text.replace("avoidance: {gain: 1.5,", "avoidance: {method: cbf,")
+    certifiable = scenario_text.replace("speed: 0.5}", "speed: 0.5, speed_limits: [0.2, 1.0]}")
+    apf = certifiable.replace("avoidance: {gain: 1.5,", "avoidance: {method: apf, gain: 0.05,")
+    cbf = certifiable.replace("avoidance: {gain: 1.5,", "avoidance: {method: cbf,")
 
     @case(9, "certify a scenario of method apf (--design --write-gain)")
     def _apf(d):
