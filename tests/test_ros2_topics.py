@@ -102,8 +102,10 @@ def test_malformed_poses_are_invalid_and_logged(nodes, bad, cause, caplog):
     lines = [r.getMessage() for r in caplog.records if r.name == "losavoid.ros2"]
     assert len(lines) == 1 and cause in lines[0] and topic in lines[0], lines
     assert cause in src.last_error
-    # a good pose again is usable again (the runtime has stopped already; the source recovers)
-    assert wait_for(lambda: src.latest("robot").valid, every=lambda: w.write(good))
+    # a good pose again is usable again (the runtime has stopped already; the source recovers);
+    # a newer one: the same stamp again would be a repeat (losavoid.robot.freshness)
+    later = msgs.pose_stamped(0.0, 0.0, 0.0, 0.6, "world")
+    assert wait_for(lambda: src.latest("robot").valid, every=lambda: w.write(later))
 
 
 def test_command_sink_twist_then_stop_then_silence(nodes):

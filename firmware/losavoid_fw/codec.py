@@ -178,18 +178,34 @@ def link_mac(key, to_robot, robot):
     return Hmac(derive_key(key, to_robot, robot))
 
 
+_drawn = [0]
+
+
 def random_nonce():
-    """A random non-zero u32: the session (boot nonce) of this run of the firmware."""
+    """A random non-zero u32: the session (boot nonce) of this run of the firmware.
+
+    ``os.urandom`` (the RP2040's ring oscillator on the board); else ``random``; else, on a
+    port with neither (the WASI build the tests use), a hash of the clock and a counter: it
+    differs from boot to boot but is not secret, so a board needs ``os.urandom``.
+    """
     n = 0
     try:
         import os
 
         b = os.urandom(4)
         n = b[0] | (b[1] << 8) | (b[2] << 16) | (b[3] << 24)
-    except (ImportError, AttributeError, NotImplementedError, OSError):
-        import random
+    except Exception:
+        try:
+            import random
 
-        n = random.getrandbits(32)
+            n = random.getrandbits(32)
+        except Exception:
+            import time
+
+            _drawn[0] += 1
+            t = time.ticks_us() if hasattr(time, "ticks_us") else time.time_ns()
+            h = hashlib.sha256(str((t, _drawn[0])).encode()).digest()
+            n = h[0] | (h[1] << 8) | (h[2] << 16) | (h[3] << 24)
     return n or 1
 
 

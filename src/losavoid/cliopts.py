@@ -48,11 +48,11 @@ class Bounded:
         if isinstance(value, bool) or not isinstance(value, int | float):
             return f"{_shown(value)} is not a number (allowed {self.range_text()})"
         if not math.isfinite(value):
-            return f"{value} is not finite (allowed {self.range_text()})"
+            return f"{value!r} is not finite (allowed {self.range_text()})"
         below = value <= self.lo if self.lo_open else value < self.lo
         above = value >= self.hi if self.hi_open else value > self.hi
         if below or above:
-            return f"{value:g} is out of range (allowed {self.range_text()})"
+            return f"{value!r} is out of range (allowed {self.range_text()})"
         return ""
 
 

@@ -42,7 +42,8 @@ def read_bounded(path: str | os.PathLike, limit: int) -> bytes:
     try:
         mode = os.fstat(fd).st_mode
         if not stat.S_ISREG(mode):
-            raise InputFileError(f"cannot read: it is {_kind(mode)}, not a file")
+            why = "Is a directory" if stat.S_ISDIR(mode) else f"it is {_kind(mode)}, not a file"
+            raise InputFileError(f"cannot read: {why}")
         chunks, got = [], 0
         while got <= limit:
             chunk = os.read(fd, min(1 << 16, limit + 1 - got))
