@@ -18,15 +18,22 @@ from typing import Annotated
 import typer
 from typer.core import TyperCommand, TyperOption
 
+from losavoid import cliopts
 from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
 
 FormatOption = Annotated[
     FigureFormat, typer.Option("--format", help="figure file format", case_sensitive=False)
 ]
 DpiOption = Annotated[
-    int, typer.Option(help=f"figure resolution, dots per inch (default {DEFAULT_DPI})", min=1)
+    int,
+    typer.Option(
+        help=f"figure resolution, dots per inch (default {DEFAULT_DPI})", callback=cliopts.DPI
+    ),
 ]
-SeedOption = Annotated[int, typer.Option(help="seed of every random draw (noise, disturbances)")]
+SeedOption = Annotated[
+    int,
+    typer.Option(help="seed of every random draw (noise, disturbances)", callback=cliopts.SEED),
+]
 
 _display_type_rich = TyperOption.display_type_rich
 

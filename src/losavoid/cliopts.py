@@ -48,11 +48,11 @@ class Bounded:
         if isinstance(value, bool) or not isinstance(value, int | float):
             return f"{_shown(value)} is not a number (allowed {self.range_text()})"
         if not math.isfinite(value):
-            return f"{value} is not finite (allowed {self.range_text()})"
+            return f"{value!r} is not finite (allowed {self.range_text()})"
         below = value <= self.lo if self.lo_open else value < self.lo
         above = value >= self.hi if self.hi_open else value > self.hi
         if below or above:
-            return f"{value:g} is out of range (allowed {self.range_text()})"
+            return f"{value!r} is out of range (allowed {self.range_text()})"
         return ""
 
 
@@ -86,3 +86,9 @@ DURATION = bounded(0.0, 86400.0, lo_open=True, unit="s")
 SEED = bounded(0, 2**63 - 1, integer=True)
 ROBOT_ID = bounded(0, 255, integer=True)
 PORT = bounded(1, 65535, integer=True)
+DPI = bounded(1, 2400, integer=True)
+WORKERS = bounded(1, 256, integer=True)
+BINS = bounded(1, 1000, integer=True)
+LEVEL = bounded(0.0, 1.0, lo_open=True, hi_open=True)
+DOMAIN_ID = bounded(0, 232, integer=True)  # DDS domain ids a ROS 2 node can use
+TIMEOUT = bounded(0.0, 3600.0, lo_open=True, unit="s")
