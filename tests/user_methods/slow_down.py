@@ -61,9 +61,9 @@ def slow_sense(rec, state, readings, own):
 def slow_command(rec, state, readings, own, speed_tr, turn_tr):
     best, bearing = np.inf, 0.0
     for j in range(len(readings.valid)):
-        if readings.valid[j] and readings.range[j] <= rec.detection_radius:
-            if readings.range[j] < best:
-                best, bearing = readings.range[j], readings.bearing[j]
+        r = readings.range[j]
+        if readings.valid[j] and r <= rec.detection_radius and r < best:
+            best, bearing = r, readings.bearing[j]
     on = best <= rec.detection_radius
     if not on:
         return speed_tr, turn_tr, False, SlowState(False, state.steps_on)
