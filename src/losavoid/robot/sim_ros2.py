@@ -54,17 +54,7 @@ from losavoid.robot.ros2 import (
 )
 from losavoid.scenario import Scenario, scenario_warnings
 from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
-from losavoid.sim.models import (
-    OBST_INTERCEPT,
-    OBST_PURSUIT,
-    OBST_SCHEDULE,
-    actual_commands,
-    intercept_velocity,
-    pursuit_velocity,
-    schedule_velocity,
-    unicycle_step,
-)
-from losavoid.sim.noise import trial_keys, uniform
+from losavoid.sim.noise import trial_keys
 from losavoid.sim.sensors import range_to_surface
 
 AVOIDANCE_KEYS = ("avoidance_time", "detection_time", "time_to_rejoin")
@@ -82,36 +72,33 @@ class SimWorld:
     def __init__(self, scenario: Scenario, seed: int = 0):
         from losavoid.laws import scenario_records as rec
         from losavoid.sim.engine import Batch
+        from losavoid.sim.world import World
 
-        b = Batch.from_scenarios([scenario])  # obstacles packed as the engine packs them
+        b = Batch.from_scenarios([scenario])  # packed as the engine packs them
         self.scenario = scenario
         self.dt = float(scenario.dt)
         self.steps = int(b.steps[0])
         self.key = trial_keys(seed, 1)[0]
         self.seed = seed
-        start = scenario.robot.start
-        self.x, self.y, self.heading = float(start.x), float(start.y), float(start.heading)
-        self.cos_h, self.sin_h = math.cos(self.heading), math.sin(self.heading)
-        n = int(b.n_obs[0])
-        self.ox = b.obs0[0, :n, 0].astype(float).copy()
-        self.oy = b.obs0[0, :n, 1].astype(float).copy()
-        self.radius = b.obs_radius[0, :n].copy()
-        self.kind = b.obs_kind[0, :n].copy()
-        self.vel = b.obs_vel[0, :n].copy()
-        self.obs_speed = b.obs_speed[0, :n].copy()
-        self.sched_t, self.sched_v, self.n_sched = b.sched_t[0], b.sched_v[0], b.n_sched[0]
-        act = b.actuator[0]
-        self.dv, self.dw = float(act["speed_error"]), float(act["turn_error"])
-        self.bias = bool(act["bias"])
+        self.world = World.from_batch(b, np.array([self.key], np.uint64))  # sim.world's step
+        self._n = int(b.n_obs[0])
+        self.radius = b.obs_radius[0, : self._n].copy()
         self.tolerance = float(scenario.rejoin_tolerance)
         self.path = rec.path_params(scenario)
         wp = rec.waypoints(scenario)
         wp = np.zeros((0, 2)) if wp is None else wp
         self.wx, self.wy, self.n_points = wp[:, 0].copy(), wp[:, 1].copy(), len(wp)
         self.k = 0
-        self.v_act = 0.0
-        self.w_act = 0.0
         self.acc = init_metrics()
+
+    # the state, read from the world's arrays (robot 0)
+    x = property(lambda self: float(self.world.pose[0, 0]))
+    y = property(lambda self: float(self.world.pose[0, 1]))
+    heading = property(lambda self: float(self.world.pose[0, 2]))
+    ox = property(lambda self: self.world.obs[0, : self._n, 0])
+    oy = property(lambda self: self.world.obs[0, : self._n, 1])
+    v_act = property(lambda self: float(self.world.achieved[0, 0]))
+    w_act = property(lambda self: float(self.world.achieved[0, 1]))
 
     @property
     def t(self) -> float:
@@ -149,51 +136,9 @@ class SimWorld:
         )
 
     def step(self, speed: float, turn_rate: float, active: bool = False) -> None:
-        """Metrics at t, then apply (speed, turn_rate) for dt: t -> t + dt."""
+        """Metrics at t, then apply (speed, turn_rate) for dt: t -> t + dt (``sim.world``)."""
         self.observe(active)
-        k, dt = self.k, self.dt
-        if self.bias:
-            u_v, u_w = 1.0, 1.0
-        else:
-            c = np.uint64(2 * k)
-            with np.errstate(over="ignore"):  # the hash wraps around in uint64 on purpose
-                u_v = 2.0 * uniform(self.key, c) - 1.0 if self.dv > 0.0 else 0.0
-                u_w = 2.0 * uniform(self.key, c + np.uint64(1)) - 1.0 if self.dw > 0.0 else 0.0
-        v_act, w_act = actual_commands(speed, turn_rate, u_v, u_w, self.dv, self.dw)
-        self.v_act, self.w_act = float(v_act), float(w_act)
-        t = k * dt
-        for j in range(len(self.ox)):
-            kind = self.kind[j]
-            if kind == OBST_PURSUIT:
-                vx, vy = pursuit_velocity(self.ox[j], self.oy[j], self.x, self.y, self.obs_speed[j])
-            elif kind == OBST_INTERCEPT:
-                vx, vy = intercept_velocity(
-                    self.ox[j],
-                    self.oy[j],
-                    self.x,
-                    self.y,
-                    v_act * self.cos_h,
-                    v_act * self.sin_h,
-                    self.obs_speed[j],
-                )
-            elif kind == OBST_SCHEDULE:
-                vx, vy = schedule_velocity(
-                    self.sched_t[j],
-                    self.sched_v[j, :, 0],
-                    self.sched_v[j, :, 1],
-                    self.n_sched[j],
-                    t,
-                )
-            else:
-                vx, vy = self.vel[j]
-            self.ox[j] += vx * dt
-            self.oy[j] += vy * dt
-        self.x, self.y, self.heading, self.cos_h, self.sin_h = (
-            float(v)
-            for v in unicycle_step(
-                self.x, self.y, self.heading, self.cos_h, self.sin_h, v_act, w_act, dt
-            )
-        )
+        self.world.step([[speed, turn_rate]])
         self.k += 1
 
     def summary(self, active_known: bool) -> dict:

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from losavoid.robot import mocap_udp
@@ -79,52 +80,38 @@ class Wiggle:
 
 
 class Obstacles:
-    """The scenario's obstacles moved by the simulator's models, Euler-integrated."""
+    """The scenario's obstacles moved by the simulator's world step (``sim.world``)."""
 
     def __init__(self, scenario: Scenario, wiggle: Wiggle = Wiggle()):
-        from losavoid.sim import models  # the simulator's obstacle models (imported when used)
+        from losavoid.sim.engine import Batch  # the obstacles packed as the engine packs them
 
-        self.models = models
-        self.obs = list(scenario.obstacles)
-        self.pos = [[o.start.x, o.start.y] for o in self.obs]
-        self.vel = [[0.0, 0.0] for _ in self.obs]
-        self.schedules = []
-        for o in self.obs:
-            if o.kind == "schedule":
-                self.schedules.append((list(o.schedule_times), list(o.schedule_velocities)))
-            elif o.kind == "waypoints":
-                self.schedules.append(
-                    models.waypoints_to_schedule((o.start.x, o.start.y), o.waypoints, o.speed)
-                )
-            else:
-                self.schedules.append(None)
-        self.wiggle = wiggle.offsets(len(self.obs)) if wiggle.amplitude > 0 else None
+        b = Batch.from_scenarios([scenario])
+        n = int(b.n_obs[0])
+        self.bundle = b.subset(np.array([0])).obstacles()
+        self._world = np.ascontiguousarray(b.obs0[:1, :, :], float).copy()  # (1, M, 2)
+        self._vel = np.zeros_like(self._world)
+        self._n = n
+        self.wiggle = wiggle.offsets(n) if wiggle.amplitude > 0 else None
         self.t = 0.0
+        self.step(0.0, (0.0, 0.0, 0.0, 0.0))  # compiled (or loaded) now, not in the live loop
+        self._vel[:] = 0.0
 
-    def _velocity(self, i: int, robot: tuple[float, float, float, float]) -> tuple[float, float]:
-        o = self.obs[i]
-        ox, oy = self.pos[i]
-        rx, ry, rvx, rvy = robot
-        if o.kind == "constant":
-            return o.velocity.x, o.velocity.y
-        if o.kind == "pursuit":
-            return self.models.pursuit_velocity(ox, oy, rx, ry, o.speed)
-        if o.kind == "intercept":
-            return self.models.intercept_velocity(ox, oy, rx, ry, rvx, rvy, o.speed)
-        times, vels = self.schedules[i]
-        j = 0
-        for k in range(1, len(times)):
-            if self.t >= times[k]:
-                j = k
-        return tuple(vels[min(j, len(vels) - 1)])
+    @property
+    def pos(self) -> list[list[float]]:
+        """Every obstacle's position ``[x, y]`` (m)."""
+        return self._world[0, : self._n].tolist()
+
+    @property
+    def vel(self) -> list[list[float]]:
+        """Every obstacle's velocity ``[vx, vy]`` (m/s) over the last step."""
+        return self._vel[0, : self._n].tolist()
 
     def step(self, dt: float, robot: tuple[float, float, float, float]) -> None:
         """Advance scenario time by ``dt`` (s); ``robot`` = (x, y, vx, vy) for pursuit."""
-        for i in range(len(self.obs)):
-            vx, vy = self._velocity(i, robot)
-            self.vel[i] = [float(vx), float(vy)]
-            self.pos[i][0] += vx * dt
-            self.pos[i][1] += vy * dt
+        from losavoid.sim.world import step_obstacles
+
+        r = np.array([robot], float)
+        step_obstacles(self.t, dt, self._world, self._vel, self.bundle, r)
         self.t += dt
 
     def published(self) -> list[tuple[float, float, float]]:

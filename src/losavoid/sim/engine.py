@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -99,7 +99,7 @@ class Batch:
     sched_v: np.ndarray  # [B, M, K, 2] schedule velocities (m/s)
     n_sched: np.ndarray  # [B, M] int64
     names: list[str] = field(default_factory=list)
-    unit: str = "los"  # the method unit every trial runs (methods.MethodUnit.name)
+    unit: str = "los"  # the method unit every trial runs (methods.MethodUnit.name; "": harness)
 
     @property
     def size(self) -> int:
@@ -115,6 +115,20 @@ class Batch:
     def steps(self) -> np.ndarray:
         """Every trial's number of steps, a view of ``run["steps"]``."""
         return self.run["steps"]
+
+    def obstacles(self) -> Obstacles:
+        """The obstacle arrays as the kernel and ``sim.world`` take them (views)."""
+        return Obstacles(
+            self.n_obs,
+            self.obs0,
+            self.obs_radius,
+            self.obs_kind,
+            self.obs_vel,
+            self.obs_speed,
+            self.sched_t,
+            self.sched_v,
+            self.n_sched,
+        )
 
     def records(self) -> TrialRecords:
         """The kernel's per-trial records (views, not copies)."""
@@ -146,7 +160,7 @@ class Batch:
             wx[i, : len(poly)], wy[i, : len(poly)] = poly[:, 0], poly[:, 1]
         return cls(
             **_record_arrays(scenarios),
-            unit=_batch_unit(scenarios).name,
+            unit=getattr(_batch_unit(scenarios), "name", ""),
             wx=wx,
             wy=wy,
             n_wp=column([len(p) for p in polys], np.int64),
@@ -182,24 +196,29 @@ class Batch:
         return Batch(**kw)
 
 
-def _batch_unit(scenarios: Sequence[Scenario]) -> MethodUnit:
-    """The one method unit of a batch's trials (ValueError if they need two)."""
+class HarnessRecord(NamedTuple):
+    """``Batch.method`` of a batch of harness methods (baselines): the sensing range only."""
+
+    detection_radius: float  # m
+
+
+def _batch_unit(scenarios: Sequence[Scenario]) -> MethodUnit | None:
+    """The one method unit of a batch's trials; None for harness methods (ValueError if mixed)."""
     units = {}
     for s in scenarios:
-        entry = get_method(s.avoidance.method)
-        if entry.unit is None:
-            scenario_records.check_engine_method(s)
-        units[entry.unit.name] = entry.unit
+        unit = get_method(s.avoidance.method).unit
+        units[unit.name if unit is not None else ""] = unit
     if len(units) != 1:
         raise ValueError(f"a batch runs one method unit, got {sorted(units)}")
     return next(iter(units.values()))
 
 
-def _supervisor_records(s: Scenario) -> tuple:
+def _supervisor_records(s: Scenario, unit: MethodUnit | None) -> tuple:
     """The supervisor's records of a scenario (``laws.scenario_records``): method, limits,
     follower, path."""
     r = scenario_records
-    return (r.method_record(s), r.limits(s), r.follower_gains(s), r.path_params(s))
+    method = r.method_record(s) if unit is not None else (s.avoidance.detection_radius,)
+    return (method, r.limits(s), r.follower_gains(s), r.path_params(s))
 
 
 def _record_arrays(scenarios: Sequence[Scenario]) -> dict[str, np.ndarray]:
@@ -218,7 +237,7 @@ def _record_arrays(scenarios: Sequence[Scenario]) -> dict[str, np.ndarray]:
     for s in scenarios:
         key = (id(s.path), id(s.follower), id(s.robot), s.avoidance)
         if key not in packed:
-            packed[key] = _supervisor_records(s)
+            packed[key] = _supervisor_records(s, unit)
         sup.append(packed[key])
     method, lim, fol, path = zip(*sup, strict=True)
     robots = [s.robot for s in scenarios]
@@ -227,7 +246,7 @@ def _record_arrays(scenarios: Sequence[Scenario]) -> dict[str, np.ndarray]:
         "robot": record_array(
             RobotStart, [(r.start.x, r.start.y, r.start.heading) for r in robots]
         ),
-        "method": record_array(unit.record, method),
+        "method": record_array(unit.record if unit is not None else HarnessRecord, method),
         "limits": record_array(Limits, lim),
         "follower": record_array(FollowerGains, fol),
         "path": record_array(PathParams, path),
@@ -349,6 +368,11 @@ def simulate_batch(
 
     ``record``: True for all trials, False for none, or a list of trial indices.
     """
+    if not batch.unit:
+        raise ValueError(
+            "these trials' method runs in the baselines' harness, not the compiled engine "
+            "(losavoid.experiments.baselines.harness.simulate_harness)"
+        )
     b = batch.size
     keys = trial_keys(keys if keys is not None else 0, b)
     if record is True:
@@ -368,17 +392,7 @@ def simulate_batch(
     traj = np.zeros((len(rec), n_rows, N_TRAJ + 2 * m)) if len(rec) else None
     acc = np.empty(b, record_dtype(Accumulators))
     polylines = Polylines(batch.wx, batch.wy, batch.n_wp)
-    obstacles = Obstacles(
-        batch.n_obs,
-        batch.obs0,
-        batch.obs_radius,
-        batch.obs_kind,
-        batch.obs_vel,
-        batch.obs_speed,
-        batch.sched_t,
-        batch.sched_v,
-        batch.n_sched,
-    )
+    obstacles = batch.obstacles()
     from losavoid.sim.kernels import kernel_for
 
     kernel_for(get_method_unit(batch.unit))(

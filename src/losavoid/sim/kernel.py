@@ -97,6 +97,7 @@ def kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
         o_vx = obstacles.velocity[i, :, 0].copy()
         o_vy = obstacles.velocity[i, :, 1].copy()
         o_speed = obs_speed[i].copy()
+        o_ux, o_uy = np.zeros(m_max), np.zeros(m_max)  # their velocities over a step
         biased, dv, dw = act.bias, act.speed_error, act.turn_error
         x, y, heading = start.x, start.y, start.heading
         cos_h, sin_h = np.cos(heading), np.sin(heading)
@@ -298,8 +299,8 @@ def kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
             # beyond every range and off: the next steps can coast (see coast_ok)
             coast = coast_ok and not active and meas_range > far and w_act == 0.0
             move_obstacles(
-                ox, oy, n_o, o_kind, o_vx, o_vy, o_speed, sched_t[i], sched_v[i], n_sched[i],
-                x, y, v_act * cos_h, v_act * sin_h, t, dt,
+                ox, oy, o_ux, o_uy, n_o, o_kind, o_vx, o_vy, o_speed, sched_t[i], sched_v[i],
+                n_sched[i], x, y, v_act * cos_h, v_act * sin_h, t, dt,
             )  # fmt: skip
             x, y, heading, cos_h, sin_h = unicycle_step(
                 x, y, heading, cos_h, sin_h, v_act, w_act, dt

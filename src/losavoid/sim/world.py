@@ -95,52 +95,119 @@ def obstacle_velocity(kind, ox, oy, vx, vy, speed, sched_t, sched_v, n_sched, x,
 
 
 @register_jitable(inline="always")
-def move_obstacles(ox, oy, n_o, kind, vx, vy, speed, sched_t, sched_v, n_sched, x, y, rvx, rvy,
-                   t, dt):  # fmt: skip
-    """Advance the first ``n_o`` obstacles of one world by one step, in place (m)."""
+def move_obstacles(ox, oy, ux, uy, n_o, kind, vx, vy, speed, sched_t, sched_v, n_sched, x, y,
+                   rvx, rvy, t, dt):  # fmt: skip
+    """Advance the first ``n_o`` obstacles of one world by one step, in place (m).
+
+    Their velocities over the step go into ``ux, uy`` (m/s); the other arrays
+    are that world's obstacle rows (``sim.params.Obstacles``).
+    """
     for j in range(n_o):
-        ux, uy = obstacle_velocity(
+        u, w = obstacle_velocity(
             kind[j], ox[j], oy[j], vx[j], vy[j], speed[j], sched_t[j], sched_v[j], n_sched[j],
             x, y, rvx, rvy, t,
         )  # fmt: skip
-        ox[j] += ux * dt
-        oy[j] += uy * dt
+        ux[j], uy[j] = u, w
+        ox[j] += u * dt
+        oy[j] += w * dt
+
+
+@register_jitable(inline="always")
+def _move_world_obstacles(obs, vel, obstacles, i, x, y, rvx, rvy, t, dt):
+    """World ``i``'s obstacles (``obs[i]``, m) one step on, velocities into ``vel[i]`` (m/s)."""
+    move_obstacles(
+        obs[i, :, 0], obs[i, :, 1], vel[i, :, 0], vel[i, :, 1], obstacles.n_obs[i],
+        obstacles.kind[i], obstacles.velocity[i, :, 0], obstacles.velocity[i, :, 1],
+        obstacles.speed[i], obstacles.sched_t[i], obstacles.sched_v[i], obstacles.n_sched[i],
+        x, y, rvx, rvy, t, dt,
+    )  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=False, nogil=True)
-def step_worlds(k, dt, keys, act, pose, prev_cmd, cmd, obs, obstacles, achieved):
+def step_worlds(k, dt, keys, act, pose, prev_cmd, cmd, obs, vel, obstacles, achieved):
     """Step ``k`` of N worlds (``t = k dt`` -> ``t + dt``), in place; the Python-callable step.
 
     ``keys`` (N,) uint64 noise keys; ``act`` (N,) ``Actuator`` rows; ``pose`` (N, 5)
     ``x, y, heading, cos_h, sin_h`` (m, rad); ``prev_cmd`` (N, 2) the previous
     rate-limited command (updated); ``cmd`` (N, 2) this step's command (m/s,
-    rad/s); ``obs`` (N, M, 2) obstacle positions (m, updated); ``obstacles`` an
-    ``sim.engine.Obstacles`` (kinds, velocities, schedules; ``start`` unused);
+    rad/s); ``obs`` (N, M, 2) obstacle positions (m, updated) and ``vel`` (N, M, 2)
+    their velocities over the step (m/s, written); ``obstacles`` an
+    ``sim.params.Obstacles`` (kinds, velocities, schedules; ``start`` unused);
     ``achieved`` (N, 2) receives the achieved speed and turn rate.
     """
     t = k * dt
     for i in range(pose.shape[0]):
         v_act, w_act, sl, tl = actuate(
-            load(Actuator, act, i),
-            keys[i],
-            k,
-            cmd[i, 0],
-            cmd[i, 1],
-            prev_cmd[i, 0],
-            prev_cmd[i, 1],
-            dt,
-        )
+            load(Actuator, act, i), keys[i], k, cmd[i, 0], cmd[i, 1], prev_cmd[i, 0],
+            prev_cmd[i, 1], dt,
+        )  # fmt: skip
         prev_cmd[i, 0], prev_cmd[i, 1] = sl, tl
         achieved[i, 0], achieved[i, 1] = v_act, w_act
         x, y, h, c, s = pose[i, 0], pose[i, 1], pose[i, 2], pose[i, 3], pose[i, 4]
-        move_obstacles(
-            obs[i, :, 0], obs[i, :, 1], obstacles.n_obs[i], obstacles.kind[i],
-            obstacles.velocity[i, :, 0], obstacles.velocity[i, :, 1], obstacles.speed[i],
-            obstacles.sched_t[i], obstacles.sched_v[i], obstacles.n_sched[i],
-            x, y, v_act * c, v_act * s, t, dt,
-        )  # fmt: skip
+        _move_world_obstacles(obs, vel, obstacles, i, x, y, v_act * c, v_act * s, t, dt)
         x, y, h, c, s = unicycle_step(x, y, h, c, s, v_act, w_act, dt)
         pose[i, 0], pose[i, 1], pose[i, 2], pose[i, 3], pose[i, 4] = x, y, h, c, s
 
 
-__all__ = ["actuate", "move_obstacles", "obstacle_velocity", "rate_limited", "step_worlds"]
+@numba.njit(cache=True, error_model="numpy", fastmath=False, nogil=True)
+def step_obstacles(t, dt, obs, vel, obstacles, robot):
+    """Only the obstacles of N worlds one step on from ``t`` (s), in place (``step_worlds``'s
+    obstacle part); ``robot`` (N, 4) each world's robot ``x, y, vx, vy`` (m, m/s)."""
+    for i in range(obs.shape[0]):
+        r = robot[i]
+        _move_world_obstacles(obs, vel, obstacles, i, r[0], r[1], r[2], r[3], t, dt)
+
+
+class World:
+    """N robots, each in a world of its own obstacles, stepped one step at a time from Python.
+
+    Built from an engine ``Batch`` (``World.from_batch``) or a scenario; holds the
+    state as arrays (``pose`` (N, 5), ``obs`` (N, M, 2), ``vel`` (N, M, 2),
+    ``achieved`` (N, 2)) and calls :func:`step_worlds`, the compiled step.
+    """
+
+    def __init__(self, dt: float, keys, actuator, start, cruise, obstacles):
+        n = len(keys)
+        self.dt = float(dt)
+        self.keys = np.asarray(keys, np.uint64).reshape(n)
+        self.actuator = actuator
+        x, y, h = (np.asarray(start[f], float).reshape(n) for f in ("x", "y", "heading"))
+        self.pose = np.stack([x, y, h, np.cos(h), np.sin(h)], axis=1)
+        self.prev_cmd = np.stack([np.asarray(cruise, float).reshape(n), np.zeros(n)], axis=1)
+        self.obstacles = obstacles
+        self.obs = np.ascontiguousarray(obstacles.start, float).copy()
+        self.vel = np.zeros_like(self.obs)
+        self.achieved = np.zeros((n, 2))
+        self.k = 0
+
+    @classmethod
+    def from_batch(cls, batch, keys) -> World:
+        """The worlds of an engine ``Batch``'s trials (one ``dt``), noise ``keys`` (N,)."""
+        dts = np.unique(batch.dt)
+        if len(dts) != 1:
+            raise ValueError("a World steps one dt: the batch has several")
+        return cls(dts[0], keys, batch.actuator, batch.robot, batch.path["cruise"],
+                   batch.obstacles())  # fmt: skip
+
+    @property
+    def t(self) -> float:
+        """Time (s) of the current state, ``k dt``."""
+        return self.k * self.dt
+
+    def step(self, commands) -> None:
+        """Apply ``commands`` (N, 2: speed m/s, turn rate rad/s) for one step: t -> t + dt."""
+        cmd = np.ascontiguousarray(commands, float).reshape(self.pose.shape[0], 2)
+        step_worlds(self.k, self.dt, self.keys, self.actuator, self.pose, self.prev_cmd, cmd,
+                    self.obs, self.vel, self.obstacles, self.achieved)  # fmt: skip
+        self.k += 1
+
+
+__all__ = [
+    "World",
+    "actuate",
+    "move_obstacles",
+    "obstacle_velocity",
+    "rate_limited",
+    "step_obstacles",
+    "step_worlds",
+]

@@ -2,15 +2,13 @@
 
 Same robot, same loop: the batch arrays of ``losavoid.sim.engine.Batch`` (built
 from the same scenarios), the path follower ``laws.supervisor.track_path``,
-the limits of ``laws.supervisor.supervisor_step`` (turn rate clipped to
-``+-turn_rate_limit``, speed to ``[speed_min, speed_max]``), the tracking
-disturbance ``sim.models.actual_commands``, the exact unicycle step
-``sim.models.unicycle_step``, the obstacle motions of ``sim.models``, the
-counter-based noise of ``sim.noise`` and the metrics of ``sim.metrics``. Those
-functions are plain numpy arithmetic, so here they run on arrays of every
-trial of the batch at once (one numpy operation per step for all trials);
-the unicycle step, which branches on a straight step, is compiled in a loop
-over the trials.
+the limits of ``laws.supervisor.apply_limits`` (turn rate clipped to
+``+-turn_rate_limit``, speed to ``[speed_min, speed_max]``), the world step
+``sim.world.World`` (the engine's actuator and tracking-error draws, obstacle
+motions and exact unicycle step, compiled, for every trial at once), the
+counter-based noise of ``sim.noise`` and the metrics of ``sim.metrics``. The
+sensing and the follower are plain numpy arithmetic, here on arrays of every
+trial of the batch at once (one numpy operation per step for all trials).
 
 Sensor model: each obstacle within the detection radius (``d - radius <= R``,
 the same sensing range as the LOS laws) is seen; the direction to it carries
@@ -39,26 +37,13 @@ from losavoid.paths import PATH_WAYPOINTS, PathParams
 from losavoid.records import record_dtype, store
 from losavoid.sim.engine import N_TRAJ, Batch, SimResult
 from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
-from losavoid.sim.models import (
-    OBST_INTERCEPT,
-    OBST_PURSUIT,
-    OBST_SCHEDULE,
-    actual_commands,
-    intercept_velocity,
-    pursuit_velocity,
-    unicycle_step,
-)
-from losavoid.sim.noise import normal, trial_keys, uniform
+from losavoid.sim.noise import normal, trial_keys
+from losavoid.sim.world import World
 
 
 @numba.vectorize(["float64(uint64, uint64)"], cache=True)
 def _normal(key, counter):  # the engine's normal(key, counter), element-wise
     return normal(key, counter)
-
-
-@numba.vectorize(["float64(uint64, uint64)"], cache=True)
-def _uniform(key, counter):  # the engine's uniform(key, counter), element-wise
-    return uniform(key, counter)
 
 
 @numba.njit(cache=True)
@@ -71,18 +56,6 @@ def _fold_metrics(t, sep, active, deviation, tolerance, acc_out):
                 acc, t[i, k], sep[i, k], active[i, k], deviation[i, k], tolerance[i]
             )
         store(acc_out, i, acc)
-
-
-@numba.njit(cache=True)
-def _unicycle_steps(x, y, heading, cos_h, sin_h, speed, turn_rate, dt):
-    """``sim.models.unicycle_step`` (scalar, with its straight-step branch) for every trial."""
-    n = x.shape[0]
-    out = np.empty((5, n))
-    for i in range(n):
-        r = unicycle_step(x[i], y[i], heading[i], cos_h[i], sin_h[i], speed[i], turn_rate[i], dt)
-        for j in range(5):
-            out[j, i] = r[j]
-    return out[0], out[1], out[2], out[3], out[4]
 
 
 @dataclass
@@ -179,8 +152,6 @@ def simulate_harness(
     gains = FollowerGains(*(batch.follower[f].copy() for f in FollowerGains._fields))
     limits = Limits(*(batch.limits[f].copy() for f in Limits._fields))
     noise = batch.sensor["bearing_noise"]
-    act = batch.actuator
-    bias, dv, dw = act["bias"], act["speed_error"], act["turn_error"]
     safety = batch.metric["safety_distance"].copy()
     setup = Setup(
         n=b,
@@ -200,10 +171,7 @@ def simulate_harness(
     exists = np.arange(m)[None, :] < batch.n_obs[:, None]  # (B, M) padding mask
     radius = batch.obs_radius
     reach = np.full(b, params.detection_radius)
-    x, y = batch.robot["x"].copy(), batch.robot["y"].copy()
-    heading = batch.robot["heading"].copy()
-    cos_h, sin_h = np.cos(heading), np.sin(heading)
-    ox, oy = batch.obs0[:, :, 0].copy(), batch.obs0[:, :, 1].copy()
+    world = World.from_batch(batch, keys)  # sim.world: actuator, obstacles, unicycle
     int_along, int_cross = np.zeros(b), np.zeros(b)
     active = np.zeros(b, bool)
     speed_act = path.cruise.copy()
@@ -214,6 +182,8 @@ def simulate_harness(
     t_loop = time.perf_counter()
     for k in range(steps + 1):
         t = k * dt
+        x, y, heading = world.pose[:, 0].copy(), world.pose[:, 1].copy(), world.pose[:, 2].copy()
+        ox, oy = world.obs[:, :, 0].copy(), world.obs[:, :, 1].copy()
         dx, dy = ox - x[:, None], oy - y[:, None]
         dist = np.hypot(dx, dy)
         sep = np.where(exists, dist - radius, np.inf)
@@ -254,19 +224,9 @@ def simulate_harness(
             row[:, 0], row[:, 6], row[:, 9], row[:, 10] = t, sep_min, active, deviation
         if k == steps:
             break
-        u_v = np.where(bias, 1.0, 0.0)
-        u_w = u_v.copy()
-        rnd = ~bias & ((dv > 0) | (dw > 0))
-        if np.any(rnd):
-            c = np.uint64(2 * k)
-            u_v = np.where(rnd & (dv > 0), 2.0 * _uniform(keys, c) - 1.0, u_v)
-            u_w = np.where(rnd & (dw > 0), 2.0 * _uniform(keys, c + np.uint64(1)) - 1.0, u_w)
-        speed_act, w_act = actual_commands(v_cmd, w_cmd, u_v, u_w, dv, dw)
-        ovx, ovy = _obstacle_velocities(batch, ox, oy, x, y, speed_act, cos_h, sin_h, t)
-        ox, oy = ox + ovx * dt, oy + ovy * dt
-        x, y, heading, cos_h, sin_h = _unicycle_steps(
-            x, y, heading, cos_h, sin_h, speed_act, w_act, dt
-        )
+        world.step(np.stack([v_cmd, w_cmd], axis=1))
+        speed_act = world.achieved[:, 0].copy()
+        ovx, ovy = world.vel[:, :, 0].copy(), world.vel[:, :, 1].copy()
     if timing is not None:
         timing["method_seconds"] = seconds
         timing["loop_seconds"] = time.perf_counter() - t_loop
@@ -283,16 +243,9 @@ def simulate_harness(
 def harness_batch(scenarios) -> Batch:
     """The engine's batch arrays for scenarios whose method is a harness baseline.
 
-    ``Batch`` packs the engine's LOS parameter vector, which a baseline does
-    not use: it is packed from a plain ``los`` with the same detection radius.
+    Its ``method`` record is the sensing range only (``sim.engine.HarnessRecord``).
     """
-    from losavoid.laws.los import LosParams
-
-    swapped = [
-        s.model_copy(update={"avoidance": LosParams(detection_radius=s.avoidance.detection_radius)})
-        for s in scenarios
-    ]
-    return Batch.from_scenarios(swapped)
+    return Batch.from_scenarios(list(scenarios))
 
 
 def simulate_scenarios(scenarios, seeds=0, record: bool = True, timing: dict | None = None):
@@ -322,28 +275,6 @@ def simulate_scenarios(scenarios, seeds=0, record: bool = True, timing: dict | N
         raise ValueError("harness: every scenario of a batch needs the same method parameters")
     batch = harness_batch(scenarios)
     return simulate_harness(batch, params, trial_keys(seeds, batch.size), record, timing)
-
-
-def _obstacle_velocities(batch, ox, oy, x, y, speed, cos_h, sin_h, t):
-    """Every obstacle's velocity (m/s) over the coming step (``sim.models`` motions)."""
-    kind = batch.obs_kind
-    vx, vy = batch.obs_vel[:, :, 0].copy(), batch.obs_vel[:, :, 1].copy()
-    if np.any(kind == OBST_PURSUIT):
-        px, py = pursuit_velocity(ox, oy, x[:, None], y[:, None], batch.obs_speed)
-        vx, vy = np.where(kind == OBST_PURSUIT, px, vx), np.where(kind == OBST_PURSUIT, py, vy)
-    if np.any(kind == OBST_INTERCEPT):
-        rvx, rvy = (speed * cos_h)[:, None], (speed * sin_h)[:, None]
-        ix, iy = intercept_velocity(ox, oy, x[:, None], y[:, None], rvx, rvy, batch.obs_speed)
-        vx, vy = np.where(kind == OBST_INTERCEPT, ix, vx), np.where(kind == OBST_INTERCEPT, iy, vy)
-    if np.any(kind == OBST_SCHEDULE):  # segment j: the last start time <= t (first n_sched)
-        n = batch.sched_t.shape[2]
-        valid = np.arange(n)[None, None, :] < batch.n_sched[:, :, None]
-        j = np.sum(valid & (batch.sched_t <= t), axis=2) - 1
-        j = np.maximum(j, 0)
-        sx = np.take_along_axis(batch.sched_v[..., 0], j[..., None], 2)[..., 0]
-        sy = np.take_along_axis(batch.sched_v[..., 1], j[..., None], 2)[..., 0]
-        vx, vy = np.where(kind == OBST_SCHEDULE, sx, vx), np.where(kind == OBST_SCHEDULE, sy, vy)
-    return vx, vy
 
 
 __all__ = ["Observation", "Setup", "harness_batch", "simulate_harness", "simulate_scenarios"]
