@@ -23,7 +23,19 @@ def _mixed():
     return type(sc).model_validate(data)
 
 
-@pytest.mark.parametrize("scenario", [load_scenario("thesis-2"), _mixed()], ids=["t2", "mixed"])
+def _accel_limited():
+    """thesis-2 with the firmware's acceleration limits: the world step's rate limiter on."""
+    sc = load_scenario("thesis-2")
+    data = sc.model_dump(mode="json")
+    data["robot"] |= {"accel_limit": 1.5, "turn_accel_limit": 3.0}
+    return type(sc).model_validate(data)
+
+
+@pytest.mark.parametrize(
+    "scenario",
+    [load_scenario("thesis-2"), _mixed(), _accel_limited()],
+    ids=["t2", "mixed", "accel-limited"],
+)
 def test_replaying_the_engines_commands_gives_its_trajectory(scenario):
     run = run_scenario(scenario, seed=3)
     traj = run.trajectory
