@@ -73,7 +73,7 @@ class Robot(_Model):
     speed_limits: tuple[NonNeg, Pos] = (0.0, 2.0)
     turn_rate_limit: Pos = 3.0
     tracking_error: TrackingError = TrackingError()
-    # left out of a dump while off, so files and sweep digests of earlier scenarios stay as they were
+    # left out of a dump while off: files and sweep digests of earlier scenarios stay as they were
     accel_limit: Pos | None = Field(
         None,
         description="m/s^2: the speed command changes at most this fast (None: at once)",

@@ -36,13 +36,18 @@ import numpy as np
 from losavoid.certify import reach as reach_mod
 from losavoid.certify.spec import CertifySpec
 
-COVERAGE = {
-    "los": "every entry eta",
-    "los-side": "every entry eta (latched side: the law or its mirror image)",
-    "los-near": "entries with |eta| <= pi/2 (the side choice guarantees it)",
-    "los-size": "as los, when the obstacle is the assumed size (detected at R)",
-    "los-ahead": "not covered: releases inside R when the obstacle is abeam",
-}
+
+def _coverage() -> dict[str, str]:
+    """What the certificate covers for each LOS method (its registration's ``certify``)."""
+    from losavoid.laws.los_family import LOS_UNIT
+    from losavoid.methods import get_method, method_names
+
+    los = [n for n in method_names() if get_method(n).unit is LOS_UNIT]
+    los.sort(key=lambda n: get_method(n).certify.startswith("not covered"))  # covered first
+    return {n: get_method(n).certify for n in los}
+
+
+COVERAGE = _coverage()
 
 
 def near_entries(eta_edges: np.ndarray) -> np.ndarray:
