@@ -67,31 +67,19 @@ BUILTIN_MODULES = (
 )
 
 
-class Reading(NamedTuple):
-    """What a compiled method may see of one obstacle at one step (a camera's detection).
-
-    Rows of :class:`Readings`; SI units, radians, counter-clockwise positive.
-    """
-
-    t: float  # s: when the reading was taken (a delayed reading is older than the step)
-    bearing: float  # rad: body-frame bearing of the obstacle (left of the nose positive)
-    size: float  # rad: apparent angular size (nan when not measured)
-    range: float  # m: range to its surface (inf when not measured: bearing-only methods)
-    valid: bool  # a detection at all (False: the other fields mean nothing)
-
-
 class Readings(NamedTuple):
-    """The readings of several obstacles: one (M,) array per :class:`Reading` field.
+    """What a compiled method may see of several obstacles at one step: (M,) arrays.
 
     Row ``j`` is obstacle (or detection) ``j``; rows with ``valid`` False carry
-    nothing. The engine's sensor fills the nearest obstacle's row only.
+    nothing. The engine's sensor fills the nearest obstacle's row only; a robot's
+    ``Supervisor.step`` one row per ``Measurement`` it is given.
     """
 
-    t: Any
-    bearing: Any
-    size: Any
-    range: Any
-    valid: Any
+    t: Any  # s: when each reading was taken (a delayed reading is older than the step)
+    bearing: Any  # rad: body-frame bearing (left of the nose positive)
+    size: Any  # rad: apparent angular size (nan when not measured)
+    range: Any  # m: range to the surface (inf when not measured)
+    valid: Any  # bool: a detection at all
 
 
 class Own(NamedTuple):
@@ -352,7 +340,6 @@ __all__ = [
     "MethodParams",
     "MethodUnit",
     "Own",
-    "Reading",
     "Readings",
     "UnknownMethodError",
     "avoidance_union",
