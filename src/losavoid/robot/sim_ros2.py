@@ -81,6 +81,7 @@ class SimWorld:
         self.key = trial_keys(seed, 1)[0]
         self.seed = seed
         self.world = World.from_batch(b, np.array([self.key], np.uint64))  # sim.world's step
+        World.from_batch(b, self.world.keys).step([[0.0, 0.0]])  # compiled now, not when live
         self._n = int(b.n_obs[0])
         self.radius = b.obs_radius[0, : self._n].copy()
         self.tolerance = float(scenario.rejoin_tolerance)
