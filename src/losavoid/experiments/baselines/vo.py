@@ -63,26 +63,35 @@ class _Vo:
         self.frac, self.ang = self.frac.ravel(), self.ang.ravel()  # (C,)
 
     def step(self, obs):
+        """Commands for every trial; the fan is scored only where an obstacle is seen (the
+        others keep the follower's commands, as they would with every candidate scored)."""
         s, p = self.setup, self.p
-        nom = nominal_velocity(obs.heading, obs.speed_nominal, obs.turn_nominal, s.heading_gain)
-        head = obs.heading[:, None] + self.ang[None, :]
-        spd = s.speed_max[:, None] * self.frac[None, :]
-        cand = np.stack([spd * np.cos(head), spd * np.sin(head)], axis=-1)  # (B, C, 2)
+        seen = np.flatnonzero(obs.visible.any(axis=1))
+        speed, turn = obs.speed_nominal.copy(), obs.turn_nominal.copy()
+        active = np.zeros(s.n, bool)
+        if not len(seen):
+            return speed, turn, active
+        heading = obs.heading[seen]
+        nom = nominal_velocity(
+            heading, obs.speed_nominal[seen], obs.turn_nominal[seen], s.heading_gain[seen]
+        )
+        head = heading[:, None] + self.ang[None, :]
+        spd = s.speed_max[seen][:, None] * self.frac[None, :]
+        cand = np.stack([spd * np.cos(head), spd * np.sin(head)], axis=-1)  # (b, C, 2)
         cand = np.concatenate([nom[:, None, :], cand], axis=1)  # the nominal velocity first
-        rel = obs.rel_pos[:, None, :, :]  # (B, 1, M, 2)
-        w = cand[:, :, None, :] - obs.obs_vel[:, None, :, :]  # (B, C, M, 2)
-        rho = (obs.radius + (s.safety + p.margin)[:, None])[:, None, :]
+        rel = obs.rel_pos[seen][:, None, :, :]  # (b, 1, M, 2)
+        w = cand[:, :, None, :] - obs.obs_vel[seen][:, None, :, :]  # (b, C, M, 2)
+        rho = (obs.radius[seen] + (s.safety[seen] + p.margin)[:, None])[:, None, :]
         ttc = time_to_collision(rel, w, rho)
-        ttc = np.where(obs.visible[:, None, :] & (ttc <= p.time_horizon), ttc, np.inf)
-        ttc = ttc.min(axis=2)  # (B, C)
+        ttc = np.where(obs.visible[seen][:, None, :] & (ttc <= p.time_horizon), ttc, np.inf)
+        ttc = ttc.min(axis=2)  # (b, C)
         with np.errstate(divide="ignore"):
             cost = np.linalg.norm(cand - nom[:, None, :], axis=-1) + p.weight / ttc
         best = np.argmin(cost, axis=1)
-        u = cand[np.arange(s.n), best]
-        active = obs.visible.any(axis=1) & (best != 0)
-        speed, turn = unicycle_commands(u, obs.heading, s.heading_gain)
-        return (
-            np.where(active, speed, obs.speed_nominal),
-            np.where(active, turn, obs.turn_nominal),
-            active,
-        )
+        u = cand[np.arange(len(seen)), best]
+        on = best != 0
+        v, r = unicycle_commands(u, heading, s.heading_gain[seen])
+        speed[seen] = np.where(on, v, speed[seen])
+        turn[seen] = np.where(on, r, turn[seen])
+        active[seen] = on
+        return speed, turn, active
