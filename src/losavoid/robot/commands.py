@@ -81,6 +81,28 @@ def robot_command(
     stamped: ros2_options.Stamped = False,
     domain_id: ros2_options.DomainId = None,
     namespace: ros2_options.Namespace = "",
+    frame: ros2_options.Frame = None,
+    localhost: ros2_options.LocalhostFlag = False,
+    start_tolerance: Annotated[
+        str, typer.Option(help="M,DEG the robot may stand off the start before ARM, or off")
+    ] = "0.3,20",
+    arena: Annotated[
+        str | None, typer.Option(help="XMIN,YMIN,XMAX,YMAX (m): leaving it e-stops the robot")
+    ] = None,
+    arena_margin: Annotated[float, typer.Option(help="m kept from the arena's edges")] = 0.3,
+    camera: Annotated[
+        str | None,
+        typer.Option(
+            help="obstacle from a camera (USB index, video file or image folder), "
+            "pose from odometry and gyro: no --mocap"
+        ),
+    ] = None,
+    camera_config: Annotated[
+        str, typer.Option(help="camera YAML (docs/camera.md) or 'default'")
+    ] = "default",
+    camera_timeout: Annotated[
+        float, typer.Option(help="s without a new camera frame before the robot stops")
+    ] = 0.5,
 ) -> None:
     """Drive a robot through a scenario: motion capture in, signed velocity commands out.
 
@@ -93,6 +115,10 @@ def robot_command(
 
     sc = _scenario(scenario)
     key = _key(key_file)
+    from losavoid.robot import preflight_options
+
+    tolerance = preflight_options.start_tolerance(start_tolerance)
+    fence = preflight_options.arena(arena, arena_margin)
     run = _RobotRun(
         config=RuntimeConfig(
             rate=rate,
@@ -100,6 +126,8 @@ def robot_command(
             ttl=ttl,
             max_pose_age=max_pose_age,
             duration=duration,
+            start_tolerance=tolerance,
+            arena=fence,
         ),
         rules=FreshnessRules(max_lag=max_pose_lag),
         robot_id=robot_id,
@@ -108,14 +136,34 @@ def robot_command(
     with _locked_targets(log, stats):  # --log and --stats checked (and held) before any work
         if ros2:  # ROS 2 topics as pose source and command sink (losavoid.robot.ros2_robot)
             settings = ros2_options.settings(
-                cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace
+                cmd_topic,
+                pose_topic,
+                obstacle_topic,
+                pose_kind,
+                stamped,
+                domain_id,
+                namespace,
+                frame,
+                localhost,
             )
             runtime, result = ros2_options.run_ros2(
-                sc, run.config, settings, log, run.live_port, run.rules
+                sc,
+                run.config,
+                settings,
+                log,
+                run.live_port,
+                run.rules,
+                before_run=lambda: preflight_options.warn_arena(fence, sc, duration),
             )
             return report_run(sc, runtime, result, rate, stats)
+        if camera is not None:  # losavoid.robot.camera_runtime: no motion capture
+            if mocap is not None or link is None:
+                _fail("--camera: give --link and no --mocap (the pose comes from odometry)")
+            camera_args = (camera, camera_config, camera_timeout)
+            _drive(sc, key, run, None, link, log, stats, camera_args)
+            return None
         if mocap is None or link is None:
-            _fail("--mocap and --link: both needed (or --ros2)")
+            _fail("--mocap and --link: both needed (or --ros2, or --camera)")
         _drive(sc, key, run, mocap, link, log, stats)
 
 
@@ -143,8 +191,10 @@ def _locked_targets(*files: Path | None):
         yield
 
 
-def _drive(sc, key, run: _RobotRun, mocap: str, link: str, log, stats) -> None:
-    """The runtime over a serial/XBee/UDP link with poses from ``mocap``."""
+def _drive(sc, key, run: _RobotRun, mocap, link: str, log, stats, camera_args=None) -> None:
+    """The runtime over a serial/XBee/UDP link with poses from ``mocap``, or with the
+    obstacle from a camera and the pose from odometry (``camera_args``: source, camera
+    configuration, timeout; ``losavoid.robot.camera_runtime``)."""
     from losavoid.robot.links import LinkError, open_link, parse_link_url
     from losavoid.robot.mocap import PoseSourceError, open_pose_source
     from losavoid.robot.runtime import CommandLink, Runtime
@@ -154,25 +204,46 @@ def _drive(sc, key, run: _RobotRun, mocap: str, link: str, log, stats) -> None:
         parse_link_url(link)  # a bad link URL fails before anything is opened
     except LinkError as err:
         _fail(f"--link: {err}")
-    try:
-        poses = open_pose_source(mocap)
-    except PoseSourceError as err:
-        _fail(f"--mocap: {err}")
-    poses.rules = run.rules
+    from losavoid.robot import preflight_options
+
+    perception = None
+    if camera_args is not None:
+        from losavoid.robot.camera_runtime import open_perception
+
+        try:
+            perception = open_perception(sc, *camera_args)
+        except ValueError as err:
+            _fail(str(err))
+        poses = perception.pose
+    else:
+        try:
+            poses = open_pose_source(mocap)
+        except PoseSourceError as err:
+            _fail(f"--mocap: {err}")
+        poses.rules = run.rules
     try:
         raw = open_link(link)
     except LinkError as err:
         poses.close()
+        if perception is not None:
+            perception.close()
         _fail(f"--link: {err}")
     writer = None
     try:
         if log is not None or run.live_port is not None:
             writer = ros2_options.open_log(log, sc, run.live_port)
-        runtime = Runtime(sc, poses, CommandLink(raw, key, robot=run.robot_id), config, log=writer)
+        preflight_options.warn_link_budget(link, config.rate, key)  # all accepted: warnings
+        preflight_options.warn_arena(config.arena, sc, config.duration)
+        runtime = Runtime(
+            sc, poses, CommandLink(raw, key, robot=run.robot_id), config, log=writer,
+            perception=perception,
+        )  # fmt: skip
         result = runtime.run()
     finally:
         raw.close()
         poses.close()
+        if perception is not None:
+            perception.close()
         if writer is not None:
             writer.close()
     report_run(sc, runtime, result, config.rate, stats)
@@ -216,7 +287,7 @@ def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
 
 
 def register_robot_commands(app: typer.Typer) -> None:
-    """Add ``virtual-robot``, ``robot``, ``sil`` and ``replay`` to the ``losavoid`` app."""
+    """Add ``virtual-robot``, ``robot``, ``sil``, ``replay`` and ``bringup`` to the app."""
     from losavoid.robot.virtual import virtual_robot_command
 
     app.command("virtual-robot")(virtual_robot_command)
@@ -225,6 +296,9 @@ def register_robot_commands(app: typer.Typer) -> None:
 
     app.command("sil")(sil_command)
     app.command("replay")(replay_command)
+    from losavoid.robot.bringup_commands import app as bringup_app
+
+    app.add_typer(bringup_app, name="bringup")
 
 
 __all__ = ["register_robot_commands", "robot_command"]

@@ -45,7 +45,7 @@ import numpy as np
 
 from losavoid.geometry import bearing_from_los
 from losavoid.laws.supervisor import Measurement, Pose, Supervisor, SupervisorState
-from losavoid.robot import protocol
+from losavoid.robot import preflight, protocol
 from losavoid.robot.mocap import BodyPose, PoseSource
 from losavoid.scenario import Scenario
 
@@ -72,6 +72,9 @@ class RuntimeConfig:
     wait_timeout: float = 10.0  # for the first poses and telemetry
     duration: float | None = None  # scenario time to run (default: the scenario's)
     robot_body: str = ROBOT_BODY
+    # before ARM the robot must stand at the scenario's start within these (m, rad); None: off
+    start_tolerance: tuple[float, float] | None = (0.3, math.radians(20.0))
+    arena: preflight.Geofence | None = None  # leaving it ends the run with an e-stop
 
 
 class RefusedError(RuntimeError):
@@ -230,8 +233,11 @@ class Runtime:
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
         progress: Callable[[str, float], None] | None = None,
+        perception=None,
     ):
         self.scenario = scenario
+        # camera mode (losavoid.robot.camera_runtime): the obstacle from images, no obstacle poses
+        self.perception = perception
         self.supervisor = make_supervisor(scenario)
         self.poses = poses
         self.link = link
@@ -243,6 +249,8 @@ class Runtime:
         self.state = SupervisorState()
         self.duration = config.duration if config.duration is not None else scenario.duration
         self.radii = {f"{OBSTACLE_PREFIX}{j}": o.radius for j, o in enumerate(scenario.obstacles)}
+        if perception is not None:
+            self.radii = {}
         self.telem: protocol.Telem | None = None
         self.t_telem = -math.inf
         self._last_pose_rx: dict[str, float] = {}
@@ -259,6 +267,8 @@ class Runtime:
     def _read_telem(self, t: float) -> None:
         for frame in self.link.poll():
             msg = frame.message
+            if self.perception is not None:
+                self.perception.on_message(msg, t + self.t0)
             if isinstance(msg, protocol.Telem):
                 if self.telem is None:  # continue after what the firmware accepted last
                     self.link.sender.resume_after(msg.last_seq)  # (a restarted runtime)
@@ -289,6 +299,8 @@ class Runtime:
                 cause = getattr(self.poses, "stale_cause", lambda _n: "")(name)
                 cause = f": {cause}" if cause else ""
                 return None, [], f"{name} pose {age:.3f} s old (max {cfg.max_pose_age:g}){cause}"
+        if self.perception is not None:
+            return robot, obstacles, self.perception.fault(now)
         return robot, obstacles, ""
 
     # -- the loop -----------------------------------------------------------
@@ -339,6 +351,7 @@ class Runtime:
                     raise _FaultError(why)
                 self._check_telem(t, armed=False)
                 if t - t_phase >= cfg.start_delay:
+                    self._preflight(robot)
                     self.link.arm()
                     phase, t_phase, t_rearm = "arming", t, t
                     self._event("arm")
@@ -365,6 +378,8 @@ class Runtime:
                 ts = t - self.stats.t_arm
                 if ts > self.duration:
                     return
+                if cfg.arena is not None and (why := cfg.arena.problem(robot.x, robot.y)):
+                    raise _FaultError(why)
                 self._control(robot, obstacles, t, ts)
                 if self.progress is not None:
                     self.progress("control", ts)
@@ -378,6 +393,19 @@ class Runtime:
                 if self.log is not None:
                     self.log.write("/losavoid/loop", t, {"period": period, "overrun": True})
             self.sleep(max(0.0, deadline - self.clock()))
+
+    def _preflight(self, robot: BodyPose) -> None:
+        """The checks before ARM (``losavoid.robot.preflight``); a problem ends the run."""
+        cfg, s = self.config, self.scenario.robot.start
+        why = ""
+        if cfg.start_tolerance is not None:
+            why = preflight.start_pose_problem(
+                robot.x, robot.y, robot.yaw, (s.x, s.y, s.heading), *cfg.start_tolerance
+            )
+        if not why and cfg.arena is not None:
+            why = cfg.arena.problem(robot.x, robot.y)
+        if why:
+            raise _FaultError(f"not armed: {why}")
 
     def _check_telem(self, t: float, armed: bool) -> None:
         if t - self.t_telem > self.config.telem_timeout:
@@ -395,9 +423,11 @@ class Runtime:
     def _control(self, robot: BodyPose, obstacles: list, t: float, ts: float) -> None:
         m = measure(robot, obstacles)
         own = Pose(robot.x, robot.y, robot.yaw)
-        cmd, self.state = self.supervisor.step(
-            own, Measurement(m["bearing"], m["range"]), ts, self.state
-        )
+        meas = Measurement(m["bearing"], m["range"])
+        if self.perception is not None:  # bearing and size from the camera, no range
+            meas = self.perception.measurement(t + self.t0)
+            m |= {"bearing": meas.bearing, "size": meas.size}
+        cmd, self.state = self.supervisor.step(own, meas, ts, self.state)
         seq = self.link.cmd_vel(cmd.speed, cmd.turn_rate, self.config.ttl)
         sent = self.clock()
         latency = sent - robot.receive_time
