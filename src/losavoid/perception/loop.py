@@ -46,36 +46,9 @@ def make_world(scenario, seed: int = 0):
     ``w_act`` (rad/s, the turn rate achieved over the last step), ``t`` (s),
     ``step(speed, turn_rate, active)`` and ``summary(True)``.
     """
-    from losavoid.robot.sim_ros2 import SimWorld
-    from losavoid.sim.engine import Batch
-    from losavoid.sim.params import Obstacles
-    from losavoid.sim.world import step_worlds
+    from losavoid.robot.sim_ros2 import SimWorld  # steps sim.world (a World of one)
 
-    class _World(SimWorld):
-        def __init__(self):
-            super().__init__(scenario, seed)
-            b = Batch.from_scenarios([scenario])
-            self._act = b.actuator
-            self._obstacles = Obstacles(b.n_obs, b.obs0, b.obs_radius, b.obs_kind, b.obs_vel,
-                                        b.obs_speed, b.sched_t, b.sched_v, b.n_sched)  # fmt: skip
-            self._keys = np.array([self.key], np.uint64)
-            self._pose = np.array([[self.x, self.y, self.heading, self.cos_h, self.sin_h]])
-            self._prev = np.array([[float(b.path["cruise"][0]), 0.0]])
-            self._obs = b.obs0.astype(float).copy()
-            self._achieved = np.zeros((1, 2))
-
-        def step(self, speed: float, turn_rate: float, active: bool = False) -> None:
-            self.observe(active)
-            cmd = np.array([[speed, turn_rate]], float)
-            step_worlds(self.k, self.dt, self._keys, self._act, self._pose, self._prev, cmd,
-                        self._obs, self._obstacles, self._achieved)  # fmt: skip
-            n = len(self.ox)
-            self.ox[:], self.oy[:] = self._obs[0, :n, 0], self._obs[0, :n, 1]
-            self.x, self.y, self.heading, self.cos_h, self.sin_h = (float(v) for v in self._pose[0])
-            self.v_act, self.w_act = (float(v) for v in self._achieved[0])
-            self.k += 1
-
-    return _World()
+    return SimWorld(scenario, seed)
 
 
 @dataclass
