@@ -17,7 +17,10 @@ from losavoid.methods import (
 )
 from losavoid.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
 
-ALL = ["los", "los-ahead", "los-side", "los-near", "los-size", "none", "orca", "vo", "cbf", "apf"]
+ALL = [
+    "los", "los-ahead", "los-side", "los-near", "los-size", "los-ttc",
+    "none", "orca", "vo", "cbf", "apf", "orca-cam", "vo-cam", "cbf-cam",
+]  # fmt: skip
 
 
 def test_every_method_is_registered_once_and_declares_what_it_senses():
@@ -26,7 +29,8 @@ def test_every_method_is_registered_once_and_declares_what_it_senses():
         entry = get_method(name)
         assert entry.senses in SENSES and entry.runs_in in ("engine", "harness")
         assert entry.params().method == name
-    assert get_method("los-size").senses == "bearing+size"
+    for name in ("los-size", "los-ttc", "orca-cam", "vo-cam", "cbf-cam"):
+        assert get_method(name).senses == "bearing+size"
     assert {get_method(n).senses for n in ("los", "los-ahead", "los-side", "los-near")} == {
         "bearing"
     }

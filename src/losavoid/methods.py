@@ -58,11 +58,13 @@ BUILTIN_MODULES = (
     "losavoid.laws.los_side",
     "losavoid.laws.los_near",
     "losavoid.laws.los_size",
+    "losavoid.laws.los_ttc",
     "losavoid.experiments.baselines.none",
     "losavoid.experiments.baselines.orca",
     "losavoid.experiments.baselines.vo",
     "losavoid.experiments.baselines.cbf",
     "losavoid.experiments.baselines.apf",
+    "losavoid.experiments.baselines.camera_fed",
 )
 
 

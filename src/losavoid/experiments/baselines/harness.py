@@ -32,12 +32,13 @@ import numba
 import numpy as np
 
 from losavoid.geometry import eta_from_los, wrap_angle
+from losavoid.laws.los_size import apparent_size
 from losavoid.laws.supervisor import Limits, track_path
 from losavoid.laws.tracking import FollowerGains
 from losavoid.methods import MethodParams, get_method
 from losavoid.paths import PATH_WAYPOINTS, PathParams
 from losavoid.records import record_dtype, store
-from losavoid.sim.engine import N_TRAJ, Batch, SimResult
+from losavoid.sim.engine import N_TRAJ, SIZE_SALT, SQRT2, Batch, SimResult
 from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 from losavoid.sim.models import (
     OBST_INTERCEPT,
@@ -113,7 +114,8 @@ class Observation:
     ``position+velocity``: ``rel_pos`` (B, M, 2) obstacle centre minus robot (m),
     ``obs_vel`` (B, M, 2) m/s, ``radius`` (B, M) m, ``visible`` (B, M) bool.
     ``bearing``: body-frame ``bearing`` (B,) rad of the nearest seen obstacle
-    (nan when none).
+    (nan when none). ``bearing+size``: also its apparent angular ``size`` (B,) rad
+    (nan when none), with the engine's size noise (``sim.engine.SIZE_SALT``).
     """
 
     x: np.ndarray
@@ -127,10 +129,13 @@ class Observation:
     radius: np.ndarray | None = None
     visible: np.ndarray | None = None
     bearing: np.ndarray | None = None
+    size: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
 
 
-def _observation(senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, radius, vis):
+def _observation(
+    senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, radius, vis, size_noise=None
+):
     obs = Observation(x, y, heading, speed, v_nom, w_nom)
     if senses == "position+velocity":
         obs.rel_pos = np.stack([dx, dy], axis=-1)
@@ -142,6 +147,11 @@ def _observation(senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, r
         rows = np.arange(len(x))
         lam = np.arctan2(dy[rows, j], dx[rows, j])
         obs.bearing = np.where(np.isfinite(rng[rows, j]), wrap_angle(lam - heading), np.nan)
+        if senses == "bearing+size":
+            size = apparent_size(rng[rows, j], radius[rows, j])
+            if size_noise is not None:
+                size = size + size_noise[rows, j]
+            obs.size = np.where(np.isfinite(rng[rows, j]), size, np.nan)
     return obs
 
 
@@ -232,9 +242,14 @@ def simulate_harness(
             int_along, int_cross, gains, limits, dt, active,
         )  # fmt: skip
         v_tr, w_tr = np.broadcast_to(v_tr, (b,)), np.broadcast_to(w_tr, (b,))
+        size_nz = None
+        if entry.senses == "bearing+size" and np.any(noise > 0.0):
+            c = np.uint64(k) * n_o[:, None] + np.arange(m, dtype=np.uint64)[None, :]
+            size_nz = SQRT2 * noise[:, None] * _normal(keys[:, None] ^ SIZE_SALT, c)
         obs = _observation(
-            entry.senses, x, y, heading, speed_act, v_tr, w_tr, mdx, mdy, ovx, ovy, radius, vis
-        )
+            entry.senses, x, y, heading, speed_act, v_tr, w_tr, mdx, mdy, ovx, ovy, radius, vis,
+            size_nz,
+        )  # fmt: skip
         t0 = time.perf_counter()
         v_cmd, w_cmd, active = controller.step(obs)
         seconds += time.perf_counter() - t0

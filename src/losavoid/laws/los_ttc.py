@@ -1,0 +1,214 @@
+"""Method ``los-ttc``: a camera-only law on the predicted miss, with a turn and a speed command.
+
+What it may use: the body-frame bearing ``beta`` and the apparent angular size
+``theta`` of the nearest obstacle, the robot's own speed and heading (odometry
+or a gyro: the line-of-sight angle is ``lambda = psi + beta``, so its rate has
+the robot's own rotation removed) and a prior ``r0`` on the obstacle's radius.
+Never the obstacle's range or velocity. A tracker
+(:mod:`losavoid.laws.camera_track`, an EKF on ``lambda`` and ``theta``) turns
+the readings into the relative position ``p`` the prior implies and the
+relative velocity ``w`` (both scaled by ``r0 / r`` when the prior is wrong,
+so the time to contact and the miss in obstacle sizes do not depend on it).
+
+From them, for a constant-velocity encounter (docs/theory.md, "The camera-only
+law"):
+
+* time to contact from looming: ``tau = theta / theta' = rho / (-rho')``;
+* line-of-sight rate ``lambda' = (p x w) / |p|^2``;
+* predicted miss ``m = |p x w| / |w|`` at the time of closest approach
+  ``t* = -p.w / |w|^2``; in obstacle sizes
+  ``m / (2 r0) = |lambda' tau| / (theta sqrt(1 + (lambda' tau)^2))`` for a
+  small ``theta``, which needs no range.
+
+The law (each step, every quantity from the tracker):
+
+1. **Trigger** on the predicted miss of the path follower's own command: on
+   when, within ``horizon`` seconds, the robot moving at the follower's
+   nominal velocity would come closer than ``clearance`` (m, centre to centre,
+   in the prior's units) to the obstacle's centre; off again when that
+   prediction clears ``release_clearance``: the robot releases on a predicted
+   clear miss and never escorts an obstacle.
+2. **Side**, latched at the switch-on: the side on which the obstacle already
+   passes (the sign of ``p x w``, the LOS rate with the robot's own rotation
+   removed) unless the predicted miss is within ``side_band`` of zero (a
+   collision course, where the sign is noise); then the side whose best
+   command below is nearer the nominal one.
+3. **Command**: among candidate velocities (``n_headings`` headings around the
+   robot times speeds from 0 to the maximum in ``n_speeds`` steps, and the
+   nominal velocity) the one nearest the nominal velocity whose predicted
+   miss, on the latched side, is at least ``clearance``; if none, the one with
+   the largest predicted miss. Slowing down, turning, or both: whichever opens
+   the miss with the least change. The velocity is followed with the
+   follower's heading gain ``k_h``: ``w = k_h wrap(psi_c - psi)``,
+   ``v = |u_c| max(cos(psi_c - psi), 0)``.
+
+Senses LOS angle + size. Runs in the baseline harness (a batch of robots
+stepped with the engine's own follower, limits, motion, noise and metrics),
+and on a robot through :class:`TtcSupervisor`.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field
+
+from losavoid.geometry import wrap_angle
+from losavoid.laws.camera_track import CameraTracker, TrackerParams
+from losavoid.methods import MethodParams, register_method
+
+
+@register_method("los-ttc", senses="bearing+size", runs_in="harness")
+class LosTtcParams(MethodParams):
+    """Camera-only law on the predicted miss (EKF on bearing + size, turn and speed command)."""
+
+    method: Literal["los-ttc"] = "los-ttc"
+    diameter: Annotated[float, Field(gt=0.0, description="obstacle size prior D, m")] = 0.4
+    bearing_sigma: Annotated[
+        float, Field(gt=0.0, description="the camera's bearing noise the tracker assumes, rad")
+    ] = float(np.radians(2.0))
+    clearance: Annotated[
+        float, Field(gt=0.0, description="predicted miss to keep, centre to centre, m")
+    ] = 0.8
+    release_clearance: Annotated[
+        float, Field(gt=0.0, description="predicted miss of the nominal command that releases, m")
+    ] = 0.9
+    horizon: Annotated[float, Field(gt=0.0, description="look-ahead of the prediction, s")] = 8.0
+    side_band: Annotated[
+        float, Field(ge=0.0, description="|predicted miss| that counts as collision course, m")
+    ] = 0.2
+    accel_noise: Annotated[
+        float, Field(gt=0.0, description="the tracker's obstacle acceleration noise, m^2/s^3")
+    ] = 0.05
+    min_readings: Annotated[int, Field(ge=1, description="readings before the law may act")] = 5
+    n_headings: Annotated[int, Field(ge=4, le=72)] = 24
+    n_speeds: Annotated[int, Field(ge=2, le=20)] = 5
+
+    def tracker(self) -> TrackerParams:
+        """The tracker's parameters this law implies."""
+        return TrackerParams(
+            radius_prior=0.5 * self.diameter,
+            bearing_sigma=self.bearing_sigma,
+            accel_noise=self.accel_noise,
+        )
+
+    def controller(self, setup):
+        return TtcController(self, setup.n, setup.dt, setup.speed_max, setup.heading_gain)
+
+
+def predicted_miss(p, w, horizon):
+    """Closest distance (m) within ``horizon`` (s) of a relative motion ``p + w t``; and its side.
+
+    ``p`` (..., 2) relative position (m), ``w`` (..., 2) relative velocity
+    (m/s). Returns ``(dmin, t_star, side)``: ``t_star`` in ``[0, horizon]``;
+    ``side`` the sign of ``p x w`` (+1: the obstacle passes counter-clockwise
+    around the robot, the LOS angle increasing).
+    """
+    ww = np.sum(w * w, axis=-1)
+    t = np.clip(-np.sum(p * w, axis=-1) / np.maximum(ww, 1e-12), 0.0, horizon)
+    q = p + w * t[..., None]
+    cross = p[..., 0] * w[..., 1] - p[..., 1] * w[..., 0]
+    return np.hypot(q[..., 0], q[..., 1]), t, np.where(cross >= 0.0, 1.0, -1.0)
+
+
+def encounter_cues(p, w, r0):
+    """The camera's cues of a relative motion: tau (s), LOS rate (rad/s), miss in sizes.
+
+    ``tau = rho / (-rho')`` (``inf`` when receding), ``lambda' = (p x w) /
+    |p|^2``, and the constant-velocity miss over the obstacle's size ``2 r0``.
+    """
+    rho2 = np.maximum(np.sum(p * p, axis=-1), 1e-12)
+    rdot_rho = np.sum(p * w, axis=-1) / rho2  # rho' / rho
+    lam_rate = (p[..., 0] * w[..., 1] - p[..., 1] * w[..., 0]) / rho2
+    tau = np.where(rdot_rho < 0.0, -1.0 / np.minimum(rdot_rho, -1e-12), np.inf)
+    theta = 2.0 * np.arcsin(np.minimum(r0 / np.sqrt(rho2), 1.0))
+    lt = lam_rate * np.where(np.isfinite(tau), tau, 0.0)
+    miss_sizes = np.abs(lt) / (theta * np.sqrt(1.0 + lt * lt))
+    return tau, lam_rate, miss_sizes
+
+
+class TtcController:
+    """``los-ttc`` for a batch of ``n`` robots (the harness's controller interface)."""
+
+    def __init__(self, p: LosTtcParams, n: int, dt: float, speed_max, heading_gain):
+        self.p, self.dt = p, float(dt)
+        self.trk = p.tracker()
+        self.speed_max = np.broadcast_to(np.asarray(speed_max, float), (n,))
+        self.k_h = np.broadcast_to(np.asarray(heading_gain, float), (n,))
+        frac = np.linspace(0.0, 1.0, p.n_speeds)
+        ang = np.linspace(-np.pi, np.pi, p.n_headings, endpoint=False)
+        f, a = np.meshgrid(frac, ang, indexing="ij")
+        self.frac, self.ang = f.ravel(), a.ravel()
+        self.tracker = CameraTracker(n, dt, self.trk)
+        self.active, self.side = np.zeros(n, bool), np.ones(n)
+        self.diag: dict = {}
+
+    def step(self, obs):
+        """One step from an ``Observation`` with ``bearing`` and ``size`` (nan: nothing seen)."""
+        cmd = self.command(
+            obs.heading, obs.speed, obs.bearing, obs.size, obs.speed_nominal, obs.turn_nominal
+        )
+        return cmd
+
+    def command(self, heading, speed, bearing, size, speed_nominal, turn_nominal):
+        """Speed (m/s), turn rate (rad/s) and whether avoidance is on, (B,) each.
+
+        ``heading`` (rad) and ``speed`` (m/s) are the robot's own (odometry);
+        ``bearing`` (rad, body frame) and ``size`` (rad) this step's reading,
+        nan where nothing is seen; the follower's nominal commands in m/s, rad/s.
+        """
+        p = self.p
+        heading = np.asarray(heading, float)
+        u_own = np.stack([speed * np.cos(heading), speed * np.sin(heading)], axis=-1)
+        trk = self.tracker.step(heading, speed, bearing, size)
+        valid = trk.alive & (trk.readings >= p.min_readings)
+        rel, vo = trk.rel_pos, trk.velocity
+        # the nominal velocity: the direction the follower's heading loop turns towards
+        aim = heading + turn_nominal / np.maximum(self.k_h, 1e-9)
+        u_nom = np.stack([speed_nominal * np.cos(aim), speed_nominal * np.sin(aim)], axis=-1)
+        d_nom, _t_nom, _side_nom = predicted_miss(rel, vo - u_nom, p.horizon)
+        d_now, _t_now, side_now = predicted_miss(rel, vo - u_own, p.horizon)
+        m_signed = side_now * d_now
+        on = valid & (d_nom < p.clearance)
+        keep = self.active & valid & (d_nom < p.release_clearance)
+        active = on | keep
+        # candidates (B, C, 2): the nominal velocity first, then the fan
+        head = heading[:, None] + self.ang[None, :]
+        spd = self.speed_max[:, None] * self.frac[None, :]
+        cand = np.stack([spd * np.cos(head), spd * np.sin(head)], axis=-1)
+        cand = np.concatenate([u_nom[:, None, :], cand], axis=1)
+        dmin, t_c, side_c = predicted_miss(rel[:, None, :], vo[:, None, :] - cand, p.horizon)
+        diff = cand - u_nom[:, None, :]
+        cost = np.sum(diff * diff, axis=-1)
+        ok = dmin >= p.clearance
+        # the side: latched; at the switch-on from the LOS rate, or by cost on a collision course
+        starting = active & ~self.active
+        big = 1e9
+
+        def best(mask):
+            c = np.where(mask, cost, big)
+            return np.min(c, axis=1)
+
+        cost_l, cost_r = best(ok & (side_c > 0)), best(ok & (side_c < 0))
+        by_cost = np.where(cost_l <= cost_r, 1.0, -1.0)
+        by_rate = np.where(m_signed >= 0.0, 1.0, -1.0)
+        side_pick = np.where(np.abs(m_signed) < p.side_band, by_cost, by_rate)
+        side = np.where(starting, side_pick, self.side)
+        receding = t_c <= 0.0
+        ok_side = ok & ((side_c == side[:, None]) | receding)
+        score = np.where(ok_side, cost, big + 1e3 * (p.clearance - dmin))
+        j = np.argmin(score, axis=1)
+        rows = np.arange(len(j))
+        u = cand[rows, j]
+        e = wrap_angle(np.arctan2(u[:, 1], u[:, 0]) - heading)
+        norm = np.hypot(u[:, 0], u[:, 1])
+        e = np.where(norm > 1e-9, e, 0.0)
+        v_cmd = np.where(active, norm * np.maximum(np.cos(e), 0.0), speed_nominal)
+        w_cmd = np.where(active, self.k_h * e, turn_nominal)
+        self.active, self.side = active, side
+        self.diag = {"d_nominal": d_nom, "miss_signed": m_signed, "valid": valid}
+        return v_cmd, w_cmd, active
+
+
+__all__ = ["LosTtcParams", "TtcController", "encounter_cues", "predicted_miss"]

@@ -1,0 +1,124 @@
+"""The camera's tracker, the predicted-miss cues, ``los-ttc`` and the camera-fed baselines."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from losavoid.experiments.baselines.harness import simulate_scenarios
+from losavoid.experiments.overrides import build_scenario
+from losavoid.experiments.suite import base_scenario
+from losavoid.laws.camera_track import CameraTracker, TrackerParams
+from losavoid.laws.los_ttc import encounter_cues, predicted_miss
+
+
+def _readings(radius, t, p0, v_rel):
+    """Bearing (robot heading 0) and apparent size of a disc at p0 + v_rel t."""
+    p = p0 + v_rel * t
+    rho = math.hypot(*p)
+    return math.atan2(p[1], p[0]), 2.0 * math.asin(radius / rho)
+
+
+@pytest.mark.parametrize("scale", [1.0, 1.3, 0.7])
+def test_tracker_finds_the_motion_up_to_the_size_priors_scale(scale):
+    """An obstacle ``scale`` times the prior is seen ``scale`` times farther: position and
+    relative velocity come out divided by ``scale``; the cues do not depend on it."""
+    dt, r0 = 0.05, 0.2
+    own = np.array([0.5, 0.0])
+    vo = np.array([-0.1, -0.3])
+    p0 = np.array([4.0, 2.5])
+    trk = CameraTracker(1, dt, TrackerParams(radius_prior=r0, bearing_sigma=1e-3))
+    for k in range(60):
+        b, s = _readings(scale * r0, k * dt, p0, vo - own)
+        track = trk.step(np.zeros(1), np.full(1, 0.5), np.full(1, b), np.full(1, s))
+    p_true = p0 + (vo - own) * 59 * dt
+    assert track.rel_pos[0] == pytest.approx(p_true / scale, rel=0.02, abs=0.02)
+    w_est = track.velocity[0] - own
+    assert w_est == pytest.approx((vo - own) / scale, abs=0.03)
+    tau_t, rate_t, miss_t = encounter_cues(p_true, vo - own, scale * r0)
+    tau_e, rate_e, miss_e = encounter_cues(track.rel_pos[0], w_est, r0)
+    assert tau_e == pytest.approx(tau_t, rel=0.05)
+    assert rate_e == pytest.approx(rate_t, abs=0.005)
+    assert miss_e == pytest.approx(miss_t, rel=0.05, abs=0.05)
+
+
+def test_tracker_drops_a_track_after_lost_after_seconds_without_readings():
+    trk = CameraTracker(1, 0.1, TrackerParams(lost_after=0.5))
+    trk.step(np.zeros(1), np.zeros(1), np.full(1, 0.1), np.full(1, 0.2))
+    nan = np.full(1, np.nan)
+    alive = [bool(trk.step(np.zeros(1), np.zeros(1), nan, nan).alive[0]) for _ in range(8)]
+    assert alive[:4] == [True] * 4 and not alive[-1]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.floats(1.0, 6.0), st.floats(-math.pi, math.pi), st.floats(0.05, 1.0),
+    st.floats(-0.4, 0.4),
+)  # fmt: skip
+def test_predicted_miss_in_sizes_is_the_closed_form_of_los_rate_tau_and_size(rho, lam, speed, off):
+    """miss / D = |lambda' tau| / (theta sqrt(1 + (lambda' tau)^2)) for a small theta."""
+    r0 = 0.01  # a small disc: theta ~ 2 r0 / rho
+    p = rho * np.array([math.cos(lam), math.sin(lam)])
+    w = -speed * np.array([math.cos(lam + off), math.sin(lam + off)])  # approaching
+    dmin, _t_star, _side = predicted_miss(p, w, 1e9)
+    tau, _rate, miss_sizes = encounter_cues(p, w, r0)
+    assert tau == pytest.approx(rho / (speed * math.cos(off)), rel=1e-9)
+    assert dmin == pytest.approx(rho * abs(math.sin(off)), abs=1e-9)
+    assert miss_sizes == pytest.approx(dmin / (2 * r0), rel=1e-3)
+
+
+def _crossing(method, offset, ratio=1.0, angle=90.0, noise=2.0, **avoid):
+    sc = build_scenario(
+        base_scenario(method),
+        {
+            "obstacles.0.heading": -math.radians(angle),  # from the left
+            "obstacles.0.speed_ratio": ratio,
+            "obstacles.0.collision_time": 12.0,
+            "obstacles.0.closest_approach": offset,
+            "sensor.bearing_noise": math.radians(noise),
+        },
+    )
+    if avoid:
+        sc = sc.model_copy(update={"avoidance": sc.avoidance.model_copy(update=avoid)})
+    return sc
+
+
+OFFSETS = [-0.6, -0.3, -0.1, 0.0, 0.1, 0.3, 0.6]
+
+
+def test_los_ttc_keeps_dsf_crossing_from_the_left_at_equal_speed_where_los_does_not():
+    seeds = np.arange(len(OFFSETS))
+    los = simulate_scenarios([_crossing("los", c) for c in OFFSETS], seeds, record=False)
+    assert np.any(los.metrics["safety_violation"])
+    ttc = simulate_scenarios([_crossing("los-ttc", c) for c in OFFSETS], seeds, record=True)
+    assert not np.any(ttc.metrics["safety_violation"])
+    assert np.all(ttc.metrics["min_distance"] >= 0.3)
+    # and it is back on the path by the end (released on a predicted clear miss)
+    assert np.all(np.abs(ttc.traj[:, -1, 2]) < 0.1)
+
+
+def test_camera_fed_baseline_sees_only_its_estimate():
+    """orca-cam with a size prior twice too small places the obstacle at half its distance."""
+    from losavoid.experiments.baselines import camera_fed
+
+    seen = []
+    orig = camera_fed.CameraFed.step
+
+    def spy(self, obs):
+        assert obs.rel_pos is None and obs.obs_vel is None  # no true state reaches it
+        out = orig(self, obs)
+        seen.append(self.tracker.track.rel_pos[0].copy())
+        return out
+
+    camera_fed.CameraFed.step = spy
+    try:
+        sc = _crossing("orca-cam", 0.0, noise=0.0, diameter=0.2, bearing_sigma=1e-3)
+        res = simulate_scenarios([sc], record=True)
+    finally:
+        camera_fed.CameraFed.step = orig
+    traj = res.traj[0]
+    k = next(i for i, p in enumerate(seen) if np.hypot(*p) > 0 and i > 10 and traj[i, 6] < 1.8)
+    true = traj[k, 12:14] - traj[k, 1:3]
+    assert np.hypot(*seen[k]) == pytest.approx(0.5 * np.hypot(*true), rel=0.1)
