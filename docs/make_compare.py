@@ -1,29 +1,40 @@
-"""Redraw docs/compare.md's tables and pictures: `.venv/bin/python docs/make_compare.py`.
+"""Redraw docs/compare.md's tables and pictures: `.venv/bin/python docs/make_compare.py [NAME...]`.
 
-Runs (or resumes) `losavoid compare --suite standard --out out/compare-standard`
-with every method, copies its two pictures into docs/img/ and writes its
-tables between the markers in docs/compare.md.
+Runs (or resumes) `losavoid compare` for each comparison below into `out/compare-<name>/`
+(heavy: run it under `flock /tmp/losavoid-cpu.lock`), then copies each `table.md` to
+`docs/compare/<name>.md` and its per-cell pictures to `docs/img/compare-<name>-*.png`.
+docs/compare.md is written by hand from those tables. With names, only those comparisons.
+`LOSAVOID_COMPARE_WORKERS=N` runs the chunks on a Dask LocalCluster of N workers.
 """
 
+import os
 import shutil
+import sys
 from pathlib import Path
 
-from losavoid.experiments.compare import run_compare, table_markdown
+from losavoid.experiments.compare import run_compare
 from losavoid.experiments.compare_command import DEFAULT_METHODS
 
 here = Path(__file__).parent
-out = here.parent / "out" / "compare-standard"
-res = run_compare("standard", DEFAULT_METHODS.split(","), out, progress=True)
-res = res[res.method.isin(DEFAULT_METHODS.split(","))]
-for src, dst in (
-    ("collision-vs-speed-ratio.png", "compare-speed-ratio.png"),
-    ("collision-by-encounter.png", "compare-encounter.png"),
-):
-    shutil.copyfile(out / src, here / "img" / dst)
-note = here / "compare.md"
-text = note.read_text()
-begin, end = "<!-- tables:begin -->", "<!-- tables:end -->"
-head, rest = text.split(begin, 1)
-_, tail = rest.split(end, 1)
-note.write_text(f"{head}{begin}\n{table_markdown(res)}{end}{tail}")
-print(f"wrote {note} and docs/img/compare-*.png")
+suites = here / "suites"
+STRESS = "los,los-side,los-ttc,orca,cbf,orca-cam,cbf-cam,none"
+RUNS = {
+    "standard": ("standard", DEFAULT_METHODS),
+    "size-larger": (str(suites / "size-larger.yaml"), "los-ttc,none"),
+    "size-smaller": (str(suites / "size-smaller.yaml"), "los-ttc,none"),
+    "stress-5": (str(suites / "stress-5.yaml"), STRESS),
+    "stress-10": (str(suites / "stress-10.yaml"), STRESS),
+}
+workers = int(os.environ.get("LOSAVOID_COMPARE_WORKERS", "0")) or None
+(here / "compare").mkdir(exist_ok=True)
+for name in sys.argv[1:] or list(RUNS):
+    suite, methods = RUNS[name]
+    out = here.parent / "out" / f"compare-{name}"
+    run_compare(
+        suite, methods.split(","), out, progress=True, workers=workers,
+        note=lambda line: print(f"note: {line}"),
+    )  # fmt: skip
+    shutil.copyfile(out / "table.md", here / "compare" / f"{name}.md")
+    for pic in ("cells", "contact"):
+        shutil.copyfile(out / f"compare-{pic}.png", here / "img" / f"compare-{name}-{pic}.png")
+    print(f"wrote docs/compare/{name}.md and docs/img/compare-{name}-*.png")

@@ -1,27 +1,39 @@
-"""``losavoid compare``: every method over one encounter suite, one table, two pictures.
+"""``losavoid compare``: every method over one encounter suite, per cell, paired on the same trials.
 
-For each family of the suite and each method, the sweep file written by
-:func:`losavoid.experiments.suite.write_suite` is planned with the sweep
-machinery (``trials.load_plan``: the same trials, seeds and noise for every
-method) and computed chunk by chunk; each chunk is one batched call of the
-engine (methods compiled there) or of the baseline harness, with every
-trajectory recorded, and the metrics below are computed from those
-trajectories by one function for every method. Chunks are written atomically
-(``chunks.ChunkStore``), so an interrupted comparison resumes where it
-stopped. Then ``OUT/results.parquet`` (one row per trial and method),
+For each cell of the suite (one encounter at one speed ratio,
+:mod:`losavoid.experiments.suite`) and each method, the cell's sweep file is
+planned with the sweep machinery (``trials.load_plan``: the same trials, seeds
+and noise for every method) and computed chunk by chunk; each chunk is one
+batched call of the engine (methods compiled there) or of the baseline harness,
+with every trajectory recorded, and the metrics below are computed from those
+trajectories by one function for every method.
+
+Output rules (those of ``run`` and ``sweep``): the target folder is checked
+before any work and locked for the whole call; chunks are written atomically
+(``chunks.ChunkStore``), so an interrupted comparison resumes where it stopped;
+each finished part ``OUT/parts/<cell>--<method>.parquet`` carries the digest of
+its sweep (suite, cell, method and every setting) and is used on resume only
+if that digest matches: a part of another suite or settings, a copied or a
+damaged part is reported in one line and recomputed. Then
+``OUT/results.parquet`` (one row per trial and method, only this suite's),
 ``OUT/table.md`` and the pictures are written, all atomically.
 
 Per-trial metrics (SI units):
 
-* ``safety_violation``: minimum separation ``< safety_distance``;
+* ``safety_violation``: minimum separation ``< safety_distance``; ``contact``:
+  minimum separation ``<= 0``;
 * ``min_distance`` (m): minimum separation, robot centre to obstacle surface;
-* ``extra_path``: path length travelled / along-track progress - 1;
+* ``not_back_on_path``: not within the rejoin tolerance of the path, or still
+  avoiding, at the end of the run;
 * ``time_lost`` (s): (progress of ``none`` in the same trial - progress) / cruise speed;
+* ``avoidance_time`` (s): time with avoidance on;
+* ``extra_path``: path length travelled / along-track progress - 1;
 * ``max_path_deviation`` (m): largest cross-track deviation;
-* ``turn_effort`` (rad): integral of the commanded ``|turn rate|``;
-* ``step_cost_us``: the chunk's compute time per robot-step (microseconds): for
-  engine methods the whole compiled closed-loop step, for harness methods the
-  method's own step (the numpy/pyrvo/OSQP call), the harness's loop excluded.
+* ``turn_effort`` (rad): integral of the commanded ``|turn rate|``.
+
+Statistics: Wilson 95 % intervals per cell; pairwise exact McNemar tests
+(``statsmodels``) between a focus method and each other method on the same
+trials of a cell, Holm-corrected across the cells of the table.
 """
 
 from __future__ import annotations
@@ -30,6 +42,7 @@ import contextlib
 import dataclasses
 import io
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -37,14 +50,40 @@ import pandas as pd
 import pyarrow as pa
 
 from losavoid.atomic import write_bytes, write_text
-from losavoid.experiments.chunks import ChunkStore
+from losavoid.experiments.chunks import ChunkStore, read_sweep_metadata
 from losavoid.experiments.overrides import build_scenario
-from losavoid.experiments.suite import FAMILIES, ROBOT_SPEED, encounter_label, write_suite
+from losavoid.experiments.suite import (
+    DETECTION_RADIUS,
+    DT,
+    ROBOT_SPEED,
+    SAFETY_DISTANCE,
+    SuiteError,
+    SuiteSpec,
+    suite_from_name_or_file,
+    write_suite,
+)
 from losavoid.experiments.trials import load_plan, trial_parameters, trial_seeding
 from losavoid.methods import get_method
+from losavoid.outputs import check_folder_target, output_lock
 
 REFERENCE = "none"
 CHUNK = 400  # trials per compare chunk
+FOCUS = "los-ttc"  # the method the pairwise tests compare with every other one
+SEPARATION_LEVELS = (0.3, 0.2, 0.1, 0.0)  # m: the margin sweep (share of trials below each)
+KINDS = {
+    "nothing": "reference",
+    "bearing": "camera only",
+    "bearing+size": "camera only",
+    "position+velocity": "oracle (true state)",
+}
+CAMERA_FED = ("orca-cam", "vo-cam", "cbf-cam")
+
+
+def method_kind(name: str) -> str:
+    """What a method's row is: camera only, camera-fed baseline, oracle (true state), reference."""
+    if name in CAMERA_FED:
+        return "camera-fed baseline"
+    return KINDS[get_method(name).senses]
 
 
 def trajectory_metrics(traj: np.ndarray, line_heading: float, cruise: float, dt: float) -> dict:
@@ -65,7 +104,7 @@ def trajectory_metrics(traj: np.ndarray, line_heading: float, cruise: float, dt:
 
 
 def compute_compare_chunk(plan, c: int, method: str) -> pa.Table:
-    """One chunk of one (family, method) plan: index columns, axes, metrics, step cost."""
+    """One chunk of one (cell, method) plan: index columns, axes, metrics."""
     from losavoid.experiments.baselines.harness import simulate_scenarios
     from losavoid.scenario import Scenario
 
@@ -75,294 +114,403 @@ def compute_compare_chunk(plan, c: int, method: str) -> pa.Table:
     columns, overrides = trial_parameters(plan, trials, gens)
     base = Scenario.model_validate(plan.base)
     scenarios = [build_scenario(base, o) for o in overrides]
-    timing: dict = {}
-    res = simulate_scenarios(scenarios, keys, record=True, timing=timing)
+    res = simulate_scenarios(scenarios, keys, record=True)
     s0 = scenarios[0]
     extra = trajectory_metrics(res.traj, s0.path.heading, s0.robot.speed, s0.dt)
-    data = {
-        "trial": pa.array(trials),
-        "point": pa.array(trials // plan.spec.trials),
-        "seed": pa.array(keys),
-    }
+    data = {"trial": pa.array(trials), "seed": pa.array(keys)}
     for ax in plan.axes:
         data[ax.name] = pa.array(np.asarray(columns[ax.name], dtype=float))
     for name in sorted(res.metrics):
         data[name] = pa.array(np.asarray(res.metrics[name]))
     for name, v in extra.items():
         data[name] = pa.array(v)
-    cost = 1e6 * timing["method_seconds"] / max(timing["robot_steps"], 1)
-    data["step_cost_us"] = pa.array(np.full(len(trials), cost))
     return pa.table(data)
 
 
+def _part_ok(part: Path, plan, note: Callable[[str], None]) -> bool:
+    """Whether a finished part is this plan's (its sweep digest); else say why, drop it."""
+    if not part.exists():
+        return False
+    why = None
+    try:
+        meta = read_sweep_metadata(part)
+    except (OSError, pa.ArrowException, ValueError):
+        why = "is not a readable result file"
+    else:
+        if not meta or meta.get("digest") != plan.digest:
+            why = "was made by another suite, method or settings"
+    if why is None:
+        return True
+    note(f"{part.name} {why}: recomputed")
+    part.unlink()
+    return False
+
+
 def run_compare(
-    suite: str,
+    suite: SuiteSpec | str,
     methods: list[str],
     out: str | Path,
     progress: bool = False,
     chunk_size: int = CHUNK,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    note: Callable[[str], None] | None = None,
 ) -> pd.DataFrame:
     """Run ``methods`` (``none`` is added: it is the reference) over ``suite`` into ``out``.
 
-    Returns the results (one row per trial and method) and writes
-    ``results.parquet``, ``table.md`` and the pictures. Resumes from chunks
-    already written by an interrupted call with the same suite.
+    ``suite``: a :class:`SuiteSpec`, a named suite or a suite file. Returns the
+    results (one row per trial and method) and writes ``results.parquet``,
+    ``table.md`` and the pictures. Resumes from parts and chunks already written
+    by an interrupted call with the same suite and settings. ``workers`` (a Dask
+    LocalCluster) or ``scheduler`` (an existing cluster's address) compute the
+    chunks on Dask; this process writes every file. ``note`` receives one line
+    per part or chunk dropped and recomputed. Raises ``SuiteError`` or
+    ``OutputError`` (one line) before any work on a bad suite or target.
     """
+    note = note or (lambda message: None)
+    if isinstance(suite, str):
+        suite = suite_from_name_or_file(suite)
     for m in methods:
         get_method(m)
     run_methods = list(dict.fromkeys([*methods, REFERENCE]))
+    _check_settings(suite, run_methods)
     out = Path(out)
-    files = write_suite(suite, run_methods, out / "suite")
-    plans = {}
-    for key, path in files.items():
-        plan = load_plan(path)
-        plans[key] = dataclasses.replace(plan, chunk_size=chunk_size)
-    total = sum(p.n_trials for p in plans.values())
-    frames = []
-    with _progress(progress, total) as advance:
-        for (fam, method), plan in plans.items():
-            part = out / "parts" / f"{fam}--{method}.parquet"
+    check_folder_target(out)
+    with output_lock(out):
+        files = write_suite(suite, run_methods, out / "suite")
+        plans = {}
+        for key, path in files.items():
+            plans[key] = dataclasses.replace(load_plan(path), chunk_size=chunk_size)
+        stores, pending = {}, []
+        for (cell, method), plan in plans.items():
+            part = out / "parts" / f"{cell.name}--{method}.parquet"
             part.parent.mkdir(parents=True, exist_ok=True)
-            store = ChunkStore(part, plan)
-            if part.is_file() and not store.dir.exists():
-                advance(plan.n_trials)
-            else:
+            store = ChunkStore(part, plan, note)
+            stores[(cell, method)] = (part, store)
+            if store.dir.exists() or not _part_ok(part, plan, note):
                 done = store.prepare(resume=True)
-                advance(sum(b - a for a, b in map(plan.chunk_bounds, done)))
-                for c in range(plan.n_chunks):
-                    if c in done:
-                        continue
-                    store.write(c, compute_compare_chunk(plan, c, method), None)
-                    advance(plan.chunk_bounds(c)[1] - plan.chunk_bounds(c)[0])
+                pending += [(cell, method, c) for c in range(plan.n_chunks) if c not in done]
+        total = sum(p.n_trials for p in plans.values())
+        left = sum(np.subtract(*plans[(ce, m)].chunk_bounds(c)[::-1]) for ce, m, c in pending)
+        with _progress(progress, total, total - left) as advance, _chunks(
+            plans, pending, workers, scheduler
+        ) as source:  # fmt: skip
+            for cell, method, c, table in source:
+                stores[(cell, method)][1].write(c, table, None)
+                advance(table.num_rows)
+        frames = []
+        for (cell, method), (part, store) in stores.items():
+            if store.dir.exists():
                 store.assemble()
             df = pd.read_parquet(part)
             df.insert(0, "method", method)
-            df.insert(1, "family", fam)
+            df.insert(1, "family", cell.family)
+            df.insert(2, "encounter", cell.encounter)
+            df.insert(3, "speed_ratio", cell.ratio)
             frames.append(df)
-    res = pd.concat(frames, ignore_index=True)
-    res = _label(res)
-    ref = res[res.method == REFERENCE][["family", "trial", "progress"]]
-    res = res.merge(ref.rename(columns={"progress": "progress_none"}), on=["family", "trial"])
+        res = pd.concat(frames, ignore_index=True)
+        res = _derive(res)
+        buf = io.BytesIO()
+        res.to_parquet(buf, index=False)
+        write_bytes(out / "results.parquet", buf.getvalue())
+        shown = res[res.method.isin(methods)] if methods else res
+        write_report(shown, out, suite)
+    return res
+
+
+def _check_settings(suite: SuiteSpec, methods: list[str]) -> None:
+    """Every method's scenario of this suite validates (a bad method setting: one line)."""
+    from pydantic import ValidationError
+
+    from losavoid.experiments.suite import base_scenario, suite_cells
+    from losavoid.scenario import Scenario
+
+    cell = suite_cells(suite)[0]
+    for m in methods:
+        try:
+            Scenario.model_validate(base_scenario(m, suite, cell))
+        except ValidationError as err:
+            e = err.errors()[0]
+            loc = ".".join(str(p) for p in e["loc"] if p != m)
+            raise SuiteError(
+                f"method_settings.{m}: {loc} = {e.get('input')!r}: {e['msg']}"[:200]
+            ) from None
+
+
+@contextlib.contextmanager
+def _chunks(plans, pending, workers, scheduler):
+    """Finished chunks ``(cell, method, c, table)``: in this process, or on Dask."""
+    if not (workers or scheduler):
+        yield ((ce, m, c, compute_compare_chunk(plans[(ce, m)], c, m)) for ce, m, c in pending)
+        return
+    from distributed import as_completed
+
+    from losavoid.experiments.backends import dask_client
+
+    with dask_client(workers, scheduler) as client:
+        futures = {
+            client.submit(compute_compare_chunk, plans[(ce, m)], c, m, pure=False): (ce, m, c)
+            for ce, m, c in pending
+        }
+
+        def gen():
+            try:
+                for fut in as_completed(list(futures)):
+                    ce, m, c = futures[fut]
+                    table = fut.result()
+                    fut.release()
+                    yield ce, m, c, table
+            finally:
+                client.cancel([f for f in futures if not f.done()])
+
+        yield gen()
+
+
+def _derive(res: pd.DataFrame) -> pd.DataFrame:
+    """Labels and the metrics that need the reference run (``time_lost``)."""
+    ref = res[res.method == REFERENCE][["encounter", "speed_ratio", "trial", "progress"]]
+    res = res.merge(
+        ref.rename(columns={"progress": "progress_none"}), on=["encounter", "speed_ratio", "trial"]
+    )
     res["time_lost"] = (res["progress_none"] - res["progress"]) / ROBOT_SPEED
-    res = res[res.method.isin(run_methods)].reset_index(drop=True)
-    buf = io.BytesIO()
-    res.to_parquet(buf, index=False)
-    write_bytes(out / "results.parquet", buf.getvalue())
-    shown = res[res.method.isin(list(dict.fromkeys([*methods])))] if methods else res
-    write_report(shown, out, title=f"suite `{suite}`")
-    return res
-
-
-def _label(res: pd.DataFrame) -> pd.DataFrame:
-    heading = res.get("obstacles.0.heading", pd.Series(np.nan, index=res.index))
-    labels = [
-        encounter_label(f, None if pd.isna(h) else float(h))
-        for f, h in zip(res["family"], heading, strict=True)
-    ]
-    res["encounter"] = labels
-    res["speed_ratio"] = res.get("obstacles.0.speed_ratio", pd.Series(0.0, index=res.index))
-    res["speed_ratio"] = res["speed_ratio"].fillna(0.0)
+    res["not_back_on_path"] = res["time_to_rejoin"].isna()
     res["senses"] = [get_method(m).senses_label for m in res["method"]]
+    res["kind"] = [method_kind(m) for m in res["method"]]
     return res
 
 
-def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score 95% interval of a binomial proportion ``k / n``."""
+# ----------------------------------------------------------------------------- statistics
+
+
+def wilson_interval(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
+    """Wilson score ``1 - alpha`` interval of a binomial proportion ``k / n`` (statsmodels)."""
     if n == 0:
         return (math.nan, math.nan)
-    p = k / n
-    den = 1.0 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, mid - half), min(1.0, mid + half))
+    from statsmodels.stats.proportion import proportion_confint
+
+    lo, hi = proportion_confint(k, n, alpha=alpha, method="wilson")
+    return (max(0.0, float(lo)), min(1.0, float(hi)))
 
 
-def method_table(res: pd.DataFrame) -> pd.DataFrame:
-    """One row per method: collision rate with its Wilson interval, separations, path, cost."""
+def mcnemar_pairs(res: pd.DataFrame, focus: str, metric: str = "safety_violation") -> pd.DataFrame:
+    """Per cell and other method: discordant counts and exact McNemar p, Holm across cells.
+
+    ``b``: trials where ``focus`` fails (``metric`` true) and the other does not;
+    ``c``: the reverse. ``p``: the exact (binomial) McNemar test of ``b`` vs
+    ``c``; ``p_holm``: Holm-adjusted across the cells, per other method.
+    """
+    from statsmodels.stats.contingency_tables import mcnemar
+    from statsmodels.stats.multitest import multipletests
+
+    keys = ["encounter", "speed_ratio", "trial"]
+    f = res[res.method == focus].set_index(keys)[metric]
+    rows = []
+    for other in dict.fromkeys(res["method"]):
+        if other == focus:
+            continue
+        o = res[res.method == other].set_index(keys)[metric]
+        both = pd.concat([f.rename("f"), o.rename("o")], axis=1, join="inner")
+        for (enc, ratio), g in both.groupby(level=[0, 1], sort=False):
+            fa, oa = g["f"].to_numpy(bool), g["o"].to_numpy(bool)
+            b, c = int(np.sum(fa & ~oa)), int(np.sum(~fa & oa))
+            table = [[int(np.sum(fa & oa)), b], [c, int(np.sum(~fa & ~oa))]]
+            p = float(mcnemar(table, exact=True).pvalue) if b + c else 1.0
+            rows.append({"method": other, "encounter": enc, "speed_ratio": ratio, "n": len(g),
+                         "b": b, "c": c, "p": p})  # fmt: skip
+    out = pd.DataFrame(rows)
+    if len(out):
+        out["p_holm"] = np.nan
+        for _m, idx in out.groupby("method").groups.items():
+            out.loc[idx, "p_holm"] = multipletests(out.loc[idx, "p"], method="holm")[1]
+    return out
+
+
+def cell_rates(res: pd.DataFrame, metric: str = "safety_violation") -> pd.DataFrame:
+    """Per method and cell: n, k, rate and Wilson 95 % interval of ``metric``."""
+    rows = []
+    for (m, enc, ratio), g in res.groupby(["method", "encounter", "speed_ratio"], sort=False):
+        k, n = int(g[metric].sum()), len(g)
+        lo, hi = wilson_interval(k, n)
+        rows.append({"method": m, "encounter": enc, "speed_ratio": ratio, "n": n, "k": k,
+                     "rate": k / n, "low": lo, "high": hi})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def caption(suite: SuiteSpec) -> str:
+    """What every table was made with: robot, R, dsf, noise, dt, seed, version."""
+    from losavoid import __version__
+
+    return (
+        f"Suite `{suite.name}`: unicycle at {ROBOT_SPEED} m/s on a line (speed 0-0.7 m/s, turn "
+        f"rate <= 2 rad/s), one obstacle of radius {suite.obstacle_radius} m (camera size prior "
+        f"{suite.size_prior} m), sensing range R = {DETECTION_RADIUS} m for every method, "
+        f"dsf = {SAFETY_DISTANCE} m, bearing noise {suite.noise_deg} deg (size: sqrt(2) times "
+        f"it), sensor delay {suite.delay} s, dt = {DT} s, {suite.trials} trials per cell, "
+        f"seed {suite.seed}, losavoid {__version__}."
+    )
+
+
+def _cell_label(enc: str, ratio: float) -> str:
+    return f"{enc} @ {ratio:g}"
+
+
+def _fmt_rate(r) -> str:
+    return f"{r.rate:.3f} [{r.low:.3f}, {r.high:.3f}]"
+
+
+def _pivot(df: pd.DataFrame, value: Callable, methods: list[str]) -> pd.DataFrame:
+    cells = list(dict.fromkeys(zip(df["encounter"], df["speed_ratio"], strict=True)))
+    out = pd.DataFrame(index=[_cell_label(*c) for c in cells], columns=methods, dtype=object)
+    n = pd.Series(0, index=out.index)
+    for r in df.itertuples():
+        out.loc[_cell_label(r.encounter, r.speed_ratio), r.method] = value(r)
+        n[_cell_label(r.encounter, r.speed_ratio)] = r.n
+    out.insert(0, "n per method", n)
+    out.index.name = "cell (encounter @ speed ratio)"
+    return out.reset_index().fillna("-")
+
+
+def _md(df: pd.DataFrame) -> str:
+    cols = [str(c) for c in df.columns]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for row in df.itertuples(index=False):
+        lines.append("| " + " | ".join(str(v) for v in row) + " |")
+    return "\n".join(lines)
+
+
+def violation_table(res: pd.DataFrame, metric: str = "safety_violation") -> pd.DataFrame:
+    """Cells (rows) x methods: ``rate [95 % interval]`` of ``metric``."""
+    methods = list(dict.fromkeys(res["method"]))
+    return _pivot(cell_rates(res, metric), _fmt_rate, methods)
+
+
+def separation_table(res: pd.DataFrame) -> pd.DataFrame:
+    """Per method: the worst cell's share of trials below each separation level (m)."""
     rows = []
     for m, g in res.groupby("method", sort=False):
-        k, n = int(g["safety_violation"].sum()), len(g)
-        lo, hi = wilson_interval(k, n)
+        row = {"method": m, "kind": method_kind(m), "cells": g.groupby(["encounter",
+               "speed_ratio"]).ngroups}  # fmt: skip
+        by_cell = g.groupby(["encounter", "speed_ratio"])["min_distance"]
+        for level in SEPARATION_LEVELS:
+            op = (lambda d, lv=level: (d <= lv).mean()) if level == 0 else (
+                lambda d, lv=level: (d < lv).mean())  # fmt: skip
+            rates = by_cell.apply(op)
+            name = "contact (<= 0 m)" if level == 0 else f"< {level:g} m"
+            row[f"worst cell: {name}"] = _worst(rates)
+        q = by_cell.quantile(0.05)
+        row["worst cell: p5 min separation (m)"] = f"{q.min():.3f} ({_cell_label(*q.idxmin())})"
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _worst(rates: pd.Series) -> str:
+    """The largest of per-cell rates and its cell (just ``0.000`` when every cell is 0)."""
+    top = rates.max()
+    return f"{top:.3f} ({_cell_label(*rates.idxmax())})" if top > 0 else "0.000"
+
+
+def mission_table(res: pd.DataFrame) -> pd.DataFrame:
+    """Per method: not back on the path by the end, time lost (mean, p90), time avoiding."""
+    rows = []
+    for m, g in res.groupby("method", sort=False):
+        by_cell = g.groupby(["encounter", "speed_ratio"])
+        nb = by_cell["not_back_on_path"].mean()
+        lost = g["time_lost"]
         rows.append(
             {
                 "method": m,
-                "trials": n,
-                "collision rate": k / n,
-                "95% CI low": lo,
-                "95% CI high": hi,
-                "median min sep (m)": g["min_distance"].median(),
-                "p5 min sep (m)": g["min_distance"].quantile(0.05),
-                "median extra path": g["extra_path"].replace(np.inf, np.nan).median(),
-                "median time lost (s)": g["time_lost"].median(),
-                "median max deviation (m)": g["max_path_deviation"].median(),
-                "median turn effort (rad)": g["turn_effort"].median(),
+                "kind": method_kind(m),
                 "senses": get_method(m).senses_label,
-                "step cost (us)": g["step_cost_us"].median(),
+                "not back on path: all cells": f"{g['not_back_on_path'].mean():.3f}",
+                "not back on path: worst cell": _worst(nb),
+                "time lost mean (s)": f"{lost.mean():.2f}",
+                "time lost p90 (s)": f"{lost.quantile(0.9):.2f}",
+                "time avoiding mean (s)": f"{g['avoidance_time'].mean():.2f}",
+                "max deviation median (m)": f"{g['max_path_deviation'].median():.2f}",
             }
         )
     return pd.DataFrame(rows)
 
 
-def encounter_table(res: pd.DataFrame) -> pd.DataFrame:
-    """Collision rate per encounter type (rows) and method (columns)."""
-    order = _encounter_order(res["encounter"].unique())
-    t = res.pivot_table(
-        index="encounter", columns="method", values="safety_violation", aggfunc="mean"
+def mcnemar_table(res: pd.DataFrame, focus: str) -> pd.DataFrame:
+    """Cells x other methods: ``b:c p_holm`` of the focus method's violations."""
+    pairs = mcnemar_pairs(res, focus)
+    if not len(pairs):
+        return pd.DataFrame()
+    others = list(dict.fromkeys(pairs["method"]))
+
+    def show(r):
+        return f"{r.b}:{r.c} p={r.p_holm:.2g}"
+
+    return _pivot(pairs, show, others)
+
+
+def table_markdown(res: pd.DataFrame, suite: SuiteSpec, focus: str | None = None) -> str:
+    """Every table of a comparison as Markdown, each with the suite's caption."""
+    cap = caption(suite)
+    escape = res[res.family == "pursuer"]
+    enc = res[res.family != "pursuer"]
+    methods = list(dict.fromkeys(res["method"]))
+    focus = focus or (FOCUS if FOCUS in methods else methods[0])
+    kinds = pd.DataFrame(
+        {
+            "method": methods,
+            "kind": [method_kind(m) for m in methods],
+            "senses": [get_method(m).senses_label for m in methods],
+        }
     )
-    return t.reindex(index=order, columns=list(dict.fromkeys(res["method"])))
-
-
-GROUPS = {
-    "crossing from the left": lambda e: e.str.startswith("crossing-left"),
-    "crossing from the right": lambda e: e.str.startswith("crossing-right"),
-    "head-on": lambda e: e == "head-on",
-    "static": lambda e: e == "static",
-    "overtaking": lambda e: e == "overtaking",
-    "overtaken": lambda e: e == "overtaken",
-    "pursuer": lambda e: e == "pursuer",
-}
-
-
-def group_table(res: pd.DataFrame) -> pd.DataFrame:
-    """Per method and encounter group: trials, collision rate and its Wilson 95% interval,
-    median minimum separation (m) and median max deviation (m)."""
-    rows = []
-    for m, g in res.groupby("method", sort=False):
-        for name, sel in GROUPS.items():
-            h = g[sel(g["encounter"])]
-            if not len(h):
-                continue
-            k, n = int(h["safety_violation"].sum()), len(h)
-            lo, hi = wilson_interval(k, n)
-            rows.append(
-                {
-                    "method": m,
-                    "group": name,
-                    "trials": n,
-                    "collision rate [95% CI]": f"{k / n:.3f} [{lo:.3f}, {hi:.3f}]",
-                    "median min sep (m)": h["min_distance"].median(),
-                    "median max deviation (m)": h["max_path_deviation"].median(),
-                }
-            )
-    return pd.DataFrame(rows)
-
-
-def _encounter_order(labels) -> list[str]:
-    def key(s: str):
-        fam = next(
-            (
-                i
-                for i, f in enumerate(FAMILIES)
-                if s.startswith(f) or (f == "crossing" and s == "head-on")
-            ),
-            9,
+    parts = [
+        f"{cap}\n\nMethods:\n\n{_md(kinds)}",
+        "Safety-distance violation rate (share of trials with minimum separation < dsf) "
+        "[Wilson 95 % interval], per cell:\n\n" + _md(violation_table(enc))
+        if len(enc)
+        else "",
+        "Contact rate (minimum separation <= 0 m) [Wilson 95 % interval], per cell:\n\n"
+        + _md(violation_table(enc, "contact"))
+        if len(enc)
+        else "",
+        "Margin sweep: per method, the worst cell's share of trials below each separation "
+        "(m), and the worst cell's 5th percentile of the minimum separation:\n\n"
+        + _md(separation_table(enc))
+        if len(enc)
+        else "",
+        "Mission (encounter cells): not back on the path (within the rejoin tolerance, "
+        "avoidance off) at the end of the run; time lost against `none` on the same trial; "
+        "time with avoidance on:\n\n" + _md(mission_table(enc))
+        if len(enc)
+        else "",
+    ]
+    if len(enc) and focus in methods and len(methods) > 1:
+        mc = mcnemar_table(enc, focus)
+        parts.append(
+            f"Pairs on the same trials: `{focus}` against each method, per cell. `b:c` = trials "
+            f"where `{focus}` violates dsf and the other does not : the reverse; p = exact "
+            "McNemar test, Holm-corrected across this table's cells (per column):\n\n" + _md(mc)
         )
-        side = 0 if "left" in s else 1
-        num = int(s.rsplit("-", 1)[1]) if s[-1].isdigit() else 0
-        return (fam, s != "head-on", side, num)
-
-    return sorted(labels, key=key)
-
-
-def _md_table(df: pd.DataFrame, fmt: dict) -> str:
-    cols = list(df.columns)
-    lines = ["| " + " | ".join(str(c) for c in cols) + " |", "|" + "---|" * len(cols)]
-    for _, r in df.iterrows():
-        cells = []
-        for c in cols:
-            v = r[c]
-            f = fmt.get(c)
-            cells.append("-" if isinstance(v, float) and math.isnan(v) else f.format(v) if f else
-                         str(v))  # fmt: skip
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    if len(escape):
+        parts.append(
+            "Escape test (pursuer: pure pursuit from 8 m ahead; only speed escapes it): "
+            "violation rate [Wilson 95 % interval]:\n\n" + _md(violation_table(escape))
+        )
+    return "\n\n".join(p for p in parts if p) + "\n"
 
 
-def table_markdown(res: pd.DataFrame) -> str:
-    """The method table and the per-encounter collision-rate table as Markdown."""
-    t = method_table(res)
-    t["collision rate [95% CI]"] = [
-        f"{r:.3f} [{lo:.3f}, {hi:.3f}]"
-        for r, lo, hi in zip(t["collision rate"], t["95% CI low"], t["95% CI high"], strict=True)
-    ]
-    t = t.drop(columns=["collision rate", "95% CI low", "95% CI high"])
-    cols = ["method", "trials", "collision rate [95% CI]"] + [
-        c for c in t.columns if c not in ("method", "trials", "collision rate [95% CI]")
-    ]
-    t = t[cols]
-    f2 = "{:.3f}"
-    fmt = {
-        "median min sep (m)": f2,
-        "p5 min sep (m)": f2,
-        "median extra path": "{:.4f}",
-        "median time lost (s)": "{:.2f}",
-        "median max deviation (m)": "{:.2f}",
-        "median turn effort (rad)": "{:.2f}",
-        "step cost (us)": "{:.2f}",
-    }
-    e = encounter_table(res).reset_index()
-    efmt = {c: "{:.2f}" for c in e.columns if c != "encounter"}
-    g = group_table(res)
-    gfmt = {"median min sep (m)": f2, "median max deviation (m)": "{:.2f}"}
-    return (
-        _md_table(t, fmt)
-        + "\n\nCollision rate by encounter type (share of trials with separation < dsf):\n\n"
-        + _md_table(e, efmt)
-        + "\n\nBy encounter group:\n\n"
-        + _md_table(g, gfmt)
-        + "\n"
-    )
-
-
-def write_report(res: pd.DataFrame, out: Path, title: str = "") -> list[Path]:
-    """``table.md``, ``collision-vs-speed-ratio.png`` and ``collision-by-encounter.png``."""
+def write_report(res: pd.DataFrame, out: Path, suite: SuiteSpec) -> list[Path]:
+    """``table.md`` and the per-cell pictures."""
     out = Path(out)
-    head = f"# Encounter benchmark{': ' + title if title else ''}\n\n"
-    paths = [write_text(out / "table.md", head + table_markdown(res))]
-    paths += plot_report(res, out)
+    head = f"# Encounter benchmark: suite `{suite.name}`\n\n"
+    paths = [write_text(out / "table.md", head + table_markdown(res, suite))]
+    from losavoid.viz.compare_plots import plot_cells
+
+    paths += plot_cells(res, out, caption(suite))
     return paths
 
 
-def plot_report(res: pd.DataFrame, out: Path) -> list[Path]:
-    """The two pictures (matplotlib imported here, not at module import)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    from losavoid.viz.figures import save_figure
-
-    methods = list(dict.fromkeys(res["method"]))
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for m in methods:
-        g = res[res.method == m].groupby("speed_ratio")["safety_violation"].mean()
-        ax.plot(g.index, g.values, marker="o", label=m)
-    ax.set_xlabel("obstacle speed / robot speed")
-    ax.set_ylabel("collision rate (separation < dsf)")
-    ax.set_ylim(-0.02, 1.02)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncol=2)
-    fig.tight_layout()
-    p1 = save_figure(fig, out / "collision-vs-speed-ratio.png", dpi=110)
-    plt.close(fig)
-    t = encounter_table(res)
-    fig, ax = plt.subplots(figsize=(1.0 + 0.75 * len(methods), 0.9 + 0.32 * len(t)))
-    im = ax.imshow(t.to_numpy(float), vmin=0, vmax=1, cmap="Reds", aspect="auto")
-    ax.set_xticks(range(len(t.columns)), t.columns, rotation=45, ha="right")
-    ax.set_yticks(range(len(t.index)), t.index)
-    for (i, j), v in np.ndenumerate(t.to_numpy(float)):
-        if not math.isnan(v):
-            ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=7,
-                    color="white" if v > 0.6 else "black")  # fmt: skip
-    fig.colorbar(im, ax=ax, label="collision rate")
-    fig.tight_layout()
-    p2 = save_figure(fig, out / "collision-by-encounter.png", dpi=110)
-    plt.close(fig)
-    return [p1, p2]
-
-
 @contextlib.contextmanager
-def _progress(enabled: bool, total: int):
+def _progress(enabled: bool, total: int, done: int = 0):
     if not enabled:
         yield lambda n: None
         return
@@ -371,17 +519,20 @@ def _progress(enabled: bool, total: int):
     with Progress(
         TextColumn("compare"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()
     ) as prog:
-        task = prog.add_task("compare", total=total)
+        task = prog.add_task("compare", total=total, completed=done)
         yield lambda n: prog.advance(task, n)
 
 
 __all__ = [
+    "cell_rates",
     "compute_compare_chunk",
-    "encounter_table",
-    "method_table",
+    "mcnemar_pairs",
+    "mission_table",
     "run_compare",
+    "separation_table",
     "table_markdown",
     "trajectory_metrics",
+    "violation_table",
     "wilson_interval",
     "write_report",
 ]

@@ -7,15 +7,23 @@ from typing import Annotated
 
 import typer
 
-DEFAULT_METHODS = "los,los-ahead,los-side,los-near,los-size,orca,vo,cbf,apf,none"
+DEFAULT_METHODS = "los,los-side,los-ttc,orca,vo,cbf,orca-cam,vo-cam,cbf-cam,none"
 
 
 def compare_command(
-    suite: Annotated[str, typer.Option(help="named suite: smoke, standard or full")] = "standard",
+    suite: Annotated[
+        str, typer.Option(help="named suite (smoke, standard, full) or a suite YAML file")
+    ] = "standard",
     methods: Annotated[
         str, typer.Option(help="comma-separated methods (`none` is always run as the reference)")
     ] = DEFAULT_METHODS,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out/compare"),
+    workers: Annotated[
+        int | None, typer.Option(help="run on a Dask LocalCluster of N worker processes")
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="run on an existing Dask cluster (tcp://HOST:PORT)")
+    ] = None,
     progress: Annotated[bool, typer.Option(help="show a progress bar")] = True,
 ) -> None:
     """Run methods over an encounter suite; write results.parquet, table.md and pictures to OUT.
@@ -23,15 +31,36 @@ def compare_command(
     Resumable: run the same command again after an interruption.
     """
     from losavoid.cli import console, fail
+    from losavoid.clierrors import err_console
     from losavoid.experiments.compare import run_compare
-    from losavoid.experiments.suite import SUITES
+    from losavoid.experiments.suite import SuiteError, suite_from_name_or_file
+    from losavoid.experiments.sweep_spec import SweepSpecError
     from losavoid.methods import UnknownMethodError, parse_method_list
+    from losavoid.outputs import OutputError
 
-    if suite not in SUITES:
-        fail(f"--suite: unknown suite {suite!r} (known: {', '.join(SUITES)})")
+    if workers is not None and scheduler is not None:
+        fail("--workers and --scheduler: give one of them")
+    if workers is not None and workers < 1:
+        fail(f"--workers: must be >= 1 (got {workers})")
+    try:
+        spec = suite_from_name_or_file(suite)
+    except SuiteError as err:
+        fail(str(err))
     try:
         names = parse_method_list(methods)
     except UnknownMethodError as err:
         fail(f"--methods: {err}")
-    run_compare(suite, names, out, progress=progress)
+    try:
+        run_compare(
+            spec, names, out, progress=progress, workers=workers, scheduler=scheduler,
+            note=lambda line: err_console.print(f"note: {line}", highlight=False, soft_wrap=True),
+        )  # fmt: skip
+    except (SuiteError, OutputError, SweepSpecError) as err:
+        fail(str(err))
+    except KeyboardInterrupt:
+        err_console.print(
+            f"interrupted: complete chunks are kept in {out}/parts; run the same command to finish",
+            highlight=False,
+        )
+        raise typer.Exit(130) from None
     console.print(f"wrote {out / 'results.parquet'}, {out / 'table.md'} and pictures")

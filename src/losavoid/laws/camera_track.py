@@ -26,8 +26,9 @@ size reading: that step updates the bearing only.
 
 Every function works on a batch of ``B`` robots at once (arrays ``(B, ...)``):
 the simulator's harness steps a whole batch, a robot steps a batch of one. A
-track starts at the first reading (position from the reading, velocity 0 with
-a standard deviation of ``init_speed_sigma``) and is dropped after
+track starts at the first reading (position from the reading, no farther than
+the camera's detection range ``max_range``, velocity 0 with a standard deviation
+of ``init_speed_sigma``; the size's noise is taken at most that far) and is dropped after
 ``lost_after`` seconds without one.
 """
 
@@ -49,6 +50,7 @@ class TrackerParams:
     accel_noise: float = 0.05  # (m/s^2)^2 s: white acceleration of the obstacle
     init_speed_sigma: float = 1.0  # m/s: the obstacle's speed before it is measured
     lost_after: float = 1.0  # s without a reading before the track is dropped
+    max_range: float = 5.0  # m: the farthest the camera detects an obstacle (centre)
 
 
 @dataclass
@@ -144,7 +146,7 @@ def track_step(
     new = seen & ~alive & (size > 1e-6)
     if np.any(new):
         rho = range_from_apparent_size(size[new], p.radius_prior)
-        rho = np.maximum(rho, 1.05 * p.radius_prior)
+        rho = np.clip(rho, 1.05 * p.radius_prior, p.max_range)
         lam = los_angle[new]
         c, s = np.cos(lam), np.sin(lam)
         x[new] = np.stack([rho * c, rho * s, np.zeros_like(rho), np.zeros_like(rho)], axis=1)
@@ -173,7 +175,7 @@ def track_step(
         innov = np.stack([los_angle[upd] - zhat[:, 0], log_rho - zhat[:, 1]], axis=1)
         innov[:, 0] = wrap_angle(innov[:, 0])
         innov[:, 1] = np.where(has_size, innov[:, 1], 0.0)
-        rho_hat = np.maximum(np.exp(zhat[:, 1]), 1.05 * p.radius_prior)
+        rho_hat = np.clip(np.exp(zhat[:, 1]), 1.05 * p.radius_prior, p.max_range)
         th_hat = 2.0 * np.arcsin(p.radius_prior / rho_hat)
         var_size = np.where(has_size, log_range_sigma(th_hat, p.bearing_sigma) ** 2, 1e12)
         R = np.zeros((len(xu), 2, 2))

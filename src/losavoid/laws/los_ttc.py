@@ -31,16 +31,27 @@ The law (each step, every quantity from the tracker):
 2. **Side**, latched at the switch-on: the side on which the obstacle already
    passes (the sign of ``p x w``, the LOS rate with the robot's own rotation
    removed) unless the predicted miss is within ``side_band`` of zero (a
-   collision course, where the sign is noise); then the side whose best
-   command below is nearer the nominal one.
+   collision course, where the sign is noise); then, for an obstacle moving
+   across the robot's course faster than ``crossing_speed``, the side that
+   passes behind it (the robot gives way: passing ahead of an obstacle that
+   keeps crossing in the same direction can last as long as the robot's
+   speed lead allows), else the side whose best command below is nearer the
+   nominal one. A switch-on within ``side_memory`` seconds of a release keeps
+   the previous side.
 3. **Command**: among candidate velocities (``n_headings`` headings around the
    robot times speeds from 0 to the maximum in ``n_speeds`` steps, and the
    nominal velocity) the one nearest the nominal velocity whose predicted
-   miss, on the latched side, is at least ``clearance``; if none, the one with
+   miss is at least ``clearance`` with the obstacle passing on the latched
+   side; if none, the one with
    the largest predicted miss. Slowing down, turning, or both: whichever opens
-   the miss with the least change. The velocity is followed with the
-   follower's heading gain ``k_h``: ``w = k_h wrap(psi_c - psi)``,
-   ``v = |u_c| max(cos(psi_c - psi), 0)``.
+   the miss with the least change. "Nearest" is ``|u_c - u_nom|^2 +
+   linger_weight / |w_c|``: a velocity that matches the obstacle's (a relative
+   velocity near 0) would keep the miss for ever by escorting it, so it costs
+   more. A candidate's prediction counts the time
+   the robot needs to turn to it (the robot keeps its velocity for
+   ``|psi_c - psi| / turn_rate_limit + 0.5 / k_a`` seconds first). The
+   velocity is followed with the law's heading gain ``k_a``:
+   ``w = k_a wrap(psi_c - psi)``, ``v = |u_c| max(cos(psi_c - psi), 0)``.
 
 Senses LOS angle + size. Runs in the baseline harness (a batch of robots
 stepped with the engine's own follower, limits, motion, noise and metrics),
@@ -70,18 +81,31 @@ class LosTtcParams(MethodParams):
     ] = float(np.radians(2.0))
     clearance: Annotated[
         float, Field(gt=0.0, description="predicted miss to keep, centre to centre, m")
-    ] = 0.8
+    ] = 1.0
     release_clearance: Annotated[
         float, Field(gt=0.0, description="predicted miss of the nominal command that releases, m")
-    ] = 0.9
+    ] = 1.1
     horizon: Annotated[float, Field(gt=0.0, description="look-ahead of the prediction, s")] = 8.0
     side_band: Annotated[
         float, Field(ge=0.0, description="|predicted miss| that counts as collision course, m")
     ] = 0.2
+    side_rule: Literal["behind", "los-rate"] = "behind"
+    side_memory: Annotated[
+        float, Field(ge=0.0, description="s after a release within which the side is kept")
+    ] = 2.0
+    crossing_speed: Annotated[
+        float, Field(ge=0.0, description="m/s across the course above which it passes behind")
+    ] = 0.1
     accel_noise: Annotated[
         float, Field(gt=0.0, description="the tracker's obstacle acceleration noise, m^2/s^3")
     ] = 0.05
-    min_readings: Annotated[int, Field(ge=1, description="readings before the law may act")] = 5
+    linger_weight: Annotated[
+        float, Field(ge=0.0, description="(m/s)^3: cost of a slow relative velocity (escorting)")
+    ] = 0.01
+    heading_gain: Annotated[
+        float, Field(gt=0.0, description="k_a, 1/s: the heading loop to the chosen velocity")
+    ] = 4.0
+    min_readings: Annotated[int, Field(ge=1, description="readings before the law may act")] = 3
     n_headings: Annotated[int, Field(ge=4, le=72)] = 24
     n_speeds: Annotated[int, Field(ge=2, le=20)] = 5
 
@@ -91,10 +115,13 @@ class LosTtcParams(MethodParams):
             radius_prior=0.5 * self.diameter,
             bearing_sigma=self.bearing_sigma,
             accel_noise=self.accel_noise,
+            max_range=self.detection_radius + self.diameter,
         )
 
     def controller(self, setup):
-        return TtcController(self, setup.n, setup.dt, setup.speed_max, setup.heading_gain)
+        return TtcController(
+            self, setup.n, setup.dt, setup.speed_max, setup.heading_gain, setup.turn_limit
+        )
 
 
 def predicted_miss(p, w, horizon):
@@ -110,6 +137,25 @@ def predicted_miss(p, w, horizon):
     q = p + w * t[..., None]
     cross = p[..., 0] * w[..., 1] - p[..., 1] * w[..., 0]
     return np.hypot(q[..., 0], q[..., 1]), t, np.where(cross >= 0.0, 1.0, -1.0)
+
+
+def predicted_miss_after_turn(p, w_now, w_new, t_turn, horizon):
+    """Closest distance (m) within ``horizon`` when the relative velocity changes at ``t_turn``.
+
+    The robot keeps its current velocity (relative velocity ``w_now``) while it
+    turns towards a new one, for ``t_turn`` seconds (>= 0, broadcast), then
+    moves with ``w_new``: the closest distance of the two segments. Returns
+    ``(dmin, t_star, side)`` of the second segment as :func:`predicted_miss`
+    does (``t_star`` counted from the switch), with ``dmin`` the smaller of both.
+    """
+    t_turn = np.minimum(t_turn, horizon)
+    ww = np.sum(w_now * w_now, axis=-1)
+    t1 = np.clip(-np.sum(p * w_now, axis=-1) / np.maximum(ww, 1e-12), 0.0, t_turn)
+    q1 = p + w_now * t1[..., None]
+    d1 = np.hypot(q1[..., 0], q1[..., 1])
+    p2 = p + w_now * t_turn[..., None]
+    d2, t2, side = predicted_miss(p2, w_new, horizon - t_turn)
+    return np.minimum(d1, d2), t2, side
 
 
 def encounter_cues(p, w, r0):
@@ -131,8 +177,9 @@ def encounter_cues(p, w, r0):
 class TtcController:
     """``los-ttc`` for a batch of ``n`` robots (the harness's controller interface)."""
 
-    def __init__(self, p: LosTtcParams, n: int, dt: float, speed_max, heading_gain):
+    def __init__(self, p: LosTtcParams, n: int, dt: float, speed_max, heading_gain, turn_limit):
         self.p, self.dt = p, float(dt)
+        self.w_max = np.broadcast_to(np.asarray(turn_limit, float), (n,))[:, None]
         self.trk = p.tracker()
         self.speed_max = np.broadcast_to(np.asarray(speed_max, float), (n,))
         self.k_h = np.broadcast_to(np.asarray(heading_gain, float), (n,))
@@ -142,6 +189,7 @@ class TtcController:
         self.frac, self.ang = f.ravel(), a.ravel()
         self.tracker = CameraTracker(n, dt, self.trk)
         self.active, self.side = np.zeros(n, bool), np.ones(n)
+        self.off_time = np.full(n, np.inf)  # s since avoidance was last on
         self.diag: dict = {}
 
     def step(self, obs):
@@ -178,9 +226,17 @@ class TtcController:
         spd = self.speed_max[:, None] * self.frac[None, :]
         cand = np.stack([spd * np.cos(head), spd * np.sin(head)], axis=-1)
         cand = np.concatenate([u_nom[:, None, :], cand], axis=1)
-        dmin, t_c, side_c = predicted_miss(rel[:, None, :], vo[:, None, :] - cand, p.horizon)
+        # the robot reaches a candidate's heading only after turning to it (turn-rate limit)
+        turn = np.abs(wrap_angle(np.arctan2(cand[..., 1], cand[..., 0]) - heading[:, None]))
+        moving = np.hypot(cand[..., 0], cand[..., 1]) > 1e-9
+        t_turn = np.where(moving, turn / self.w_max + 0.5 / p.heading_gain, 0.0)
+        dmin, _t_c, side_c = predicted_miss_after_turn(
+            rel[:, None, :], (vo - u_own)[:, None, :], vo[:, None, :] - cand, t_turn, p.horizon
+        )
         diff = cand - u_nom[:, None, :]
-        cost = np.sum(diff * diff, axis=-1)
+        w_c = vo[:, None, :] - cand
+        linger = p.linger_weight / np.maximum(np.hypot(w_c[..., 0], w_c[..., 1]), 1e-3)
+        cost = np.sum(diff * diff, axis=-1) + linger
         ok = dmin >= p.clearance
         # the side: latched; at the switch-on from the LOS rate, or by cost on a collision course
         starting = active & ~self.active
@@ -193,10 +249,21 @@ class TtcController:
         cost_l, cost_r = best(ok & (side_c > 0)), best(ok & (side_c < 0))
         by_cost = np.where(cost_l <= cost_r, 1.0, -1.0)
         by_rate = np.where(m_signed >= 0.0, 1.0, -1.0)
-        side_pick = np.where(np.abs(m_signed) < p.side_band, by_cost, by_rate)
-        side = np.where(starting, side_pick, self.side)
-        receding = t_c <= 0.0
-        ok_side = ok & ((side_c == side[:, None]) | receding)
+        # on a collision course, pass behind a crossing obstacle: one moving to the robot's
+        # right passes ahead of it clockwise (side -1), one moving to its left
+        # counter-clockwise; an obstacle with no speed across the robot's course: by cost
+        lateral = -vo[:, 0] * np.sin(heading) + vo[:, 1] * np.cos(heading)
+        behind = np.where(lateral < 0.0, -1.0, 1.0)
+        crossing = np.abs(lateral) > p.crossing_speed
+        if p.side_rule == "behind":
+            side_pick = np.where(crossing, behind, np.where(np.abs(m_signed) < p.side_band,
+                                                            by_cost, by_rate))  # fmt: skip
+        else:
+            tie = np.where(crossing, behind, by_cost)
+            side_pick = np.where(np.abs(m_signed) < p.side_band, tie, by_rate)
+        fresh = starting & (self.off_time > p.side_memory)
+        side = np.where(fresh, side_pick, self.side)
+        ok_side = ok & (side_c == side[:, None])
         score = np.where(ok_side, cost, big + 1e3 * (p.clearance - dmin))
         j = np.argmin(score, axis=1)
         rows = np.arange(len(j))
@@ -205,10 +272,17 @@ class TtcController:
         norm = np.hypot(u[:, 0], u[:, 1])
         e = np.where(norm > 1e-9, e, 0.0)
         v_cmd = np.where(active, norm * np.maximum(np.cos(e), 0.0), speed_nominal)
-        w_cmd = np.where(active, self.k_h * e, turn_nominal)
+        w_cmd = np.where(active, p.heading_gain * e, turn_nominal)
         self.active, self.side = active, side
+        self.off_time = np.where(active, 0.0, self.off_time + self.dt)
         self.diag = {"d_nominal": d_nom, "miss_signed": m_signed, "valid": valid}
         return v_cmd, w_cmd, active
 
 
-__all__ = ["LosTtcParams", "TtcController", "encounter_cues", "predicted_miss"]
+__all__ = [
+    "LosTtcParams",
+    "TtcController",
+    "encounter_cues",
+    "predicted_miss",
+    "predicted_miss_after_turn",
+]

@@ -53,7 +53,11 @@ class CameraFed:
 def _camera_controller(params, oracle_cls, setup):
     fields = {k: getattr(params, k) for k in oracle_cls.model_fields if k != "method"}
     inner = oracle_cls(**fields).controller(setup)
-    trk = TrackerParams(radius_prior=0.5 * params.diameter, bearing_sigma=params.bearing_sigma)
+    trk = TrackerParams(
+        radius_prior=0.5 * params.diameter,
+        bearing_sigma=params.bearing_sigma,
+        max_range=params.detection_radius + params.diameter,
+    )
     return CameraFed(inner, setup.n, setup.dt, trk, params.min_readings)
 
 
