@@ -25,16 +25,23 @@ RUNS = {
     "stress-5": (str(suites / "stress-5.yaml"), STRESS),
     "stress-10": (str(suites / "stress-10.yaml"), STRESS),
 }
-workers = int(os.environ.get("LOSAVOID_COMPARE_WORKERS", "0")) or None
-(here / "compare").mkdir(exist_ok=True)
-for name in sys.argv[1:] or list(RUNS):
-    suite, methods = RUNS[name]
-    out = here.parent / "out" / f"compare-{name}"
-    run_compare(
-        suite, methods.split(","), out, progress=True, workers=workers,
-        note=lambda line: print(f"note: {line}"),
-    )  # fmt: skip
-    shutil.copyfile(out / "table.md", here / "compare" / f"{name}.md")
-    for pic in ("cells", "contact"):
-        shutil.copyfile(out / f"compare-{pic}.png", here / "img" / f"compare-{name}-{pic}.png")
-    print(f"wrote docs/compare/{name}.md and docs/img/compare-{name}-*.png")
+
+
+def main() -> None:
+    workers = int(os.environ.get("LOSAVOID_COMPARE_WORKERS", "0")) or None
+    (here / "compare").mkdir(exist_ok=True)
+    for name in sys.argv[1:] or list(RUNS):
+        suite, methods = RUNS[name]
+        out = here.parent / "out" / f"compare-{name}"
+        run_compare(
+            suite, methods.split(","), out, progress=True, workers=workers,
+            note=lambda line: print(f"note: {line}"),
+        )  # fmt: skip
+        shutil.copyfile(out / "table.md", here / "compare" / f"{name}.md")
+        for pic in ("cells", "contact"):
+            shutil.copyfile(out / f"compare-{pic}.png", here / "img" / f"compare-{name}-{pic}.png")
+        print(f"wrote docs/compare/{name}.md and docs/img/compare-{name}-*.png")
+
+
+if __name__ == "__main__":  # Dask's worker processes import this file
+    main()

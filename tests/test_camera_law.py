@@ -122,3 +122,58 @@ def test_camera_fed_baseline_sees_only_its_estimate():
     k = next(i for i, p in enumerate(seen) if np.hypot(*p) > 0 and i > 10 and traj[i, 6] < 1.8)
     true = traj[k, 12:14] - traj[k, 1:3]
     assert np.hypot(*seen[k]) == pytest.approx(0.5 * np.hypot(*true), rel=0.1)
+
+
+@pytest.mark.parametrize("case", [1, 2, 3, 4])
+def test_los_ttc_keeps_dsf_in_the_thesis_cases_with_a_sized_obstacle(case):
+    from losavoid.runs import run_scenario
+    from losavoid.scenario import Scenario, load_scenario
+
+    data = load_scenario(f"thesis-{case}").model_dump(mode="json")
+    data["obstacles"][0]["radius"] = 0.2
+    data["avoidance"] = {"method": "los-ttc", "detection_radius": 2.0}
+    run = run_scenario(Scenario.model_validate(data))
+    assert run.summary["min_distance"] >= data["safety_distance"]
+    assert run.summary["time_to_rejoin"] is not None and run.summary["time_to_rejoin"] < 5.0
+
+
+def test_runtime_measures_the_apparent_size_from_the_poses():
+    from losavoid.robot.mocap import BodyPose
+    from losavoid.robot.runtime import measure
+
+    robot = BodyPose("robot", 0.0, 0.0, 0.0, 0.0, True, 0.0, 0.0)
+    near = BodyPose("obstacle_0", 2.0, 0.0, 0.0, 0.0, True, 0.0, 0.0)
+    m = measure(robot, [(near, 0.2)])
+    assert m["size"] == pytest.approx(2 * math.asin(0.2 / 2.0))
+    assert math.isnan(measure(robot, [(near, 0.0)])["size"])  # a point has no size
+    assert math.isnan(measure(robot, [])["size"])
+
+
+def test_ttc_supervisor_steps_the_law_on_one_robot_as_the_harness_does():
+    """The robot's supervisor, in a plain closed loop (ideal unicycle), keeps dsf in thesis-4."""
+    from pathlib import Path
+
+    from losavoid.laws.supervisor import Measurement, Pose, SupervisorState
+    from losavoid.robot.runtime import make_supervisor
+    from losavoid.scenario import load_scenario
+
+    sc = load_scenario(Path(__file__).parent.parent / "examples" / "thesis-4-ttc.yaml")
+    sv = make_supervisor(sc)
+    state = SupervisorState()
+    x, y, psi = sc.robot.start.x, sc.robot.start.y, sc.robot.start.heading
+    ob = sc.obstacles[0]
+    ox, oy, vx, vy = ob.start.x, ob.start.y, ob.velocity.x, ob.velocity.y
+    dt, dmin = 0.02, np.inf
+    for k in range(int(sc.duration / dt)):
+        rng = math.hypot(ox - x, oy - y) - ob.radius
+        dmin = min(dmin, rng)
+        size = 2 * math.asin(ob.radius / (rng + ob.radius))
+        bearing = math.atan2(oy - y, ox - x) - psi
+        meas = Measurement(bearing, math.inf, size)  # the law must not need the range
+        cmd, state = sv.step(Pose(x, y, psi), meas, k * dt, state)
+        x += cmd.speed * math.cos(psi) * dt
+        y += cmd.speed * math.sin(psi) * dt
+        psi += cmd.turn_rate * dt
+        ox, oy = ox + vx * dt, oy + vy * dt
+    assert dmin >= sc.safety_distance
+    assert not state.active

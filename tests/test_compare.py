@@ -1,78 +1,206 @@
-"""``losavoid compare``: every method in the table, resumable; suites run as plain sweep files."""
+"""``losavoid compare``: per-cell tables, pairs on the same trials, output rules, suite files."""
 
 import math
+import shutil
 
+import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
 from losavoid.cli import app
 from losavoid.experiments import compare as compare_mod
-from losavoid.experiments.compare import wilson_interval
-from losavoid.experiments.suite import family_specs, write_suite
+from losavoid.experiments.compare import mcnemar_pairs, wilson_interval
+from losavoid.experiments.suite import (
+    DETECTION_RADIUS,
+    START_GAP,
+    SuiteSpec,
+    cell_spec,
+    suite_cells,
+    write_suite,
+)
 from losavoid.experiments.sweep import run_sweep
-from losavoid.methods import method_names
+from losavoid.outputs import output_lock
 
 runner = CliRunner()
+TINY = """name: tiny
+trials: 3
+noise_deg: 2.0
+families: [static, crossing, pursuer]
+angles: [90]
+ratios: [1.0]
+overtaken_ratios: [1.5]
+"""
+METHODS = "los,los-ttc,orca-cam"
+
+
+def _compare(suite_file, out, methods=METHODS):
+    return runner.invoke(
+        app, ["compare", "--suite", str(suite_file), "--methods", methods, "--out", str(out),
+              "--no-progress"],
+    )  # fmt: skip
 
 
 @pytest.fixture(scope="module")
-def smoke(tmp_path_factory):
-    out = tmp_path_factory.mktemp("compare")
-    done = runner.invoke(
-        app, ["compare", "--suite", "smoke", "--methods", ",".join(method_names()),
-              "--out", str(out), "--no-progress"],
-    )  # fmt: skip
+def tiny(tmp_path_factory):
+    root = tmp_path_factory.mktemp("compare")
+    suite = root / "tiny.yaml"
+    suite.write_text(TINY)
+    done = _compare(suite, root / "out")
     assert done.exit_code == 0, done.output
-    return out
+    return suite, root / "out"
 
 
-def test_compare_smoke_has_every_method_in_the_table(smoke):
-    res = pd.read_parquet(smoke / "results.parquet")
-    n_encounters = sum(
-        s["trials"] * math.prod(len(a.get("values", [0])) for a in s["axes"].values())
-        for s in family_specs("smoke").values()
-    )
-    assert sorted(res["method"].unique()) == sorted(method_names())
-    assert (res.groupby("method").size() == n_encounters).all()
-    table = (smoke / "table.md").read_text()
-    for m in method_names():
-        assert f"| {m} |" in table
-    assert (smoke / "collision-vs-speed-ratio.png").stat().st_size > 1000
-    assert (smoke / "collision-by-encounter.png").stat().st_size > 1000
+def test_compare_writes_per_cell_rows_tables_and_pictures(tiny):
+    _suite, out = tiny
+    res = pd.read_parquet(out / "results.parquet")
+    cells = suite_cells(SuiteSpec.model_validate(__import__("yaml").safe_load(TINY)))
+    assert sorted(res["method"].unique()) == sorted([*METHODS.split(","), "none"])
+    assert (res.groupby("method").size() == 3 * len(cells)).all()
+    table = (out / "table.md").read_text()
+    for needle in ("R = 2.0 m", "dsf = 0.3 m", "bearing noise 2.0 deg", "dt = 0.05 s",
+                   "seed 20261215", "losavoid ", "crossing-left-90 @ 1", "McNemar",
+                   "Escape test", "camera-fed baseline", "time lost p90 (s)"):  # fmt: skip
+        assert needle in table, needle
+    assert "step cost" not in table
+    for pic in ("compare-cells.png", "compare-contact.png"):
+        assert (out / pic).stat().st_size > 1000
     none = res[res.method == "none"]
-    assert (none["time_lost"] == 0).all() and (none["extra_path"].abs() < 1e-9).all()
+    assert (none["time_lost"] == 0).all()
     assert res["safety_violation"].equals(res["min_distance"] < 0.3)
-    assert set(res["senses"]) == {"nothing", "LOS angle", "LOS angle + size", "position + velocity"}
+    assert res["contact"].equals(res["min_distance"] <= 0.0)
+    # the same trials for every method: the same closest approaches
+    ca = res.pivot_table(index=["encounter", "trial"], columns="method",
+                         values="obstacles.0.closest_approach")  # fmt: skip
+    assert np.allclose(ca.dropna().to_numpy(), ca.dropna().to_numpy()[:, :1])
 
 
-def test_compare_resumes_without_recomputing(smoke, monkeypatch):
+def test_every_encounter_starts_outside_the_sensing_range(tmp_path):
+    from losavoid.experiments.baselines.harness import simulate_scenarios
+    from losavoid.experiments.overrides import build_scenario
+    from losavoid.experiments.suite import base_scenario
+
+    families = ("static", "crossing", "overtaking", "overtaken")
+    suite = SuiteSpec(
+        name="s", trials=1, noise_deg=0.0, families=families, angles=(30, 150),
+        ratios=(0.25, 0.75, 1.0),
+    )  # fmt: skip
+    for i, cell in enumerate(suite_cells(suite)):
+        spec = cell_spec(suite, cell, i)
+        for ca in (-1.0, 1.0):
+            sc = build_scenario(
+                base_scenario("none", suite, cell), {**spec["fixed"],
+                                                     "obstacles.0.closest_approach": ca},
+            )  # fmt: skip
+            res = simulate_scenarios([sc], record=True)
+            assert res.traj[0, 0, 6] >= DETECTION_RADIUS + START_GAP - 1e-6, cell.name
+            t_min = res.metrics["time_of_min_distance"][0]
+            assert t_min == pytest.approx(cell.meeting_time(0.2), abs=0.06), cell.name
+            assert sc.duration - t_min >= 19.9
+
+
+def test_compare_resumes_without_recomputing(tiny, monkeypatch):
+    suite, out = tiny
+
     def boom(*args, **kwargs):
         raise AssertionError("recomputed a finished part")
 
     monkeypatch.setattr(compare_mod, "compute_compare_chunk", boom)
-    before = pd.read_parquet(smoke / "results.parquet")
-    compare_mod.run_compare("smoke", method_names(), smoke)
-    pd.testing.assert_frame_equal(before, pd.read_parquet(smoke / "results.parquet"))
+    before = pd.read_parquet(out / "results.parquet")
+    compare_mod.run_compare(str(suite), METHODS.split(","), out)
+    pd.testing.assert_frame_equal(before, pd.read_parquet(out / "results.parquet"))
 
 
-def test_compare_refuses_an_unknown_method_with_a_suggestion(tmp_path):
-    done = runner.invoke(app, ["compare", "--suite", "smoke", "--methods", "los,orcaa",
-                               "--out", str(tmp_path)])  # fmt: skip
+def test_a_foreign_copied_or_garbage_part_is_recomputed_with_one_line(tiny, tmp_path):
+    suite, out = tiny
+    work = tmp_path / "out"
+    shutil.copytree(out, work)
+    parts = work / "parts"
+    shutil.copyfile(
+        parts / "static@0.00--los.parquet", parts / "crossing-left-90@1.00--los.parquet"
+    )
+    (parts / "head-on@1.00--los-ttc.parquet").write_bytes(b"not parquet at all")
+    lines = []
+    compare_mod.run_compare(str(suite), METHODS.split(","), work, note=lines.append)
+    assert sorted(lines) == [
+        "crossing-left-90@1.00--los.parquet was made by another suite, method or settings: "
+        "recomputed",
+        "head-on@1.00--los-ttc.parquet is not a readable result file: recomputed",
+    ]
+    a = pd.read_parquet(out / "results.parquet")
+    b = pd.read_parquet(work / "results.parquet")
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_another_suite_into_the_same_folder_gives_that_suites_table(tiny, tmp_path):
+    _suite, out = tiny
+    work = tmp_path / "out"
+    shutil.copytree(out, work)
+    other = tmp_path / "other.yaml"
+    other.write_text(TINY.replace("name: tiny", "name: other").replace("trials: 3", "trials: 2"))
+    done = _compare(other, work, "los")
+    assert done.exit_code == 0, done.output
+    res = pd.read_parquet(work / "results.parquet")
+    assert set(res["method"]) == {"los", "none"} and (res.groupby("method").size() == 2 * 5).all()
+    assert "Suite `other`" in (work / "table.md").read_text()
+
+
+def test_a_locked_folder_is_refused_in_one_line(tmp_path):
+    suite = tmp_path / "tiny.yaml"
+    suite.write_text(TINY)
+    with output_lock(tmp_path / "out"):
+        done = _compare(suite, tmp_path / "out")
     assert done.exit_code == 2
-    assert "did you mean 'orca'" in done.output
-    done = runner.invoke(app, ["compare", "--suite", "huge", "--out", str(tmp_path)])
-    assert done.exit_code == 2 and "known: smoke, standard, full" in done.output
+    assert "another losavoid process" in done.output and "Traceback" not in done.output
 
 
-@pytest.mark.parametrize("method", ["orca", "los-side"])
-def test_a_suite_family_runs_as_a_plain_sweep_file(tmp_path, method, smoke):
-    files = write_suite("smoke", [method], tmp_path / "suite")
-    res = run_sweep(files[("crossing", method)], tmp_path / "crossing.parquet", processes=1)
-    rows = pd.read_parquet(res.path)
-    ref = pd.read_parquet(smoke / "results.parquet")
-    ref = ref[(ref.method == method) & (ref.family == "crossing")].sort_values("trial")
-    assert rows["min_distance"].tolist() == pytest.approx(ref["min_distance"].tolist())
+@pytest.mark.parametrize(
+    "change, needle",
+    [
+        ("trials: 0", "trials = 0"),
+        ("noise_deg: -1", "noise_deg = -1"),
+        ("angles: [200]", "angles.0 = 200"),
+        ("colour: red", "colour"),
+        ("method_settings: {los: {gain: -1}}", "method_settings.los: gain = -1"),
+        ("method_settings: {lso: {}}", "did you mean 'los'"),
+    ],
+)
+def test_a_bad_suite_file_names_the_field_and_value(tmp_path, change, needle):
+    suite = tmp_path / "bad.yaml"
+    key = change.split(":")[0]
+    text = "\n".join(line for line in TINY.splitlines() if not line.startswith(key + ":"))
+    suite.write_text(text + "\n" + change + "\n")
+    done = _compare(suite, tmp_path / "out", "los")
+    assert done.exit_code == 2, done.output
+    assert needle in done.output.replace("\n", " ") and "Traceback" not in done.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_suite_name_or_method_is_refused(tmp_path):
+    done = runner.invoke(app, ["compare", "--suite", "huge", "--out", str(tmp_path / "o")])
+    assert done.exit_code == 2 and "neither a named suite (smoke, standard, full)" in done.output
+    done = runner.invoke(app, ["compare", "--suite", "smoke", "--methods", "los,orcaa",
+                               "--out", str(tmp_path / "o")])  # fmt: skip
+    assert done.exit_code == 2 and "did you mean 'orca'" in done.output
+
+
+def test_mcnemar_pairs_count_discordant_trials_and_holm_adjusts_across_cells():
+    rows = []
+    for enc, f_fail, o_fail in (("a", range(10), []), ("b", range(3), range(3, 4))):
+        for t in range(20):
+            rows.append({"method": "x", "encounter": enc, "speed_ratio": 1.0, "trial": t,
+                         "safety_violation": t in f_fail})  # fmt: skip
+            rows.append({"method": "y", "encounter": enc, "speed_ratio": 1.0, "trial": t,
+                         "safety_violation": t in o_fail})  # fmt: skip
+    pairs = mcnemar_pairs(pd.DataFrame(rows), "x").set_index("encounter")
+    assert (pairs.loc["a", "b"], pairs.loc["a", "c"]) == (10, 0)
+    assert (pairs.loc["b", "b"], pairs.loc["b", "c"]) == (3, 1)
+    p_a = 2 * 0.5**10  # exact two-sided binomial test of 10 vs 0
+    p_b = 0.625  # 3 vs 1: 2 P(X <= 1), X ~ Binomial(4, 1/2)
+    assert pairs.loc["a", "p"] == pytest.approx(p_a)
+    assert pairs.loc["b", "p"] == pytest.approx(p_b)
+    assert pairs.loc["a", "p_holm"] == pytest.approx(2 * p_a)  # the smaller p, times 2 cells
+    assert pairs.loc["b", "p_holm"] == pytest.approx(max(p_b, 2 * p_a))
 
 
 def test_wilson_interval():
@@ -80,3 +208,16 @@ def test_wilson_interval():
     assert lo == 0.0 and hi == pytest.approx(0.3244, abs=1e-4)
     lo, hi = wilson_interval(5, 10)
     assert (lo, hi) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+
+
+@pytest.mark.parametrize("method", ["los", "los-ttc"])
+def test_a_suite_cell_runs_as_a_plain_sweep_file(tmp_path, method, tiny):
+    _suite, out = tiny
+    spec = SuiteSpec.model_validate(__import__("yaml").safe_load(TINY))
+    files = {(c.name, m): p for (c, m), p in write_suite(spec, [method], tmp_path).items()}
+    res = run_sweep(files[("crossing-left-90@1.00", method)], tmp_path / "c.parquet")
+    rows = pd.read_parquet(res.path)
+    ref = pd.read_parquet(out / "results.parquet")
+    ref = ref[(ref.method == method) & (ref.encounter == "crossing-left-90")].sort_values("trial")
+    assert rows["min_distance"].tolist() == pytest.approx(ref["min_distance"].tolist())

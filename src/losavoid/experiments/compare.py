@@ -231,7 +231,7 @@ def _check_settings(suite: SuiteSpec, methods: list[str]) -> None:
             Scenario.model_validate(base_scenario(m, suite, cell))
         except ValidationError as err:
             e = err.errors()[0]
-            loc = ".".join(str(p) for p in e["loc"] if p != m)
+            loc = ".".join(str(p) for p in e["loc"] if p not in (m, "avoidance"))
             raise SuiteError(
                 f"method_settings.{m}: {loc} = {e.get('input')!r}: {e['msg']}"[:200]
             ) from None

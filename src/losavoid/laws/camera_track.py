@@ -208,14 +208,15 @@ class CameraTracker:
         self.track = Track.empty(n)
         self._last_velocity = np.zeros((n, 2))
 
-    def step(self, heading, speed, bearing, size) -> Track:
+    def step(self, heading, speed, bearing, size, dt: float | None = None) -> Track:
+        """One step of ``dt`` seconds (default: the tracker's ``dt``)."""
         heading = np.asarray(heading, float)
         bearing, size = np.asarray(bearing, float), np.asarray(size, float)
         seen = np.isfinite(bearing) & np.isfinite(size)
         lam = heading + np.where(seen, bearing, 0.0)
         self.track = track_step(
-            self.track, self._last_velocity, lam, np.where(seen, size, 0.0), seen, self.dt,
-            self.params,
+            self.track, self._last_velocity, lam, np.where(seen, size, 0.0), seen,
+            self.dt if dt is None else dt, self.params,
         )  # fmt: skip
         self._last_velocity = np.stack([speed * np.cos(heading), speed * np.sin(heading)], -1)
         return self.track

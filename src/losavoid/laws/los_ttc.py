@@ -199,17 +199,18 @@ class TtcController:
         )
         return cmd
 
-    def command(self, heading, speed, bearing, size, speed_nominal, turn_nominal):
+    def command(self, heading, speed, bearing, size, speed_nominal, turn_nominal, dt=None):
         """Speed (m/s), turn rate (rad/s) and whether avoidance is on, (B,) each.
 
         ``heading`` (rad) and ``speed`` (m/s) are the robot's own (odometry);
         ``bearing`` (rad, body frame) and ``size`` (rad) this step's reading,
-        nan where nothing is seen; the follower's nominal commands in m/s, rad/s.
+        nan where nothing is seen; the follower's nominal commands in m/s, rad/s;
+        ``dt`` (s) the time since the previous call (default: the batch's ``dt``).
         """
         p = self.p
         heading = np.asarray(heading, float)
         u_own = np.stack([speed * np.cos(heading), speed * np.sin(heading)], axis=-1)
-        trk = self.tracker.step(heading, speed, bearing, size)
+        trk = self.tracker.step(heading, speed, bearing, size, dt)
         valid = trk.alive & (trk.readings >= p.min_readings)
         rel, vo = trk.rel_pos, trk.velocity
         # the nominal velocity: the direction the follower's heading loop turns towards
@@ -274,14 +275,86 @@ class TtcController:
         v_cmd = np.where(active, norm * np.maximum(np.cos(e), 0.0), speed_nominal)
         w_cmd = np.where(active, p.heading_gain * e, turn_nominal)
         self.active, self.side = active, side
-        self.off_time = np.where(active, 0.0, self.off_time + self.dt)
+        self.off_time = np.where(active, 0.0, self.off_time + (self.dt if dt is None else dt))
         self.diag = {"d_nominal": d_nom, "miss_signed": m_signed, "valid": valid}
         return v_cmd, w_cmd, active
+
+
+class TtcSupervisor:
+    """``los-ttc`` on one robot: ``step(own_pose, measurement, t, state) -> (Command, state)``.
+
+    The path follower (``laws.supervisor.track_path``) and the robot's limits as
+    in every other supervisor; the law is :class:`TtcController` on a batch of
+    one, stepped by the time between calls (``t``), so a control rate other
+    than ``1 / dt`` is followed. It reads the measurement's ``bearing`` and ``size`` only (never its
+    ``range``); a size below what an obstacle of the prior's size shows at the
+    sensing range ``detection_radius`` counts as nothing seen (the camera's
+    detection range, as the simulator's). Its own speed is the last commanded
+    one (until odometry reports it). Departure from the contract: the tracker's
+    state lives in this object (the returned ``SupervisorState`` carries the
+    follower's integrators, the latch and the side), so one object steps one
+    robot in time order.
+    """
+
+    def __init__(self, params: LosTtcParams, path, follower, limits, dt, waypoints=None):
+        from losavoid.laws.supervisor import Limits
+        from losavoid.laws.tracking import FollowerGains
+        from losavoid.paths import PathParams
+
+        self.params = params
+        self._path, self._follower = PathParams(*path), FollowerGains(*follower)
+        self._limits = Limits(*limits)
+        wp = np.zeros((0, 2)) if waypoints is None else np.asarray(waypoints, float).reshape(-1, 2)
+        self._wx, self._wy, self._n_points = wp[:, 0].copy(), wp[:, 1].copy(), len(wp)
+        self.dt = float(dt)
+        self._ctl = TtcController(
+            params, 1, dt, self._limits.speed_max, self._follower.heading_p,
+            self._limits.turn_rate_limit,
+        )  # fmt: skip
+        r0 = 0.5 * params.diameter
+        self._min_size = 2.0 * np.arcsin(r0 / (params.detection_radius + r0))
+        self._speed = 0.0
+        self._t_prev: float | None = None
+
+    @classmethod
+    def from_scenario(cls, scenario) -> TtcSupervisor:
+        from losavoid.laws import scenario_records as rec
+
+        return cls(
+            scenario.avoidance, rec.path_params(scenario), rec.follower_gains(scenario),
+            rec.limits(scenario), scenario.dt, rec.waypoints(scenario),
+        )  # fmt: skip
+
+    def step(self, own_pose, measurement, t, state):
+        from losavoid.laws.supervisor import Command, SupervisorState, track_path
+
+        speed_tr, turn_tr, ia, ic, _dev = track_path(
+            self._path, self._wx, self._wy, self._n_points, own_pose.x, own_pose.y,
+            own_pose.heading, t, state.int_along, state.int_cross, self._follower,
+            self._limits, self.dt, state.active,
+        )  # fmt: skip
+        size = float(measurement.size)
+        seen = np.isfinite(size) and size >= self._min_size and np.isfinite(measurement.bearing)
+        one = np.ones(1)
+        dt = self.dt if self._t_prev is None or not t > self._t_prev else t - self._t_prev
+        self._t_prev = t
+        v, w, active = self._ctl.command(
+            own_pose.heading * one, self._speed * one,
+            (measurement.bearing if seen else np.nan) * one, (size if seen else np.nan) * one,
+            float(speed_tr) * one, float(turn_tr) * one, min(dt, 1.0),
+        )  # fmt: skip
+        lim = self._limits
+        v = float(np.clip(v[0], lim.speed_min, lim.speed_max))
+        w = float(np.clip(w[0], -lim.turn_rate_limit, lim.turn_rate_limit))
+        self._speed = v
+        new = SupervisorState(bool(active[0]), float(ia), float(ic), 0.0, float(self._ctl.side[0]))
+        return Command(v, w), new
 
 
 __all__ = [
     "LosTtcParams",
     "TtcController",
+    "TtcSupervisor",
     "encounter_cues",
     "predicted_miss",
     "predicted_miss_after_turn",

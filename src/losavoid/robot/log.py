@@ -77,7 +77,10 @@ SCHEMAS = {
     ),
     "/losavoid/measurement": _schema(
         "losavoid.Measurement",
-        {k: _NUM for k in ("ts", "bearing", "range", "d", "lambda", "eta", "x", "y", "heading")}
+        {
+            k: _NUM
+            for k in ("ts", "bearing", "range", "d", "lambda", "eta", "x", "y", "heading", "size")
+        }
         | {"active": {"type": "boolean"}, "ox": _NUM, "oy": _NUM},
     ),
     "/losavoid/command": _schema(

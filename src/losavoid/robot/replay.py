@@ -107,6 +107,11 @@ def log_summary(log: RunLog, scenario) -> dict:
     return out
 
 
+def _size(value) -> float:
+    """A logged apparent size (rad); None (nothing seen, or a log without sizes) is nan."""
+    return math.nan if value is None else float(value)
+
+
 def replay_controller(log: RunLog, scenario) -> dict:
     """Step the scenario's supervisor over the logged inputs; compare with the logged commands."""
     from losavoid.laws.supervisor import Measurement, Pose, SupervisorState
@@ -118,7 +123,7 @@ def replay_controller(log: RunLog, scenario) -> dict:
     for m, c in zip(log.measurements, log.commands, strict=False):
         cmd, state = sv.step(
             Pose(m["x"], m["y"], m["heading"]),
-            Measurement(m["bearing"], _num(m["range"])),
+            Measurement(m["bearing"], _num(m["range"]), _size(m.get("size"))),
             m["ts"],
             state,
         )

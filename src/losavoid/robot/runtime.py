@@ -42,6 +42,7 @@ import numpy as np
 from losavoid.geometry import bearing_from_los
 from losavoid.laws.supervisor import Measurement, Pose, Supervisor, SupervisorState
 from losavoid.robot import protocol
+from losavoid.robot.camera_size import apparent_size_from_poses
 from losavoid.robot.mocap import BodyPose, PoseSource
 from losavoid.scenario import Scenario
 
@@ -52,6 +53,10 @@ OBSTACLE_PREFIX = "obstacle_"
 
 def make_supervisor(scenario: Scenario) -> Supervisor:
     """The scenario's supervisor, built the way the simulator builds it (the one place)."""
+    if scenario.avoidance.method == "los-ttc":  # not a LOS-family law: its own supervisor
+        from losavoid.laws.los_ttc import TtcSupervisor
+
+        return TtcSupervisor.from_scenario(scenario)
     return Supervisor.from_scenario(scenario)
 
 
@@ -168,19 +173,20 @@ def measure(robot: BodyPose, obstacles: list[tuple[BodyPose, float]]) -> dict:
 
     ``obstacles`` pairs each pose with the obstacle's radius (m). Returns d
     (m, centre to centre), range (m, to the surface), lambda (rad, LOS angle),
-    bearing (rad, body frame), and the obstacle's position; range is inf when
-    no obstacle is seen.
+    bearing (rad, body frame), the obstacle's position and its apparent size
+    (rad, ``robot.camera_size``); range is inf (size nan) when no obstacle is seen.
     """
     best = None
     for pose, radius in obstacles:
         dx, dy = pose.x - robot.x, pose.y - robot.y
         rng = math.sqrt(dx * dx + dy * dy) - radius
         if best is None or rng < best[0]:
-            best = (rng, dx, dy, pose)
+            best = (rng, dx, dy, pose, radius)
     out = {"x": robot.x, "y": robot.y, "heading": robot.yaw}
     if best is None:
-        return out | {"range": math.inf, "d": math.inf, "lambda": 0.0, "bearing": 0.0}
-    rng, dx, dy, pose = best
+        nothing = {"range": math.inf, "d": math.inf, "lambda": 0.0, "bearing": 0.0}
+        return out | nothing | {"size": math.nan}
+    rng, dx, dy, pose, radius = best
     lam = math.atan2(dy, dx)
     bearing = float(bearing_from_los(robot.yaw, lam))
     return out | {
@@ -190,6 +196,7 @@ def measure(robot: BodyPose, obstacles: list[tuple[BodyPose, float]]) -> dict:
         "bearing": bearing,
         "ox": pose.x,
         "oy": pose.y,
+        "size": apparent_size_from_poses(rng, radius),
     }
 
 
@@ -368,7 +375,7 @@ class Runtime:
         m = measure(robot, obstacles)
         own = Pose(robot.x, robot.y, robot.yaw)
         cmd, self.state = self.supervisor.step(
-            own, Measurement(m["bearing"], m["range"]), ts, self.state
+            own, Measurement(m["bearing"], m["range"], m["size"]), ts, self.state
         )
         seq = self.link.cmd_vel(cmd.speed, cmd.turn_rate, self.config.ttl)
         sent = self.clock()
