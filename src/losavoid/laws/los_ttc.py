@@ -60,7 +60,7 @@ and on a robot through :class:`TtcSupervisor`.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Literal, NamedTuple
 
 import numpy as np
 from pydantic import Field
@@ -280,6 +280,13 @@ class TtcController:
         return v_cmd, w_cmd, active
 
 
+class TtcState(NamedTuple):
+    """What a ``SupervisorState`` shows of ``los-ttc``: the latched side (+-1), no eta."""
+
+    side: float
+    eta: float = 0.0
+
+
 class TtcSupervisor:
     """``los-ttc`` on one robot: ``step(own_pose, measurement, t, state) -> (Command, state)``.
 
@@ -347,13 +354,16 @@ class TtcSupervisor:
         v = float(np.clip(v[0], lim.speed_min, lim.speed_max))
         w = float(np.clip(w[0], -lim.turn_rate_limit, lim.turn_rate_limit))
         self._speed = v
-        new = SupervisorState(bool(active[0]), float(ia), float(ic), 0.0, float(self._ctl.side[0]))
+        new = SupervisorState(
+            bool(active[0]), float(ia), float(ic), TtcState(float(self._ctl.side[0]))
+        )
         return Command(v, w), new
 
 
 __all__ = [
     "LosTtcParams",
     "TtcController",
+    "TtcState",
     "TtcSupervisor",
     "encounter_cues",
     "predicted_miss",
