@@ -177,3 +177,13 @@ def test_ttc_supervisor_steps_the_law_on_one_robot_as_the_harness_does():
         ox, oy = ox + vx * dt, oy + vy * dt
     assert dmin >= sc.safety_distance
     assert not state.active
+
+
+@pytest.mark.parametrize("method", ["cbf", "los-ttc"])
+def test_a_sensor_delay_hands_the_harness_methods_the_reading_of_then(method):
+    """With a 0.5 s delay a method first acts half a second later on the same encounter."""
+    base = _crossing(method, 0.05, ratio=0.0, angle=90.0, noise=0.0)
+    delayed = base.model_copy(update={"sensor": base.sensor.model_copy(update={"delay": 0.5})})
+    now = simulate_scenarios([base], record=False).metrics["detection_time"][0]
+    late = simulate_scenarios([delayed], record=False).metrics["detection_time"][0]
+    assert late - now == pytest.approx(0.5, abs=0.1)

@@ -17,7 +17,10 @@ the same sensing range as the LOS laws) is seen; the direction to it carries
 the same Gaussian bearing noise as the LOS laws' bearing (the engine's normal
 draw for that step and obstacle), and its range and velocity are true. A
 method receives an :class:`Observation` holding only what it declares it
-senses. A sensor delay is not modelled here (a scenario with one is refused).
+senses. A sensor delay of ``n`` steps (one per batch) hands the method the
+reading of step ``k - n`` (its offsets, velocities, visibility, size noise and
+the body-frame bearing in the heading of then), as the engine's delay line
+does; before the first delayed reading exists nothing is seen.
 
 Step k at ``t = k dt`` in the engine's order: sense, follower, method, limits,
 metrics (and trajectory row), then actuators and motion.
@@ -25,6 +28,7 @@ metrics (and trajectory row), then actuators and motion.
 
 from __future__ import annotations
 
+import collections
 import time
 from dataclasses import dataclass, field
 
@@ -134,9 +138,13 @@ class Observation:
 
 
 def _observation(
-    senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, radius, vis, size_noise=None
-):
+    senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, radius, vis, size_noise=None,
+    sense_heading=None,
+):  # fmt: skip
+    """The observation of one step; ``sense_heading`` (rad): the heading the reading was
+    taken in (a delayed reading's), for its body-frame bearing (default ``heading``)."""
     obs = Observation(x, y, heading, speed, v_nom, w_nom)
+    sense_heading = heading if sense_heading is None else sense_heading
     if senses == "position+velocity":
         obs.rel_pos = np.stack([dx, dy], axis=-1)
         obs.obs_vel = np.stack([ovx, ovy], axis=-1)
@@ -146,7 +154,7 @@ def _observation(
         j = np.argmin(rng, axis=1)
         rows = np.arange(len(x))
         lam = np.arctan2(dy[rows, j], dx[rows, j])
-        obs.bearing = np.where(np.isfinite(rng[rows, j]), wrap_angle(lam - heading), np.nan)
+        obs.bearing = np.where(np.isfinite(rng[rows, j]), wrap_angle(lam - sense_heading), np.nan)
         if senses == "bearing+size":
             size = apparent_size(rng[rows, j], radius[rows, j])
             if size_noise is not None:
@@ -172,8 +180,10 @@ def simulate_harness(
     entry = get_method(params.method)
     if entry.runs_in != "harness":
         raise ValueError(f"method {params.method!r} runs in the engine, not in the harness")
-    if np.any(batch.sensor["delay_steps"] > 0):
-        raise ValueError("sensor.delay: the baseline harness does not model a sensor delay")
+    delays = np.unique(batch.sensor["delay_steps"])
+    if len(delays) != 1:
+        raise ValueError("sensor.delay: the baseline harness needs one delay per batch")
+    history: collections.deque = collections.deque(maxlen=int(delays[0]) + 1)
     if np.any(batch.path["kind"] == PATH_WAYPOINTS):
         raise ValueError("path: the baseline harness follows line, circle or none paths")
     dts = np.unique(batch.dt)
@@ -246,9 +256,15 @@ def simulate_harness(
         if entry.senses == "bearing+size" and np.any(noise > 0.0):
             c = np.uint64(k) * n_o[:, None] + np.arange(m, dtype=np.uint64)[None, :]
             size_nz = SQRT2 * noise[:, None] * _normal(keys[:, None] ^ SIZE_SALT, c)
+        history.append((mdx, mdy, ovx, ovy, vis, size_nz, heading))
+        if len(history) == history.maxlen:  # the reading of step k - delay
+            s_dx, s_dy, s_vx, s_vy, s_vis, s_nz, s_heading = history[0]
+        else:  # before the first delayed reading: nothing seen
+            s_dx, s_dy, s_vx, s_vy, s_nz, s_heading = mdx, mdy, ovx, ovy, size_nz, heading
+            s_vis = np.zeros_like(vis)
         obs = _observation(
-            entry.senses, x, y, heading, speed_act, v_tr, w_tr, mdx, mdy, ovx, ovy, radius, vis,
-            size_nz,
+            entry.senses, x, y, heading, speed_act, v_tr, w_tr, s_dx, s_dy, s_vx, s_vy, radius,
+            s_vis, s_nz, s_heading,
         )  # fmt: skip
         t0 = time.perf_counter()
         v_cmd, w_cmd, active = controller.step(obs)
