@@ -24,11 +24,13 @@ standard deviations: ``sigma`` and ``sqrt(2) sigma / (2 tan(theta / 2))``
 ``lambda`` is wrapped to ``(-pi, pi]``. A size at or below zero (noise) is no
 size reading: that step updates the bearing only.
 
-Every function works on a batch of ``B`` robots at once (arrays ``(B, ...)``):
-the simulator's harness steps a whole batch, a robot steps a batch of one. A
-track starts at the first reading (position from the reading, no farther than
-the camera's detection range ``max_range``, velocity 0 with a standard deviation
-of ``init_speed_sigma``; the size's noise is taken at most that far) and is dropped after
+:func:`track_one` is the step of one robot, compiled (numba ``register_jitable``):
+the engine's kernel and a robot's ``Supervisor`` call it inside ``los-ttc``
+(``laws.ttc_unit``); :class:`CameraTracker` steps a batch of them (the
+camera-fed baselines' harness). A track starts at the first reading (position
+from the reading, no farther than the camera's detection range ``max_range``,
+velocity 0 with a standard deviation of ``init_speed_sigma``; the size's noise
+is taken at most that far) and is dropped after
 ``lost_after`` seconds without one.
 """
 
@@ -36,7 +38,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
+from numba.extending import register_jitable
 
 from losavoid.geometry import wrap_angle
 
@@ -51,6 +55,96 @@ class TrackerParams:
     init_speed_sigma: float = 1.0  # m/s: the obstacle's speed before it is measured
     lost_after: float = 1.0  # s without a reading before the track is dropped
     max_range: float = 5.0  # m: the farthest the camera detects an obstacle (centre)
+
+
+def range_from_apparent_size(theta, radius):
+    """Distance (m) to the centre of a disc of ``radius`` (m) that looks ``theta`` (rad) wide."""
+    half = np.clip(0.5 * np.asarray(theta, float), 1e-9, 0.5 * np.pi)
+    return radius / np.sin(half)
+
+
+@register_jitable
+def _log_range_sigma(theta, sigma):
+    half = min(max(0.5 * theta, 1e-6), 0.5 * np.pi - 1e-6)
+    return np.sqrt(2.0) * sigma / (2.0 * np.tan(half))
+
+
+@register_jitable
+def _range_from_size(theta, r0):
+    half = min(max(0.5 * theta, 1e-9), 0.5 * np.pi)
+    return r0 / np.sin(half)
+
+
+@register_jitable
+def track_one(r0, sigma, accel_noise, init_speed_sigma, lost_after, max_range, x, P, alive,
+              age, readings, ux, uy, seen, lam, size, dt):  # fmt: skip
+    """One EKF step of one robot: predict over ``dt`` (s) with its own velocity ``(ux, uy)``
+    over the step just ended, then start a track or fold in the reading ``(lam, size)``.
+
+    ``x`` (4,) ``(px, py, vx, vy)`` and ``P`` (4, 4) are the track's state and
+    covariance; returns ``(x, P, alive, age, readings)`` (new arrays).
+    """
+    x = x.copy()
+    x[0] += (x[2] - ux) * dt
+    x[1] += (x[3] - uy) * dt
+    q = accel_noise
+    F = np.eye(4)
+    F[0, 2] = dt
+    F[1, 3] = dt
+    Q = np.zeros((4, 4))
+    Q[0, 0] = Q[1, 1] = q * dt**3 / 3.0
+    Q[0, 2] = Q[2, 0] = Q[1, 3] = Q[3, 1] = q * dt**2 / 2.0
+    Q[2, 2] = Q[3, 3] = q * dt
+    P = F @ P @ F.T + Q
+    was_alive = alive
+    age = age + dt if alive else 0.0
+    if seen and not was_alive and size > 1e-6:  # start a track
+        rho = min(max(_range_from_size(size, r0), 1.05 * r0), max_range)
+        c, sn = np.cos(lam), np.sin(lam)
+        x[0], x[1], x[2], x[3] = rho * c, rho * sn, 0.0, 0.0
+        sd_r = rho * min(_log_range_sigma(size, sigma), 1.0)
+        sd_t = rho * sigma
+        P = np.zeros((4, 4))
+        P[0, 0] = (sd_r * c) ** 2 + (sd_t * sn) ** 2
+        P[1, 1] = (sd_r * sn) ** 2 + (sd_t * c) ** 2
+        P[0, 1] = P[1, 0] = (sd_r**2 - sd_t**2) * c * sn
+        P[2, 2] = P[3, 3] = init_speed_sigma**2
+        alive, age, readings = True, 0.0, 1
+    elif seen and was_alive:  # the bearing and the size read as a log-range
+        rho2 = max(x[0] * x[0] + x[1] * x[1], 1e-6)
+        H = np.zeros((2, 4))
+        H[0, 0], H[0, 1] = -x[1] / rho2, x[0] / rho2
+        H[1, 0], H[1, 1] = x[0] / rho2, x[1] / rho2
+        zl, zr = np.arctan2(x[1], x[0]), 0.5 * np.log(rho2)
+        has_size = size > 1e-6
+        innov = np.zeros(2)
+        innov[0] = wrap_angle(lam - zl)
+        if has_size:
+            innov[1] = np.log(_range_from_size(size, r0)) - zr
+        rho_hat = min(max(np.exp(zr), 1.05 * r0), max_range)
+        th_hat = 2.0 * np.arcsin(r0 / rho_hat)
+        R = np.zeros((2, 2))
+        R[0, 0] = sigma**2
+        R[1, 1] = _log_range_sigma(th_hat, sigma) ** 2 if has_size else 1e12
+        S = H @ P @ H.T + R
+        K = P @ H.T @ np.linalg.inv(S)
+        x = x + K @ innov
+        IKH = np.eye(4) - K @ H
+        P = IKH @ P @ IKH.T + K @ R @ K.T
+        age, readings = 0.0, readings + 1
+    if alive and not seen and age > lost_after:
+        alive = False
+    return x, P, alive, age, readings
+
+
+@numba.njit(cache=True)
+def _track_batch(p, X, PP, alive, age, readings, U, seen, lam, size, dt):
+    for i in range(X.shape[0]):
+        x, P, a, g, n = track_one(
+            p[0], p[1], p[2], p[3], p[4], p[5], X[i], PP[i], alive[i], age[i], readings[i],
+            U[i, 0], U[i, 1], seen[i], lam[i], size[i], dt,
+        )  # fmt: skip
+        X[i], PP[i], alive[i], age[i], readings[i] = x, P, a, g, n
 
 
 @dataclass
@@ -86,121 +180,14 @@ class Track:
         return self.x[:, 2:]
 
 
-def range_from_apparent_size(theta, radius):
-    """Distance (m) to the centre of a disc of ``radius`` (m) that looks ``theta`` (rad) wide."""
-    half = np.clip(0.5 * np.asarray(theta, float), 1e-9, 0.5 * np.pi)
-    return radius / np.sin(half)
-
-
-def _h(x):
-    """Predicted ``(lambda, log rho)`` and their Jacobian (B, 2, 4) at states ``x``."""
-    px, py = x[:, 0], x[:, 1]
-    rho2 = np.maximum(px * px + py * py, 1e-6)
-    H = np.zeros((len(x), 2, 4))
-    H[:, 0, 0], H[:, 0, 1] = -py / rho2, px / rho2
-    H[:, 1, 0], H[:, 1, 1] = px / rho2, py / rho2
-    return np.stack([np.arctan2(py, px), 0.5 * np.log(rho2)], axis=1), H
-
-
-def log_range_sigma(theta, sigma):
-    """Standard deviation of ``log rho`` read from an apparent size ``theta`` (rad).
-
-    ``rho = r0 / sin(theta / 2)`` so ``d log rho / d theta = -1 / (2 tan(theta / 2))``;
-    ``theta`` carries ``sqrt(2) sigma`` (two edges).
-    """
-    half = np.clip(0.5 * np.asarray(theta, float), 1e-6, 0.5 * np.pi - 1e-6)
-    return np.sqrt(2.0) * sigma / (2.0 * np.tan(half))
-
-
-def track_step(
-    track: Track,
-    own_velocity: np.ndarray,
-    los_angle: np.ndarray,
-    size: np.ndarray,
-    seen: np.ndarray,
-    dt: float,
-    params: TrackerParams,
-) -> Track:
-    """Predict every track over ``dt`` (s), then fold in this step's readings.
-
-    ``own_velocity`` (B, 2) m/s world frame over the step just ended;
-    ``los_angle`` (B,) rad (heading + body bearing), ``size`` (B,) rad,
-    ``seen`` (B,) bool whether this step has a reading. Returns the new tracks.
-    """
-    p = params
-    x, P = track.x.copy(), track.P.copy()
-    alive = track.alive.copy()
-    # predict
-    x[:, 0:2] += (x[:, 2:4] - own_velocity) * dt
-    F = np.eye(4)
-    F[0, 2] = F[1, 3] = dt
-    q = p.accel_noise
-    Q = np.zeros((4, 4))
-    Q[0, 0] = Q[1, 1] = q * dt**3 / 3.0
-    Q[0, 2] = Q[2, 0] = Q[1, 3] = Q[3, 1] = q * dt**2 / 2.0
-    Q[2, 2] = Q[3, 3] = q * dt
-    P = F @ P @ F.T + Q
-    age = np.where(alive, track.age + dt, 0.0)
-    readings = track.readings.copy()
-    # start new tracks
-    new = seen & ~alive & (size > 1e-6)
-    if np.any(new):
-        rho = range_from_apparent_size(size[new], p.radius_prior)
-        rho = np.clip(rho, 1.05 * p.radius_prior, p.max_range)
-        lam = los_angle[new]
-        c, s = np.cos(lam), np.sin(lam)
-        x[new] = np.stack([rho * c, rho * s, np.zeros_like(rho), np.zeros_like(rho)], axis=1)
-        # radial sd from the size's noise (d rho / d theta), tangential from the bearing's
-        sd_r = rho * np.minimum(log_range_sigma(size[new], p.bearing_sigma), 1.0)
-        sd_t = rho * p.bearing_sigma
-        P0 = np.zeros((int(new.sum()), 4, 4))
-        P0[:, 0, 0] = (sd_r * c) ** 2 + (sd_t * s) ** 2
-        P0[:, 1, 1] = (sd_r * s) ** 2 + (sd_t * c) ** 2
-        P0[:, 0, 1] = P0[:, 1, 0] = (sd_r**2 - sd_t**2) * c * s
-        P0[:, 2, 2] = P0[:, 3, 3] = p.init_speed_sigma**2
-        P[new] = P0
-        alive = alive | new
-        age[new] = 0.0
-        readings[new] = 1
-    # update the tracks that were already alive and have a reading. The size is read as
-    # log-range (nearly linear in the state, where the size itself is far from it), with the
-    # noise the predicted size implies; a size at or below 0 (noise) is no size reading.
-    upd = seen & track.alive
-    if np.any(upd):
-        xu, Pu = x[upd], P[upd]
-        zhat, H = _h(xu)
-        th = size[upd]
-        has_size = th > 1e-6
-        log_rho = np.log(range_from_apparent_size(np.where(has_size, th, 1.0), p.radius_prior))
-        innov = np.stack([los_angle[upd] - zhat[:, 0], log_rho - zhat[:, 1]], axis=1)
-        innov[:, 0] = wrap_angle(innov[:, 0])
-        innov[:, 1] = np.where(has_size, innov[:, 1], 0.0)
-        rho_hat = np.clip(np.exp(zhat[:, 1]), 1.05 * p.radius_prior, p.max_range)
-        th_hat = 2.0 * np.arcsin(p.radius_prior / rho_hat)
-        var_size = np.where(has_size, log_range_sigma(th_hat, p.bearing_sigma) ** 2, 1e12)
-        R = np.zeros((len(xu), 2, 2))
-        R[:, 0, 0], R[:, 1, 1] = p.bearing_sigma**2, var_size
-        HT = np.transpose(H, (0, 2, 1))
-        S = H @ Pu @ HT + R
-        K = Pu @ HT @ np.linalg.inv(S)
-        xu = xu + (K @ innov[:, :, None])[:, :, 0]
-        IKH = np.eye(4) - K @ H
-        Pu = IKH @ Pu @ np.transpose(IKH, (0, 2, 1)) + K @ R @ np.transpose(K, (0, 2, 1))
-        x[upd], P[upd] = xu, Pu
-        age[upd] = 0.0
-        readings[upd] += 1
-    lost = alive & ~seen & (age > p.lost_after)
-    alive = alive & ~lost
-    return Track(x, P, alive, age, readings)
-
-
 class CameraTracker:
     """A batch of ``n`` tracks fed step by step with a camera's readings and odometry.
 
     :meth:`step` takes the robot's own heading (rad) and speed (m/s), this
     step's body-frame ``bearing`` (rad) and apparent ``size`` (rad), nan where
-    nothing is seen, and returns the updated :class:`Track`. The robot's own
-    velocity over the step just ended is the one read at the previous step.
+    nothing is seen, and returns the updated :class:`Track` (:func:`track_one`
+    for every robot). The robot's own velocity over the step just ended is the
+    one read at the previous step.
     """
 
     def __init__(self, n: int, dt: float, params: TrackerParams):
@@ -214,12 +201,16 @@ class CameraTracker:
         bearing, size = np.asarray(bearing, float), np.asarray(size, float)
         seen = np.isfinite(bearing) & np.isfinite(size)
         lam = heading + np.where(seen, bearing, 0.0)
-        self.track = track_step(
-            self.track, self._last_velocity, lam, np.where(seen, size, 0.0), seen,
-            self.dt if dt is None else dt, self.params,
+        p = self.params
+        pv = np.array([p.radius_prior, p.bearing_sigma, p.accel_noise, p.init_speed_sigma,
+                       p.lost_after, p.max_range])  # fmt: skip
+        t = self.track
+        _track_batch(
+            pv, t.x, t.P, t.alive, t.age, t.readings, self._last_velocity, seen, lam,
+            np.where(seen, size, 0.0), self.dt if dt is None else float(dt),
         )  # fmt: skip
         self._last_velocity = np.stack([speed * np.cos(heading), speed * np.sin(heading)], -1)
-        return self.track
+        return t
 
 
-__all__ = ["CameraTracker", "Track", "TrackerParams", "range_from_apparent_size", "track_step"]
+__all__ = ["CameraTracker", "Track", "TrackerParams", "range_from_apparent_size", "track_one"]

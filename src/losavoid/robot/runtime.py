@@ -57,10 +57,6 @@ OBSTACLE_PREFIX = "obstacle_"
 
 def make_supervisor(scenario: Scenario) -> Supervisor:
     """The scenario's supervisor, built the way the simulator builds it (the one place)."""
-    if scenario.avoidance.method == "los-ttc":  # not a LOS-family law: its own supervisor
-        from losavoid.laws.los_ttc import TtcSupervisor
-
-        return TtcSupervisor.from_scenario(scenario)
     return Supervisor.from_scenario(scenario)
 
 

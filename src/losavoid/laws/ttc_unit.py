@@ -1,0 +1,286 @@
+"""``los-ttc`` as a compiled method unit: the tracker and the law in scalar, jitable form.
+
+The law :mod:`losavoid.laws.los_ttc` describes (trigger on the predicted miss
+of the follower's velocity, side latched, the candidate velocity nearest the
+nominal one whose predicted miss clears) on the tracker of
+:mod:`losavoid.laws.camera_track` (``track_one``), with the track and the latch
+in the unit's state, so the engine's kernel compiles it and a robot's
+``Supervisor`` calls the very same functions with Python floats.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba.extending import register_jitable
+
+from losavoid.geometry import wrap_angle
+from losavoid.laws.camera_track import track_one
+from losavoid.methods import MethodUnit
+
+SIDE_BEHIND, SIDE_LOS_RATE = 0, 1
+
+
+class TtcRecord(NamedTuple):
+    """``los-ttc``'s parameters (SI units) and the robot's limits it plans with."""
+
+    detection_radius: float
+    r0: float  # m: the size prior's radius
+    sigma: float  # rad: the bearing noise the tracker assumes
+    accel_noise: float
+    init_speed_sigma: float
+    lost_after: float
+    max_range: float
+    clearance: float
+    release_clearance: float
+    horizon: float
+    side_band: float
+    crossing_speed: float
+    side_memory: float
+    side_rule: int
+    linger_weight: float
+    heading_gain: float
+    min_readings: int
+    n_headings: int
+    n_speeds: int
+    speed_max: float  # m/s
+    turn_limit: float  # rad/s
+    follower_heading_gain: float  # 1/s: maps the follower's turn rate to a direction
+
+
+class TtcState(NamedTuple):
+    """The tracker (relative position, obstacle velocity, covariance) and the latch, per robot."""
+
+    px: float = 0.0
+    py: float = 0.0
+    vx: float = 0.0
+    vy: float = 0.0
+    p00: float = 1.0
+    p01: float = 0.0
+    p02: float = 0.0
+    p03: float = 0.0
+    p11: float = 1.0
+    p12: float = 0.0
+    p13: float = 0.0
+    p22: float = 1.0
+    p23: float = 0.0
+    p33: float = 1.0
+    alive: bool = False
+    age: float = 0.0
+    readings: int = 0
+    ux: float = 0.0  # m/s: the robot's own velocity at the last step
+    uy: float = 0.0
+    v_cmd: float = 0.0  # m/s: the last commanded speed (own speed when odometry gives none)
+    active: bool = False
+    side: float = 1.0
+    off_time: float = np.inf  # s since avoidance was last on
+    eta: float = 0.0
+    t_last: float = -np.inf  # s: the time of the last step's readings
+
+
+@register_jitable
+def _cov(s):
+    P = np.empty((4, 4))
+    P[0, 0], P[0, 1], P[0, 2], P[0, 3] = s.p00, s.p01, s.p02, s.p03
+    P[1, 1], P[1, 2], P[1, 3] = s.p11, s.p12, s.p13
+    P[2, 2], P[2, 3], P[3, 3] = s.p22, s.p23, s.p33
+    for i in range(4):
+        for j in range(i):
+            P[i, j] = P[j, i]
+    return P
+
+
+@register_jitable
+def _with(s, x0, x1, x2, x3, P, alive, age, readings, ux, uy, t_last):
+    return TtcState(
+        x0, x1, x2, x3, P[0, 0], P[0, 1], P[0, 2], P[0, 3], P[1, 1], P[1, 2], P[1, 3], P[2, 2],
+        P[2, 3], P[3, 3], alive, age, readings, ux, uy, s.v_cmd, s.active, s.side, s.off_time,
+        s.eta, t_last,
+    )  # fmt: skip
+
+
+@register_jitable
+def ttc_init(rec):
+    return TtcState(
+        0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0, False, 0.0, 0,
+        0.0, 0.0, 0.0, False, 1.0, np.inf, 0.0, -np.inf,
+    )  # fmt: skip
+
+
+@register_jitable
+def ttc_reach(rec):
+    return rec.detection_radius, rec.detection_radius, rec.detection_radius
+
+
+@register_jitable
+def ttc_perceived_range(rec, rng, size):
+    return rng  # the camera sees an obstacle within the sensing range (the harness's rule)
+
+
+@register_jitable
+def ttc_uses_size(rec):
+    return True
+
+
+@register_jitable
+def ttc_track(rec, s, seen, lam, size, dt):
+    """One step of the tracker (``camera_track.track_one``) on the state's track."""
+    x = np.array([s.px, s.py, s.vx, s.vy])
+    return track_one(
+        rec.r0, rec.sigma, rec.accel_noise, rec.init_speed_sigma, rec.lost_after,
+        rec.max_range, x, _cov(s), s.alive, s.age, s.readings, s.ux, s.uy, seen, lam, size, dt,
+    )  # fmt: skip
+
+
+@register_jitable
+def _pick(readings):
+    """The valid reading with a finite bearing and size that looks largest (-1: none)."""
+    pick, best = -1, -np.inf
+    for j in range(len(readings.valid)):
+        ok = readings.valid[j] and np.isfinite(readings.bearing[j])
+        if ok and np.isfinite(readings.size[j]) and readings.size[j] > best:
+            pick, best = j, readings.size[j]
+    return pick
+
+
+@register_jitable
+def _own_speed(state, own):
+    return own.speed if np.isfinite(own.speed) else state.v_cmd
+
+
+@register_jitable
+def ttc_sense(rec, state, readings, own):
+    """The tracker folds in this step's reading (lambda = heading + bearing)."""
+    j = _pick(readings)
+    seen = j >= 0
+    lam = own.heading + (readings.bearing[j] if seen else 0.0)
+    size = readings.size[j] if seen else 0.0
+    # the time since the last step from the readings' stamps (a robot's loop may run at
+    # another rate than the scenario's dt), else the control period
+    t_now = readings.t[0] if len(readings.t) > 0 else np.nan
+    dt = own.dt
+    if np.isfinite(t_now) and np.isfinite(state.t_last) and 0.0 < t_now - state.t_last < 1.0:
+        dt = t_now - state.t_last
+    x, P, alive, age, n = ttc_track(rec, state, seen, lam, size, dt)
+    v = _own_speed(state, own)
+    ux, uy = v * np.cos(own.heading), v * np.sin(own.heading)
+    return _with(state, x[0], x[1], x[2], x[3], P, alive, age, n, ux, uy, t_now)
+
+
+@register_jitable
+def miss_after_turn(px, py, wnx, wny, wx, wy, t_turn, horizon):
+    """(closest distance, side) within ``horizon``: ``w_now`` for ``t_turn`` s, then ``w``."""
+    t_turn = min(t_turn, horizon)
+    ww = wnx * wnx + wny * wny
+    t1 = min(max(-(px * wnx + py * wny) / max(ww, 1e-12), 0.0), t_turn)
+    d1 = np.hypot(px + wnx * t1, py + wny * t1)
+    qx, qy = px + wnx * t_turn, py + wny * t_turn
+    h2 = horizon - t_turn
+    ww2 = wx * wx + wy * wy
+    t2 = min(max(-(qx * wx + qy * wy) / max(ww2, 1e-12), 0.0), h2)
+    d2 = np.hypot(qx + wx * t2, qy + wy * t2)
+    side = 1.0 if qx * wy - qy * wx >= 0.0 else -1.0
+    return min(d1, d2), side
+
+
+@register_jitable
+def _miss(px, py, wx, wy, horizon):
+    ww = wx * wx + wy * wy
+    t = min(max(-(px * wx + py * wy) / max(ww, 1e-12), 0.0), horizon)
+    side = 1.0 if px * wy - py * wx >= 0.0 else -1.0
+    return np.hypot(px + wx * t, py + wy * t), side
+
+
+@register_jitable
+def ttc_command(rec, state, readings, own, speed_tr, turn_tr):
+    """The law of ``laws.los_ttc`` (its module docstring) on this step's track."""
+    psi = own.heading
+    v_own = _own_speed(state, own)
+    valid = state.alive and state.readings >= rec.min_readings
+    px, py, vox, voy = state.px, state.py, state.vx, state.vy
+    aim = psi + turn_tr / max(rec.follower_heading_gain, 1e-9)
+    unx, uny = speed_tr * np.cos(aim), speed_tr * np.sin(aim)
+    uox, uoy = v_own * np.cos(psi), v_own * np.sin(psi)
+    d_nom, _s = _miss(px, py, vox - unx, voy - uny, rec.horizon)
+    d_now, side_now = _miss(px, py, vox - uox, voy - uoy, rec.horizon)
+    m_signed = side_now * d_now
+    active = valid and (d_nom < rec.clearance or (state.active and d_nom < rec.release_clearance))
+    starting = active and not state.active
+    big = 1e9
+    n_c = 1 + rec.n_speeds * rec.n_headings
+    cost_l, cost_r = big, big
+    best_u = (unx, uny)
+    # pass 1: every candidate's miss, side and cost (for the side by cost), pass 2: the pick
+    cand = np.empty((n_c, 5))  # ux, uy, dmin, side, cost
+    for c in range(n_c):
+        if c == 0:
+            cx, cy = unx, uny
+        else:
+            i_s, i_a = (c - 1) // rec.n_headings, (c - 1) % rec.n_headings
+            frac = i_s / (rec.n_speeds - 1)
+            ang = -np.pi + 2.0 * np.pi * i_a / rec.n_headings
+            spd = rec.speed_max * frac
+            cx, cy = spd * np.cos(psi + ang), spd * np.sin(psi + ang)
+        turn = abs(wrap_angle(np.arctan2(cy, cx) - psi))
+        moving = np.hypot(cx, cy) > 1e-9
+        t_turn = turn / rec.turn_limit + 0.5 / rec.heading_gain if moving else 0.0
+        dmin, side_c = miss_after_turn(
+            px, py, vox - uox, voy - uoy, vox - cx, voy - cy, t_turn, rec.horizon
+        )
+        dxn, dyn = cx - unx, cy - uny
+        linger = rec.linger_weight / max(np.hypot(vox - cx, voy - cy), 1e-3)
+        cost = dxn * dxn + dyn * dyn + linger
+        cand[c, 0], cand[c, 1], cand[c, 2], cand[c, 3], cand[c, 4] = cx, cy, dmin, side_c, cost
+        if dmin >= rec.clearance:
+            if side_c > 0 and cost < cost_l:
+                cost_l = cost
+            if side_c < 0 and cost < cost_r:
+                cost_r = cost
+    by_cost = 1.0 if cost_l <= cost_r else -1.0
+    by_rate = 1.0 if m_signed >= 0.0 else -1.0
+    lateral = -vox * np.sin(psi) + voy * np.cos(psi)
+    behind = -1.0 if lateral < 0.0 else 1.0
+    crossing = abs(lateral) > rec.crossing_speed
+    collision = abs(m_signed) < rec.side_band
+    if rec.side_rule == SIDE_BEHIND:
+        pick_side = behind if crossing else (by_cost if collision else by_rate)
+    else:
+        pick_side = by_rate if not collision else (behind if crossing else by_cost)
+    side = pick_side if (starting and state.off_time > rec.side_memory) else state.side
+    best_score, j = np.inf, 0
+    for c in range(n_c):
+        ok = cand[c, 2] >= rec.clearance and cand[c, 3] == side
+        score = cand[c, 4] if ok else big + 1e3 * (rec.clearance - cand[c, 2])
+        if score < best_score:
+            best_score, j = score, c
+    best_u = (cand[j, 0], cand[j, 1])
+    if active:
+        norm = np.hypot(best_u[0], best_u[1])
+        e = wrap_angle(np.arctan2(best_u[1], best_u[0]) - psi) if norm > 1e-9 else 0.0
+        speed, turn_rate = norm * max(np.cos(e), 0.0), rec.heading_gain * e
+    else:
+        speed, turn_rate = speed_tr, turn_tr
+    off_time = 0.0 if active else state.off_time + own.dt
+    new = TtcState(
+        state.px, state.py, state.vx, state.vy, state.p00, state.p01, state.p02, state.p03,
+        state.p11, state.p12, state.p13, state.p22, state.p23, state.p33, state.alive, state.age,
+        state.readings, state.ux, state.uy, speed, active, side, off_time, 0.0, state.t_last,
+    )  # fmt: skip
+    return speed, turn_rate, active, new
+
+
+TTC_UNIT = MethodUnit(
+    name="los-ttc",
+    record=TtcRecord,
+    state=TtcState,
+    init_state=ttc_init,
+    sense=ttc_sense,
+    command=ttc_command,
+    reach=ttc_reach,
+    perceived_range=ttc_perceived_range,
+    uses_size=ttc_uses_size,
+    quiet_when_blind=False,
+)
+
+__all__ = ["TTC_UNIT", "TtcRecord", "TtcState", "miss_after_turn", "ttc_command", "ttc_sense"]
