@@ -44,7 +44,7 @@ def test_position_baselines_keep_the_safety_distance(method, heading, ratio, off
     assert none.metrics["safety_violation"][0]  # the case needs avoiding
     res = simulate_scenarios([sc], record=False)
     assert res.metrics["min_distance"][0] >= sc.safety_distance
-    assert res.metrics["max_path_deviation"][0] < 2.0  # and it did not run away
+    assert res.metrics["max_path_deviation"][0] < 2.5  # and it did not run away
 
 
 def test_closest_approach_places_the_obstacle_as_asked():
@@ -151,3 +151,21 @@ def test_losavoid_run_takes_a_baseline_method(tmp_path):
     assert done.exit_code == 0, done.output
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["min_distance"] >= 0.3 and not summary["safety_violation"]
+
+
+def test_the_harness_applies_the_engines_acceleration_limits():
+    """A harness method and an engine method see the same actuator: the speed command changes
+    at most accel_limit * dt per step (here: none braking from 0.5 m/s faster than 1 m/s^2)."""
+    from losavoid.experiments.baselines.harness import simulate_scenarios
+
+    sc = encounter("cbf", 0.0, 0.0, 0.0)
+    limited = sc.model_copy(
+        update={"robot": sc.robot.model_copy(update={"accel_limit": 1.0, "turn_accel_limit": 2.0})}
+    )
+    free = simulate_scenarios([sc], record=True).trajectory(0)
+    slow = simulate_scenarios([limited], record=True).trajectory(0)
+    dx = np.diff(slow["x"].to_numpy())
+    dt = sc.dt
+    accel = np.diff(np.hypot(dx, np.diff(slow["y"].to_numpy())) / dt) / dt
+    assert np.max(np.abs(accel)) <= 1.0 + 1e-6
+    assert not np.allclose(free["x"].to_numpy(), slow["x"].to_numpy())

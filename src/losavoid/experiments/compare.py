@@ -53,10 +53,12 @@ from losavoid.atomic import write_bytes, write_text
 from losavoid.experiments.chunks import ChunkStore, read_sweep_metadata
 from losavoid.experiments.overrides import build_scenario
 from losavoid.experiments.suite import (
+    ACCEL_LIMIT,
     DETECTION_RADIUS,
     DT,
     ROBOT_SPEED,
     SAFETY_DISTANCE,
+    TURN_ACCEL_LIMIT,
     SuiteError,
     SuiteSpec,
     suite_from_name_or_file,
@@ -345,7 +347,8 @@ def caption(suite: SuiteSpec) -> str:
 
     return (
         f"Suite `{suite.name}`: unicycle at {ROBOT_SPEED} m/s on a line (speed 0-0.7 m/s, turn "
-        f"rate <= 2 rad/s), one obstacle of radius {suite.obstacle_radius} m (camera size prior "
+        f"rate <= 2 rad/s, acceleration <= {ACCEL_LIMIT} m/s^2 and {TURN_ACCEL_LIMIT} rad/s^2), "
+        f"one obstacle of radius {suite.obstacle_radius} m (camera size prior "
         f"{suite.size_prior} m), sensing range R = {DETECTION_RADIUS} m for every method, "
         f"dsf = {SAFETY_DISTANCE} m, bearing noise {suite.noise_deg} deg (size: sqrt(2) times "
         f"it), sensor delay {suite.delay} s, dt = {DT} s, {suite.trials} trials per cell, "

@@ -2,7 +2,9 @@
 
 Every encounter has the same robot and path: a unicycle at ``0.5 m/s`` on the
 line ``y = 0`` from the origin (speed limits 0 to 0.7 m/s, turn-rate limit 2
-rad/s, follower turn-rate bound 0.5 rad/s), one obstacle disc (radius 0.2 m
+rad/s, acceleration limits 1.5 m/s^2 and 3 rad/s^2 for every method, the
+firmware's defaults: giving way by braking takes time; follower turn-rate bound
+0.5 rad/s), one obstacle disc (radius 0.2 m
 unless the suite says otherwise), safety distance ``dsf = 0.3 m``, sensing
 range ``R = 2 m`` for every method, ``dt = 0.05 s``. The families
 (``FAMILIES``):
@@ -62,6 +64,8 @@ START_GAP = 1.5  # m beyond R the obstacle's surface starts
 AFTER_MEETING = 20.0  # s simulated after the meeting time
 PURSUER_DURATION = 30.0  # s
 DT = 0.05  # s
+ACCEL_LIMIT = 1.5  # m/s^2: the firmware's default (linear)
+TURN_ACCEL_LIMIT = 3.0  # rad/s^2: the firmware's default (angular)
 CROSSING_ANGLES = (30, 60, 90, 120, 150)  # deg
 SPEED_RATIOS = (0.25, 0.5, 0.75, 1.0)
 OVERTAKEN_RATIOS = (1.25, 1.5, 1.75, 2.0)
@@ -260,6 +264,8 @@ def base_scenario(method: str = "los", suite: SuiteSpec | None = None, cell: Cel
             "speed": ROBOT_SPEED,
             "speed_limits": [0.0, 0.7],
             "turn_rate_limit": 2.0,
+            "accel_limit": ACCEL_LIMIT,
+            "turn_accel_limit": TURN_ACCEL_LIMIT,
         },
         "path": {"kind": "line", "start": {"x": 0.0, "y": 0.0}, "heading": 0.0},
         "follower": {"speed_p": 0.5, "heading_p": 2.0, "lookahead": 0.5, "turn_rate_limit": 0.5},

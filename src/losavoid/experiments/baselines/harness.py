@@ -22,6 +22,10 @@ reading of step ``k - n`` (its offsets, velocities, visibility, size noise and
 the body-frame bearing in the heading of then), as the engine's delay line
 does; before the first delayed reading exists nothing is seen.
 
+The actuator is the engine's (``sim.world.actuate``): the robot's optional
+acceleration limits on the command (``robot.accel_limit``,
+``robot.turn_accel_limit``), then the tracking errors.
+
 Step k at ``t = k dt`` in the engine's order: sense, follower, method, limits,
 metrics (and trajectory row), then actuators and motion.
 """
@@ -227,6 +231,9 @@ def simulate_harness(
     int_along, int_cross = np.zeros(b), np.zeros(b)
     active = np.zeros(b, bool)
     speed_act = path.cruise.copy()
+    # the rate-limited command (sim.world.actuate): the start speed and 0 before the first
+    v_lim, w_lim = path.cruise.copy(), np.zeros(b)
+    a_v, a_w = act["accel_limit"], act["turn_accel_limit"]
     ovx, ovy = batch.obs_vel[:, :, 0].copy(), batch.obs_vel[:, :, 1].copy()
     traj = np.zeros((b, steps + 1, N_TRAJ + 2 * m))
     seconds = 0.0
@@ -292,7 +299,10 @@ def simulate_harness(
             c = np.uint64(2 * k)
             u_v = np.where(rnd & (dv > 0), 2.0 * _uniform(keys, c) - 1.0, u_v)
             u_w = np.where(rnd & (dw > 0), 2.0 * _uniform(keys, c + np.uint64(1)) - 1.0, u_w)
-        speed_act, w_act = actual_commands(v_cmd, w_cmd, u_v, u_w, dv, dw)
+        # sim.world.actuate's acceleration limits (0: none), then the tracking errors
+        v_lim = np.where(a_v > 0, v_lim + np.clip(v_cmd - v_lim, -a_v * dt, a_v * dt), v_cmd)
+        w_lim = np.where(a_w > 0, w_lim + np.clip(w_cmd - w_lim, -a_w * dt, a_w * dt), w_cmd)
+        speed_act, w_act = actual_commands(v_lim, w_lim, u_v, u_w, dv, dw)
         ovx, ovy = _obstacle_velocities(batch, ox, oy, x, y, speed_act, cos_h, sin_h, t)
         ox, oy = ox + ovx * dt, oy + ovy * dt
         x, y, heading, cos_h, sin_h = _unicycle_steps(
