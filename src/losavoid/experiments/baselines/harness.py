@@ -15,7 +15,14 @@ the same sensing range as the LOS laws) is seen; the direction to it carries
 the same Gaussian bearing noise as the LOS laws' bearing (the engine's normal
 draw for that step and obstacle), and its range and velocity are true. A
 method receives an :class:`Observation` holding only what it declares it
-senses. A sensor delay is not modelled here (a scenario with one is refused).
+senses. A sensor delay of ``n`` steps (one per batch) hands the method the
+reading of step ``k - n`` (its offsets, velocities, visibility, size noise and
+the body-frame bearing in the heading of then), as the engine's delay line
+does; before the first delayed reading exists nothing is seen.
+
+The actuator is the engine's (``sim.world.actuate``): the robot's optional
+acceleration limits on the command (``robot.accel_limit``,
+``robot.turn_accel_limit``), then the tracking errors.
 
 Step k at ``t = k dt`` in the engine's order: sense, follower, method, limits,
 metrics (and trajectory row), then actuators and motion.
@@ -23,6 +30,7 @@ metrics (and trajectory row), then actuators and motion.
 
 from __future__ import annotations
 
+import collections
 import time
 from dataclasses import dataclass, field
 
@@ -30,12 +38,13 @@ import numba
 import numpy as np
 
 from losavoid.geometry import eta_from_los, wrap_angle
+from losavoid.laws.los_size import apparent_size
 from losavoid.laws.supervisor import Limits, track_path
 from losavoid.laws.tracking import FollowerGains
 from losavoid.methods import MethodParams, get_method
 from losavoid.paths import PATH_WAYPOINTS, PathParams
 from losavoid.records import record_dtype, store
-from losavoid.sim.engine import N_TRAJ, Batch, SimResult
+from losavoid.sim.engine import N_TRAJ, SIZE_SALT, SQRT2, Batch, SimResult
 from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 from losavoid.sim.noise import normal, trial_keys
 from losavoid.sim.world import World
@@ -86,7 +95,8 @@ class Observation:
     ``position+velocity``: ``rel_pos`` (B, M, 2) obstacle centre minus robot (m),
     ``obs_vel`` (B, M, 2) m/s, ``radius`` (B, M) m, ``visible`` (B, M) bool.
     ``bearing``: body-frame ``bearing`` (B,) rad of the nearest seen obstacle
-    (nan when none).
+    (nan when none). ``bearing+size``: also its apparent angular ``size`` (B,) rad
+    (nan when none), with the engine's size noise (``sim.engine.SIZE_SALT``).
     """
 
     x: np.ndarray
@@ -100,11 +110,18 @@ class Observation:
     radius: np.ndarray | None = None
     visible: np.ndarray | None = None
     bearing: np.ndarray | None = None
+    size: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
 
 
-def _observation(senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, radius, vis):
+def _observation(
+    senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, radius, vis, size_noise=None,
+    sense_heading=None,
+):  # fmt: skip
+    """The observation of one step; ``sense_heading`` (rad): the heading the reading was
+    taken in (a delayed reading's), for its body-frame bearing (default ``heading``)."""
     obs = Observation(x, y, heading, speed, v_nom, w_nom)
+    sense_heading = heading if sense_heading is None else sense_heading
     if senses == "position+velocity":
         obs.rel_pos = np.stack([dx, dy], axis=-1)
         obs.obs_vel = np.stack([ovx, ovy], axis=-1)
@@ -114,7 +131,12 @@ def _observation(senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, r
         j = np.argmin(rng, axis=1)
         rows = np.arange(len(x))
         lam = np.arctan2(dy[rows, j], dx[rows, j])
-        obs.bearing = np.where(np.isfinite(rng[rows, j]), wrap_angle(lam - heading), np.nan)
+        obs.bearing = np.where(np.isfinite(rng[rows, j]), wrap_angle(lam - sense_heading), np.nan)
+        if senses == "bearing+size":
+            size = apparent_size(rng[rows, j], radius[rows, j])
+            if size_noise is not None:
+                size = size + size_noise[rows, j]
+            obs.size = np.where(np.isfinite(rng[rows, j]), size, np.nan)
     return obs
 
 
@@ -135,8 +157,10 @@ def simulate_harness(
     entry = get_method(params.method)
     if entry.runs_in != "harness":
         raise ValueError(f"method {params.method!r} runs in the engine, not in the harness")
-    if np.any(batch.sensor["delay_steps"] > 0):
-        raise ValueError("sensor.delay: the baseline harness does not model a sensor delay")
+    delays = np.unique(batch.sensor["delay_steps"])
+    if len(delays) != 1:
+        raise ValueError("sensor.delay: the baseline harness needs one delay per batch")
+    history: collections.deque = collections.deque(maxlen=int(delays[0]) + 1)
     if np.any(batch.path["kind"] == PATH_WAYPOINTS):
         raise ValueError("path: the baseline harness follows line, circle or none paths")
     dts = np.unique(batch.dt)
@@ -202,9 +226,20 @@ def simulate_harness(
             int_along, int_cross, gains, limits, dt, active,
         )  # fmt: skip
         v_tr, w_tr = np.broadcast_to(v_tr, (b,)), np.broadcast_to(w_tr, (b,))
+        size_nz = None
+        if entry.senses == "bearing+size" and np.any(noise > 0.0):
+            c = np.uint64(k) * n_o[:, None] + np.arange(m, dtype=np.uint64)[None, :]
+            size_nz = SQRT2 * noise[:, None] * _normal(keys[:, None] ^ SIZE_SALT, c)
+        history.append((mdx, mdy, ovx, ovy, vis, size_nz, heading))
+        if len(history) == history.maxlen:  # the reading of step k - delay
+            s_dx, s_dy, s_vx, s_vy, s_vis, s_nz, s_heading = history[0]
+        else:  # before the first delayed reading: nothing seen
+            s_dx, s_dy, s_vx, s_vy, s_nz, s_heading = mdx, mdy, ovx, ovy, size_nz, heading
+            s_vis = np.zeros_like(vis)
         obs = _observation(
-            entry.senses, x, y, heading, speed_act, v_tr, w_tr, mdx, mdy, ovx, ovy, radius, vis
-        )
+            entry.senses, x, y, heading, speed_act, v_tr, w_tr, s_dx, s_dy, s_vx, s_vy, radius,
+            s_vis, s_nz, s_heading,
+        )  # fmt: skip
         t0 = time.perf_counter()
         v_cmd, w_cmd, active = controller.step(obs)
         seconds += time.perf_counter() - t0
