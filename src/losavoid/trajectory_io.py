@@ -31,7 +31,9 @@ TRAJECTORY_COLUMNS: dict[str, tuple[str, str]] = {
     "active": ("1", "avoidance active (bool)"),
     "path_deviation": ("m", "distance from the reference path"),
     "nearest": ("1", "index (from 0) of the obstacle the sensor reports"),
-    # runs with the camera in the loop (losavoid run --camera)
+}
+# the columns a run with the camera in the loop adds (losavoid run --camera)
+CAMERA_COLUMNS: dict[str, tuple[str, str]] = {
     "camera_seen": ("1", "a camera detection reached the estimator this step (bool)"),
     "camera_bearing": ("rad", "body-frame bearing the supervisor read (nan: nothing seen)"),
     "camera_size": ("rad", "apparent angular size the supervisor read (nan: nothing seen)"),
@@ -44,6 +46,8 @@ def column_unit(name: str) -> tuple[str, str]:
     """``(unit, description)`` of a trajectory column."""
     if name in TRAJECTORY_COLUMNS:
         return TRAJECTORY_COLUMNS[name]
+    if name in CAMERA_COLUMNS:
+        return CAMERA_COLUMNS[name]
     m = _OBSTACLE.fullmatch(name)
     if m:
         return "m", f"obstacle {m.group(1)} centre {m.group(2)}"
