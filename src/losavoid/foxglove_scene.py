@@ -15,6 +15,8 @@ topic                  schema                    content
 ``/tf``                foxglove.FrameTransforms  ``world`` -> ``robot``, ``obstacle_j``
 ``/robot/pose``        foxglove.PoseInFrame      robot pose in ``world``
 ``/losavoid/state``    JSON (schema given)       t, d, eta, lambda, active, commands, pose
+``/scene/fault``       foxglove.SceneUpdate      a red cross and the reason where a fault or
+                                                 an e-stop happened (only once one did)
 =====================  ========================  ==========================================
 
 Conventions: frame ``world`` is the scenario's plane (x east, y north, metres,
@@ -58,6 +60,7 @@ from foxglove.messages import (
     Quaternion,
     SceneEntity,
     SceneUpdate,
+    TextPrimitive,
     Timestamp,
     Vector3,
 )
@@ -75,6 +78,7 @@ TOPIC_LOS = "/scene/los"
 TOPIC_TF = "/tf"
 TOPIC_POSE = "/robot/pose"
 TOPIC_STATE = "/losavoid/state"
+TOPIC_FAULT = "/scene/fault"  # made on the first fault only (log_fault)
 SCENE_TOPICS = (TOPIC_ROBOT, TOPIC_OBSTACLES, TOPIC_PATH, TOPIC_DETECTION, TOPIC_LOS)
 TOPICS = (*SCENE_TOPICS, TOPIC_TF, TOPIC_POSE, TOPIC_STATE)
 
@@ -191,6 +195,8 @@ class SceneLog:
         self._closed = False
         self._writer = None
         self._server = None
+        self._relay = None
+        self._fault = None  # /scene/fault, made on the first fault
         self._mcap_final: Path | None = None
         self._mcap_tmp: Path | None = None
         self._next_static = -math.inf
@@ -215,14 +221,16 @@ class SceneLog:
                 self._writer = foxglove.open_mcap(tmp, allow_overwrite=True, context=ctx)
                 self._mcap_final, self._mcap_tmp = final, tmp
             if live_port is not None:
+                # the SDK's server on a loopback port of its own; the public port is the relay
+                # that also takes the foxglove.websocket.v1 subprotocol (losavoid.foxglove_ws)
+                from losavoid.foxglove_ws import RelayError, SubprotocolRelay
+
                 try:
                     self._server = foxglove.start_server(
-                        name=f"losavoid {scenario.name}",
-                        host=live_host,
-                        port=int(live_port),
-                        context=ctx,
+                        name=f"losavoid {scenario.name}", host="127.0.0.1", port=0, context=ctx
                     )
-                except Exception as err:
+                    self._relay = SubprotocolRelay(live_host, int(live_port), self._server.port)
+                except (Exception, RelayError) as err:
                     raise SceneLogError(
                         f"live_port: cannot serve on {live_host}:{live_port} ({err})"
                     ) from err
@@ -234,7 +242,7 @@ class SceneLog:
     @property
     def port(self) -> int | None:
         """The live server's TCP port (None without a live server)."""
-        return None if self._server is None else int(self._server.port)
+        return None if self._relay is None else self._relay.port
 
     @property
     def mcap_path(self) -> Path | None:
@@ -247,9 +255,7 @@ class SceneLog:
             self._writer = None
         if self._mcap_tmp is not None:
             self._mcap_tmp.unlink(missing_ok=True)
-        if self._server is not None:
-            self._server.stop()
-            self._server = None
+        self._stop_live()
         self._closed = True
 
     def flush(self) -> None:
@@ -266,10 +272,16 @@ class SceneLog:
             self._writer.close()
             self._writer = None
             os.replace(self._mcap_tmp, self._mcap_final)
+        self._stop_live()
+        return self._mcap_final
+
+    def _stop_live(self) -> None:
+        if self._relay is not None:
+            self._relay.stop()
+            self._relay = None
         if self._server is not None:
             self._server.stop()
             self._server = None
-        return self._mcap_final
 
     def __enter__(self) -> SceneLog:
         return self
@@ -298,11 +310,51 @@ class SceneLog:
         return ch
 
     def log_json(self, topic: str, t: float, payload: Mapping[str, Any]) -> None:
-        """Log a JSON object on ``topic`` at scenario time ``t`` (s); the channel is made once."""
-        ch = self._json_channel(topic)
+        """Log a JSON object on ``topic`` at scenario time ``t`` (s); the channel is made once,
+        with a JSON schema taken from this first payload's fields if none was declared."""
+        ch = self._json.get(topic) or self._json_channel(topic, json_schema_of(topic, payload))
         ns, _ = self._stamp(t)
         ch.log(dict(payload), log_time=ns)
         self._count(topic)
+
+    def log_fault(self, t: float, x: float, y: float, text: str) -> None:
+        """Mark a fault (an e-stop, a firmware fault) at (x, y) m in ``world`` at time ``t``:
+        a red cross and its text on ``/scene/fault`` (the channel is made on the first)."""
+        if self._fault is None:
+            self._fault = SceneUpdateChannel(TOPIC_FAULT, context=self._context)
+        ns, stamp = self._stamp(t)
+        red = _color(0.9, 0.05, 0.05)
+        arm = 0.25
+        cross = LinePrimitive(
+            type=LinePrimitiveLineType.LineList,
+            pose=_pose(0.0, 0.0),
+            thickness=0.05,
+            scale_invariant=False,
+            points=[
+                Point3(x=x - arm, y=y - arm, z=0.05),
+                Point3(x=x + arm, y=y + arm, z=0.05),
+                Point3(x=x - arm, y=y + arm, z=0.05),
+                Point3(x=x + arm, y=y - arm, z=0.05),
+            ],
+            color=red,
+        )
+        label = TextPrimitive(
+            pose=_pose(x, y + 0.4, z=0.3),
+            billboard=True,
+            font_size=14.0,
+            scale_invariant=True,
+            color=red,
+            text=text,
+        )
+        entity = SceneEntity(
+            timestamp=stamp,
+            frame_id=WORLD,
+            id=f"fault-{self.counts.get(TOPIC_FAULT, 0)}",
+            lines=[cross],
+            texts=[label],
+        )
+        self._fault.log(SceneUpdate(entities=[entity]), log_time=ns)
+        self._count(TOPIC_FAULT)
 
     def log_image(self, topic: str, t: float, data: bytes, fmt: str = "jpeg") -> None:
         """Log a compressed image (``fmt``: jpeg or png bytes) on ``topic`` at time ``t`` (s)."""
@@ -480,6 +532,23 @@ class SceneLog:
         }
         self._state.log(state, log_time=ns)
         self._count(TOPIC_STATE)
+
+
+_JSON_TYPES = ((bool, "boolean"), (int, "integer"), (float, "number"), (str, "string"))
+
+
+def json_schema_of(topic: str, payload: Mapping[str, Any]) -> dict:
+    """A JSON schema naming ``payload``'s fields and their types (a channel never goes out
+    schemaless: Foxglove then cannot plot or decode it by field)."""
+    props: dict[str, Any] = {}
+    for key, value in payload.items():
+        kind = next((name for t, name in _JSON_TYPES if isinstance(value, t)), None)
+        if isinstance(value, Mapping):
+            kind = "object"
+        elif isinstance(value, list | tuple):
+            kind = "array"
+        props[key] = {"type": kind} if kind else {}
+    return {"title": "losavoid" + topic.replace("/", "."), "type": "object", "properties": props}
 
 
 def _finite(v: float | None) -> float | None:

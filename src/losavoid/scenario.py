@@ -13,10 +13,12 @@ from typing import Annotated, Literal
 
 from pydantic import ConfigDict, Field, ValidationError, model_validator
 
+from losavoid.encounter_check import encounter_warnings
 from losavoid.laws.los import LosParams
 from losavoid.limits import run_size_problem
 from losavoid.methods import AvoidanceField, method_names
 from losavoid.nobool import NoBoolNumbers
+from losavoid.unit_checks import unit_warnings
 from losavoid.yamlio import clip, read_yaml, shorten, shown_path
 
 NonNeg = Annotated[float, Field(ge=0.0)]
@@ -286,6 +288,46 @@ class Scenario(_Model):
         b = self.follower.turn_rate_limit
         return self.robot.turn_rate_limit if b is None else b
 
+    def with_changes(self, changes: dict[str, object], source: str | None = None) -> Scenario:
+        """A new, validated scenario with ``changes`` applied (this one is frozen, unchanged).
+
+        Keys are dotted paths into the scenario file (docs/scenarios.md), list items by index:
+        ``{"avoidance.gain": 2.0, "obstacles.0.velocity.x": -0.3, "sensor.bearing_noise":
+        0.02}``; a mapping value replaces the whole sub-tree (``{"path": {"kind": "line"}}``).
+        SI units and radians, as in the file. A path that names no key, or a value the schema
+        refuses (``avoidance.gain: -5``), raises :class:`ScenarioError` naming the field and
+        the value; the result has the same warnings as a file would
+        (:func:`scenario_warnings`).
+        """
+        tree = self.model_dump()
+        where = source or f"{self.name}: with_changes"
+        for path, value in changes.items():
+            parts = str(path).split(".")
+            node = tree
+            for depth, part in enumerate(parts):
+                key: object = int(part) if isinstance(node, list) and part.isdigit() else part
+                known = (
+                    0 <= key < len(node)
+                    if isinstance(node, list) and isinstance(key, int)
+                    else isinstance(node, dict) and key in node
+                )
+                if not known:
+                    here = ".".join(parts[: depth + 1])
+                    keys = sorted(node) if isinstance(node, dict) else f"0..{len(node) - 1}"
+                    raise ScenarioError(f"{where}: {here}: no such key (known here: {keys})")
+                if depth == len(parts) - 1:
+                    node[key] = value.model_dump() if isinstance(value, _Model) else value
+                else:
+                    node = node[key]
+        return scenario_from_dict(tree, where)
+
+    def model_copy(self, *, update: dict | None = None, deep: bool = False) -> Scenario:
+        """As pydantic's, but an ``update`` is validated (:meth:`with_changes`): a scenario
+        is never built with a value its file would refuse."""
+        if not update:
+            return super().model_copy(deep=deep)
+        return self.with_changes(update)
+
 
 def _off_grid(value: float, dt: float) -> bool:
     """True when ``value`` (s) is not a whole number of steps ``dt`` (s), to 1e-9 relative."""
@@ -298,7 +340,9 @@ def scenario_warnings(sc: Scenario) -> list[str]:
 
     Times are simulated in whole steps of ``dt``; a duration or sensor delay off that
     grid is rounded to the nearest step. A follower turn-rate bound b large against the
-    avoidance gain k is legal but can undo the avoidance (docs/scenarios.md).
+    avoidance gain k is legal but can undo the avoidance (docs/scenarios.md); the line says what
+    to change. Values that look like degrees where radians are expected, or lengths far off the
+    encounter's scale, are named too (:func:`losavoid.unit_checks.unit_warnings`).
     """
     out = []
     if _off_grid(sc.duration, sc.dt):
@@ -314,13 +358,22 @@ def scenario_warnings(sc: Scenario) -> list[str]:
     gain = getattr(sc.avoidance, "gain", None)  # LOS-family methods; baselines have none
     ratio = sc.tracking_turn_rate / gain if gain else 0.0
     if sc.path.kind != "none" and ratio > WIDE_TRACKING_RATIO:  # path none: no follower
-        given = "the robot's turn_rate_limit" if sc.follower.turn_rate_limit is None else "given"
+        b = sc.tracking_turn_rate
+        if sc.follower.turn_rate_limit is None:
+            given = "null: the robot's turn_rate_limit"
+        elif "turn_rate_limit" in sc.follower.model_fields_set:
+            given = "given"
+        else:
+            given = "the default"
         out.append(
-            f"follower.turn_rate_limit: b = {sc.tracking_turn_rate:g} rad/s ({given}) is large "
-            f"against avoidance.gain k = {gain:g} 1/s (b/k = {ratio:.2g} rad > "
-            f"{WIDE_TRACKING_RATIO:g}): the path follower can cancel the avoidance; "
-            f"the default is b = {DEFAULT_TRACKING_TURN_RATE:g} rad/s"
+            f"follower.turn_rate_limit: b = {b:g} rad/s ({given}) is large against "
+            f"avoidance.gain k = {gain:g} 1/s (b/k = {ratio:.2g} rad > {WIDE_TRACKING_RATIO:g}): "
+            f"the path follower can cancel the avoidance; set follower.turn_rate_limit <= "
+            f"{WIDE_TRACKING_RATIO * gain:.3g} rad/s or avoidance.gain >= "
+            f"{b / WIDE_TRACKING_RATIO:.3g} 1/s"
         )
+    out += unit_warnings(sc)
+    out += encounter_warnings(sc)
     return out
 
 

@@ -81,6 +81,15 @@ def robot_command(
     stamped: ros2_options.Stamped = False,
     domain_id: ros2_options.DomainId = None,
     namespace: ros2_options.Namespace = "",
+    frame: ros2_options.Frame = None,
+    localhost: ros2_options.LocalhostFlag = False,
+    start_tolerance: Annotated[
+        str, typer.Option(help="M,DEG the robot may stand off the start before ARM, or off")
+    ] = "0.3,20",
+    arena: Annotated[
+        str | None, typer.Option(help="XMIN,YMIN,XMAX,YMAX (m): leaving it e-stops the robot")
+    ] = None,
+    arena_margin: Annotated[float, typer.Option(help="m kept from the arena's edges")] = 0.3,
     camera: Annotated[
         str | None,
         typer.Option(
@@ -106,6 +115,10 @@ def robot_command(
 
     sc = _scenario(scenario)
     key = _key(key_file)
+    from losavoid.robot import preflight_options
+
+    tolerance = preflight_options.start_tolerance(start_tolerance)
+    fence = preflight_options.arena(arena, arena_margin)
     run = _RobotRun(
         config=RuntimeConfig(
             rate=rate,
@@ -113,6 +126,8 @@ def robot_command(
             ttl=ttl,
             max_pose_age=max_pose_age,
             duration=duration,
+            start_tolerance=tolerance,
+            arena=fence,
         ),
         rules=FreshnessRules(max_lag=max_pose_lag),
         robot_id=robot_id,
@@ -121,10 +136,24 @@ def robot_command(
     with _locked_targets(log, stats):  # --log and --stats checked (and held) before any work
         if ros2:  # ROS 2 topics as pose source and command sink (losavoid.robot.ros2_robot)
             settings = ros2_options.settings(
-                cmd_topic, pose_topic, obstacle_topic, pose_kind, stamped, domain_id, namespace
+                cmd_topic,
+                pose_topic,
+                obstacle_topic,
+                pose_kind,
+                stamped,
+                domain_id,
+                namespace,
+                frame,
+                localhost,
             )
             runtime, result = ros2_options.run_ros2(
-                sc, run.config, settings, log, run.live_port, run.rules
+                sc,
+                run.config,
+                settings,
+                log,
+                run.live_port,
+                run.rules,
+                before_run=lambda: preflight_options.warn_arena(fence, sc, duration),
             )
             return report_run(sc, runtime, result, rate, stats)
         if camera is not None:  # losavoid.robot.camera_runtime: no motion capture
@@ -175,6 +204,8 @@ def _drive(sc, key, run: _RobotRun, mocap, link: str, log, stats, camera_args=No
         parse_link_url(link)  # a bad link URL fails before anything is opened
     except LinkError as err:
         _fail(f"--link: {err}")
+    from losavoid.robot import preflight_options
+
     perception = None
     if camera_args is not None:
         from losavoid.robot.camera_runtime import open_perception
@@ -201,6 +232,8 @@ def _drive(sc, key, run: _RobotRun, mocap, link: str, log, stats, camera_args=No
     try:
         if log is not None or run.live_port is not None:
             writer = ros2_options.open_log(log, sc, run.live_port)
+        preflight_options.warn_link_budget(link, config.rate, key)  # all accepted: warnings
+        preflight_options.warn_arena(config.arena, sc, config.duration)
         runtime = Runtime(
             sc, poses, CommandLink(raw, key, robot=run.robot_id), config, log=writer,
             perception=perception,
@@ -254,7 +287,7 @@ def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
 
 
 def register_robot_commands(app: typer.Typer) -> None:
-    """Add ``virtual-robot``, ``robot``, ``sil`` and ``replay`` to the ``losavoid`` app."""
+    """Add ``virtual-robot``, ``robot``, ``sil``, ``replay`` and ``bringup`` to the app."""
     from losavoid.robot.virtual import virtual_robot_command
 
     app.command("virtual-robot")(virtual_robot_command)
@@ -263,6 +296,9 @@ def register_robot_commands(app: typer.Typer) -> None:
 
     app.command("sil")(sil_command)
     app.command("replay")(replay_command)
+    from losavoid.robot.bringup_commands import app as bringup_app
+
+    app.add_typer(bringup_app, name="bringup")
 
 
 __all__ = ["register_robot_commands", "robot_command"]
