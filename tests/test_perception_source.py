@@ -192,7 +192,7 @@ def test_robot_camera_missing_device_is_one_line_exit_2(tmp_path):
             "avoidance": {"method": "los-size", "detection_radius": 1.0},
             "obstacles": [{"start": {"x": 3, "y": 0}, "radius": 0.2}]}  # fmt: skip
     (tmp_path / "sc.yaml").write_text(json.dumps(data))
-    res = CliRunner().invoke(app, ["robot", "--scenario", str(tmp_path / "sc.yaml"),
+    res = CliRunner().invoke(app, ["robot", str(tmp_path / "sc.yaml"),
                                    "--camera", "63", "--link", "udp://127.0.0.1:9"])  # fmt: skip
     assert res.exit_code == 2
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
