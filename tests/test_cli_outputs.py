@@ -82,9 +82,7 @@ def test_trajectory_schema_carries_units_and_obstacles_count_from_zero(tmp_path)
     assert units["speed"] == "m/s" and units["turn_rate"] == "rad/s"
     for f in schema:
         assert f.metadata[b"unit"].decode() == units[f.name]
-    camera_only = {"camera_seen", "camera_bearing", "camera_size", "pan"}  # run --camera
-    plain = set(TRAJECTORY_COLUMNS) - camera_only
-    assert plain <= set(names)
+    assert set(TRAJECTORY_COLUMNS) <= set(names)  # the camera's own columns are apart
 
 
 def test_robot_is_drawn_with_its_heading():
