@@ -26,7 +26,7 @@ def test_robot_side_commands_take_the_scenario_first_and_warn_on_the_old_option(
 
 def test_run_playback_is_a_factor_and_old_rate_warns(tmp_path):
     res = runner.invoke(app, ["run", "thesis-2", "--out", str(tmp_path / "a"), "--playback", "0"])
-    assert res.exit_code == 2 and "--playback: must be a positive playback factor" in res.output
+    assert res.exit_code == 2 and "--playback" in res.output and "out of range" in res.output
     res = runner.invoke(app, ["run", "thesis-2", "--out", str(tmp_path / "b"), "--rate", "2"])
     assert res.exit_code == 0 and "--rate is deprecated in `losavoid run`" in res.output
 

@@ -102,7 +102,7 @@ def test_a_usage_error_is_one_line_naming_the_option(tmp_path, capfd):
     import sys
 
     p = subprocess.run(
-        [sys.executable, "-m", "losavoid.cli", "robot", "--scenario", "thesis-1", "--ttl", "inf"],
+        [sys.executable, "-m", "losavoid.cli", "robot", "thesis-1", "--ttl", "inf"],
         capture_output=True, text=True, env={**os.environ, "COLUMNS": "80"},
     )  # fmt: skip
     assert p.returncode == 2

@@ -71,7 +71,12 @@ def run(
         ),
     ] = 1.0,
     rate: Annotated[
-        float | None, typer.Option(hidden=True, help="deprecated spelling of --playback")
+        float | None,
+        typer.Option(
+            hidden=True,
+            help="deprecated spelling of --playback",
+            callback=cliopts.bounded(0.0, 1000.0, lo_open=True),
+        ),
     ] = None,
     panels: Annotated[
         bool,

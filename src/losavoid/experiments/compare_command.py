@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from losavoid import cliopts
+
 DEFAULT_METHODS = "los,los-side,los-ttc,orca,vo,cbf,orca-cam,vo-cam,cbf-cam,none"
 
 
@@ -19,7 +21,10 @@ def compare_command(
     ] = DEFAULT_METHODS,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out/compare"),
     workers: Annotated[
-        int | None, typer.Option(help="run on a Dask LocalCluster of N worker processes")
+        int | None,
+        typer.Option(
+            help="run on a Dask LocalCluster of N worker processes", callback=cliopts.WORKERS
+        ),
     ] = None,
     scheduler: Annotated[
         str | None, typer.Option(help="run on an existing Dask cluster (tcp://HOST:PORT)")

@@ -15,6 +15,7 @@ from typing import Annotated
 
 import typer
 
+from losavoid import cliopts
 from losavoid.perception.config import load_camera_config
 from losavoid.perception.loop import CameraLog, resize_obstacles, run_camera, size_law
 
@@ -60,7 +61,12 @@ def camera_files(log: CameraLog, run, fmt: str = "png", dpi: int = 100):
 def calibrate_command(
     images: Annotated[str, typer.Argument(help="folder of chessboard images, or a video file")],
     pattern: Annotated[str, typer.Option(help="inner corners, COLUMNSxROWS")] = "9x6",
-    square: Annotated[float, typer.Option(help="side of a chessboard square, m")] = 0.025,
+    square: Annotated[
+        float,
+        typer.Option(
+            help="side of a chessboard square, m", callback=cliopts.bounded(0.0, 10.0, lo_open=True)
+        ),
+    ] = 0.025,
     out: Annotated[Path, typer.Option(help="calibration file to write")] = Path("camera.yaml"),
 ) -> None:
     """Calibrate a camera from chessboard views (OpenCV) and write its calibration file."""

@@ -89,7 +89,10 @@ def robot_command(
     arena: Annotated[
         str | None, typer.Option(help="XMIN,YMIN,XMAX,YMAX (m): leaving it e-stops the robot")
     ] = None,
-    arena_margin: Annotated[float, typer.Option(help="m kept from the arena's edges")] = 0.3,
+    arena_margin: Annotated[
+        float,
+        typer.Option(help="m kept from the arena's edges", callback=cliopts.bounded(0.0, 100.0)),
+    ] = 0.3,
     camera: Annotated[
         str | None,
         typer.Option(
@@ -101,7 +104,11 @@ def robot_command(
         str, typer.Option(help="camera YAML (docs/camera.md) or 'default'")
     ] = "default",
     camera_timeout: Annotated[
-        float, typer.Option(help="s without a new camera frame before the robot stops")
+        float,
+        typer.Option(
+            help="s without a new camera frame before the robot stops",
+            callback=cliopts.bounded(0.0, 60.0, lo_open=True),
+        ),
     ] = 0.5,
 ) -> None:
     """Drive a robot through a scenario: motion capture in, signed velocity commands out.
