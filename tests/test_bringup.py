@@ -129,6 +129,17 @@ def test_teleop_moves_only_while_keys_come_and_within_the_low_limits():
         bringup.teleop(session, lambda: None, max_speed=1.0)
 
 
+def test_a_second_bring_up_command_on_the_same_robot_is_heard():
+    """Each command is a new PC program: its frames must continue the firmware's counter."""
+    robot, first = _robot()
+    bringup.direction(first, robot.fw.robot, Hands(robot))
+    clock, sleep = virtual.simulated_time(robot)
+    second = bringup.Session(CommandLink(virtual.InProcessLink(robot), KEY, clock), clock, sleep)
+    keys = iter(["w"] * 20 + ["x"])
+    result = bringup.teleop(second, lambda: next(keys, "x"))
+    assert result.stopped_by == "quit" and robot.fw.rx.counts[4] == 0  # no frame refused as seq
+
+
 def test_teleop_stops_on_a_firmware_fault():
     robot, session = _robot(REVERSED_LEFT_ENCODER, lifted=False)
     result = bringup.teleop(session, lambda: "w", duration=2.0)

@@ -93,6 +93,8 @@ class Session:
         t = self.clock()
         for frame in self.link.poll():
             if isinstance(frame.message, protocol.Telem):
+                if not self.samples:  # continue after what the firmware accepted last: a
+                    self.link.sender.resume_after(frame.message.last_seq)  # second command
                 self.samples.append(_sample(t, frame.message))
 
     def latest(self) -> Sample:
