@@ -90,6 +90,19 @@ def robot_command(
         str | None, typer.Option(help="XMIN,YMIN,XMAX,YMAX (m): leaving it e-stops the robot")
     ] = None,
     arena_margin: Annotated[float, typer.Option(help="m kept from the arena's edges")] = 0.3,
+    camera: Annotated[
+        str | None,
+        typer.Option(
+            help="obstacle from a camera (USB index, video file or image folder), "
+            "pose from odometry and gyro: no --mocap"
+        ),
+    ] = None,
+    camera_config: Annotated[
+        str, typer.Option(help="camera YAML (docs/camera.md) or 'default'")
+    ] = "default",
+    camera_timeout: Annotated[
+        float, typer.Option(help="s without a new camera frame before the robot stops")
+    ] = 0.5,
 ) -> None:
     """Drive a robot through a scenario: motion capture in, signed velocity commands out.
 
@@ -143,8 +156,14 @@ def robot_command(
                 before_run=lambda: preflight_options.warn_arena(fence, sc, duration),
             )
             return report_run(sc, runtime, result, rate, stats)
+        if camera is not None:  # losavoid.robot.camera_runtime: no motion capture
+            if mocap is not None or link is None:
+                _fail("--camera: give --link and no --mocap (the pose comes from odometry)")
+            camera_args = (camera, camera_config, camera_timeout)
+            _drive(sc, key, run, None, link, log, stats, camera_args)
+            return None
         if mocap is None or link is None:
-            _fail("--mocap and --link: both needed (or --ros2)")
+            _fail("--mocap and --link: both needed (or --ros2, or --camera)")
         _drive(sc, key, run, mocap, link, log, stats)
 
 
@@ -172,8 +191,10 @@ def _locked_targets(*files: Path | None):
         yield
 
 
-def _drive(sc, key, run: _RobotRun, mocap: str, link: str, log, stats) -> None:
-    """The runtime over a serial/XBee/UDP link with poses from ``mocap``."""
+def _drive(sc, key, run: _RobotRun, mocap, link: str, log, stats, camera_args=None) -> None:
+    """The runtime over a serial/XBee/UDP link with poses from ``mocap``, or with the
+    obstacle from a camera and the pose from odometry (``camera_args``: source, camera
+    configuration, timeout; ``losavoid.robot.camera_runtime``)."""
     from losavoid.robot.links import LinkError, open_link, parse_link_url
     from losavoid.robot.mocap import PoseSourceError, open_pose_source
     from losavoid.robot.runtime import CommandLink, Runtime
@@ -185,15 +206,27 @@ def _drive(sc, key, run: _RobotRun, mocap: str, link: str, log, stats) -> None:
         _fail(f"--link: {err}")
     from losavoid.robot import preflight_options
 
-    try:
-        poses = open_pose_source(mocap)
-    except PoseSourceError as err:
-        _fail(f"--mocap: {err}")
-    poses.rules = run.rules
+    perception = None
+    if camera_args is not None:
+        from losavoid.robot.camera_runtime import open_perception
+
+        try:
+            perception = open_perception(sc, *camera_args)
+        except ValueError as err:
+            _fail(str(err))
+        poses = perception.pose
+    else:
+        try:
+            poses = open_pose_source(mocap)
+        except PoseSourceError as err:
+            _fail(f"--mocap: {err}")
+        poses.rules = run.rules
     try:
         raw = open_link(link)
     except LinkError as err:
         poses.close()
+        if perception is not None:
+            perception.close()
         _fail(f"--link: {err}")
     writer = None
     try:
@@ -201,11 +234,16 @@ def _drive(sc, key, run: _RobotRun, mocap: str, link: str, log, stats) -> None:
             writer = ros2_options.open_log(log, sc, run.live_port)
         preflight_options.warn_link_budget(link, config.rate, key)  # all accepted: warnings
         preflight_options.warn_arena(config.arena, sc, config.duration)
-        runtime = Runtime(sc, poses, CommandLink(raw, key, robot=run.robot_id), config, log=writer)
+        runtime = Runtime(
+            sc, poses, CommandLink(raw, key, robot=run.robot_id), config, log=writer,
+            perception=perception,
+        )  # fmt: skip
         result = runtime.run()
     finally:
         raw.close()
         poses.close()
+        if perception is not None:
+            perception.close()
         if writer is not None:
             writer.close()
     report_run(sc, runtime, result, config.rate, stats)
