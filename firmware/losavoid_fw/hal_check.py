@@ -3,8 +3,8 @@
 Runs under MicroPython and CPython. On a board, with the motors' power OFF (it writes stop
 bytes to the driver):
 
-    >>> import hal_rp2040, hal_check
-    >>> hal_check.report(hal_rp2040.Board())
+    >>> from losavoid_fw import hal_rp2040, hal_check
+    >>> hal_check.report(hal_rp2040.Board())  # the hardware watchdog then resets the board
 
 The host HAL (``hal_host.HostHal``) is the reference implementation and passes it in the tests.
 A HAL is an object with these attributes (docs/robot.md, "Porting to another board"):
