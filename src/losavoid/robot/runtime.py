@@ -46,11 +46,13 @@ import numpy as np
 from losavoid.geometry import bearing_from_los
 from losavoid.laws.supervisor import Measurement, Pose, Supervisor, SupervisorState
 from losavoid.robot import preflight, protocol
+from losavoid.robot.camera_size import apparent_size_from_poses
 from losavoid.robot.mocap import BodyPose, PoseSource
 from losavoid.scenario import Scenario
 
 ROBOT_BODY = "robot"
 ARM_RETRY = 0.1  # s between ARM frames until the firmware reports ARMED
+POLL_BUDGET = 16384  # bytes read from the link per tick: ~150 TELEM frames, 3 s at 50 Hz
 OBSTACLE_PREFIX = "obstacle_"
 
 
@@ -108,6 +110,7 @@ class CommandLink:
         self.t0 = clock()
         self.armed = False
         self.sent: Counter[str] = Counter()
+        self.flooded = 0  # polls that stopped at their byte budget
 
     def _send(self, message) -> int:
         seq = self.sender.seq
@@ -145,11 +148,18 @@ class CommandLink:
         for _ in range(repeat):
             self._send(protocol.Estop())
 
-    def poll(self) -> list[protocol.Frame]:
-        """Frames received since the last call (never waits)."""
+    def poll(self, budget: int = POLL_BUDGET) -> list[protocol.Frame]:
+        """Frames received since the last call (never waits), from at most about ``budget``
+        bytes: a link flooded with bytes (a stuck radio, a hostile sender) cannot hold the
+        loop inside this call; what is left waits for the next tick, and if genuine
+        telemetry drowns in it, the telemetry timeout e-stops the run."""
         frames = []
-        while (chunk := self.link.receive(0.0)) is not None:
+        taken = 0
+        while taken < budget and (chunk := self.link.receive(0.0)) is not None:
+            taken += len(chunk)
             frames += self.receiver.feed(chunk)
+        if taken >= budget:
+            self.flooded += 1
         return frames
 
 
@@ -195,19 +205,20 @@ def measure(robot: BodyPose, obstacles: list[tuple[BodyPose, float]]) -> dict:
 
     ``obstacles`` pairs each pose with the obstacle's radius (m). Returns d
     (m, centre to centre), range (m, to the surface), lambda (rad, LOS angle),
-    bearing (rad, body frame), and the obstacle's position; range is inf when
-    no obstacle is seen.
+    bearing (rad, body frame), the obstacle's position and its apparent size
+    (rad, ``robot.camera_size``); range is inf (size nan) when no obstacle is seen.
     """
     best = None
     for pose, radius in obstacles:
         dx, dy = pose.x - robot.x, pose.y - robot.y
         rng = math.sqrt(dx * dx + dy * dy) - radius
         if best is None or rng < best[0]:
-            best = (rng, dx, dy, pose)
+            best = (rng, dx, dy, pose, radius)
     out = {"x": robot.x, "y": robot.y, "heading": robot.yaw}
     if best is None:
-        return out | {"range": math.inf, "d": math.inf, "lambda": 0.0, "bearing": 0.0}
-    rng, dx, dy, pose = best
+        nothing = {"range": math.inf, "d": math.inf, "lambda": 0.0, "bearing": 0.0}
+        return out | nothing | {"size": math.nan}
+    rng, dx, dy, pose, radius = best
     lam = math.atan2(dy, dx)
     bearing = float(bearing_from_los(robot.yaw, lam))
     return out | {
@@ -217,6 +228,7 @@ def measure(robot: BodyPose, obstacles: list[tuple[BodyPose, float]]) -> dict:
         "bearing": bearing,
         "ox": pose.x,
         "oy": pose.y,
+        "size": apparent_size_from_poses(rng, radius),
     }
 
 
@@ -423,7 +435,7 @@ class Runtime:
     def _control(self, robot: BodyPose, obstacles: list, t: float, ts: float) -> None:
         m = measure(robot, obstacles)
         own = Pose(robot.x, robot.y, robot.yaw)
-        meas = Measurement(m["bearing"], m["range"])
+        meas = Measurement(m["bearing"], m["range"], m["size"])
         if self.perception is not None:  # bearing and size from the camera, no range
             meas = self.perception.measurement(t + self.t0)
             m |= {"bearing": meas.bearing, "size": meas.size}

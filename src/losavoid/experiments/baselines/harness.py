@@ -2,22 +2,27 @@
 
 Same robot, same loop: the batch arrays of ``losavoid.sim.engine.Batch`` (built
 from the same scenarios), the path follower ``laws.supervisor.track_path``,
-the limits of ``laws.supervisor.supervisor_step`` (turn rate clipped to
-``+-turn_rate_limit``, speed to ``[speed_min, speed_max]``), the tracking
-disturbance ``sim.models.actual_commands``, the exact unicycle step
-``sim.models.unicycle_step``, the obstacle motions of ``sim.models``, the
-counter-based noise of ``sim.noise`` and the metrics of ``sim.metrics``. Those
-functions are plain numpy arithmetic, so here they run on arrays of every
-trial of the batch at once (one numpy operation per step for all trials);
-the unicycle step, which branches on a straight step, is compiled in a loop
-over the trials.
+the limits of ``laws.supervisor.apply_limits`` (turn rate clipped to
+``+-turn_rate_limit``, speed to ``[speed_min, speed_max]``), the world step
+``sim.world.World`` (the engine's actuator and tracking-error draws, obstacle
+motions and exact unicycle step, compiled, for every trial at once), the
+counter-based noise of ``sim.noise`` and the metrics of ``sim.metrics``. The
+sensing and the follower are plain numpy arithmetic, here on arrays of every
+trial of the batch at once (one numpy operation per step for all trials).
 
 Sensor model: each obstacle within the detection radius (``d - radius <= R``,
 the same sensing range as the LOS laws) is seen; the direction to it carries
 the same Gaussian bearing noise as the LOS laws' bearing (the engine's normal
 draw for that step and obstacle), and its range and velocity are true. A
 method receives an :class:`Observation` holding only what it declares it
-senses. A sensor delay is not modelled here (a scenario with one is refused).
+senses. A sensor delay of ``n`` steps (one per batch) hands the method the
+reading of step ``k - n`` (its offsets, velocities, visibility, size noise and
+the body-frame bearing in the heading of then), as the engine's delay line
+does; before the first delayed reading exists nothing is seen.
+
+The actuator is the engine's (``sim.world.actuate``): the robot's optional
+acceleration limits on the command (``robot.accel_limit``,
+``robot.turn_accel_limit``), then the tracking errors.
 
 Step k at ``t = k dt`` in the engine's order: sense, follower, method, limits,
 metrics (and trajectory row), then actuators and motion.
@@ -25,6 +30,7 @@ metrics (and trajectory row), then actuators and motion.
 
 from __future__ import annotations
 
+import collections
 import time
 from dataclasses import dataclass, field
 
@@ -32,33 +38,21 @@ import numba
 import numpy as np
 
 from losavoid.geometry import eta_from_los, wrap_angle
+from losavoid.laws.los_size import apparent_size
 from losavoid.laws.supervisor import Limits, track_path
 from losavoid.laws.tracking import FollowerGains
 from losavoid.methods import MethodParams, get_method
 from losavoid.paths import PATH_WAYPOINTS, PathParams
 from losavoid.records import record_dtype, store
-from losavoid.sim.engine import N_TRAJ, Batch, SimResult
+from losavoid.sim.engine import N_TRAJ, SIZE_SALT, SQRT2, Batch, SimResult
 from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
-from losavoid.sim.models import (
-    OBST_INTERCEPT,
-    OBST_PURSUIT,
-    OBST_SCHEDULE,
-    actual_commands,
-    intercept_velocity,
-    pursuit_velocity,
-    unicycle_step,
-)
-from losavoid.sim.noise import normal, trial_keys, uniform
+from losavoid.sim.noise import normal, trial_keys
+from losavoid.sim.world import World
 
 
 @numba.vectorize(["float64(uint64, uint64)"], cache=True)
 def _normal(key, counter):  # the engine's normal(key, counter), element-wise
     return normal(key, counter)
-
-
-@numba.vectorize(["float64(uint64, uint64)"], cache=True)
-def _uniform(key, counter):  # the engine's uniform(key, counter), element-wise
-    return uniform(key, counter)
 
 
 @numba.njit(cache=True)
@@ -71,18 +65,6 @@ def _fold_metrics(t, sep, active, deviation, tolerance, acc_out):
                 acc, t[i, k], sep[i, k], active[i, k], deviation[i, k], tolerance[i]
             )
         store(acc_out, i, acc)
-
-
-@numba.njit(cache=True)
-def _unicycle_steps(x, y, heading, cos_h, sin_h, speed, turn_rate, dt):
-    """``sim.models.unicycle_step`` (scalar, with its straight-step branch) for every trial."""
-    n = x.shape[0]
-    out = np.empty((5, n))
-    for i in range(n):
-        r = unicycle_step(x[i], y[i], heading[i], cos_h[i], sin_h[i], speed[i], turn_rate[i], dt)
-        for j in range(5):
-            out[j, i] = r[j]
-    return out[0], out[1], out[2], out[3], out[4]
 
 
 @dataclass
@@ -113,7 +95,8 @@ class Observation:
     ``position+velocity``: ``rel_pos`` (B, M, 2) obstacle centre minus robot (m),
     ``obs_vel`` (B, M, 2) m/s, ``radius`` (B, M) m, ``visible`` (B, M) bool.
     ``bearing``: body-frame ``bearing`` (B,) rad of the nearest seen obstacle
-    (nan when none).
+    (nan when none). ``bearing+size``: also its apparent angular ``size`` (B,) rad
+    (nan when none), with the engine's size noise (``sim.engine.SIZE_SALT``).
     """
 
     x: np.ndarray
@@ -127,11 +110,18 @@ class Observation:
     radius: np.ndarray | None = None
     visible: np.ndarray | None = None
     bearing: np.ndarray | None = None
+    size: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
 
 
-def _observation(senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, radius, vis):
+def _observation(
+    senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, radius, vis, size_noise=None,
+    sense_heading=None,
+):  # fmt: skip
+    """The observation of one step; ``sense_heading`` (rad): the heading the reading was
+    taken in (a delayed reading's), for its body-frame bearing (default ``heading``)."""
     obs = Observation(x, y, heading, speed, v_nom, w_nom)
+    sense_heading = heading if sense_heading is None else sense_heading
     if senses == "position+velocity":
         obs.rel_pos = np.stack([dx, dy], axis=-1)
         obs.obs_vel = np.stack([ovx, ovy], axis=-1)
@@ -141,7 +131,12 @@ def _observation(senses, x, y, heading, speed, v_nom, w_nom, dx, dy, ovx, ovy, r
         j = np.argmin(rng, axis=1)
         rows = np.arange(len(x))
         lam = np.arctan2(dy[rows, j], dx[rows, j])
-        obs.bearing = np.where(np.isfinite(rng[rows, j]), wrap_angle(lam - heading), np.nan)
+        obs.bearing = np.where(np.isfinite(rng[rows, j]), wrap_angle(lam - sense_heading), np.nan)
+        if senses == "bearing+size":
+            size = apparent_size(rng[rows, j], radius[rows, j])
+            if size_noise is not None:
+                size = size + size_noise[rows, j]
+            obs.size = np.where(np.isfinite(rng[rows, j]), size, np.nan)
     return obs
 
 
@@ -162,8 +157,10 @@ def simulate_harness(
     entry = get_method(params.method)
     if entry.runs_in != "harness":
         raise ValueError(f"method {params.method!r} runs in the engine, not in the harness")
-    if np.any(batch.sensor["delay_steps"] > 0):
-        raise ValueError("sensor.delay: the baseline harness does not model a sensor delay")
+    delays = np.unique(batch.sensor["delay_steps"])
+    if len(delays) != 1:
+        raise ValueError("sensor.delay: the baseline harness needs one delay per batch")
+    history: collections.deque = collections.deque(maxlen=int(delays[0]) + 1)
     if np.any(batch.path["kind"] == PATH_WAYPOINTS):
         raise ValueError("path: the baseline harness follows line, circle or none paths")
     dts = np.unique(batch.dt)
@@ -179,8 +176,6 @@ def simulate_harness(
     gains = FollowerGains(*(batch.follower[f].copy() for f in FollowerGains._fields))
     limits = Limits(*(batch.limits[f].copy() for f in Limits._fields))
     noise = batch.sensor["bearing_noise"]
-    act = batch.actuator
-    bias, dv, dw = act["bias"], act["speed_error"], act["turn_error"]
     safety = batch.metric["safety_distance"].copy()
     setup = Setup(
         n=b,
@@ -200,10 +195,7 @@ def simulate_harness(
     exists = np.arange(m)[None, :] < batch.n_obs[:, None]  # (B, M) padding mask
     radius = batch.obs_radius
     reach = np.full(b, params.detection_radius)
-    x, y = batch.robot["x"].copy(), batch.robot["y"].copy()
-    heading = batch.robot["heading"].copy()
-    cos_h, sin_h = np.cos(heading), np.sin(heading)
-    ox, oy = batch.obs0[:, :, 0].copy(), batch.obs0[:, :, 1].copy()
+    world = World.from_batch(batch, keys)  # sim.world: actuator, obstacles, unicycle
     int_along, int_cross = np.zeros(b), np.zeros(b)
     active = np.zeros(b, bool)
     speed_act = path.cruise.copy()
@@ -214,6 +206,8 @@ def simulate_harness(
     t_loop = time.perf_counter()
     for k in range(steps + 1):
         t = k * dt
+        x, y, heading = world.pose[:, 0].copy(), world.pose[:, 1].copy(), world.pose[:, 2].copy()
+        ox, oy = world.obs[:, :, 0].copy(), world.obs[:, :, 1].copy()
         dx, dy = ox - x[:, None], oy - y[:, None]
         dist = np.hypot(dx, dy)
         sep = np.where(exists, dist - radius, np.inf)
@@ -232,9 +226,20 @@ def simulate_harness(
             int_along, int_cross, gains, limits, dt, active,
         )  # fmt: skip
         v_tr, w_tr = np.broadcast_to(v_tr, (b,)), np.broadcast_to(w_tr, (b,))
+        size_nz = None
+        if entry.senses == "bearing+size" and np.any(noise > 0.0):
+            c = np.uint64(k) * n_o[:, None] + np.arange(m, dtype=np.uint64)[None, :]
+            size_nz = SQRT2 * noise[:, None] * _normal(keys[:, None] ^ SIZE_SALT, c)
+        history.append((mdx, mdy, ovx, ovy, vis, size_nz, heading))
+        if len(history) == history.maxlen:  # the reading of step k - delay
+            s_dx, s_dy, s_vx, s_vy, s_vis, s_nz, s_heading = history[0]
+        else:  # before the first delayed reading: nothing seen
+            s_dx, s_dy, s_vx, s_vy, s_nz, s_heading = mdx, mdy, ovx, ovy, size_nz, heading
+            s_vis = np.zeros_like(vis)
         obs = _observation(
-            entry.senses, x, y, heading, speed_act, v_tr, w_tr, mdx, mdy, ovx, ovy, radius, vis
-        )
+            entry.senses, x, y, heading, speed_act, v_tr, w_tr, s_dx, s_dy, s_vx, s_vy, radius,
+            s_vis, s_nz, s_heading,
+        )  # fmt: skip
         t0 = time.perf_counter()
         v_cmd, w_cmd, active = controller.step(obs)
         seconds += time.perf_counter() - t0
@@ -254,19 +259,9 @@ def simulate_harness(
             row[:, 0], row[:, 6], row[:, 9], row[:, 10] = t, sep_min, active, deviation
         if k == steps:
             break
-        u_v = np.where(bias, 1.0, 0.0)
-        u_w = u_v.copy()
-        rnd = ~bias & ((dv > 0) | (dw > 0))
-        if np.any(rnd):
-            c = np.uint64(2 * k)
-            u_v = np.where(rnd & (dv > 0), 2.0 * _uniform(keys, c) - 1.0, u_v)
-            u_w = np.where(rnd & (dw > 0), 2.0 * _uniform(keys, c + np.uint64(1)) - 1.0, u_w)
-        speed_act, w_act = actual_commands(v_cmd, w_cmd, u_v, u_w, dv, dw)
-        ovx, ovy = _obstacle_velocities(batch, ox, oy, x, y, speed_act, cos_h, sin_h, t)
-        ox, oy = ox + ovx * dt, oy + ovy * dt
-        x, y, heading, cos_h, sin_h = _unicycle_steps(
-            x, y, heading, cos_h, sin_h, speed_act, w_act, dt
-        )
+        world.step(np.stack([v_cmd, w_cmd], axis=1))
+        speed_act = world.achieved[:, 0].copy()
+        ovx, ovy = world.vel[:, :, 0].copy(), world.vel[:, :, 1].copy()
     if timing is not None:
         timing["method_seconds"] = seconds
         timing["loop_seconds"] = time.perf_counter() - t_loop
@@ -283,16 +278,9 @@ def simulate_harness(
 def harness_batch(scenarios) -> Batch:
     """The engine's batch arrays for scenarios whose method is a harness baseline.
 
-    ``Batch`` packs the engine's LOS parameter vector, which a baseline does
-    not use: it is packed from a plain ``los`` with the same detection radius.
+    Its ``method`` record is the sensing range only (``sim.engine.HarnessRecord``).
     """
-    from losavoid.laws.los import LosParams
-
-    swapped = [
-        s.model_copy(update={"avoidance": LosParams(detection_radius=s.avoidance.detection_radius)})
-        for s in scenarios
-    ]
-    return Batch.from_scenarios(swapped)
+    return Batch.from_scenarios(list(scenarios))
 
 
 def simulate_scenarios(scenarios, seeds=0, record: bool = True, timing: dict | None = None):
@@ -322,28 +310,6 @@ def simulate_scenarios(scenarios, seeds=0, record: bool = True, timing: dict | N
         raise ValueError("harness: every scenario of a batch needs the same method parameters")
     batch = harness_batch(scenarios)
     return simulate_harness(batch, params, trial_keys(seeds, batch.size), record, timing)
-
-
-def _obstacle_velocities(batch, ox, oy, x, y, speed, cos_h, sin_h, t):
-    """Every obstacle's velocity (m/s) over the coming step (``sim.models`` motions)."""
-    kind = batch.obs_kind
-    vx, vy = batch.obs_vel[:, :, 0].copy(), batch.obs_vel[:, :, 1].copy()
-    if np.any(kind == OBST_PURSUIT):
-        px, py = pursuit_velocity(ox, oy, x[:, None], y[:, None], batch.obs_speed)
-        vx, vy = np.where(kind == OBST_PURSUIT, px, vx), np.where(kind == OBST_PURSUIT, py, vy)
-    if np.any(kind == OBST_INTERCEPT):
-        rvx, rvy = (speed * cos_h)[:, None], (speed * sin_h)[:, None]
-        ix, iy = intercept_velocity(ox, oy, x[:, None], y[:, None], rvx, rvy, batch.obs_speed)
-        vx, vy = np.where(kind == OBST_INTERCEPT, ix, vx), np.where(kind == OBST_INTERCEPT, iy, vy)
-    if np.any(kind == OBST_SCHEDULE):  # segment j: the last start time <= t (first n_sched)
-        n = batch.sched_t.shape[2]
-        valid = np.arange(n)[None, None, :] < batch.n_sched[:, :, None]
-        j = np.sum(valid & (batch.sched_t <= t), axis=2) - 1
-        j = np.maximum(j, 0)
-        sx = np.take_along_axis(batch.sched_v[..., 0], j[..., None], 2)[..., 0]
-        sy = np.take_along_axis(batch.sched_v[..., 1], j[..., None], 2)[..., 0]
-        vx, vy = np.where(kind == OBST_SCHEDULE, sx, vx), np.where(kind == OBST_SCHEDULE, sy, vy)
-    return vx, vy
 
 
 __all__ = ["Observation", "Setup", "harness_batch", "simulate_harness", "simulate_scenarios"]
