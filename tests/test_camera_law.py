@@ -134,7 +134,9 @@ def test_los_ttc_keeps_dsf_in_the_thesis_cases_with_a_sized_obstacle(case):
     data["avoidance"] = {"method": "los-ttc", "detection_radius": 2.0}
     run = run_scenario(Scenario.model_validate(data))
     assert run.summary["min_distance"] >= data["safety_distance"]
-    assert run.summary["time_to_rejoin"] is not None and run.summary["time_to_rejoin"] < 5.0
+    # back on the path soon after (it releases; thesis-4 rejoins after 5.1 s: the law keeps
+    # clear of every likely obstacle velocity while the track is young)
+    assert run.summary["time_to_rejoin"] is not None and run.summary["time_to_rejoin"] < 6.0
 
 
 def test_runtime_measures_the_apparent_size_from_the_poses():
@@ -187,3 +189,59 @@ def test_a_sensor_delay_hands_the_harness_methods_the_reading_of_then(method):
     now = simulate_scenarios([base], record=False).metrics["detection_time"][0]
     late = simulate_scenarios([delayed], record=False).metrics["detection_time"][0]
     assert late - now == pytest.approx(0.5, abs=0.1)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.floats(-2.0, 2.0), st.floats(-2.0, 2.0), st.floats(1e-4, 1.0), st.floats(1e-4, 1.0),
+    st.floats(-0.99, 0.99), st.floats(0.0, 3.0),
+)  # fmt: skip
+def test_velocity_hypotheses_lie_k_standard_deviations_out_on_the_principal_axes(
+    vx, vy, s1, s2, corr, k
+):
+    """Each of the four is the mean moved k sigma (Mahalanobis) both ways along an axis."""
+    from losavoid.laws.ttc_unit import velocity_hypotheses
+
+    p22, p33, p23 = s1 * s1, s2 * s2, corr * s1 * s2
+    hyp = velocity_hypotheses(vx, vy, p22, p23, p33, k)
+    assert hyp[0] == pytest.approx([vx, vy])
+    cov = np.array([[p22, p23], [p23, p33]])
+    inv = np.linalg.inv(cov)
+    d = hyp[1:] - hyp[0]
+    maha = np.einsum("ni,ij,nj->n", d, inv, d)
+    assert maha == pytest.approx(np.full(4, k * k), rel=1e-5, abs=1e-9)
+    assert d[0] == pytest.approx(-d[1], abs=1e-12) and d[2] == pytest.approx(-d[3], abs=1e-12)
+    assert float(d[0] @ d[2]) == pytest.approx(0.0, abs=1e-9)  # the principal axes
+    # the first pair is the long axis: the variance along it is the covariance's largest
+    if k > 1e-3:
+        e = d[0] / np.linalg.norm(d[0])
+        assert e @ cov @ e == pytest.approx(np.linalg.eigvalsh(cov)[-1], rel=1e-6, abs=1e-12)
+
+
+def test_los_ttc_clears_the_likely_obstacle_velocities_in_a_fast_head_on_with_a_small_obstacle():
+    """Head-on at equal speed, an obstacle 30 % smaller than the prior, first seen at R:
+    planning on the tracker's mean velocity alone (``velocity_margin = 0``: the track starts
+    at rest and the looming takes about a second to show the approach) runs into it; clearing
+    one standard deviation of the velocity keeps dsf."""
+    from losavoid.experiments.suite import SuiteSpec, suite_cells
+
+    suite = SuiteSpec(name="t", trials=1, noise_deg=2.0, obstacle_radius=0.14, size_prior=0.4,
+                      families=("crossing",), angles=(90,), ratios=(1.0,))  # fmt: skip
+    cell = next(c for c in suite_cells(suite) if c.encounter == "head-on")
+    offsets = np.tile(np.linspace(-0.3, 0.3, 8), 4)
+    seeds = np.arange(len(offsets))
+
+    def run(margin):
+        base = base_scenario("los-ttc", suite, cell)
+        base["avoidance"]["velocity_margin"] = margin
+        fixed = {"obstacles.0.collision_time": cell.meeting_time(0.14),
+                 "obstacles.0.heading": cell.heading, "obstacles.0.speed_ratio": 1.0}  # fmt: skip
+        from losavoid.scenario import Scenario
+
+        sc = Scenario.model_validate(base)
+        scs = [build_scenario(sc, {**fixed, "obstacles.0.closest_approach": c}) for c in offsets]
+        return simulate_scenarios(scs, seeds, record=False).metrics
+
+    assert np.any(run(0.0)["safety_violation"])
+    kept = run(1.0)
+    assert not np.any(kept["safety_violation"]), np.asarray(kept["min_distance"])

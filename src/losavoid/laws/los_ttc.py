@@ -22,17 +22,25 @@ law"):
 
 The law (each step, every quantity from the tracker):
 
+0. **Every likely obstacle velocity.** A young track knows the obstacle's
+   velocity poorly (it starts at rest with 1 m/s of spread and the looming
+   takes about a second to show an approach): each prediction below is made
+   for the tracker's velocity estimate and for it moved ``velocity_margin``
+   standard deviations both ways along each principal axis of its
+   covariance (five velocities), and the smallest miss counts.
 1. **Trigger** on the predicted miss of the path follower's own command: on
    when, within ``horizon`` seconds, the robot moving at the follower's
    nominal velocity would come closer than ``clearance`` (m, centre to centre,
-   in the prior's units) to the obstacle's centre; off again when that
+   in the prior's units) to the obstacle's centre for any likely velocity; off again when that
    prediction clears ``release_clearance``: the robot releases on a predicted
    clear miss and never escorts an obstacle.
 2. **Side**, latched at the switch-on: the side on which the obstacle already
    passes (the sign of ``p x w``, the LOS rate with the robot's own rotation
-   removed) unless the predicted miss is within ``side_band`` of zero (a
-   collision course, where the sign is noise); then, for an obstacle moving
-   across the robot's course faster than ``crossing_speed``, the side that
+   removed) when every likely velocity gives the same sign, else the side the
+   obstacle is seen on; unless the predicted miss is within ``side_band`` of
+   zero (a collision course, where the sign is noise); then, for an obstacle
+   moving across the robot's course faster than ``crossing_speed`` by
+   ``velocity_margin`` standard deviations, the side that
    passes behind it (the robot gives way: passing ahead of an obstacle that
    keeps crossing in the same direction can last as long as the robot's
    speed lead allows), else the side whose best command below is nearer the
@@ -43,11 +51,13 @@ The law (each step, every quantity from the tracker):
    nominal velocity) the one nearest the nominal velocity whose predicted
    miss is at least ``clearance`` with the obstacle passing on the latched
    side; if none, the one with
-   the largest predicted miss. Slowing down, turning, or both: whichever opens
+   the largest predicted miss on the latched side (a side kept, not flipped
+   by a noisy track). Slowing down, turning, or both: whichever opens
    the miss with the least change. "Nearest" is ``|u_c - u_nom|^2 +
    linger_weight / |w_c|``: a velocity that matches the obstacle's (a relative
    velocity near 0) would keep the miss for ever by escorting it, so it costs
-   more. A candidate's prediction counts the time
+   more, and so does a change from the last step's choice
+   (``switch_weight |u_c - u_last|^2``). A candidate's prediction counts the time
    the robot needs to turn to it (the robot keeps its velocity for
    ``|psi_c - psi| / turn_rate_limit + 0.5 / k_a`` seconds first). The
    velocity is followed with the law's heading gain ``k_a``:
@@ -104,6 +114,13 @@ class LosTtcParams(MethodParams):
     heading_gain: Annotated[
         float, Field(gt=0.0, description="k_a, 1/s: the heading loop to the chosen velocity")
     ] = 4.0
+    velocity_margin: Annotated[
+        float,
+        Field(ge=0.0, le=5.0, description="obstacle-velocity standard deviations to clear"),
+    ] = 1.0
+    switch_weight: Annotated[
+        float, Field(ge=0.0, description="cost of changing the chosen velocity (per the nominal's)")
+    ] = 1.0
     min_readings: Annotated[int, Field(ge=1, description="readings before the law may act")] = 3
     n_headings: Annotated[int, Field(ge=4, le=72)] = 24
     n_speeds: Annotated[int, Field(ge=2, le=20)] = 5
@@ -131,7 +148,8 @@ class LosTtcParams(MethodParams):
             self.release_clearance, self.horizon, self.side_band, self.crossing_speed,
             self.side_memory, SIDE_BEHIND if self.side_rule == "behind" else SIDE_LOS_RATE,
             self.linger_weight, self.heading_gain, self.min_readings, self.n_headings,
-            self.n_speeds, speed_max, turn_limit, k_h,
+            self.n_speeds, speed_max, turn_limit, k_h, self.velocity_margin,
+            self.switch_weight,
         )  # fmt: skip
 
 

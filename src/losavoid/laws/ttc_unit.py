@@ -47,6 +47,8 @@ class TtcRecord(NamedTuple):
     speed_max: float  # m/s
     turn_limit: float  # rad/s
     follower_heading_gain: float  # 1/s: maps the follower's turn rate to a direction
+    velocity_margin: float  # standard deviations of the obstacle's velocity a command must clear
+    switch_weight: float  # cost of a change from the last step's chosen velocity, per (m/s)^2
 
 
 class TtcState(NamedTuple):
@@ -77,6 +79,8 @@ class TtcState(NamedTuple):
     off_time: float = np.inf  # s since avoidance was last on
     eta: float = 0.0
     t_last: float = -np.inf  # s: the time of the last step's readings
+    chosen_x: float = 0.0  # m/s: the velocity the law chose at the last step (world frame)
+    chosen_y: float = 0.0
 
 
 @register_jitable
@@ -96,7 +100,7 @@ def _with(s, x0, x1, x2, x3, P, alive, age, readings, ux, uy, t_last):
     return TtcState(
         x0, x1, x2, x3, P[0, 0], P[0, 1], P[0, 2], P[0, 3], P[1, 1], P[1, 2], P[1, 3], P[2, 2],
         P[2, 3], P[3, 3], alive, age, readings, ux, uy, s.v_cmd, s.active, s.side, s.off_time,
-        s.eta, t_last,
+        s.eta, t_last, s.chosen_x, s.chosen_y,
     )  # fmt: skip
 
 
@@ -104,7 +108,7 @@ def _with(s, x0, x1, x2, x3, P, alive, age, readings, ux, uy, t_last):
 def ttc_init(rec):
     return TtcState(
         0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0, False, 0.0, 0,
-        0.0, 0.0, 0.0, False, 1.0, np.inf, 0.0, -np.inf,
+        0.0, 0.0, 0.0, False, 1.0, np.inf, 0.0, -np.inf, 0.0, 0.0,
     )  # fmt: skip
 
 
@@ -185,6 +189,31 @@ def miss_after_turn(px, py, wnx, wny, wx, wy, t_turn, horizon):
 
 
 @register_jitable
+def velocity_hypotheses(vx, vy, p22, p23, p33, k):
+    """(5, 2): the obstacle velocity estimate and it moved ``k`` standard deviations both ways
+    along each principal axis of its covariance ``[[p22, p23], [p23, p33]]`` ((m/s)^2)."""
+    out = np.empty((5, 2))
+    out[0, 0], out[0, 1] = vx, vy
+    tr, det = p22 + p33, p22 * p33 - p23 * p23
+    disc = np.sqrt(max(0.25 * tr * tr - det, 0.0))
+    l1, l2 = max(0.5 * tr + disc, 0.0), max(0.5 * tr - disc, 0.0)
+    if abs(p23) > 1e-12:
+        ex, ey = l1 - p33, p23
+    elif p22 >= p33:
+        ex, ey = 1.0, 0.0
+    else:
+        ex, ey = 0.0, 1.0
+    n = max(np.hypot(ex, ey), 1e-12)
+    ex, ey = ex / n, ey / n
+    a, b = k * np.sqrt(l1), k * np.sqrt(l2)
+    out[1, 0], out[1, 1] = vx + a * ex, vy + a * ey
+    out[2, 0], out[2, 1] = vx - a * ex, vy - a * ey
+    out[3, 0], out[3, 1] = vx - b * ey, vy + b * ex
+    out[4, 0], out[4, 1] = vx + b * ey, vy - b * ex
+    return out
+
+
+@register_jitable
 def _miss(px, py, wx, wy, horizon):
     ww = wx * wx + wy * wy
     t = min(max(-(px * wx + py * wy) / max(ww, 1e-12), 0.0), horizon)
@@ -202,7 +231,12 @@ def ttc_command(rec, state, readings, own, speed_tr, turn_tr):
     aim = psi + turn_tr / max(rec.follower_heading_gain, 1e-9)
     unx, uny = speed_tr * np.cos(aim), speed_tr * np.sin(aim)
     uox, uoy = v_own * np.cos(psi), v_own * np.sin(psi)
-    d_nom, _s = _miss(px, py, vox - unx, voy - uny, rec.horizon)
+    hyp = velocity_hypotheses(vox, voy, state.p22, state.p23, state.p33, rec.velocity_margin)
+    n_h = 5 if rec.velocity_margin > 0.0 else 1
+    d_nom = np.inf  # the nominal command's miss, for every likely obstacle velocity
+    for h in range(n_h):
+        d_h, _s = _miss(px, py, hyp[h, 0] - unx, hyp[h, 1] - uny, rec.horizon)
+        d_nom = min(d_nom, d_h)
     d_now, side_now = _miss(px, py, vox - uox, voy - uoy, rec.horizon)
     m_signed = side_now * d_now
     active = valid and (d_nom < rec.clearance or (state.active and d_nom < rec.release_clearance))
@@ -210,6 +244,7 @@ def ttc_command(rec, state, readings, own, speed_tr, turn_tr):
     big = 1e9
     n_c = 1 + rec.n_speeds * rec.n_headings
     cost_l, cost_r = big, big
+    reach_l, reach_r = 0.0, 0.0  # the largest miss of a command on each side
     best_u = (unx, uny)
     # pass 1: every candidate's miss, side and cost (for the side by cost), pass 2: the pick
     cand = np.empty((n_c, 5))  # ux, uy, dmin, side, cost
@@ -228,30 +263,60 @@ def ttc_command(rec, state, readings, own, speed_tr, turn_tr):
         dmin, side_c = miss_after_turn(
             px, py, vox - uox, voy - uoy, vox - cx, voy - cy, t_turn, rec.horizon
         )
+        for h in range(1, n_h):  # the command must clear every likely obstacle velocity
+            hx, hy = hyp[h, 0], hyp[h, 1]
+            d_h, _sh = miss_after_turn(px, py, hx - uox, hy - uoy, hx - cx, hy - cy, t_turn,
+                                       rec.horizon)  # fmt: skip
+            dmin = min(dmin, d_h)
         dxn, dyn = cx - unx, cy - uny
         linger = rec.linger_weight / max(np.hypot(vox - cx, voy - cy), 1e-3)
         cost = dxn * dxn + dyn * dyn + linger
+        if state.active:  # keep to the last step's choice: a noisy track must not flip it
+            sx, sy = cx - state.chosen_x, cy - state.chosen_y
+            cost += rec.switch_weight * (sx * sx + sy * sy)
         cand[c, 0], cand[c, 1], cand[c, 2], cand[c, 3], cand[c, 4] = cx, cy, dmin, side_c, cost
+        if side_c > 0:
+            reach_l = max(reach_l, dmin)
+        else:
+            reach_r = max(reach_r, dmin)
         if dmin >= rec.clearance:
             if side_c > 0 and cost < cost_l:
                 cost_l = cost
             if side_c < 0 and cost < cost_r:
                 cost_r = cost
-    by_cost = 1.0 if cost_l <= cost_r else -1.0
+    if cost_l < big or cost_r < big:
+        by_cost = 1.0 if cost_l <= cost_r else -1.0
+    else:  # no command clears yet: the side where the largest miss is within reach
+        by_cost = 1.0 if reach_l >= reach_r else -1.0
     by_rate = 1.0 if m_signed >= 0.0 else -1.0
-    lateral = -vox * np.sin(psi) + voy * np.cos(psi)
+    sn, cs = np.sin(psi), np.cos(psi)
+    lateral = -vox * sn + voy * cs
+    lateral_sd = np.sqrt(max(state.p22 * sn * sn - 2.0 * state.p23 * sn * cs + state.p33 * cs * cs,
+                             0.0))  # fmt: skip
     behind = -1.0 if lateral < 0.0 else 1.0
-    crossing = abs(lateral) > rec.crossing_speed
+    # crossing: across the course faster than crossing_speed by velocity_margin sd (a head-on
+    # obstacle's early, noisy velocity is no crossing)
+    crossing = abs(lateral) > rec.crossing_speed + rec.velocity_margin * lateral_sd
     collision = abs(m_signed) < rec.side_band
+    # the LOS-rate side is known only when every likely obstacle velocity gives the same one;
+    # else the obstacle passes on the side it is seen on (the least turn for a slow one)
+    sure = True
+    for h in range(1, n_h):
+        _d, side_h = _miss(px, py, hyp[h, 0] - uox, hyp[h, 1] - uoy, rec.horizon)
+        sure = sure and side_h == side_now
+    by_bearing = 1.0 if wrap_angle(np.arctan2(py, px) - psi) >= 0.0 else -1.0
+    by_rate = by_rate if sure else by_bearing
     if rec.side_rule == SIDE_BEHIND:
-        pick_side = behind if crossing else (by_cost if collision else by_rate)
+        pick_side = behind if crossing else (by_cost if (collision and sure) else by_rate)
     else:
         pick_side = by_rate if not collision else (behind if crossing else by_cost)
     side = pick_side if (starting and state.off_time > rec.side_memory) else state.side
     best_score, j = np.inf, 0
     for c in range(n_c):
         ok = cand[c, 2] >= rec.clearance and cand[c, 3] == side
-        score = cand[c, 4] if ok else big + 1e3 * (rec.clearance - cand[c, 2])
+        # none clears: the largest miss, on the latched side first (a side kept, not flipped)
+        other = 0.0 if cand[c, 3] == side else big
+        score = cand[c, 4] if ok else big + other + 1e3 * (rec.clearance - cand[c, 2])
         if score < best_score:
             best_score, j = score, c
     best_u = (cand[j, 0], cand[j, 1])
@@ -266,6 +331,7 @@ def ttc_command(rec, state, readings, own, speed_tr, turn_tr):
         state.px, state.py, state.vx, state.vy, state.p00, state.p01, state.p02, state.p03,
         state.p11, state.p12, state.p13, state.p22, state.p23, state.p33, state.alive, state.age,
         state.readings, state.ux, state.uy, speed, active, side, off_time, 0.0, state.t_last,
+        best_u[0], best_u[1],
     )  # fmt: skip
     return speed, turn_rate, active, new
 
@@ -283,4 +349,12 @@ TTC_UNIT = MethodUnit(
     quiet_when_blind=False,
 )
 
-__all__ = ["TTC_UNIT", "TtcRecord", "TtcState", "miss_after_turn", "ttc_command", "ttc_sense"]
+__all__ = [
+    "TTC_UNIT",
+    "TtcRecord",
+    "TtcState",
+    "miss_after_turn",
+    "ttc_command",
+    "ttc_sense",
+    "velocity_hypotheses",
+]
