@@ -247,10 +247,10 @@ def host(out: Path) -> None:
             (out / f"remote-go-{phase}").write_text(peer)
             # the stock node: a process of its own (Cyclone keeps some settings per process)
             subprocess.run(
-                [sys.executable, __file__, "local", str(out), str(phase)], check=True, timeout=60
+                [sys.executable, __file__, "local", str(out), str(phase)], check=True, timeout=120
             )
             local = json.loads((out / f"local-{phase}.json").read_text())
-            sim_out, _ = sim.communicate(timeout=60)
+            sim_out, _ = sim.communicate(timeout=120)
             summary = json.loads((out / f"sim-{phase}" / "summary.json").read_text())
             while not (out / f"remote-{phase}.json").exists():
                 time.sleep(0.1)

@@ -6,6 +6,14 @@ import pytest
 from typer.testing import CliRunner
 
 from losavoid.cli import app
+from losavoid.robot.ros2 import LOCALHOST_ENV
+
+
+@pytest.fixture(autouse=True)
+def _loopback_dds(monkeypatch):
+    """Cyclone DDS on loopback only (unicast to localhost, no multicast) for every test here."""
+    monkeypatch.setenv(LOCALHOST_ENV, "1")
+
 
 runner = CliRunner()
 

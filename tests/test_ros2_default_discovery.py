@@ -41,7 +41,7 @@ def probe(tmp_path_factory):
         ["unshare", "--net", sys.executable, str(PROBE), "host", str(out)],
         capture_output=True,
         text=True,
-        timeout=240,
+        timeout=280,  # inside pytest-timeout's 300 s; the probe's own steps allow 120 s each
         env=env,
     )
     assert res.returncode == 0, res.stdout + res.stderr

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from losavoid.robot import ros2_msgs as msgs
 from losavoid.robot.mocap import BodyPose
 from losavoid.robot.ros2 import (
+    LOCALHOST_ENV,
     Ros2CommandSink,
     Ros2Error,
     Ros2Node,
@@ -23,6 +24,12 @@ from losavoid.robot.ros2 import (
     domain_id_from_env,
     pose_topics,
 )
+
+
+@pytest.fixture(autouse=True)
+def _loopback_dds(monkeypatch):
+    """Cyclone DDS on loopback only (unicast to localhost, no multicast) for every test here."""
+    monkeypatch.setenv(LOCALHOST_ENV, "1")
 
 
 @pytest.fixture(scope="module")

@@ -11,9 +11,15 @@ import pytest
 
 from losavoid.foxglove_scene import TOPIC_STATE, SceneLog
 from losavoid.robot import ros2_msgs as msgs
-from losavoid.robot.ros2 import ACTIVE_TOPIC, Ros2Node
+from losavoid.robot.ros2 import ACTIVE_TOPIC, LOCALHOST_ENV, Ros2Node
 from losavoid.robot.sim_ros2 import SimRos2
 from losavoid.scenario import load_scenario
+
+
+@pytest.fixture(autouse=True)
+def _loopback_dds(monkeypatch):
+    """Cyclone DDS on loopback only (unicast to localhost, no multicast) for every test here."""
+    monkeypatch.setenv(LOCALHOST_ENV, "1")
 
 
 def test_sim_ros2_drives_on_twist_and_publishes_poses(tmp_path):

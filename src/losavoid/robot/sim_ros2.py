@@ -311,13 +311,15 @@ class SimRos2:
             self.publish()
             time.sleep(period)
         t0 = self.clock()
-        next_pub = t0
+        next_pub = w.t  # publish ticks on the simulation clock: a loaded host that falls
+        # behind wall time still publishes once per period of simulated time, never in bursts
         while not w.done and not stop.is_set():
             now = self.clock()
             cmd = self.command(now) or (0.0, 0.0)
-            if now >= next_pub:
+            if w.t >= next_pub - 1e-9:
                 self.publish()
-                next_pub += period
+                while next_pub <= w.t + 1e-9:  # one publish per tick, none owed when dt > period
+                    next_pub += period
                 if scene is not None:
                     self.log_scene(scene, cmd)
                 if progress is not None:
