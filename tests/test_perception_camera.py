@@ -9,12 +9,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from losavoid.geometry import apparent_size
 from losavoid.perception.camera import (
     CalibrationError,
     CameraMount,
     PinholeCamera,
     angle_between,
-    apparent_size,
     body_bearing,
     in_view,
     read_calibration,
@@ -59,8 +59,9 @@ def test_projecting_then_undistorting_gives_the_ray_back(x, y, z, cam):
 def test_angle_between_two_rays_and_the_apparent_size():
     uv = CAM.project([[-0.1, 0.0, 1.0], [0.1, 0.0, 1.0]])
     assert angle_between(uv[:1], uv[1:], CAM)[0] == pytest.approx(2 * math.atan(0.1))
-    assert apparent_size(0.2, 1.0) == pytest.approx(2 * math.asin(0.2))
-    assert apparent_size(0.2, 0.1) == pytest.approx(math.pi)  # inside the sphere
+    # the one apparent-size function: surface range 0.8 m, radius 0.2 m (centre at 1 m)
+    assert apparent_size(0.8, 0.2) == pytest.approx(2 * math.asin(0.2))
+    assert apparent_size(-0.1, 0.2) == pytest.approx(math.pi)  # inside the disc
 
 
 def test_in_view_needs_the_whole_target_in_the_image():

@@ -152,12 +152,6 @@ def angle_between(uv_a, uv_b, camera: PinholeCamera) -> np.ndarray:
     return np.arctan2(cross, np.sum(a * b, axis=1))
 
 
-def apparent_size(radius: float, center_distance):
-    """Apparent angular size (rad) of a sphere of ``radius`` (m) whose centre is that far (m)."""
-    rho = np.maximum(np.asarray(center_distance, float), radius)
-    return 2.0 * np.arcsin(radius / rho)
-
-
 def in_view(camera_bearing, half_size, camera: PinholeCamera) -> np.ndarray:
     """Whether a target at ``camera_bearing`` (rad) of angular half-size is wholly in the image.
 
@@ -256,7 +250,6 @@ __all__ = [
     "CameraMount",
     "PinholeCamera",
     "angle_between",
-    "apparent_size",
     "body_bearing",
     "in_view",
     "read_calibration",
