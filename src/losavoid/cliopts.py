@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 
@@ -92,3 +92,15 @@ BINS = bounded(1, 1000, integer=True)
 LEVEL = bounded(0.0, 1.0, lo_open=True, hi_open=True)
 DOMAIN_ID = bounded(0, 232, integer=True)  # DDS domain ids a ROS 2 node can use
 TIMEOUT = bounded(0.0, 3600.0, lo_open=True, unit="s")
+
+
+# ---- options the robot commands share (``losavoid robot`` and ``losavoid sil``) ----
+
+ControlRate = Annotated[float, typer.Option(help="control rate, Hz", callback=RATE)]
+StartDelay = Annotated[
+    float, typer.Option(help="s of standing still before ARM", callback=START_DELAY)
+]
+CommandTtl = Annotated[float, typer.Option(help="s a velocity command stays valid", callback=TTL)]
+ControlDuration = Annotated[
+    float | None, typer.Option(help="s of control (default: the scenario's)", callback=DURATION)
+]

@@ -45,13 +45,9 @@ def robot_command(
     key_file: Annotated[
         Path | None, typer.Option(help="shared key (hex text) to sign frames with")
     ] = None,
-    rate: Annotated[float, typer.Option(help="control rate, Hz", callback=cliopts.RATE)] = 50.0,
-    start_delay: Annotated[
-        float, typer.Option(help="s of standing still before ARM", callback=cliopts.START_DELAY)
-    ] = 5.0,
-    ttl: Annotated[
-        float, typer.Option(help="s a velocity command stays valid", callback=cliopts.TTL)
-    ] = 0.2,
+    rate: cliopts.ControlRate = 50.0,
+    start_delay: cliopts.StartDelay = 5.0,
+    ttl: cliopts.CommandTtl = 0.2,
     max_pose_age: Annotated[
         float, typer.Option(help="s after which a pose is stale", callback=cliopts.POSE_AGE)
     ] = 0.2,
@@ -65,10 +61,7 @@ def robot_command(
     robot_id: Annotated[
         int, typer.Option(help="the robot's id on the link (0-255)", callback=cliopts.ROBOT_ID)
     ] = 0,
-    duration: Annotated[
-        float | None,
-        typer.Option(help="s of control (default: the scenario's)", callback=cliopts.DURATION),
-    ] = None,
+    duration: cliopts.ControlDuration = None,
     log: Annotated[Path | None, typer.Option(help="MCAP log to write")] = None,
     stats: Annotated[Path | None, typer.Option(help="JSON file for the run's figures")] = None,
     live: ros2_options.Live = False,

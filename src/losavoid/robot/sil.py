@@ -430,17 +430,10 @@ def sil_command(
             "forge, replay, mocap-stop, mocap-freeze, kill-runtime (repeatable)"
         ),
     ] = None,
-    rate: Annotated[float, typer.Option(help="control rate, Hz", callback=cliopts.RATE)] = 50.0,
-    start_delay: Annotated[
-        float, typer.Option(help="s of standing still before ARM", callback=cliopts.START_DELAY)
-    ] = 5.0,
-    ttl: Annotated[
-        float, typer.Option(help="s a velocity command stays valid", callback=cliopts.TTL)
-    ] = 0.2,
-    duration: Annotated[
-        float | None,
-        typer.Option(help="s of control (default: the scenario's)", callback=cliopts.DURATION),
-    ] = None,
+    rate: cliopts.ControlRate = 50.0,
+    start_delay: cliopts.StartDelay = 5.0,
+    ttl: cliopts.CommandTtl = 0.2,
+    duration: cliopts.ControlDuration = None,
     seed: Annotated[
         int, typer.Option(help="seed of the drop/corrupt draws", callback=cliopts.SEED)
     ] = 0,
