@@ -38,6 +38,31 @@ def fsync_dir(folder: Path) -> None:
         _fsync(folder)
 
 
+def part_name(path: str | Path) -> Path:
+    """The name beside ``path`` of a file written over a long time (a log, a recording).
+
+    ``.NAME.PID.part``: a killed writer leaves it for :func:`part_files` to find; the
+    finished file is moved onto ``path`` by :func:`commit`.
+    """
+    path = Path(path)
+    return path.with_name(f".{path.name}.{os.getpid()}.part")
+
+
+def part_files(path: str | Path) -> list[Path]:
+    """The parts of ``path`` left by writers that did not finish, oldest first."""
+    path = Path(path)
+    return sorted(path.parent.glob(f".{path.name}.*.part"), key=lambda p: p.stat().st_mtime)
+
+
+def commit(tmp: str | Path, path: str | Path) -> Path:
+    """Make the finished temporary file ``tmp`` the file ``path``: fsync, rename, fsync folder."""
+    tmp, path = Path(tmp), Path(path)
+    _fsync(tmp)
+    os.replace(tmp, path)
+    fsync_dir(path.parent)
+    return path
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path; when the block ends without error it becomes ``path``.
@@ -49,9 +74,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     tmp = temp_name(path)
     try:
         yield tmp
-        _fsync(tmp)
-        os.replace(tmp, path)
-        fsync_dir(path.parent)
+        commit(tmp, path)
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
@@ -79,6 +102,14 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
     return Path(path)
 
 
+def write_json(path: str | Path, value: object) -> Path:
+    """Write ``value`` as strict JSON (:func:`dumps_strict`) to ``path`` atomically, making its
+    folder if needed; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_text(path, dumps_strict(value))
+
+
 def write_parquet(table, path: str | Path) -> Path:
     """Write a pyarrow Table or a pandas DataFrame to ``path`` (Parquet) atomically."""
     import pyarrow as pa
@@ -101,6 +132,8 @@ def strict_json(value: object) -> object:
         return [strict_json(v) for v in value]
     if isinstance(value, np.integer | np.bool_):
         return value.item()
+    if isinstance(value, np.ndarray):
+        return strict_json(value.tolist())
     return value
 
 

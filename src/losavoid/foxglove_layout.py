@@ -14,6 +14,7 @@ from pathlib import Path
 
 import foxglove.layouts as fl
 
+from losavoid import atomic
 from losavoid.foxglove_scene import SCENE_TOPICS, TOPIC_POSE, TOPIC_STATE, TOPIC_TF, WORLD
 
 
@@ -91,9 +92,7 @@ def main(argv: list[str] | None = None) -> None:  # pragma: no cover - maintenan
     """Write the layout to the file named on the command line."""
     args = sys.argv[1:] if argv is None else argv
     target = Path(args[0] if args else "docs/foxglove-layout.json")
-    tmp = target.with_name(f".{target.name}.part")
-    tmp.write_text(layout_json())
-    tmp.replace(target)
+    atomic.write_text(target, layout_json())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -65,6 +65,7 @@ from foxglove.messages import (
     Vector3,
 )
 
+from losavoid import atomic
 from losavoid.paths import path_polyline
 from losavoid.scenario import Scenario
 
@@ -217,7 +218,7 @@ class SceneLog:
             if mcap_path is not None:
                 final = Path(mcap_path)
                 final.parent.mkdir(parents=True, exist_ok=True)
-                tmp = final.with_name(f".{final.name}.{os.getpid()}.part")
+                tmp = atomic.part_name(final)
                 self._writer = foxglove.open_mcap(tmp, allow_overwrite=True, context=ctx)
                 self._mcap_final, self._mcap_tmp = final, tmp
             if live_port is not None:
@@ -271,7 +272,7 @@ class SceneLog:
         if self._writer is not None:
             self._writer.close()
             self._writer = None
-            os.replace(self._mcap_tmp, self._mcap_final)
+            atomic.commit(self._mcap_tmp, self._mcap_final)
         self._stop_live()
         return self._mcap_final
 

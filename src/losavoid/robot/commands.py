@@ -269,7 +269,7 @@ def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
         "sent": dict(runtime.link.sent),
     }
     if stats is not None:
-        from losavoid.robot.sil import write_json
+        from losavoid.atomic import write_json
 
         write_json(stats, figures)
     typer.echo(

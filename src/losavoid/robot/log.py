@@ -32,11 +32,12 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from losavoid import atomic
 
 TOPICS = (
     "/losavoid/pose",
@@ -299,8 +300,8 @@ def read_log(path: str | Path) -> RunLog:
 def recover_partial(path: str | Path) -> Path | None:
     """After a killed runtime: move its temporary file to ``path`` (the readable prefix)."""
     path = Path(path)
-    parts = sorted(path.parent.glob(f".{path.name}.*.part"), key=lambda p: p.stat().st_mtime)
+    parts = atomic.part_files(path)
     if parts:
         with contextlib.suppress(OSError):
-            os.replace(parts[-1], path)
+            atomic.commit(parts[-1], path)
     return path if path.exists() else None

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from losavoid import atomic
 from losavoid.robot.log import RunLog
 
 
@@ -239,9 +240,8 @@ def plot_log(log: RunLog, scenario, out: Path, summary: dict) -> list[Path]:
         figures.append(("run.png", plot_run(traj, scenario, summary)))
     figures.append(("speeds.png", plot_speeds(log, t_arm)))
     for name, fig in figures:
-        tmp = out / f".{name}.tmp.png"
-        fig.savefig(tmp, dpi=100)
+        with atomic.atomic_path(out / name) as tmp:
+            fig.savefig(tmp, dpi=100, format="png")
         plt.close(fig)
-        tmp.replace(out / name)
         written.append(out / name)
     return written

@@ -23,14 +23,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import secrets
 import shutil
 import signal
 import socket
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
@@ -38,7 +36,7 @@ from typing import Annotated
 
 import typer
 
-from losavoid import cliopts
+from losavoid import atomic, cliopts
 from losavoid.robot.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
 
 STARTUP_TIMEOUT = 60.0  # s for the virtual robot to print its link (imports on a loaded machine)
@@ -69,26 +67,6 @@ def _on_signals(handler):
         except ValueError:  # not the main thread
             break
     return old
-
-
-def write_json(path: str | Path, data: dict) -> Path:
-    """Write ``data`` as JSON atomically (temp name + rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(data, fh, indent=2, default=_jsonable)
-        fh.write("\n")
-    os.replace(tmp, path)
-    return path
-
-
-def _jsonable(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if hasattr(x, "item"):
-        return x.item()
-    raise TypeError(f"{type(x).__name__} is not JSON serialisable")
 
 
 def _free_udp_port() -> int:
@@ -250,7 +228,7 @@ def run_sil(
         )
     summary["seed"] = seed
     summary["ended"] = ended
-    write_json(out / "summary.json", summary)
+    atomic.write_json(out / "summary.json", summary)
     return summary
 
 
@@ -537,7 +515,7 @@ def replay_command(
             check = replay_controller(data, sc)
             summary = log_summary(data, sc) | {"replay": check}
             paths = plot_log(data, sc, out, summary)
-            write_json(out / "replay.json", summary)
+            atomic.write_json(out / "replay.json", summary)
     except OutputError as err:
         _fail(str(err))
     except OSError as err:

@@ -32,9 +32,7 @@ summary (the keys of ``losavoid run``) is written to ``DIR/summary.json``.
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import threading
 import time
 from collections.abc import Callable
@@ -42,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from losavoid import atomic
 from losavoid.geometry import eta_from_los
 from losavoid.paths import PATH_NONE, path_errors
 from losavoid.records import record_array
@@ -354,9 +353,4 @@ def _valid(sample) -> bool:
 
 def write_summary(summary: dict, out: Path) -> Path:
     """``out/summary.json``, written atomically."""
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "summary.json"
-    tmp = out / f".summary.json.{os.getpid()}.part"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(path)
-    return path
+    return atomic.write_json(out / "summary.json", summary)

@@ -19,11 +19,9 @@ If the PC side dies the virtual robot keeps running: the firmware's watchdog sto
 from __future__ import annotations
 
 import math
-import os
 import select
 import signal
 import socket
-import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -33,7 +31,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from losavoid import cliopts
+from losavoid import atomic, cliopts
 from losavoid.robot import mocap_udp
 from losavoid.scenario import Scenario
 from losavoid_fw import codec, core, hal_host, sabertooth
@@ -299,15 +297,6 @@ def parse_mocap_target(url: str) -> tuple[str, int]:
     return u.hostname, port
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (temp name + rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
 def serve(
     robot: VirtualRobot,
     link: hal_host.PtyLink,
@@ -459,7 +448,8 @@ def virtual_robot_command(
             lifted=lifted,
         )
         if pty_link is not None:  # before the link line: a reader of either finds both
-            write_atomic(pty_link, link.slave_path + "\n")
+            pty_link.parent.mkdir(parents=True, exist_ok=True)
+            atomic.write_text(pty_link, link.slave_path + "\n")
         print(f"link: {link.slave_path}", flush=True)
         counts = serve(robot, link, target, rate, stop)
     finally:

@@ -9,7 +9,6 @@ progress bar counts the frames.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from losavoid import atomic
 from losavoid.scenario import Scenario
 from losavoid.viz.plots import (
     OBSTACLE_COLOR,
@@ -183,7 +183,7 @@ def animate_run(
     background = canvas.copy_from_bbox(fig.bbox)
     width, height = canvas.get_width_height()
 
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")  # renamed when complete
+    tmp = atomic.temp_name(path)  # renamed when complete
     sink = _GifSink(tmp, fps) if path.suffix == ".gif" else _Mp4Sink(tmp, fps, (width, height))
     bar = None
 
@@ -208,7 +208,7 @@ def animate_run(
             if bar is not None:
                 bar.update(task, completed=n + 1)
         sink.close()
-        os.replace(tmp, path)
+        atomic.commit(tmp, path)
     finally:
         if bar is not None:
             bar.stop()
