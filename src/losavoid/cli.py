@@ -250,6 +250,15 @@ def scenarios() -> None:
         )
 
 
+@app.command()
+def schemes() -> None:
+    """List the URL schemes of robot links (--link), pose sources (--mocap) and cameras
+    (--camera), with an example and what each does (losavoid.robot.urls)."""
+    from losavoid.robot.urls import listing
+
+    console.print(listing(), end="", highlight=False, soft_wrap=True, markup=False)
+
+
 # --- subcommands registered by other modules (one import + one app.command line each) ---
 from losavoid.certify.command import certify_command  # noqa: E402
 from losavoid.experiments.commands import sweep_command, sweep_plot_command  # noqa: E402

@@ -1,11 +1,14 @@
 """Camera sources for the robot: a USB camera, a video file or a folder of images.
 
-:func:`open_camera` takes what ``losavoid robot --camera`` is given:
+:func:`open_camera` takes what ``losavoid robot --camera`` is given, a URL of the registry
+``losavoid.robot.urls`` (``losavoid schemes`` lists them) or its shorthand:
 
-* a whole number (``0``): the USB camera of that index (``cv2.VideoCapture(index)``);
-* a video file (anything OpenCV's FFmpeg back end reads: ``.avi``, ``.mp4``, ...);
-* a folder: its images (``.png``, ``.jpg``, ``.jpeg``, ``.bmp``, ``.tif``, ``.tiff``) in
-  name order, served at ``fps`` frames per second.
+* ``usb://0`` or a whole number (``0``): the USB camera of that index
+  (``cv2.VideoCapture(index)``);
+* ``video:///path`` or a video file's path (anything OpenCV's FFmpeg back end reads:
+  ``.avi``, ``.mp4``, ...);
+* ``images:///folder?fps=30`` or a folder's path: its images (``.png``, ``.jpg``,
+  ``.jpeg``, ``.bmp``, ``.tif``, ``.tiff``) in name order, served at ``fps`` frames per second.
 
 ``read()`` returns the next :class:`CameraFrame` (capture time on the caller's clock,
 BGR image) or raises :class:`CameraError` with one line: no camera, an unreadable frame
@@ -25,6 +28,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from losavoid.robot import urls
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 MAX_IMAGE_PIXELS = 4096 * 4096
@@ -176,9 +181,74 @@ class FolderSource(CameraSource):
             raise CameraError(f"camera {self.name}: {path.name}: {w}x{h} pixels, too large")
 
 
+def _camera_fps(u, fps: float) -> float:
+    urls.unknown_options(u, ("fps",) if u.scheme == "images" else (), CameraError)
+    raw = u.options.get("fps")
+    if raw is None:
+        return fps
+    try:
+        value = float(raw)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0.0 < value <= 1000.0):
+        raise CameraError(f"images: bad fps {raw!r} (a number in (0, 1000])")
+    return value
+
+
+def _check_camera(u) -> None:
+    _camera_fps(u, 30.0)
+    if u.scheme == "usb":
+        if not u.netloc.isdigit() or u.path not in ("", "/"):
+            raise CameraError(f"usb: bad device index in {u.url} (expected usb://0)")
+    elif not u.path or u.path == "/":
+        raise CameraError(f"{u.scheme}: missing path in {u.url} (expected {u.scheme}:///path)")
+
+
+def _open_camera_url(u, fps: float = 30.0, clock=time.monotonic, size=None) -> CameraSource:
+    if u.scheme == "usb":
+        return CaptureSource(int(u.netloc), clock, size)
+    path = Path(u.path)
+    if u.scheme == "images":
+        if not path.is_dir():
+            raise CameraError(f"images: no such folder {path}")
+        return FolderSource(path, _camera_fps(u, fps), clock, size)
+    if not path.is_file():
+        raise CameraError(f"video: no such file {path}")
+    return CaptureSource(str(path), clock, size)
+
+
+urls.set_error("camera", CameraError)
+urls.register_scheme(
+    "camera",
+    "usb",
+    _open_camera_url,
+    check=_check_camera,
+    example="usb://0",
+    help="the USB camera of that index, through OpenCV (shorthand: 0)",
+)
+urls.register_scheme(
+    "camera",
+    "video",
+    _open_camera_url,
+    check=_check_camera,
+    example="video:///path/run.mp4",
+    help="a video file OpenCV's FFmpeg back end reads (shorthand: the path)",
+)
+urls.register_scheme(
+    "camera",
+    "images",
+    _open_camera_url,
+    check=_check_camera,
+    example="images:///path/folder?fps=30",
+    help="a folder's images in name order at fps frames per second (shorthand: the path)",
+)
+
+
 def open_camera(spec: str, fps: float = 30.0, clock=time.monotonic, size=None) -> CameraSource:
     """The camera ``spec`` names (module text); :class:`CameraError` when it cannot open."""
     text = str(spec).strip()
+    if "://" in text:
+        return urls.open_url("camera", text, fps=fps, clock=clock, size=size)
     if text.isdigit():
         return CaptureSource(int(text), clock, size)
     path = Path(text)

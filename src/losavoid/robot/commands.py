@@ -34,12 +34,16 @@ def robot_command(
     scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
     mocap: Annotated[
         str | None,
-        typer.Option(help="pose source URL: udp://HOST:PORT, natnet://HOST, vicon://HOST, ..."),
+        typer.Option(
+            help="pose source URL: udp://HOST:PORT, natnet://HOST, vicon://HOST, ... "
+            "(losavoid schemes lists them)"
+        ),
     ] = None,
     link: Annotated[
         str | None,
         typer.Option(
-            help="robot link URL: serial:///dev/X?baud=N, xbee:///dev/X?dest=ADDR, udp://"
+            help="robot link URL: serial:///dev/X?baud=N, xbee:///dev/X?dest=ADDR, udp://HOST:PORT "
+            "(losavoid schemes lists them)"
         ),
     ] = None,
     key_file: Annotated[
@@ -89,7 +93,8 @@ def robot_command(
     camera: Annotated[
         str | None,
         typer.Option(
-            help="obstacle from a camera (USB index, video file or image folder), "
+            help="obstacle from a camera (usb://0, video:///file, images:///folder or a plain "
+            "index/path; losavoid schemes), "
             "pose from odometry and gyro: no --mocap"
         ),
     ] = None,

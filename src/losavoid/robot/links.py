@@ -12,7 +12,8 @@ goes to ``lost`` and reopens the same path every ``reconnect_interval`` s.
 Bytes are a stream on serial (frames are split on the 0x00 delimiter by the
 caller), one datagram per chunk on UDP, one RF payload per chunk on XBee.
 
-URLs (the scheme picks the opener in ``OPENERS``; nothing is guessed)::
+URLs (registered in ``losavoid.robot.urls``, which ``losavoid schemes`` lists; nothing is
+guessed)::
 
     serial:///dev/ttyUSB0?baud=115200     pyserial, 8N1; baud defaults to 115200
     xbee:///dev/ttyUSB0?dest=0013A20040A1B2C3[&baud=9600]
@@ -33,9 +34,10 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Protocol
-from urllib.parse import parse_qsl, urlsplit
+
+from losavoid.robot import urls
+from losavoid.robot.urls import RobotURL
 
 LINK_STATES = ("connecting", "connected", "lost", "closed")
 DEFAULT_BAUD = 115200
@@ -68,49 +70,19 @@ class Link(Protocol):
     def state(self) -> str: ...
 
 
-@dataclass(frozen=True)
-class LinkURL:
-    """A parsed link URL: scheme, host, port (UDP), device path, query options."""
-
-    scheme: str
-    host: str
-    port: int | None
-    path: str
-    options: dict[str, str]
+LinkURL = RobotURL  # a link URL split by ``losavoid.robot.urls.split_url``
 
 
-def parse_link_url(url: str) -> LinkURL:
-    """Split ``url`` and check the scheme; raise LinkError with one line otherwise."""
-    parts = urlsplit(url)
-    scheme = parts.scheme.lower()
-    if scheme not in OPENERS:
-        shown = scheme or "(none)"
-        raise LinkError(f"{url}: unknown scheme {shown} (known: {', '.join(OPENERS)})")
-    options = dict(parse_qsl(parts.query, keep_blank_values=True))
-    port = None
-    if scheme == "udp":
-        try:
-            port = parts.port
-        except ValueError:
-            port = -1
-        if port is None or not 0 < port < 65536:
-            raise LinkError(f"udp: bad port in {url} (expected udp://host:port, port 1-65535)")
-        if not parts.hostname:
-            raise LinkError(f"udp: missing host in {url} (expected udp://host:port)")
-        from losavoid.robot.hostnames import host_problem
-
-        if why := host_problem(parts.hostname):
-            raise LinkError(f"udp: {why}")
-    return LinkURL(scheme, parts.hostname or "", port, parts.path, options)
+def parse_link_url(url: str) -> RobotURL:
+    """Split ``url`` and check it as its driver would; LinkError with one line otherwise."""
+    return urls.check_url("link", url)
 
 
-def _check_options(u: LinkURL, known: tuple[str, ...]) -> None:
-    for key in u.options:
-        if key not in known:
-            raise LinkError(f"{u.scheme}: unknown option {key!r} (known: {', '.join(known)})")
+def _check_options(u: RobotURL, known: tuple[str, ...]) -> None:
+    urls.unknown_options(u, known, LinkError)
 
 
-def _baud(u: LinkURL, default: int) -> int:
+def _baud(u: RobotURL, default: int) -> int:
     raw = u.options.get("baud", str(default))
     try:
         baud = int(raw)
@@ -121,9 +93,15 @@ def _baud(u: LinkURL, default: int) -> int:
     return baud
 
 
-def _device(u: LinkURL) -> str:
+def _device_path(u: RobotURL) -> str:
     if not u.path or u.path == "/":
         raise LinkError(f"{u.scheme}: missing device path (e.g. {u.scheme}:///dev/ttyUSB0)")
+    return u.path
+
+
+def _device(u: RobotURL) -> str:
+    """The device path, which must exist now (checked when the link opens)."""
+    _device_path(u)
     if not os.path.exists(u.path):
         raise LinkError(f"{u.scheme}: no such device {u.path}")
     return u.path
@@ -454,10 +432,14 @@ class XBeeLink(_Threaded):
                 dev.close()
 
 
-def _open_serial(u: LinkURL, url: str) -> Link:
+def _check_serial(u: RobotURL) -> None:
     _check_options(u, ("baud",))
-    baud = _baud(u, DEFAULT_BAUD)
-    return SerialLink(_device(u), baud, url)
+    _baud(u, DEFAULT_BAUD)
+    _device_path(u)
+
+
+def _open_serial(u: RobotURL) -> Link:
+    return SerialLink(_device(u), _baud(u, DEFAULT_BAUD), u.url)
 
 
 XBEE_DEST_HINT = "16 hex digits, e.g. dest=0013A20040A1B2C3, or dest=broadcast"
@@ -475,27 +457,58 @@ def parse_xbee_dest(raw: str | None) -> str:
     return raw.upper()
 
 
-def _open_xbee(u: LinkURL, url: str) -> Link:
+def _check_xbee(u: RobotURL) -> None:
     _check_options(u, ("dest", "baud"))
+    parse_xbee_dest(u.options.get("dest"))
+    _baud(u, XBEE_DEFAULT_BAUD)
+    _device_path(u)
+
+
+def _open_xbee(u: RobotURL) -> Link:
     dest = parse_xbee_dest(u.options.get("dest"))
-    baud = _baud(u, XBEE_DEFAULT_BAUD)
-    return XBeeLink(_device(u), baud, dest, url)
+    return XBeeLink(_device(u), _baud(u, XBEE_DEFAULT_BAUD), dest, u.url)
 
 
-def _open_udp(u: LinkURL, url: str) -> Link:
+def _check_udp(u: RobotURL) -> None:
     _check_options(u, ())
+    if u.port is None or not 0 < u.port < 65536:
+        raise LinkError(f"udp: bad port in {u.url} (expected udp://host:port, port 1-65535)")
+    if not u.host:
+        raise LinkError(f"udp: missing host in {u.url} (expected udp://host:port)")
+
+
+def _open_udp(u: RobotURL) -> Link:
     assert u.port is not None
-    return UdpLink(u.host, u.port, url)
+    return UdpLink(u.host, u.port, u.url)
 
 
-OPENERS: dict[str, Callable[[LinkURL, str], Link]] = {
-    "serial": _open_serial,
-    "xbee": _open_xbee,
-    "udp": _open_udp,
-}
+urls.set_error("link", LinkError)
+urls.register_scheme(
+    "link",
+    "serial",
+    _open_serial,
+    check=_check_serial,
+    example="serial:///dev/ttyUSB0?baud=115200",
+    help="pyserial, 8N1; baud defaults to 115200",
+)
+urls.register_scheme(
+    "link",
+    "xbee",
+    _open_xbee,
+    check=_check_xbee,
+    example="xbee:///dev/ttyUSB0?dest=0013A20040A1B2C3&baud=9600",
+    help="digi-xbee in API mode, unicast with transmit status (dest=broadcast: unacknowledged)",
+)
+urls.register_scheme(
+    "link",
+    "udp",
+    _open_udp,
+    check=_check_udp,
+    example="udp://HOST:PORT",
+    help="datagrams to HOST:PORT, replies on the same socket (development, the rig)",
+)
 
 
 def open_link(url: str) -> Link:
     """Open the link a URL names (see the module docstring); LinkError on a bad URL or device."""
-    u = parse_link_url(url)
-    return OPENERS[u.scheme](u, url)
+    return urls.open_url("link", url)

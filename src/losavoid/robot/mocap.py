@@ -7,7 +7,7 @@ capture system's clock) and the receive time (s, this machine's
 never blocks. The runtime treats a pose older than its ``max_age`` (by receive
 time) or marked invalid as no pose at all, and stops the robot.
 
-URLs (``SOURCES`` maps the scheme to its opener)::
+URLs (registered in ``losavoid.robot.urls``, which ``losavoid schemes`` lists)::
 
     udp://127.0.0.1:PORT       the LSMC datagram stream (``losavoid.robot.mocap_udp``),
                                listening on PORT (host: the address to bind)
@@ -30,10 +30,10 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from urllib.parse import parse_qsl, urlsplit
 
-from losavoid.robot import mocap_udp
+from losavoid.robot import mocap_udp, urls
 from losavoid.robot.freshness import BodyFreshness, FreshnessRules
+from losavoid.robot.urls import RobotURL
 
 POLL = 0.05  # s: how often workers look at their stop flag
 CONNECT_TIMEOUT = 5.0  # s
@@ -349,77 +349,100 @@ def _float_option(options: dict[str, str], key: str, default: float, scheme: str
     return value
 
 
-def _known(options: dict[str, str], known: tuple[str, ...], scheme: str) -> None:
-    for key in options:
-        if key not in known:
-            shown = ", ".join(known) or "none"
-            raise PoseSourceError(f"{scheme}: unknown option {key!r} (known: {shown})")
+def _known(u: RobotURL, known: tuple[str, ...]) -> None:
+    urls.unknown_options(u, known, PoseSourceError)
 
 
-def _open_udp(parts, options, url) -> PoseSource:
-    _known(options, (), "udp")
-    try:
-        port = parts.port
-    except ValueError:
-        port = None
-    if port is None or not 0 <= port < 65536:
-        raise PoseSourceError(f"udp: bad port in {url} (expected udp://host:port, port 0-65535)")
-    return UdpPoseSource(parts.hostname or "0.0.0.0", port, url)
+def _check_udp(u: RobotURL) -> None:
+    _known(u, ())
+    if u.port is None:
+        raise PoseSourceError(f"udp: bad port in {u.url} (expected udp://host:port, port 0-65535)")
 
 
-def _open_natnet(parts, options, url) -> PoseSource:
-    _known(options, ("local", "multicast", "timeout"), "natnet")
-    if not parts.hostname:
-        raise PoseSourceError(f"natnet: missing host in {url} (expected natnet://HOST)")
-    multicast = options.get("multicast", "1")
+def _open_udp(u: RobotURL) -> PoseSource:
+    assert u.port is not None
+    return UdpPoseSource(u.host or "0.0.0.0", u.port, u.url)
+
+
+def _check_natnet(u: RobotURL) -> None:
+    _known(u, ("local", "multicast", "timeout"))
+    if not u.host:
+        raise PoseSourceError(f"natnet: missing host in {u.url} (expected natnet://HOST)")
+    multicast = u.options.get("multicast", "1")
     if multicast not in ("0", "1"):
         raise PoseSourceError(f"natnet: bad multicast {multicast!r} (0 or 1)")
-    timeout = _float_option(options, "timeout", CONNECT_TIMEOUT, "natnet")
-    local = options.get("local", "0.0.0.0")
-    return NatNetPoseSource(parts.hostname, local, multicast == "1", timeout, url)
+    _float_option(u.options, "timeout", CONNECT_TIMEOUT, "natnet")
 
 
-def _open_motioncapture(parts, options, url) -> PoseSource:
-    kind = parts.scheme
-    _known(options, ("timeout",), kind)
-    if kind != "mock" and not parts.hostname:
-        raise PoseSourceError(f"{kind}: missing host in {url} (expected {kind}://HOST)")
-    timeout = _float_option(options, "timeout", CONNECT_TIMEOUT, kind)
-    host = parts.netloc if kind != "mock" else ""
-    return MotionCapturePoseSource(kind, host, timeout, url)
+def _open_natnet(u: RobotURL) -> PoseSource:
+    timeout = _float_option(u.options, "timeout", CONNECT_TIMEOUT, "natnet")
+    local = u.options.get("local", "0.0.0.0")
+    multicast = u.options.get("multicast", "1") == "1"
+    return NatNetPoseSource(u.host, local, multicast, timeout, u.url)
 
 
-def _open_replay(parts, options, url) -> PoseSource:
-    _known(options, ("speed",), "replay")
-    if not parts.path or parts.path == "/":
-        raise PoseSourceError(f"replay: missing path in {url} (expected replay:///path/log.mcap)")
-    speed = _float_option(options, "speed", 1.0, "replay")
-    return ReplayPoseSource(parts.path, speed, url)
+def _check_motioncapture(u: RobotURL) -> None:
+    _known(u, ("timeout",))
+    if u.scheme != "mock" and not u.host:
+        raise PoseSourceError(f"{u.scheme}: missing host in {u.url} (expected {u.scheme}://HOST)")
+    _float_option(u.options, "timeout", CONNECT_TIMEOUT, u.scheme)
 
 
-SOURCES: dict[str, Callable] = {
-    "udp": _open_udp,
-    "natnet": _open_natnet,
-    "replay": _open_replay,
-    **dict.fromkeys(MOTIONCAPTURE_KINDS, _open_motioncapture),
-}
+def _open_motioncapture(u: RobotURL) -> PoseSource:
+    timeout = _float_option(u.options, "timeout", CONNECT_TIMEOUT, u.scheme)
+    host = u.netloc if u.scheme != "mock" else ""
+    return MotionCapturePoseSource(u.scheme, host, timeout, u.url)
+
+
+def _check_replay(u: RobotURL) -> None:
+    _known(u, ("speed",))
+    if not u.path or u.path == "/":
+        raise PoseSourceError(f"replay: missing path in {u.url} (expected replay:///path/log.mcap)")
+    _float_option(u.options, "speed", 1.0, "replay")
+
+
+def _open_replay(u: RobotURL) -> PoseSource:
+    return ReplayPoseSource(u.path, _float_option(u.options, "speed", 1.0, "replay"), u.url)
+
+
+urls.set_error("pose", PoseSourceError)
+urls.register_scheme(
+    "pose",
+    "udp",
+    _open_udp,
+    check=_check_udp,
+    example="udp://127.0.0.1:PORT",
+    help="the LSMC datagram stream, listening on PORT (host: the address to bind)",
+)
+urls.register_scheme(
+    "pose",
+    "natnet",
+    _open_natnet,
+    check=_check_natnet,
+    example="natnet://HOST?local=IP&multicast=1&timeout=5",
+    help="OptiTrack Motive through the pure-Python natnet client",
+)
+for _kind in MOTIONCAPTURE_KINDS:
+    urls.register_scheme(
+        "pose",
+        _kind,
+        _open_motioncapture,
+        check=_check_motioncapture,
+        example=f"{_kind}://HOST?timeout=5" if _kind != "mock" else "mock://",
+        help="the motioncapture package (libmotioncapture); connect fails after timeout s"
+        if _kind != "mock"
+        else "motioncapture's mock system: moving test bodies, no hardware",
+    )
+urls.register_scheme(
+    "pose",
+    "replay",
+    _open_replay,
+    check=_check_replay,
+    example="replay:///path/log.mcap?speed=1",
+    help="the poses of a recorded runtime log, replayed on the clock",
+)
 
 
 def open_pose_source(url: str) -> PoseSource:
-    """Open the pose source a URL names (module docstring); PoseSourceError if it cannot."""
-    parts = urlsplit(url)
-    scheme = parts.scheme.lower()
-    if scheme not in SOURCES:
-        shown = scheme or "(none)"
-        raise PoseSourceError(f"{url}: unknown scheme {shown} (known: {', '.join(SOURCES)})")
-    options = dict(parse_qsl(parts.query, keep_blank_values=True))
-    try:
-        host = parts.hostname
-    except ValueError as err:
-        raise PoseSourceError(f"{scheme}: {err} in {url}") from None
-    if host:
-        from losavoid.robot.hostnames import host_problem
-
-        if why := host_problem(host):
-            raise PoseSourceError(f"{scheme}: {why}")
-    return SOURCES[scheme](parts, options, url)
+    """Open the pose source a URL names (module text); PoseSourceError if it cannot."""
+    return urls.open_url("pose", url)
