@@ -9,12 +9,11 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
 from rich.markup import escape
 
 from losavoid import cliopts
 from losavoid.cli_options import DpiOption, FormatOption, SeedOption, scenario_first
-from losavoid.clierrors import OneLineErrors, fail, warn
+from losavoid.clierrors import OneLineErrors, console, fail, warn
 from losavoid.scenario import ScenarioError, builtin_names, load_scenario
 from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
 
@@ -26,7 +25,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     cls=OneLineErrors,
 )
-console = Console()
+
 
 THESIS_CASES = ("thesis-1", "thesis-2", "thesis-3", "thesis-4")
 

@@ -18,6 +18,7 @@ except ImportError:  # pragma: no cover - older typer on the installed click
 from rich.console import Console
 from rich.markup import escape
 
+console = Console()  # what the commands print (standard output)
 err_console = Console(stderr=True)
 
 

@@ -35,8 +35,7 @@ def compare_command(
 
     Resumable: run the same command again after an interruption.
     """
-    from losavoid.cli import console, fail
-    from losavoid.clierrors import err_console
+    from losavoid.clierrors import console, err_console, fail
     from losavoid.experiments.compare import run_compare
     from losavoid.experiments.suite import SuiteError, suite_from_name_or_file
     from losavoid.experiments.sweep_spec import SweepSpecError

@@ -428,9 +428,10 @@ def sil_command(
     """
     from rich.progress import Progress
 
+    from losavoid.clierrors import fail as _fail
+    from losavoid.clierrors import scenario_or_fail as _scenario
     from losavoid.clierrors import warn
     from losavoid.outputs import OutputError, check_folder_target, output_lock, staged_folder
-    from losavoid.robot.commands import _fail, _scenario
 
     sc = _scenario(scenario)
     try:
@@ -489,8 +490,8 @@ def replay_command(
     """
     import stat
 
+    from losavoid.clierrors import fail as _fail
     from losavoid.outputs import OutputError, check_folder_target, output_lock
-    from losavoid.robot.commands import _fail
     from losavoid.robot.log import read_log
     from losavoid.robot.replay import log_summary, plot_log, replay_controller
 

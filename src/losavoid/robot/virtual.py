@@ -390,7 +390,7 @@ def virtual_robot_command(
 
     Stops on SIGTERM or Ctrl-C. Robot at the scenario's start; obstacles move from ARM on.
     """
-    from losavoid.cli import fail
+    from losavoid.clierrors import fail
     from losavoid.robot.protocol import load_key
     from losavoid.scenario import ScenarioError, load_scenario
 
