@@ -27,8 +27,8 @@ def main() -> int:
     ap.add_argument("--scenario", default="thesis-2")
     ap.add_argument("--rate", type=float, default=8.0)
     args = ap.parse_args()
-    from losavoid.foxglove_run import play_run
-    from losavoid.foxglove_scene import TOPICS, SceneLog
+    from losavoid.foxglove.live_run import play_run
+    from losavoid.foxglove.scene import TOPICS, SceneLog
     from losavoid.runs import run_scenario
     from losavoid.scenario import load_scenario
 

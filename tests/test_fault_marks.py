@@ -84,7 +84,7 @@ def test_the_mcap_marks_an_estop_where_the_robot_was_and_every_channel_has_a_sch
 
 
 def test_a_json_channel_made_on_first_use_gets_a_schema_from_its_fields(tmp_path):
-    from losavoid.foxglove_scene import json_schema_of
+    from losavoid.foxglove.scene import json_schema_of
 
     s = json_schema_of("/x/y", {"a": 1, "b": 2.5, "c": True, "d": "s", "e": [1], "f": {}})
     assert s["title"] == "losavoid.x.y"

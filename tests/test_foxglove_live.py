@@ -13,8 +13,8 @@ from typer.testing import CliRunner
 from websockets.sync.client import connect
 
 from losavoid.cli import app
-from losavoid.foxglove_run import play_run, step_indices
-from losavoid.foxglove_scene import TOPIC_PATH, TOPICS, SceneLog
+from losavoid.foxglove.live_run import play_run, step_indices
+from losavoid.foxglove.scene import TOPIC_PATH, TOPICS, SceneLog
 from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from losavoid.foxglove_layout import layout_json
-from losavoid.foxglove_scene import (
+from losavoid.foxglove.layout import layout_json
+from losavoid.foxglove.scene import (
     STATE_SCHEMA,
     TOPIC_PATH,
     TOPIC_STATE,
@@ -116,7 +116,7 @@ def test_bad_sinks_fail_at_start(tmp_path):
 
 def test_shipped_layout_is_current_and_names_real_topics_and_fields():
     shipped = Path(__file__).parents[1] / "docs" / "foxglove-layout.json"
-    assert shipped.read_text() == layout_json(), "regenerate: python -m losavoid.foxglove_layout"
+    assert shipped.read_text() == layout_json(), "regenerate: python -m losavoid.foxglove.layout"
     layout = json.loads(shipped.read_text())
     text = json.dumps(layout)
     topics = set(re.findall(r'"(/[a-z_/]+)[".]', text))

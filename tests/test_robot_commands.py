@@ -91,7 +91,7 @@ def test_runtime_import_path_has_no_desktop_dependency():
 
     code = (
         "import sys, losavoid.cli, losavoid.robot.runtime, losavoid.robot.log, "
-        "losavoid.robot.links, losavoid.robot.mocap, losavoid.foxglove_scene\n"
+        "losavoid.robot.links, losavoid.robot.mocap, losavoid.foxglove.scene\n"
         "bad = [m for m in ('pandas', 'matplotlib', 'losavoid.sim.engine') if m in sys.modules]\n"
         "sys.exit(str(bad) if bad else 0)"
     )

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from losavoid.foxglove_scene import TOPIC_STATE, SceneLog
+from losavoid.foxglove.scene import TOPIC_STATE, SceneLog
 from losavoid.robot import ros2_msgs as msgs
 from losavoid.robot.ros2 import ACTIVE_TOPIC, LOCALHOST_ENV, Ros2Node
 from losavoid.robot.sim_ros2 import SimRos2

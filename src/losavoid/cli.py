@@ -130,8 +130,8 @@ def run(
             for line in result.summary["warnings"]:
                 warn(line)
             if mcap is not None or live:
-                from losavoid.foxglove_run import export_run
-                from losavoid.foxglove_scene import SceneLogError
+                from losavoid.foxglove.live_run import export_run
+                from losavoid.foxglove.scene import SceneLogError
 
                 try:
                     export_run(

@@ -20,7 +20,7 @@ time is the wall-clock instant of that ``t``. Topics:
 
 The 3D view (robot, obstacle, path, detection circle, line of sight: frame
 ``world``), transforms and a ``/losavoid/state`` plot channel are the shared
-``losavoid.foxglove_scene`` channels, so a simulated run and a robot run
+``losavoid.foxglove.scene`` channels, so a simulated run and a robot run
 look alike in Foxglove. The file is written under a temporary name and
 renamed when closed; it is flushed every ``flush_interval`` s so a killed
 runtime leaves a readable prefix (``recover_partial`` moves it into place;
@@ -132,7 +132,7 @@ class LogWriter:
     """Writes a run's MCAP log (module docstring); ``close()`` finishes and renames it.
 
     The 3D scene, transforms and the ``/losavoid/state`` plot channel come from
-    the shared ``losavoid.foxglove_scene.SceneLog`` (drawn every
+    the shared ``losavoid.foxglove.scene.SceneLog`` (drawn every
     ``SCENE_PERIOD`` s); the runtime's own records go on the JSON topics above.
     """
 
@@ -143,7 +143,7 @@ class LogWriter:
         flush_interval: float = 1.0,
         live_port: int | None = None,
     ):
-        from losavoid.foxglove_scene import SceneLog
+        from losavoid.foxglove.scene import SceneLog
 
         self.path = None if path is None else Path(path)
         # the runtime's topics with their JSON schemas, in the scene log (one file, one server)

@@ -83,7 +83,7 @@ def sim_ros2_command(
     console = Console()
     scene = None
     if mcap is not None or live:
-        from losavoid.foxglove_scene import SceneLog, SceneLogError
+        from losavoid.foxglove.scene import SceneLog, SceneLogError
 
         try:
             scene = SceneLog(sc, mcap, port if live else None)
@@ -175,7 +175,7 @@ LivePort = Annotated[
 
 def open_log(path: Path | None, sc, live_port: int | None):
     """The runtime's log: MCAP at ``path`` and/or live on ``live_port`` (a bad one: exit 2)."""
-    from losavoid.foxglove_scene import SceneLogError
+    from losavoid.foxglove.scene import SceneLogError
     from losavoid.robot.log import LogWriter
 
     try:

@@ -296,7 +296,7 @@ class SimRos2:
         """Publish until the first non-zero command, then play the scenario; returns the summary.
 
         Raises ``TimeoutError`` when none comes within ``wait_timeout`` s. ``scene``: a
-        ``losavoid.foxglove_scene.SceneLog`` that gets the world at every publish tick.
+        ``losavoid.foxglove.scene.SceneLog`` that gets the world at every publish tick.
         """
         w = self.world
         period = 1.0 / self.rate

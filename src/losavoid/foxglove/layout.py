@@ -3,7 +3,7 @@
 A 3D panel (fixed frame ``world``, every ``/scene/*`` topic on), and plots of
 ``/losavoid/state``: distance d (m) with the safety distance, eta (rad), the
 commanded speed (m/s) and turn rate (rad/s), and avoidance active as a state
-track. ``python -m losavoid.foxglove_layout FILE`` rewrites the file.
+track. ``python -m losavoid.foxglove.layout FILE`` rewrites the file.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 import foxglove.layouts as fl
 
 from losavoid import atomic
-from losavoid.foxglove_scene import SCENE_TOPICS, TOPIC_POSE, TOPIC_STATE, TOPIC_TF, WORLD
+from losavoid.foxglove.scene import SCENE_TOPICS, TOPIC_POSE, TOPIC_STATE, TOPIC_TF, WORLD
 
 
 def _plot(title: str, fields: list[tuple[str, str]]) -> fl.PlotPanel:

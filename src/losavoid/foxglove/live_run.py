@@ -1,7 +1,7 @@
 """A finished simulation's trajectory to Foxglove: an MCAP file, or a live view played in time.
 
 ``losavoid run SCENARIO --mcap FILE`` and ``losavoid run SCENARIO --live`` call
-``export_run``; the channels are those of ``losavoid.foxglove_scene``. Steps
+``export_run``; the channels are those of ``losavoid.foxglove.scene``. Steps
 are logged at ``log_rate`` Hz of scenario time (every ``stride``-th step of
 the simulation, the first and the last step always included).
 """
@@ -16,7 +16,7 @@ import numpy as np
 from rich.console import Console
 from rich.progress import Progress
 
-from losavoid.foxglove_scene import SceneLog
+from losavoid.foxglove.scene import SceneLog
 from losavoid.runs import Run
 
 DEFAULT_LOG_RATE = 20.0  # Hz of scenario time
@@ -105,7 +105,7 @@ def export_run(
     console = console or Console()
     with SceneLog(run.scenario, mcap, port if live else None) as log:
         if camera_log is not None:
-            from losavoid.perception.foxglove import log_camera
+            from losavoid.foxglove.camera import log_camera
 
             log_camera(log, camera_log)
         if live:

@@ -223,8 +223,8 @@ class SceneLog:
                 self._mcap_final, self._mcap_tmp = final, tmp
             if live_port is not None:
                 # the SDK's server on a loopback port of its own; the public port is the relay
-                # that also takes the foxglove.websocket.v1 subprotocol (losavoid.foxglove_ws)
-                from losavoid.foxglove_ws import RelayError, SubprotocolRelay
+                # that also takes the foxglove.websocket.v1 subprotocol (losavoid.foxglove.ws_relay)
+                from losavoid.foxglove.ws_relay import RelayError, SubprotocolRelay
 
                 try:
                     self._server = foxglove.start_server(
