@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from losavoid.robot.sil import run_sil
+from losavoid.rig.sil import run_sil
 
 SECONDS = 5.0
 

@@ -13,8 +13,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from losavoid.robot.faults import parse_fault
-from losavoid.robot.sil import run_sil
+from losavoid.rig.faults import parse_fault
+from losavoid.rig.sil import run_sil
 
 CASES = ("thesis-1", "thesis-2", "thesis-3-wiggly", "thesis-4")
 TRIALS = 5

@@ -5,7 +5,8 @@ import math
 
 import pytest
 
-from losavoid.robot import bringup, robot_config, virtual
+from losavoid.rig import virtual
+from losavoid.robot import bringup, robot_config
 from losavoid.robot import protocol as proto
 from losavoid.robot.runtime import CommandLink
 from losavoid.scenario import load_scenario

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from losavoid.robot.faults import parse_fault
-from losavoid.robot.sil import ramp_down_time, run_sil
+from losavoid.rig.faults import parse_fault
+from losavoid.rig.sil import ramp_down_time, run_sil
 
 HERE = Path(__file__).parent
 # LOSAVOID_RIG_FAKE=1 runs the PC side against the tests' fake robot instead (debugging).
@@ -51,7 +51,7 @@ def _setpoint_bound(f) -> float:
 def _wheel_lag(f) -> float:
     """How long the measured wheels may trail a zero setpoint: the motors' settling time, five
     mechanical time constants of the virtual robot's motors (a first-order lag within 1%)."""
-    from losavoid.robot.virtual import PlantParams
+    from losavoid.rig.virtual import PlantParams
 
     return 5.0 * PlantParams().tau
 

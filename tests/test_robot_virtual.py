@@ -12,15 +12,15 @@ import serial
 from typer.testing import CliRunner
 
 from losavoid.cli import app
-from losavoid.robot import mocap_udp
-from losavoid.robot import protocol as proto
-from losavoid.robot.virtual import (
+from losavoid.rig.virtual import (
     Obstacles,
     PlantParams,
     VirtualRobot,
     Wiggle,
     parse_mocap_target,
 )
+from losavoid.robot import mocap_udp
+from losavoid.robot import protocol as proto
 from losavoid.scenario import load_scenario, scenario_from_dict
 from losavoid_fw import core, hal_host
 

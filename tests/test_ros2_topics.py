@@ -222,9 +222,9 @@ def test_discovery_shows_ros2_names_types_and_qos(domain):
         BuiltinTopicDcpsSubscription,
     )
 
+    from losavoid.rig.sim_ros2 import SimRos2
     from losavoid.robot.ros2_robot import Ros2Settings, build_runtime
     from losavoid.robot.runtime import RuntimeConfig
-    from losavoid.robot.sim_ros2 import SimRos2
     from losavoid.scenario import load_scenario
 
     spy = Ros2Node(domain)

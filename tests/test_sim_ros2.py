@@ -10,9 +10,9 @@ import time
 import pytest
 
 from losavoid.foxglove.scene import TOPIC_STATE, SceneLog
+from losavoid.rig.sim_ros2 import SimRos2
 from losavoid.robot import ros2_msgs as msgs
 from losavoid.robot.ros2 import ACTIVE_TOPIC, LOCALHOST_ENV, Ros2Node
-from losavoid.robot.sim_ros2 import SimRos2
 from losavoid.scenario import load_scenario
 
 

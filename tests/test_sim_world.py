@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from losavoid.robot.sim_ros2 import AVOIDANCE_KEYS, SimWorld
+from losavoid.rig.sim_ros2 import AVOIDANCE_KEYS, SimWorld
 from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario
 

@@ -39,14 +39,14 @@ from losavoid.perception.render import Faults, Renderer, camera_pose
 def make_world(scenario, seed: int = 0):
     """The world a camera run steps: the one place to change for another world step.
 
-    A ``losavoid.robot.sim_ros2.SimWorld`` (its state, separation, path deviation and the
+    A ``losavoid.rig.sim_ros2.SimWorld`` (its state, separation, path deviation and the
     engine's metrics) whose step is the simulator's own compiled world step,
     ``losavoid.sim.world.step_worlds`` (actuator limits and errors, obstacle motions,
     unicycle): ``x, y, heading`` (m, rad), ``ox, oy, radius`` (m) of the obstacles,
     ``w_act`` (rad/s, the turn rate achieved over the last step), ``t`` (s),
     ``step(speed, turn_rate, active)`` and ``summary(True)``.
     """
-    from losavoid.robot.sim_ros2 import SimWorld  # steps sim.world (a World of one)
+    from losavoid.rig.sim_ros2 import SimWorld  # steps sim.world (a World of one)
 
     return SimWorld(scenario, seed)
 

@@ -293,11 +293,11 @@ def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
 
 def register_robot_commands(app: typer.Typer) -> None:
     """Add ``virtual-robot``, ``robot``, ``sil``, ``replay`` and ``bringup`` to the app."""
-    from losavoid.robot.virtual import virtual_robot_command
+    from losavoid.rig.virtual import virtual_robot_command
 
     app.command("virtual-robot")(virtual_robot_command)
     app.command("robot")(robot_command)
-    from losavoid.robot.sil import replay_command, sil_command
+    from losavoid.rig.sil import replay_command, sil_command
 
     app.command("sil")(sil_command)
     app.command("replay")(replay_command)

@@ -73,8 +73,8 @@ def sim_ros2_command(
     from rich.console import Console
     from rich.progress import Progress
 
+    from losavoid.rig.sim_ros2 import SimRos2, write_summary
     from losavoid.robot.ros2 import Ros2Error, Ros2Node
-    from losavoid.robot.sim_ros2 import SimRos2, write_summary
 
     sc = _scenario(scenario)
     for name, value in (("rate", rate), ("cmd-timeout", cmd_timeout)):

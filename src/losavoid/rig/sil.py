@@ -4,7 +4,7 @@
 pseudo-terminal, publishing motion-capture datagrams) and ``losavoid robot``
 (the runtime) as separate processes, so the runtime can be SIGKILLed. Between
 them sit a fault-injecting pty proxy on the command link and a relay on the
-pose stream (``losavoid.robot.faults``). A fresh shared key is made for each
+pose stream (``losavoid.rig.faults``). A fresh shared key is made for each
 run. The scenario runs to its end (or to the runtime's e-stop); then
 
 * ``DIR/log.mcap``: the runtime's log (Foxglove opens it);
@@ -37,7 +37,7 @@ from typing import Annotated
 import typer
 
 from losavoid import atomic, cliopts
-from losavoid.robot.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
+from losavoid.rig.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
 
 STARTUP_TIMEOUT = 60.0  # s for the virtual robot to print its link (imports on a loaded machine)
 # The rig's poses come from a process on the same (possibly loaded) machine, whose scheduling
