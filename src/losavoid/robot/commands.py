@@ -34,24 +34,24 @@ def robot_command(
     scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
     mocap: Annotated[
         str | None,
-        typer.Option(help="pose source URL: udp://HOST:PORT, natnet://HOST, vicon://HOST, ..."),
+        typer.Option(
+            help="pose source URL: udp://HOST:PORT, natnet://HOST, vicon://HOST, ... "
+            "(losavoid schemes lists them)"
+        ),
     ] = None,
     link: Annotated[
         str | None,
         typer.Option(
-            help="robot link URL: serial:///dev/X?baud=N, xbee:///dev/X?dest=ADDR, udp://"
+            help="robot link URL: serial:///dev/X?baud=N, xbee:///dev/X?dest=ADDR, udp://HOST:PORT "
+            "(losavoid schemes lists them)"
         ),
     ] = None,
     key_file: Annotated[
         Path | None, typer.Option(help="shared key (hex text) to sign frames with")
     ] = None,
-    rate: Annotated[float, typer.Option(help="control rate, Hz", callback=cliopts.RATE)] = 50.0,
-    start_delay: Annotated[
-        float, typer.Option(help="s of standing still before ARM", callback=cliopts.START_DELAY)
-    ] = 5.0,
-    ttl: Annotated[
-        float, typer.Option(help="s a velocity command stays valid", callback=cliopts.TTL)
-    ] = 0.2,
+    rate: cliopts.ControlRate = 50.0,
+    start_delay: cliopts.StartDelay = 5.0,
+    ttl: cliopts.CommandTtl = 0.2,
     max_pose_age: Annotated[
         float, typer.Option(help="s after which a pose is stale", callback=cliopts.POSE_AGE)
     ] = 0.2,
@@ -65,10 +65,7 @@ def robot_command(
     robot_id: Annotated[
         int, typer.Option(help="the robot's id on the link (0-255)", callback=cliopts.ROBOT_ID)
     ] = 0,
-    duration: Annotated[
-        float | None,
-        typer.Option(help="s of control (default: the scenario's)", callback=cliopts.DURATION),
-    ] = None,
+    duration: cliopts.ControlDuration = None,
     log: Annotated[Path | None, typer.Option(help="MCAP log to write")] = None,
     stats: Annotated[Path | None, typer.Option(help="JSON file for the run's figures")] = None,
     live: ros2_options.Live = False,
@@ -96,7 +93,8 @@ def robot_command(
     camera: Annotated[
         str | None,
         typer.Option(
-            help="obstacle from a camera (USB index, video file or image folder), "
+            help="obstacle from a camera (usb://0, video:///file, images:///folder or a plain "
+            "index/path; losavoid schemes), "
             "pose from odometry and gyro: no --mocap"
         ),
     ] = None,
@@ -276,7 +274,7 @@ def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
         "sent": dict(runtime.link.sent),
     }
     if stats is not None:
-        from losavoid.robot.sil import write_json
+        from losavoid.atomic import write_json
 
         write_json(stats, figures)
     typer.echo(
@@ -295,11 +293,11 @@ def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
 
 def register_robot_commands(app: typer.Typer) -> None:
     """Add ``virtual-robot``, ``robot``, ``sil``, ``replay`` and ``bringup`` to the app."""
-    from losavoid.robot.virtual import virtual_robot_command
+    from losavoid.rig.virtual import virtual_robot_command
 
     app.command("virtual-robot")(virtual_robot_command)
     app.command("robot")(robot_command)
-    from losavoid.robot.sil import replay_command, sil_command
+    from losavoid.rig.sil import replay_command, sil_command
 
     app.command("sil")(sil_command)
     app.command("replay")(replay_command)

@@ -20,7 +20,7 @@ time is the wall-clock instant of that ``t``. Topics:
 
 The 3D view (robot, obstacle, path, detection circle, line of sight: frame
 ``world``), transforms and a ``/losavoid/state`` plot channel are the shared
-``losavoid.foxglove_scene`` channels, so a simulated run and a robot run
+``losavoid.foxglove.scene`` channels, so a simulated run and a robot run
 look alike in Foxglove. The file is written under a temporary name and
 renamed when closed; it is flushed every ``flush_interval`` s so a killed
 runtime leaves a readable prefix (``recover_partial`` moves it into place;
@@ -32,11 +32,12 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from losavoid import atomic
 
 TOPICS = (
     "/losavoid/pose",
@@ -131,7 +132,7 @@ class LogWriter:
     """Writes a run's MCAP log (module docstring); ``close()`` finishes and renames it.
 
     The 3D scene, transforms and the ``/losavoid/state`` plot channel come from
-    the shared ``losavoid.foxglove_scene.SceneLog`` (drawn every
+    the shared ``losavoid.foxglove.scene.SceneLog`` (drawn every
     ``SCENE_PERIOD`` s); the runtime's own records go on the JSON topics above.
     """
 
@@ -142,7 +143,7 @@ class LogWriter:
         flush_interval: float = 1.0,
         live_port: int | None = None,
     ):
-        from losavoid.foxglove_scene import SceneLog
+        from losavoid.foxglove.scene import SceneLog
 
         self.path = None if path is None else Path(path)
         # the runtime's topics with their JSON schemas, in the scene log (one file, one server)
@@ -299,8 +300,8 @@ def read_log(path: str | Path) -> RunLog:
 def recover_partial(path: str | Path) -> Path | None:
     """After a killed runtime: move its temporary file to ``path`` (the readable prefix)."""
     path = Path(path)
-    parts = sorted(path.parent.glob(f".{path.name}.*.part"), key=lambda p: p.stat().st_mtime)
+    parts = atomic.part_files(path)
     if parts:
         with contextlib.suppress(OSError):
-            os.replace(parts[-1], path)
+            atomic.commit(parts[-1], path)
     return path if path.exists() else None

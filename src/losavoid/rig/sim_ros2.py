@@ -32,9 +32,7 @@ summary (the keys of ``losavoid run``) is written to ``DIR/summary.json``.
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import threading
 import time
 from collections.abc import Callable
@@ -42,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from losavoid import atomic
 from losavoid.geometry import eta_from_los
 from losavoid.paths import PATH_NONE, path_errors
 from losavoid.records import record_array
@@ -297,7 +296,7 @@ class SimRos2:
         """Publish until the first non-zero command, then play the scenario; returns the summary.
 
         Raises ``TimeoutError`` when none comes within ``wait_timeout`` s. ``scene``: a
-        ``losavoid.foxglove_scene.SceneLog`` that gets the world at every publish tick.
+        ``losavoid.foxglove.scene.SceneLog`` that gets the world at every publish tick.
         """
         w = self.world
         period = 1.0 / self.rate
@@ -311,13 +310,15 @@ class SimRos2:
             self.publish()
             time.sleep(period)
         t0 = self.clock()
-        next_pub = t0
+        next_pub = w.t  # publish ticks on the simulation clock: a loaded host that falls
+        # behind wall time still publishes once per period of simulated time, never in bursts
         while not w.done and not stop.is_set():
             now = self.clock()
             cmd = self.command(now) or (0.0, 0.0)
-            if now >= next_pub:
+            if w.t >= next_pub - 1e-9:
                 self.publish()
-                next_pub += period
+                while next_pub <= w.t + 1e-9:  # one publish per tick, none owed when dt > period
+                    next_pub += period
                 if scene is not None:
                     self.log_scene(scene, cmd)
                 if progress is not None:
@@ -352,9 +353,4 @@ def _valid(sample) -> bool:
 
 def write_summary(summary: dict, out: Path) -> Path:
     """``out/summary.json``, written atomically."""
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "summary.json"
-    tmp = out / f".summary.json.{os.getpid()}.part"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(path)
-    return path
+    return atomic.write_json(out / "summary.json", summary)
