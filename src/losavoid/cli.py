@@ -269,6 +269,9 @@ register_ros2(app)
 from losavoid.robot.commands import register_robot_commands  # noqa: E402
 
 register_robot_commands(app)
+from losavoid.swarm.commands import app as swarm_app  # noqa: E402
+
+app.add_typer(swarm_app, name="swarm")
 scenario_first(app)  # the scenario first in every command (old --scenario still works)
 
 

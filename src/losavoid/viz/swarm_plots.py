@@ -22,12 +22,17 @@ def world_figure(result, width: float = 8.0) -> Figure:
     groups = wa.layout.group
     colours = np.array(["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown",
                         "tab:pink", "tab:olive", "tab:cyan"])  # fmt: skip
-    col = colours[groups % len(colours)]
+    if len(np.unique(groups)) > 1:
+        col = colours[groups % len(colours)]
+    else:  # one group (a circle swap): a cyclic colour map by robot, neighbours told apart
+        from matplotlib import colormaps
+
+        col = colormaps["twilight"](np.arange(wa.n) / max(wa.n, 1))
     traj = result.traj
     if traj is not None and len(traj) > 1:
         segs = np.transpose(traj[:, :, :2], (1, 0, 2))  # (N, S, 2)
-        lw = 1.2 if wa.n <= 20 else 0.6
-        ax.add_collection(LineCollection(list(segs), colors=col, linewidths=lw, alpha=0.6))
+        lw, alpha = (1.2, 0.7) if wa.n <= 20 else ((0.7, 0.5) if wa.n <= 60 else (0.4, 0.35))
+        ax.add_collection(LineCollection(list(segs), colors=col, linewidths=lw, alpha=alpha))
         end = traj[-1, :, :2]
     else:
         end = result.final_pose[:, :2]
@@ -60,10 +65,11 @@ def world_figure(result, width: float = 8.0) -> Figure:
     ax.set_ylim(lo[1], hi[1])
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    t_all = f"{s['time_all']:.1f} s" if s["all_arrived"] else "not all"
+    t_all = f"all by {s['time_all']:.1f} s" if s["all_arrived"] else "not all"
     ax.set_title(
-        f"{s['world']} ({s['method']}, seed {s['seed']}): {s['arrived']}/{s['robots']} arrived "
-        f"(all by {t_all}), {s['contact_robots']} touched, {s['deadlocked_robots']} deadlocked",
+        f"{s['world']} ({s['method']}, rule {s['selection']}, seed {s['seed']}): "
+        f"{s['arrived']}/{s['robots']} arrived ({t_all}), {s['contact_robots']} touched "
+        f"(red outline), {s['deadlocked_robots']} deadlocked at some time",
         fontsize=9,
     )
     ax.legend(loc="upper right", fontsize=7, markerscale=1.5)

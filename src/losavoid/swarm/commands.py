@@ -1,0 +1,160 @@
+"""``losavoid swarm``: run one world of many robots, compare methods over worlds, list worlds.
+
+Bad input ends with one line on stderr naming the field and the value, exit code
+2. Outputs follow the project's rules: the ``--out`` folder is locked for the
+command, checked before any work, written under a staging name and swapped in
+whole (``losavoid.outputs``), each file written atomically (``losavoid.atomic``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+from losavoid import cliopts
+from losavoid.cli_options import DpiOption, FormatOption, SeedOption
+from losavoid.clierrors import fail
+from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
+
+console = Console()
+err = Console(stderr=True)
+app = typer.Typer(
+    name="swarm",
+    help="Worlds of many robots and obstacles: run one, compare methods (docs/swarm.md).",
+    no_args_is_help=True,
+    add_completion=False,
+)
+
+RUN_FILES = frozenset({"summary.json", "robots.parquet", "world.png", "world.pdf", "world.svg"})
+COMPARE_FILES = frozenset({"results.parquet", "trials.parquet", "table.md", "table.json"})
+
+
+def _worlds(text: str):
+    from losavoid.swarm.spec import WorldError, load_world
+
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    if not names:
+        fail("WORLDS: no world named (give a comma-separated list of files or built-ins)")
+    try:
+        return [load_world(n) for n in names]
+    except WorldError as e:
+        fail(str(e))
+
+
+@app.command("worlds")
+def worlds_command() -> None:
+    """List the built-in worlds."""
+    from losavoid.swarm.spec import builtin_worlds, load_world
+
+    for name in builtin_worlds():
+        w = load_world(name)
+        console.print(f"{name:12s} {w.description}", highlight=False, soft_wrap=True)
+
+
+@app.command("run")
+def run_command(
+    world: Annotated[str, typer.Argument(help="world YAML file or built-in name")],
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("out/swarm-run"),
+    method: Annotated[
+        str | None,
+        typer.Option(help="method (and rule: los@ttc) instead of the world's avoidance.method"),
+    ] = None,
+    seed: SeedOption = 0,
+    every: Annotated[
+        int, typer.Option(help="record poses every N steps (figure)", callback=cliopts.BINS)
+    ] = 4,
+    fmt: FormatOption = FigureFormat.png,
+    dpi: DpiOption = DEFAULT_DPI,
+) -> None:
+    """Run one world; write summary.json, robots.parquet and world.png to OUT."""
+    from losavoid.atomic import dumps_strict, write_parquet, write_text
+    from losavoid.outputs import OutputError, check_folder_target, output_lock, staged_folder
+    from losavoid.swarm.compare import parse_methods, world_for
+    from losavoid.swarm.spec import WorldError
+
+    (w,) = _worlds(world)
+    if method is not None:
+        try:
+            parsed = parse_methods(method)
+        except WorldError as e:
+            fail(str(e).replace("--methods", "--method"))
+        if len(parsed) != 1:
+            fail(f"--method: give one method (got {method!r})")
+        ((name, rule),) = parsed
+        try:
+            w = world_for(w, name, rule)
+        except WorldError as e:
+            fail(str(e))
+    try:
+        with output_lock(out):
+            check_folder_target(out, RUN_FILES)
+            from losavoid.swarm.world import run_world
+            from losavoid.viz.figures import save_figure
+            from losavoid.viz.swarm_plots import world_figure
+
+            r = run_world(w, seed, record_every=every)
+            with staged_folder(out) as stage:
+                write_text(stage / "summary.json", dumps_strict(r.summary) + "\n")
+                write_parquet(r.robots, stage / "robots.parquet")
+                save_figure(world_figure(r), stage / f"world.{fmt.value}", dpi=dpi)
+    except OutputError as e:
+        fail(str(e))
+    s = r.summary
+    t_all = f"all by {s['time_all']:.1f} s" if s["all_arrived"] else "not all"
+    console.print(
+        f"{s['world']} ({s['method']}, rule {s['selection']}, seed {seed}): {s['arrived']}/"
+        f"{s['robots']} arrived ({t_all}); {s['contact_robots']} robots touched "
+        f"({s['contact_events']} contacts), {s['rr_violation_robots']} came within the safety "
+        f"distance of a robot, {s['deadlocked_robots']} deadlocked; "
+        f"{s['robots'] * (round(w.duration / w.dt) + 1) / max(s['wall_s'], 1e-9):.3g} "
+        "robot-steps/s",
+        highlight=False,
+    )
+    console.print(f"  wrote {out}/summary.json, robots.parquet, world.{fmt.value}", highlight=False)
+
+
+@app.command("compare")
+def compare_command(
+    worlds: Annotated[str, typer.Argument(help="comma-separated world files or built-in names")],
+    methods: Annotated[
+        str, typer.Option(help="comma-separated methods, a rule after @ (los@ttc)")
+    ] = "los,los-near,orca",
+    seeds: Annotated[
+        int, typer.Option(help="trials (seeds 0..N-1) per world and method", callback=cliopts.BINS)
+    ] = 20,
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("out/swarm-compare"),
+) -> None:
+    """Run methods over worlds and seeds; write results.parquet, trials.parquet and table.md."""
+    from losavoid.atomic import dumps_strict, write_parquet, write_text
+    from losavoid.outputs import OutputError, check_folder_target, output_lock, staged_folder
+    from losavoid.swarm.compare import parse_methods, run_trials, summarise, table_markdown
+    from losavoid.swarm.spec import WorldError
+
+    ws = _worlds(worlds)
+    try:
+        ms = parse_methods(methods)
+    except WorldError as e:
+        fail(str(e))
+    try:
+        with output_lock(out):
+            check_folder_target(out, COMPARE_FILES)
+            robots, trials = run_trials(ws, ms, seeds, note=lambda s: err.print(s, highlight=False))
+            summary = summarise(trials)
+            table = table_markdown(summary)
+            with staged_folder(out) as stage:
+                write_parquet(robots, stage / "results.parquet")
+                write_parquet(trials, stage / "trials.parquet")
+                write_text(stage / "table.md", table)
+                rows = json.loads(summary.to_json(orient="records"))
+                write_text(stage / "table.json", dumps_strict(rows) + "\n")
+    except OutputError as e:
+        fail(str(e))
+    console.print(table, highlight=False, markup=False)
+    console.print(f"wrote {out}/results.parquet, trials.parquet, table.md", highlight=False)
+
+
+__all__ = ["app"]

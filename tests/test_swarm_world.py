@@ -1,0 +1,142 @@
+"""Swarm worlds: contacts and gaps counted right, deadlock, one robot = the engine, swaps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from losavoid.scenario import scenario_from_dict
+from losavoid.sim.engine import simulate
+from losavoid.swarm.spec import world_from_dict
+from losavoid.swarm.world import run_world
+
+
+def _pair(y_offset: float, method: str = "none", **extra) -> dict:
+    """Two robots head-on along x, ``2 y_offset`` apart across (m)."""
+    return {
+        "name": "pair",
+        "duration": 12.0,
+        "dt": 0.05,
+        "robots": {
+            "pattern": {
+                "kind": "list",
+                "robots": [
+                    {"start": {"x": -2.0, "y": y_offset, "heading": 0.0}, "goal": [2.0, y_offset]},
+                    {"start": {"x": 2.0, "y": -y_offset, "heading": np.pi},
+                     "goal": [-2.0, -y_offset]},
+                ],
+            },
+            "radius": 0.2,
+        },
+        "avoidance": {"method": method},
+        **extra,
+    }  # fmt: skip
+
+
+def test_head_on_without_avoidance_is_one_contact_each():
+    """Two robots through each other: gap -2r at the crossing, one contact event each, both
+    arrive (contacts are counted, not resolved)."""
+    r = run_world(world_from_dict(_pair(0.0)), 0).robots
+    assert r["rr_contact"].all() and r["rr_violation"].all()
+    assert (r["contact_events"] == 1).all()
+    assert r["rr_min"].to_numpy() == pytest.approx(-0.4, abs=1e-9)
+    assert r["arrived"].all() and not r["deadlock"].any()
+    assert np.isinf(r["ro_min"]).all() and not r["ro_contact"].any()
+
+
+def test_passing_lanes_gap_is_exact_and_no_contact():
+    """Lanes 0.7 m apart (centres): the least gap is 0.7 - 2 r = 0.3 m, no contact."""
+    r = run_world(world_from_dict(_pair(0.35)), 0).robots
+    assert r["rr_min"].to_numpy() == pytest.approx(0.3, abs=1e-9)
+    assert not r["rr_contact"].any() and not r["rr_violation"].any()
+    assert (r["contact_events"] == 0).all()
+
+
+def test_wall_contact_and_orca_deadlock_at_a_wall():
+    """A wall across the way: without avoidance the robot crosses it (one wall contact);
+    ORCA stops at it and is deadlocked, not arrived."""
+    one = {
+        "name": "wall",
+        "duration": 30.0,
+        "robots": {
+            "pattern": {"kind": "list",
+                        "robots": [{"start": {"x": 0.0, "y": 0.0}, "goal": [4.0, 0.0]}]},
+            "radius": 0.2,
+        },
+        "walls": [[2.0, -10.0, 2.0, 10.0]],
+        "avoidance": {"method": "none"},
+        "deadlock": {"after": 5.0, "progress": 0.1},
+    }  # fmt: skip
+    r = run_world(world_from_dict(one), 0).robots.iloc[0]
+    assert r["ro_contact"] and r["contact_events"] == 1 and r["arrived"]
+    assert r["ro_min"] == pytest.approx(-0.2, abs=0.03)
+    one["avoidance"] = {"method": "orca"}
+    r = run_world(world_from_dict(one), 0).robots.iloc[0]
+    assert not r["arrived"] and r["deadlock"] and not r["ro_contact"]
+    assert 0.0 < r["ro_min"] < 0.3
+
+
+def test_one_robot_is_the_engine_bit_for_bit():
+    """A world of one robot of radius 0 (a goal, one static obstacle, los) moves exactly as
+    the one-robot engine moves the same scenario."""
+    sc = scenario_from_dict({
+        "name": "one", "duration": 20.0, "dt": 0.05,
+        "robot": {"start": {"x": 0.0, "y": 0.1, "heading": 0.0}, "speed": 0.5,
+                  "speed_limits": [0.0, 0.75]},
+        "path": {"kind": "waypoints", "points": [[0.0, 0.1], [30.0, 0.1]]},
+        "obstacles": [{"start": {"x": 4.0, "y": 0.0}, "radius": 0.3}],
+    })  # fmt: skip
+    eng = simulate(sc, record=True).trajectory(0)
+    w = world_from_dict({
+        "name": "one", "duration": 20.0, "dt": 0.05,
+        "robots": {"pattern": {"kind": "list", "robots": [
+            {"start": {"x": 0.0, "y": 0.1, "heading": 0.0}, "goal": [30.0, 0.1]}]},
+            "radius": 0.0, "speed": 0.5, "speed_limits": [0.0, 0.75]},
+        "obstacles": [{"start": {"x": 4.0, "y": 0.0}, "radius": 0.3}],
+        "safety_distance": 0.3,
+    })  # fmt: skip
+    res = run_world(w, 0, record_every=1)
+    traj = res.traj[:, 0, :]
+    assert traj.shape[0] == len(eng)
+    np.testing.assert_array_equal(traj[:, 0], eng["x"].to_numpy())
+    np.testing.assert_array_equal(traj[:, 1], eng["y"].to_numpy())
+    np.testing.assert_array_equal(traj[:, 2], eng["heading"].to_numpy())
+    np.testing.assert_array_equal(traj[:, 3].astype(bool), eng["active"].to_numpy().astype(bool))
+    assert eng["active"].any()  # the obstacle was avoided, not missed
+    assert res.robots["ro_min"].iloc[0] == pytest.approx(eng["d"].min(), abs=1e-12)
+
+
+def _swap(n: int, method: str, rule: str) -> dict:
+    return run_world(world_from_dict({
+        "name": f"swap-{n}", "duration": 60.0,
+        "robots": {"pattern": {"kind": "circle_swap", "n": n, "radius": 3.0}, "jitter": 0.0},
+        "avoidance": {"method": method}, "selection": rule,
+    }), 0).summary  # fmt: skip
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_symmetric_swap_orbits_on_nearest_and_the_ttc_rule_breaks_it(n):
+    """The thesis's law reacting to the nearest robot: a perfectly symmetric swap never ends
+    (the robots orbit each other, avoidance never releases: every robot deadlocked, none
+    arrived, none touched). Reacting only to what is closing (``ttc``: apparent size
+    growing) breaks it: every robot arrives, none deadlocked, no contact."""
+    s = _swap(n, "los", "nearest")
+    assert s["arrived"] == 0 and s["deadlocked_robots"] == n and s["contact_robots"] == 0
+    s = _swap(n, "los", "ttc")
+    assert s["all_arrived"] and s["deadlocked_robots"] == 0 and s["contact_robots"] == 0
+    assert s["rr_min"] > 0.5
+
+
+def test_trials_are_seeded_and_repeatable():
+    """The same seed gives the same trial; another seed another layout (jitter)."""
+    w = world_from_dict(
+        {
+            "name": "c",
+            "duration": 10.0,
+            "robots": {"pattern": {"kind": "circle_swap", "n": 6, "radius": 3.0}},
+        }
+    )
+    a, b, c = run_world(w, 1), run_world(w, 1), run_world(w, 2)
+    cols = ["rr_min", "path_length"]
+    assert a.robots[cols].equals(b.robots[cols])
+    assert not a.robots[cols].equals(c.robots[cols])
