@@ -63,6 +63,13 @@ def run_command(
         str | None,
         typer.Option(help="method (and rule: los@ttc) instead of the world's avoidance.method"),
     ] = None,
+    detection_radius: Annotated[
+        float | None,
+        typer.Option(
+            help="sensing range of every method, m (replaces the world's)",
+            callback=cliopts.bounded(0.0, 1000.0, lo_open=True, unit="m"),
+        ),
+    ] = None,
     seed: SeedOption = 0,
     every: Annotated[
         int, typer.Option(help="record poses every N steps (figure)", callback=cliopts.BINS)
@@ -77,16 +84,16 @@ def run_command(
     from losavoid.swarm.spec import WorldError
 
     (w,) = _worlds(world)
-    if method is not None:
+    if method is not None or detection_radius is not None:
         try:
-            parsed = parse_methods(method)
+            parsed = parse_methods(method or w.avoidance.method)
         except WorldError as e:
             fail(str(e).replace("--methods", "--method"))
         if len(parsed) != 1:
             fail(f"--method: give one method (got {method!r})")
         ((name, rule),) = parsed
         try:
-            w = world_for(w, name, rule)
+            w = world_for(w, name, rule, detection_radius)
         except WorldError as e:
             fail(str(e))
     try:
@@ -109,7 +116,7 @@ def run_command(
         f"{s['world']} ({s['method']}, rule {s['selection']}, seed {seed}): {s['arrived']}/"
         f"{s['robots']} arrived ({t_all}); {s['contact_robots']} robots touched "
         f"({s['contact_events']} contacts), {s['rr_violation_robots']} came within the safety "
-        f"distance of a robot, {s['deadlocked_robots']} deadlocked; "
+        f"distance of a robot, {s['deadlocked_robots']} deadlocked at the end; "
         f"{s['robots'] * (round(w.duration / w.dt) + 1) / max(s['wall_s'], 1e-9):.3g} "
         "robot-steps/s",
         highlight=False,
@@ -127,6 +134,13 @@ def compare_command(
         int, typer.Option(help="trials (seeds 0..N-1) per world and method", callback=cliopts.BINS)
     ] = 20,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out/swarm-compare"),
+    detection_radius: Annotated[
+        float | None,
+        typer.Option(
+            help="sensing range of every method, m (replaces the world's)",
+            callback=cliopts.bounded(0.0, 1000.0, lo_open=True, unit="m"),
+        ),
+    ] = None,
 ) -> None:
     """Run methods over worlds and seeds; write results.parquet, trials.parquet and table.md."""
     from losavoid.atomic import dumps_strict, write_parquet, write_text
@@ -142,7 +156,8 @@ def compare_command(
     try:
         with output_lock(out):
             check_folder_target(out, COMPARE_FILES)
-            robots, trials = run_trials(ws, ms, seeds, note=lambda s: err.print(s, highlight=False))
+            robots, trials = run_trials(ws, ms, seeds, note=lambda s: err.print(s, highlight=False),
+                                        detection_radius=detection_radius)  # fmt: skip
             summary = summarise(trials)
             table = table_markdown(summary)
             with staged_folder(out) as stage:

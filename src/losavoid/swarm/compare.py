@@ -6,10 +6,10 @@ optionally with the selection rule of a line-of-sight method after ``@``
 contact). Trial ``s`` of a world is the same layout and noise for every method
 (pairs on the same trials). The statistics of a cell (one world, one method,
 ``n`` seeds): the fraction of trials with every robot arrived, with any contact,
-with any safety violation, with any robot deadlocked (Wilson 95 % intervals);
-the mean fraction of robots arrived and of robots in contact per trial, and the
-mean time until all arrived over the trials where all did (Student-t 95 %
-intervals).
+with any safety violation, with any robot deadlocked at the end (Wilson 95 %
+intervals); the mean fraction of robots arrived, in contact and stalled at some
+time per trial, and the mean time until all arrived over the trials where all
+did (Student-t 95 % intervals, fractions clipped to [0, 1], times to >= 0).
 """
 
 from __future__ import annotations
@@ -59,13 +59,21 @@ def label(method: str, rule: str | None) -> str:
     return f"{method}@{rule}" if rule else method
 
 
-def world_for(world: World, method: str, rule: str | None) -> World:
-    """``world`` with ``method`` (its default parameters, the world's sensing range) and rule."""
+def world_for(
+    world: World, method: str, rule: str | None, detection_radius: float | None = None
+) -> World:
+    """``world`` with ``method`` (its default parameters, the world's sensing range), its rule
+    and, when given, every method's sensing range ``detection_radius`` (m)."""
     w = world if world.avoidance.method == method else world.with_method(method)
-    if rule and rule != w.selection:
-        data = w.model_dump()
+    data = w.model_dump()
+    if rule:
         data["selection"] = rule
-        w = World.model_validate(data)
+    if detection_radius is not None:
+        data["avoidance"]["detection_radius"] = detection_radius
+    if data != w.model_dump():
+        from losavoid.swarm.spec import world_from_dict
+
+        w = world_from_dict(data, f"{world.name}: {label(method, rule)}")
     return w
 
 
@@ -74,18 +82,23 @@ def run_trials(
     methods: list[tuple[str, str | None]],
     seeds: int,
     note: Callable[[str], None] | None = None,
+    detection_radius: float | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Every world x method x seed ``0..seeds-1``: (robot rows, trial rows)."""
+    """Every world x method x seed ``0..seeds-1``: (robot rows, trial rows).
+
+    ``detection_radius`` (m) replaces every world's sensing range for every method.
+    """
     robots, trials = [], []
     for world in worlds:
         for method, rule in methods:
-            w = world_for(world, method, rule)
+            w = world_for(world, method, rule, detection_radius)
             name = label(method, rule)
             for seed in range(seeds):
                 r = run_world(w, seed)
                 rows = r.robots.assign(world=world.name, method=name, seed=seed)
                 robots.append(rows)
-                trials.append({**r.summary, "method": name})
+                trials.append({**r.summary, "method": name,
+                               "detection_radius": w.avoidance.detection_radius})  # fmt: skip
             if note:
                 done = pd.DataFrame(trials[-seeds:])
                 note(
@@ -131,9 +144,12 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
         for key, x in {
             "arrived_frac": g["arrived"] / g["robots"],
             "contact_frac": g["contact_robots"] / g["robots"],
+            "stalled_frac": g["stalled_robots"] / g["robots"],
             "time_all": g["time_all"],
         }.items():
-            row[key], row[f"{key}_lo"], row[f"{key}_hi"] = _t_interval(x.to_numpy())
+            m, lo, hi = _t_interval(x.to_numpy())
+            top = math.inf if key == "time_all" else 1.0
+            row[key], row[f"{key}_lo"], row[f"{key}_hi"] = m, max(lo, 0.0), min(hi, top)
         row["time_all_n"] = int(np.isfinite(g["time_all"]).sum())
         row["contact_events"] = float(g["contact_events"].mean())
         row["rr_min"] = float(g["rr_min"].min())
@@ -152,8 +168,8 @@ def table_markdown(summary: pd.DataFrame) -> str:
     """The cells as a Markdown table (percentages of trials or robots, 95 % intervals)."""
     head = (
         "| world | method | n | all arrived | any contact | any violation | any deadlock "
-        "| robots arrived | robots in contact | time to all (s) |\n"
-        "|---|---|---|---|---|---|---|---|---|---|\n"
+        "| robots arrived | robots in contact | robots stalled | time to all (s) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for _, r in summary.iterrows():
@@ -171,6 +187,7 @@ def table_markdown(summary: pd.DataFrame) -> str:
             f"| {_pct(r['any_deadlock'], r['any_deadlock_lo'], r['any_deadlock_hi'])} "
             f"| {_pct(r['arrived_frac'], r['arrived_frac_lo'], r['arrived_frac_hi'])} "
             f"| {_pct(r['contact_frac'], r['contact_frac_lo'], r['contact_frac_hi'])} "
+            f"| {_pct(r['stalled_frac'], r['stalled_frac_lo'], r['stalled_frac_hi'])} "
             f"| {t_all} |"
         )
     return head + "\n".join(lines) + "\n"

@@ -94,7 +94,7 @@ class RobotAcc(NamedTuple):
     path_length: float = 0.0  # m travelled
     best_goal: float = np.inf  # m: least distance to the goal so far (by `progress` steps)
     best_time: float = 0.0  # s: when it was reached
-    deadlock_time: float = np.nan  # s: first time with no progress for deadlock_after
+    stall_time: float = np.nan  # s: first time with no progress for deadlock_after
 
 
 @register_jitable
@@ -208,7 +208,7 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work):
         key = robots.keys[i]
         # --- sensing: every body and wall near, the rule's pick
         rr_gap, ro_gap = np.inf, np.inf
-        pick, pick_dx, pick_dy, pick_range, pick_size = -1, 0.0, 0.0, np.inf, np.nan
+        pick, pick_dx, pick_dy, pick_range, pick_size, pick_r = -1, 0.0, 0.0, np.inf, np.nan, 0.0
         best = np.inf
         w = 0
         n_c = grid_candidates(x, y, x0, y0, cell, nx, ny, work.cell_start, work.order, cand)
@@ -220,9 +220,10 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work):
                 dx, dy = bx[j] - x, by[j] - y
                 rj = br[j]
                 lim = horizon + ri + rj
-                if dx * dx + dy * dy > lim * lim:
+                d2 = dx * dx + dy * dy
+                if d2 > lim * lim:
                     continue
-                gap = range_to_surface(dx, dy, rj) - ri
+                gap = np.sqrt(d2) - rj - ri  # the picked one's range is recomputed exactly
                 if j < n:
                     rr_gap = min(rr_gap, gap)
                 else:
@@ -266,13 +267,17 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work):
                     continue
             if pick < 0 or score < best:
                 best, pick = score, ident
-                pick_dx, pick_dy, pick_range, pick_size = dx, dy, gap, size
+                pick_dx, pick_dy, pick_range, pick_size, pick_r = dx, dy, gap, size, rj
         if ttc and st.avoid:  # remember this step's candidates' sizes (a second pass)
             _ttc_remember(i, x, y, ri, key, k, n_count, sigma, cand, n_c, bx, by, br, walls, nb,
                           st, work.ttc_id, work.ttc_size, horizon)  # fmt: skip
         # --- the reading the unit gets (the one-robot engine's one row)
         work.rd_valid[0] = pick >= 0
         work.rd_t[0] = t
+        if pick >= 0:  # the sensor's range, as the one-robot engine takes it (np.hypot)
+            pick_range = range_to_surface(pick_dx, pick_dy, max(pick_r, 0.0)) - ri
+            if by_size and pick_r >= 0.0 and sigma == 0.0:
+                pick_size = apparent_size(pick_range + ri, pick_r)
         work.rd_size[0] = pick_size
         work.rd_range[0] = pick_range
         work.rd_bearing[0] = 0.0
@@ -302,9 +307,9 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work):
         # --- metrics (the state at t)
         gx, gy = robots.goal[i, 0], robots.goal[i, 1]
         arrived, arrival_time = a.arrived, a.arrival_time
-        best_goal, best_time, dead = a.best_goal, a.best_time, a.deadlock_time
+        best_goal, best_time, dead = a.best_goal, a.best_time, a.stall_time
         if np.isfinite(gx) and not arrived:
-            dg = np.hypot(gx - x, gy - y)
+            dg = np.sqrt((gx - x) * (gx - x) + (gy - y) * (gy - y))
             if dg <= st.goal_tolerance:
                 arrived, arrival_time = True, t
             elif dg < best_goal - st.progress or not np.isfinite(best_goal):
@@ -398,9 +403,10 @@ def _ttc_remember(i, x, y, ri, key, k, n_count, sigma, cand, n_c, bx, by, br, wa
             j = cand[q]
             dx, dy = bx[j] - x, by[j] - y
             lim = horizon + ri + br[j]
-            if j == i or dx * dx + dy * dy > lim * lim:
+            d2 = dx * dx + dy * dy
+            if j == i or d2 > lim * lim:
                 continue
-            gap = range_to_surface(dx, dy, br[j]) - ri
+            gap = np.sqrt(d2) - br[j] - ri  # as the scan computes it
             size = apparent_size(gap + ri, br[j])
             ident = j
         else:

@@ -204,10 +204,15 @@ def run_world(world: World, seed: int = 0, record_every: int = 0) -> SwarmResult
 def robot_table(acc: np.ndarray, wa: WorldArrays, senses_active: bool = True) -> pd.DataFrame:
     """One row per robot: its metrics (m, s) from the folded ``RobotAcc`` rows.
 
+    ``deadlock``: not arrived, and no ``deadlock.progress`` m of progress towards the
+    goal in the last ``deadlock.after`` s of the run (stuck at the end); ``stalled``:
+    at some time ``deadlock.after`` s without that progress (``stall_time`` the first).
+
     ``active_time`` is nan for a baseline that steers every step (no trigger).
     """
     st = wa.settings
     tol = st.goal_tolerance
+    t_end = st.steps * st.dt
     arrived = acc["arrived"].astype(bool)
     length = acc["path_length"]
     eff = np.where(arrived & (length > 0), np.maximum(wa.straight - tol, 0.0) / np.where(
@@ -226,8 +231,9 @@ def robot_table(acc: np.ndarray, wa: WorldArrays, senses_active: bool = True) ->
         "contact_events": acc["contact_events"],
         "violation_time": acc["violation_time"],
         "active_time": acc["active_time"] if senses_active else np.nan,
-        "deadlock": np.isfinite(acc["deadlock_time"]),
-        "deadlock_time": acc["deadlock_time"],
+        "deadlock": ~arrived & (t_end - acc["best_time"] >= wa.settings.deadlock_after),
+        "stalled": np.isfinite(acc["stall_time"]),
+        "stall_time": acc["stall_time"],
         "path_length": length,
         "efficiency": eff,
     })  # fmt: skip
@@ -252,6 +258,7 @@ def world_summary(robots: pd.DataFrame, world: World, seed: int, wall: float) ->
         "contact_robots": int((robots["rr_contact"] | robots["ro_contact"]).sum()),
         "contact_events": int(robots["contact_events"].sum()),
         "deadlocked_robots": int(robots["deadlock"].sum()),
+        "stalled_robots": int(robots["stalled"].sum()),
         "rr_min": float(robots["rr_min"].min()),
         "ro_min": float(robots["ro_min"].min()),
         "efficiency": float(robots["efficiency"].mean()) if arrivals else float("nan"),

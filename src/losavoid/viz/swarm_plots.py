@@ -2,7 +2,7 @@
 
 Readable at N = 200: paths are thin translucent lines coloured by the robot's
 group (flow, side), footprints are drawn at their true radius (m, equal axes),
-robots that touched anything are outlined red and deadlocked ones marked, and
+robots that touched anything are outlined red and deadlocked ones boxed, and
 the title states the world's outcome.
 """
 
@@ -46,10 +46,10 @@ def world_figure(result, width: float = 8.0) -> Figure:
     ax.add_collection(EllipseCollection(2 * r, 2 * r, 0.0, units="xy", offsets=end,
                                         offset_transform=ax.transData, facecolors=col,
                                         edgecolors=edge, linewidths=0.8, alpha=0.9))  # fmt: skip
-    dead = robots["deadlock"].to_numpy() & ~robots["arrived"].to_numpy()
+    dead = robots["deadlock"].to_numpy()
     if dead.any():
         ax.scatter(end[dead, 0], end[dead, 1], marker="s", s=40, facecolors="none",
-                   edgecolors="black", linewidths=1.0, label="deadlocked, not arrived")  # fmt: skip
+                   edgecolors="black", linewidths=1.0, label="deadlocked (stuck)")  # fmt: skip
     ob = wa.obstacles
     m = int(ob.n_obs[0])
     if m:
@@ -69,7 +69,7 @@ def world_figure(result, width: float = 8.0) -> Figure:
     ax.set_title(
         f"{s['world']} ({s['method']}, rule {s['selection']}, seed {s['seed']}): "
         f"{s['arrived']}/{s['robots']} arrived ({t_all}), {s['contact_robots']} touched "
-        f"(red outline), {s['deadlocked_robots']} deadlocked at some time",
+        f"(red outline), {s['deadlocked_robots']} deadlocked",
         fontsize=9,
     )
     ax.legend(loc="upper right", fontsize=7, markerscale=1.5)
