@@ -3,7 +3,7 @@
 A 3D panel (fixed frame ``world``, every ``/scene/*`` topic on), and plots of
 ``/losavoid/state``: distance d (m) with the safety distance, eta (rad), the
 commanded speed (m/s) and turn rate (rad/s), and avoidance active as a state
-track. ``python -m losavoid.foxglove_layout FILE`` rewrites the file.
+track. ``python -m losavoid.foxglove.layout FILE`` rewrites the file.
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ from pathlib import Path
 
 import foxglove.layouts as fl
 
-from losavoid.foxglove_scene import SCENE_TOPICS, TOPIC_POSE, TOPIC_STATE, TOPIC_TF, WORLD
+from losavoid import atomic
+from losavoid.foxglove.scene import SCENE_TOPICS, TOPIC_POSE, TOPIC_STATE, TOPIC_TF, WORLD
 
 
 def _plot(title: str, fields: list[tuple[str, str]]) -> fl.PlotPanel:
@@ -91,9 +92,7 @@ def main(argv: list[str] | None = None) -> None:  # pragma: no cover - maintenan
     """Write the layout to the file named on the command line."""
     args = sys.argv[1:] if argv is None else argv
     target = Path(args[0] if args else "docs/foxglove-layout.json")
-    tmp = target.with_name(f".{target.name}.part")
-    tmp.write_text(layout_json())
-    tmp.replace(target)
+    atomic.write_text(target, layout_json())
 
 
 if __name__ == "__main__":  # pragma: no cover
