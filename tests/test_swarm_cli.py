@@ -37,7 +37,7 @@ def test_run_writes_its_files_and_prints_the_outcome(tmp_path):
     robots = pd.read_parquet(out / "robots.parquet")
     assert s["robots"] == len(robots) == 4 and s["selection"] == "ttc"
     assert s["arrived"] == int(robots["arrived"].sum())
-    assert f"{s['arrived']}/4 arrived" in res.output
+    assert f"(los@ttc, seed 0): {s['arrived']}/4 arrived" in res.output
 
 
 def test_compare_table_has_a_row_per_world_and_method(tmp_path):

@@ -113,7 +113,7 @@ def run_command(
     s = r.summary
     t_all = f"all by {s['time_all']:.1f} s" if s["all_arrived"] else "not all"
     console.print(
-        f"{s['world']} ({s['method']}, rule {s['selection']}, seed {seed}): {s['arrived']}/"
+        f"{s['world']} ({s['label']}, seed {seed}): {s['arrived']}/"
         f"{s['robots']} arrived ({t_all}); {s['contact_robots']} robots touched "
         f"({s['contact_events']} contacts), {s['rr_violation_robots']} came within the safety "
         f"distance of a robot, {s['deadlocked_robots']} deadlocked at the end; "

@@ -248,6 +248,11 @@ def world_summary(robots: pd.DataFrame, world: World, seed: int, wall: float) ->
         "world": world.name,
         "method": world.avoidance.method,
         "selection": world.selection,
+        "label": (
+            f"{world.avoidance.method}@{world.selection}"
+            if world.avoidance.method in LOS_METHODS
+            else world.avoidance.method
+        ),
         "seed": int(seed),
         "robots": n,
         "arrived": arrivals,

@@ -67,7 +67,7 @@ def world_figure(result, width: float = 8.0) -> Figure:
     ax.set_ylabel("y (m)")
     t_all = f"all by {s['time_all']:.1f} s" if s["all_arrived"] else "not all"
     ax.set_title(
-        f"{s['world']} ({s['method']}, rule {s['selection']}, seed {s['seed']}): "
+        f"{s['world']} ({s['label']}, seed {s['seed']}): "
         f"{s['arrived']}/{s['robots']} arrived ({t_all}), {s['contact_robots']} touched "
         f"(red outline), {s['deadlocked_robots']} deadlocked",
         fontsize=9,
