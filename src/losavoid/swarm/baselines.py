@@ -33,6 +33,8 @@ centre), without noise.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from losavoid.experiments.baselines.mapping import nominal_velocity, unicycle_commands
@@ -165,8 +167,10 @@ class _Barrier:
             return np.clip(target, -ub, ub).reshape(n, 2)
         G = sp.csc_matrix((vals, (rows, cols)), shape=(c, 2 * n))
         P = sp.identity(2 * n, format="csc") * 2.0
-        u = solve_qp(P, -2.0 * target, G, np.asarray(rhs), lb=-ub, ub=ub, solver="osqp",
-                     eps_abs=1e-5, eps_rel=1e-5, polish=False, verbose=False)  # fmt: skip
+        with warnings.catch_warnings():  # an inexact or failed solve is handled below
+            warnings.simplefilter("ignore")
+            u = solve_qp(P, -2.0 * target, G, np.asarray(rhs), lb=-ub, ub=ub, solver="osqp",
+                         eps_abs=1e-5, eps_rel=1e-5, polish=False, verbose=False)  # fmt: skip
         if u is None or not np.all(np.isfinite(u)):
             return np.zeros((n, 2))  # no certified velocity: everyone stops for this step
         return u.reshape(n, 2)
