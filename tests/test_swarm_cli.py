@@ -70,6 +70,7 @@ def test_compare_table_has_a_row_per_world_and_method(tmp_path):
          "selection"),
         ("robots:\n  pattern: {kind: circle_swap, n: 3, radius: 2.0}\nwalls: [[1, 1, 1, 1]]\n",
          "walls.0"),
+        ("robots:\n  pattern: {kind: random, n: 100000}\ndt: 0.00001\n", "robot-steps"),
         ("robots:\n  pattern: {kind: circle_swap, n: 3, radius: 2.0}\nobstacles:\n"
          "  - {start: {x: 0, y: 0}, kind: pursuit, speed: 1}\n", "obstacles.0.kind"),
     ],

@@ -141,3 +141,20 @@ def test_trials_are_seeded_and_repeatable():
     cols = ["rr_min", "path_length"]
     assert a.robots[cols].equals(b.robots[cols])
     assert not a.robots[cols].equals(c.robots[cols])
+
+
+def test_a_record_too_large_is_thinned_in_time(monkeypatch):
+    """``record_every`` grows so that at most MAX_RECORD poses are kept (no memory blow-up)."""
+    import losavoid.swarm.world as sw
+
+    monkeypatch.setattr(sw, "MAX_RECORD", 100)
+    w = world_from_dict(
+        {
+            "name": "c",
+            "duration": 10.0,
+            "robots": {"pattern": {"kind": "circle_swap", "n": 10, "radius": 3.0}},
+        }
+    )
+    r = run_world(w, 0, record_every=1)
+    assert r.every == 21 and r.traj.shape == (10, 10, 4)
+    assert r.traj.shape[0] * r.traj.shape[1] <= 100

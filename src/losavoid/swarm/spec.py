@@ -38,6 +38,7 @@ NonNeg = Annotated[float, Field(ge=0.0)]
 Pos = Annotated[float, Field(gt=0.0)]
 MAX_ROBOTS = 100_000
 MAX_STEPS = 2_000_000
+MAX_ROBOT_STEPS = 1e10  # about an hour and a half of the compiled loop at 2 M robot-steps/s
 SWARM_METHODS = ("los", "los-ahead", "los-side", "los-near", "los-size", "none", "orca", "cbf")
 
 
@@ -166,6 +167,13 @@ class World(_Model):
             raise ValueError(f"dt {self.dt} > duration {self.duration}")
         if self.duration / self.dt > MAX_STEPS:
             raise ValueError(f"duration / dt = {self.duration / self.dt:.0f} steps > {MAX_STEPS}")
+        work = self.robot_count * (self.duration / self.dt)
+        if work > MAX_ROBOT_STEPS:
+            raise ValueError(
+                f"{self.robot_count} robots x {self.duration / self.dt:.0f} steps = {work:.3g} "
+                f"robot-steps > {MAX_ROBOT_STEPS:.0e} (days of computing): fewer robots or a "
+                "shorter duration"
+            )
         if self.avoidance.method not in SWARM_METHODS:
             raise ValueError(
                 f"avoidance.method {self.avoidance.method!r} does not run in swarm worlds "
@@ -183,6 +191,18 @@ class World(_Model):
             if seg[0] == seg[2] and seg[1] == seg[3]:
                 raise ValueError(f"walls.{w}: both ends at ({seg[0]}, {seg[1]})")
         return self
+
+    @property
+    def robot_count(self) -> int:
+        """How many robots the pattern makes."""
+        p = self.robots.pattern
+        if p.kind == "crossing":
+            return p.flows * p.n_per_flow
+        if p.kind == "corridor":
+            return 2 * p.n_per_side
+        if p.kind == "list":
+            return len(p.robots)
+        return p.n
 
     def with_method(self, method: str, **params) -> World:
         """This world with ``avoidance`` replaced by ``method``'s defaults (and ``params``)."""

@@ -12,6 +12,7 @@ docs/swarm.md.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from types import SimpleNamespace
@@ -39,6 +40,7 @@ from losavoid.swarm.layout import Layout, layout
 from losavoid.swarm.spec import World
 
 LOS_METHODS = ("los", "los-ahead", "los-side", "los-near", "los-size")
+MAX_RECORD = 4_000_000  # recorded robot poses of one run (x, y, heading, active: 128 MB)
 
 
 @dataclass
@@ -177,11 +179,14 @@ class SwarmResult:
 def run_world(world: World, seed: int = 0, record_every: int = 0) -> SwarmResult:
     """Run trial ``seed`` of ``world`` with its ``avoidance.method``.
 
-    ``record_every`` > 0 records every robot's pose every that many steps.
+    ``record_every`` > 0 records every robot's pose every that many steps (more, so that
+    at most ``MAX_RECORD`` poses are kept; the result's ``every`` says which).
     """
     wa = world_arrays(world, seed)
     st = wa.settings
     every = max(int(record_every), 1)
+    if record_every > 0:  # at most MAX_RECORD poses in memory: thinner in time if need be
+        every = max(every, math.ceil((st.steps + 1) * wa.n / MAX_RECORD))
     rows = st.steps // every + 1 if record_every > 0 else 0
     traj = np.zeros((rows, wa.n, 4))
     work = new_work(wa)
