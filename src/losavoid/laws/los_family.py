@@ -132,7 +132,7 @@ def los_perceived_range(rec, rng, size):
     return rng
 
 
-@register_jitable
+@register_jitable(inline="always")  # it takes the readings' arrays: no call per step
 def los_pick(rec, readings):
     """(index, range): the valid reading with a finite bearing nearest within reach (-1, inf)."""
     reach = los_reach(rec)[2]

@@ -17,9 +17,12 @@ and the obstacles one exact step.
 from __future__ import annotations
 
 import importlib
+import types
 
 import numba
 import numpy as np
+from numba.core import cgutils
+from numba.extending import intrinsic, register_jitable
 
 import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.geometry import apparent_size, eta_from_los, los_angle
@@ -54,20 +57,53 @@ UNIT_QUIET_WHEN_BLIND = True
 # --- method unit: end ---
 
 
-@numba.njit(
-    parallel=True,
-    cache=True,
-    error_model="numpy",
-    fastmath=False,
-    nogil=True,  # a sweep sets up and writes other chunks meanwhile
-)
-def kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
-    """Run every trial; ``trials`` a TrialRecords, ``acc_out`` (B,) Accumulators rows."""
-    n_trials = trials.run.shape[0]
+def _inlined(fn):
+    """A copy of the compiled function ``fn`` that numba inlines where it is called.
+
+    A call that takes arrays (the unit's ``Readings``) counts their references at every
+    step; inlined, the step has no such call. Same code, so the same bits.
+    """
+    f = getattr(fn, "py_func", fn)
+    g = types.FunctionType(f.__code__, f.__globals__, f.__name__, f.__defaults__, f.__closure__)
+    g.__qualname__ = f.__qualname__
+    g.__module__ = f.__module__
+    return register_jitable(inline="always")(g)
+
+
+@intrinsic
+def _unowned(typingctx, arr):
+    """A view of the array ``arr`` that holds no reference to it (``arr`` must outlive it).
+
+    Binding an array to a variable counts a reference (an atomic add, and a subtract
+    when the variable dies); a ``Readings`` of 5 arrays, bound again in each function
+    the unit's steps inline, paid about 30 of them a step. A view without a memory-info
+    pointer pays none (numba's reference counting skips a null pointer).
+    """
+
+    def codegen(context, builder, signature, args):
+        view = cgutils.create_struct_proxy(signature.return_type)(context, builder, value=args[0])
+        view.meminfo = cgutils.get_null_value(view.meminfo.type)
+        view.parent = cgutils.get_null_value(view.parent.type)
+        return view._getvalue()
+
+    return arr(arr), codegen
+
+
+unit_sense = _inlined(unit_sense)
+unit_command = _inlined(unit_command)
+
+
+@numba.njit(error_model="numpy", fastmath=False, nogil=True)
+def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
+    """Trial ``i``'s closed loop over every step; its metrics into ``acc_out[i]``.
+
+    A function of its own (not the parallel loop's body), so the unit's functions
+    can be inlined into it: numba's parallel-loop analysis fails on them inlined.
+    """
     obs0, obs_speed = obstacles.start, obstacles.speed
     sched_t, sched_v, n_sched = obstacles.sched_t, obstacles.sched_v, obstacles.n_sched
     m_max = obs0.shape[1]
-    for i in numba.prange(n_trials):
+    if True:
         # this trial's records, loaded once into registers (read by field name below)
         run = load(RunParams, trials.run, i)
         sensor = load(SensorParams, trials.sensor, i)
@@ -97,6 +133,7 @@ def kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
         o_vx = obstacles.velocity[i, :, 0].copy()
         o_vy = obstacles.velocity[i, :, 1].copy()
         o_speed = obs_speed[i].copy()
+        o_sched_t, o_sched_v, o_n_sched = sched_t[i], sched_v[i], n_sched[i]
         o_ux, o_uy = np.zeros(m_max), np.zeros(m_max)  # their velocities over a step
         biased, dv, dw = act.bias, act.speed_error, act.turn_error
         x, y, heading = start.x, start.y, start.heading
@@ -114,7 +151,10 @@ def kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
         rd_size = np.full(max(m_max, 1), np.nan)
         rd_range = np.full(max(m_max, 1), np.inf)
         rd_valid = np.zeros(max(m_max, 1), np.bool_)
-        readings = Readings(rd_t, rd_bearing, rd_size, rd_range, rd_valid)
+        readings = Readings(  # views without references: rd_* stay alive through the loop
+            _unowned(rd_t), _unowned(rd_bearing), _unowned(rd_size), _unowned(rd_range),
+            _unowned(rd_valid),
+        )
         active = False
         int_along = 0.0
         int_cross = 0.0
@@ -299,8 +339,8 @@ def kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
             # beyond every range and off: the next steps can coast (see coast_ok)
             coast = coast_ok and not active and meas_range > far and w_act == 0.0
             move_obstacles(
-                ox, oy, o_ux, o_uy, n_o, o_kind, o_vx, o_vy, o_speed, sched_t[i], sched_v[i],
-                n_sched[i], x, y, v_act * cos_h, v_act * sin_h, t, dt,
+                ox, oy, o_ux, o_uy, n_o, o_kind, o_vx, o_vy, o_speed, o_sched_t, o_sched_v,
+                o_n_sched, x, y, v_act * cos_h, v_act * sin_h, t, dt,
             )  # fmt: skip
             x, y, heading, cos_h, sin_h = unicycle_step(
                 x, y, heading, cos_h, sin_h, v_act, w_act, dt
@@ -308,4 +348,17 @@ def kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
             k += 1
 
 
-__all__ = ["kernel"]
+@numba.njit(
+    parallel=True,
+    cache=True,
+    error_model="numpy",
+    fastmath=False,
+    nogil=True,  # a sweep sets up and writes other chunks meanwhile
+)
+def kernel(trials, polylines, obstacles, keys, acc_out, rec_index, traj):
+    """Run every trial; ``trials`` a TrialRecords, ``acc_out`` (B,) Accumulators rows."""
+    for i in numba.prange(trials.run.shape[0]):
+        run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj)
+
+
+__all__ = ["kernel", "run_trial"]

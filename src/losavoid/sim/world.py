@@ -33,6 +33,7 @@ from numba.extending import register_jitable
 import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.records import load
 from losavoid.sim.models import (
+    OBST_CONSTANT,
     OBST_INTERCEPT,
     OBST_PURSUIT,
     OBST_SCHEDULE,
@@ -103,10 +104,13 @@ def move_obstacles(ox, oy, ux, uy, n_o, kind, vx, vy, speed, sched_t, sched_v, n
     are that world's obstacle rows (``sim.params.Obstacles``).
     """
     for j in range(n_o):
-        u, w = obstacle_velocity(
-            kind[j], ox[j], oy[j], vx[j], vy[j], speed[j], sched_t[j], sched_v[j], n_sched[j],
-            x, y, rvx, rvy, t,
-        )  # fmt: skip
+        if kind[j] == OBST_CONSTANT:  # the common kind, without the schedule's views
+            u, w = vx[j], vy[j]
+        else:
+            u, w = obstacle_velocity(
+                kind[j], ox[j], oy[j], vx[j], vy[j], speed[j], sched_t[j], sched_v[j],
+                n_sched[j], x, y, rvx, rvy, t,
+            )  # fmt: skip
         ux[j], uy[j] = u, w
         ox[j] += u * dt
         oy[j] += w * dt
