@@ -154,7 +154,7 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
         readings = Readings(  # views without references: rd_* stay alive through the loop
             _unowned(rd_t), _unowned(rd_bearing), _unowned(rd_size), _unowned(rd_range),
             _unowned(rd_valid),
-        )
+        )  # fmt: skip
         active = False
         int_along = 0.0
         int_cross = 0.0
