@@ -96,11 +96,12 @@ def run(
         output_lock,
     )
     from losavoid.runs import RUN_FILES, NonFiniteError, run_scenario, save_run
-    from losavoid.viz.animate import check_animation_format
 
     video = "mp4" if mp4 else "gif"
     try:
         if animate or mp4:
+            from losavoid.viz.animate import check_animation_format  # only then (1 s of imports)
+
             check_animation_format(f"run.{video}")  # before any work
         sc = load_scenario(scenario)
     except (ScenarioError, RuntimeError) as err:

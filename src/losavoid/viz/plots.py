@@ -323,8 +323,13 @@ def plot_run(
 ) -> Figure:
     """The run figure: 4 snapshots, d(t), eta(t). Returns the Figure (not shown, not saved)."""
     times = list(times) if times is not None else snapshot_times(traj, scenario)
-    fig = plt.figure(figsize=(15, 8.5), constrained_layout=True)
-    grid = fig.add_gridspec(2, 3, width_ratios=[1, 1, 1.25])
+    # Fixed margins, not constrained layout: its pass over every tick label was half the
+    # figure's cost (docs/simulation.md, "What a run costs").
+    fig = plt.figure(figsize=(15, 8.5))
+    grid = fig.add_gridspec(
+        2, 3, width_ratios=[1, 1, 1.25], left=0.04, right=0.985, bottom=0.065, top=0.92,
+        wspace=0.22, hspace=0.22,
+    )  # fmt: skip
     lim = scene_limits(traj, scenario)
     for n, t in enumerate(times[:4]):
         ax = fig.add_subplot(grid[n // 2, n % 2])
