@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from losavoid.robot import ros2_msgs as msgs
 from losavoid.robot.mocap import BodyPose
 from losavoid.robot.ros2 import (
+    LOCALHOST_ENV,
     Ros2CommandSink,
     Ros2Error,
     Ros2Node,
@@ -23,6 +24,12 @@ from losavoid.robot.ros2 import (
     domain_id_from_env,
     pose_topics,
 )
+
+
+@pytest.fixture(autouse=True)
+def _loopback_dds(monkeypatch):
+    """Cyclone DDS on loopback only (unicast to localhost, no multicast) for every test here."""
+    monkeypatch.setenv(LOCALHOST_ENV, "1")
 
 
 @pytest.fixture(scope="module")
@@ -215,9 +222,9 @@ def test_discovery_shows_ros2_names_types_and_qos(domain):
         BuiltinTopicDcpsSubscription,
     )
 
+    from losavoid.rig.sim_ros2 import SimRos2
     from losavoid.robot.ros2_robot import Ros2Settings, build_runtime
     from losavoid.robot.runtime import RuntimeConfig
-    from losavoid.robot.sim_ros2 import SimRos2
     from losavoid.scenario import load_scenario
 
     spy = Ros2Node(domain)

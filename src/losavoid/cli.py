@@ -9,12 +9,11 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
 from rich.markup import escape
 
 from losavoid import cliopts
 from losavoid.cli_options import DpiOption, FormatOption, SeedOption, scenario_first
-from losavoid.clierrors import OneLineErrors, fail, warn
+from losavoid.clierrors import OneLineErrors, console, fail, warn
 from losavoid.scenario import ScenarioError, builtin_names, load_scenario
 from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
 
@@ -26,7 +25,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     cls=OneLineErrors,
 )
-console = Console()
+
 
 THESIS_CASES = ("thesis-1", "thesis-2", "thesis-3", "thesis-4")
 
@@ -132,8 +131,8 @@ def run(
             for line in result.summary["warnings"]:
                 warn(line)
             if mcap is not None or live:
-                from losavoid.foxglove_run import export_run
-                from losavoid.foxglove_scene import SceneLogError
+                from losavoid.foxglove.live_run import export_run
+                from losavoid.foxglove.scene import SceneLogError
 
                 try:
                     export_run(
@@ -249,6 +248,15 @@ def scenarios() -> None:
         console.print(
             f"{name:<{width}}  {load_scenario(name).description}", highlight=False, soft_wrap=True
         )
+
+
+@app.command()
+def schemes() -> None:
+    """List the URL schemes of robot links (--link), pose sources (--mocap) and cameras
+    (--camera), with an example and what each does (losavoid.robot.urls)."""
+    from losavoid.robot.urls import listing
+
+    console.print(listing(), end="", highlight=False, soft_wrap=True, markup=False)
 
 
 # --- subcommands registered by other modules (one import + one app.command line each) ---

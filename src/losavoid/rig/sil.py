@@ -4,7 +4,7 @@
 pseudo-terminal, publishing motion-capture datagrams) and ``losavoid robot``
 (the runtime) as separate processes, so the runtime can be SIGKILLed. Between
 them sit a fault-injecting pty proxy on the command link and a relay on the
-pose stream (``losavoid.robot.faults``). A fresh shared key is made for each
+pose stream (``losavoid.rig.faults``). A fresh shared key is made for each
 run. The scenario runs to its end (or to the runtime's e-stop); then
 
 * ``DIR/log.mcap``: the runtime's log (Foxglove opens it);
@@ -23,14 +23,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import secrets
 import shutil
 import signal
 import socket
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
@@ -38,8 +36,8 @@ from typing import Annotated
 
 import typer
 
-from losavoid import cliopts
-from losavoid.robot.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
+from losavoid import atomic, cliopts
+from losavoid.rig.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
 
 STARTUP_TIMEOUT = 60.0  # s for the virtual robot to print its link (imports on a loaded machine)
 # The rig's poses come from a process on the same (possibly loaded) machine, whose scheduling
@@ -69,26 +67,6 @@ def _on_signals(handler):
         except ValueError:  # not the main thread
             break
     return old
-
-
-def write_json(path: str | Path, data: dict) -> Path:
-    """Write ``data`` as JSON atomically (temp name + rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(data, fh, indent=2, default=_jsonable)
-        fh.write("\n")
-    os.replace(tmp, path)
-    return path
-
-
-def _jsonable(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if hasattr(x, "item"):
-        return x.item()
-    raise TypeError(f"{type(x).__name__} is not JSON serialisable")
 
 
 def _free_udp_port() -> int:
@@ -250,7 +228,7 @@ def run_sil(
         )
     summary["seed"] = seed
     summary["ended"] = ended
-    write_json(out / "summary.json", summary)
+    atomic.write_json(out / "summary.json", summary)
     return summary
 
 
@@ -430,17 +408,10 @@ def sil_command(
             "forge, replay, mocap-stop, mocap-freeze, kill-runtime (repeatable)"
         ),
     ] = None,
-    rate: Annotated[float, typer.Option(help="control rate, Hz", callback=cliopts.RATE)] = 50.0,
-    start_delay: Annotated[
-        float, typer.Option(help="s of standing still before ARM", callback=cliopts.START_DELAY)
-    ] = 5.0,
-    ttl: Annotated[
-        float, typer.Option(help="s a velocity command stays valid", callback=cliopts.TTL)
-    ] = 0.2,
-    duration: Annotated[
-        float | None,
-        typer.Option(help="s of control (default: the scenario's)", callback=cliopts.DURATION),
-    ] = None,
+    rate: cliopts.ControlRate = 50.0,
+    start_delay: cliopts.StartDelay = 5.0,
+    ttl: cliopts.CommandTtl = 0.2,
+    duration: cliopts.ControlDuration = None,
     seed: Annotated[
         int, typer.Option(help="seed of the drop/corrupt draws", callback=cliopts.SEED)
     ] = 0,
@@ -457,9 +428,10 @@ def sil_command(
     """
     from rich.progress import Progress
 
+    from losavoid.clierrors import fail as _fail
+    from losavoid.clierrors import scenario_or_fail as _scenario
     from losavoid.clierrors import warn
     from losavoid.outputs import OutputError, check_folder_target, output_lock, staged_folder
-    from losavoid.robot.commands import _fail, _scenario
 
     sc = _scenario(scenario)
     try:
@@ -518,8 +490,8 @@ def replay_command(
     """
     import stat
 
+    from losavoid.clierrors import fail as _fail
     from losavoid.outputs import OutputError, check_folder_target, output_lock
-    from losavoid.robot.commands import _fail
     from losavoid.robot.log import read_log
     from losavoid.robot.replay import log_summary, plot_log, replay_controller
 
@@ -544,7 +516,7 @@ def replay_command(
             check = replay_controller(data, sc)
             summary = log_summary(data, sc) | {"replay": check}
             paths = plot_log(data, sc, out, summary)
-            write_json(out / "replay.json", summary)
+            atomic.write_json(out / "replay.json", summary)
     except OutputError as err:
         _fail(str(err))
     except OSError as err:
