@@ -40,7 +40,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 SWEEP = HERE / "sweep-standard-encounter.yaml"
-BASELINE = "44c1d19"  # the engine before named records, columnar set-up and strict math
+BASELINE = "e6e132d"  # the engine before the method units and the one world step (issue 18)
+RECORDED_SWEEP_ROOF = 0.61  # sweep / roof at BASELINE, as this bench printed it then
 STEPS = 2000
 
 
@@ -304,7 +305,10 @@ def main() -> None:
         sw, rf = rate(sweep_s), rate(roof_s)
         print(f"   losavoid sweep, end to end : {sw / 1e6:7.1f} M scenario-steps/s")
         print(f"   roof process, end to end   : {rf / 1e6:7.1f} M scenario-steps/s")
-        print(f"   sweep / roof = {sw / rf:.2f} (target >= 0.5)")
+        print(
+            f"   sweep / roof = {sw / rf:.2f} (target >= 0.5; before, at {BASELINE}: "
+            f"{RECORDED_SWEEP_ROOF:.2f}, recorded, not re-measured here)"
+        )
         ek, rk = rate(kernel_s), rate(roof_k)
         print(
             f"   kernels alone: engine {ek / 1e6:.1f}, roof {rk / 1e6:.1f} M scenario-steps/s "
