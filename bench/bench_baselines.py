@@ -11,7 +11,8 @@ import pyrvo / the QP solver), then timed: compute seconds (the simulation's
 own loop, ``simulate_scenarios(..., timing=)``; start-up and the scenarios'
 validation excluded), median of 3, and the ratio to ``los`` measured in the same
 process. Goal: each baseline at most 3 x ``los``. The same for ``BASELINE``
-(the commit before this work, exported with ``git archive``), in its own process.
+(the commit before this work, exported with ``git archive``), in its own process,
+one round (its ``vo`` alone took about 40 s).
 
 Wall seconds on a possibly shared machine: compare within one run.
 """
@@ -62,8 +63,8 @@ def trials(method: str) -> list:
     ]
 
 
-def child(methods: list[str]) -> dict:
-    """Compute seconds (median of ROUNDS) and mean min distance per method, this process."""
+def child(methods: list[str], rounds: int = ROUNDS) -> dict:
+    """Compute seconds (median of ``rounds``) and mean min distance per method, this process."""
     from losavoid.experiments.baselines.harness import simulate_scenarios
 
     out = {}
@@ -71,7 +72,7 @@ def child(methods: list[str]) -> dict:
         scs = trials(m)
         simulate_scenarios(scs[:2], record=False)  # warm-up: compile / load, imports
         seconds = []
-        for _ in range(ROUNDS):
+        for _ in range(rounds):
             timing: dict = {}
             res = simulate_scenarios(scs, seeds=3, record=False, timing=timing)
             seconds.append(timing["loop_seconds"])
@@ -82,12 +83,12 @@ def child(methods: list[str]) -> dict:
     return out
 
 
-def run_child(src: Path | None) -> dict:
+def run_child(src: Path | None, rounds: int = ROUNDS) -> dict:
     env = dict(os.environ)
     if src is not None:
         env["PYTHONPATH"] = str(src)
     res = subprocess.run(
-        [sys.executable, __file__, "--child", ",".join(METHODS)],
+        [sys.executable, __file__, "--child", ",".join(METHODS), str(rounds)],
         capture_output=True,
         text=True,
         env=env,
@@ -113,14 +114,14 @@ def baseline_src(folder: Path) -> Path | None:
 
 
 def main() -> None:
-    if len(sys.argv) == 3 and sys.argv[1] == "--child":
-        print(json.dumps(child(sys.argv[2].split(","))))
+    if len(sys.argv) == 4 and sys.argv[1] == "--child":
+        print(json.dumps(child(sys.argv[2].split(","), int(sys.argv[3]))))
         return
     with tempfile.TemporaryDirectory() as tmp:
         base = baseline_src(Path(tmp))
         t = time.perf_counter()
         now = run_child(None)
-        before = run_child(base) if base else None
+        before = run_child(base, 1) if base else None  # one round: its vo alone took ~40 s
         print(
             f"{TRIALS} encounters (thesis-4, speed ratio 1.0, random heading and miss, 3000 "
             f"steps), compute seconds without start-up, median of {ROUNDS} "
@@ -128,7 +129,7 @@ def main() -> None:
         )
         head = f"{'method':8s} {'compute s':>10s} {'x los':>6s} {'mean d_min':>10s}"
         if before:
-            head += f"   baseline {BASELINE}: {'compute s':>9s} {'x los':>6s}"
+            head += f"   baseline {BASELINE} (1 round): {'compute s':>9s} {'x los':>6s}"
         print(head)
         for m in METHODS:
             r = now[m]
@@ -139,7 +140,7 @@ def main() -> None:
             if before:
                 b = before[m]
                 ratio = b["compute_s"] / before["los"]["compute_s"]
-                line += f"   {'':>{len(BASELINE) + 10}s} {b['compute_s']:9.3f} {ratio:6.1f}"
+                line += f"   {'':>{len(BASELINE) + 20}s} {b['compute_s']:9.3f} {ratio:6.1f}"
             print(line)
         print("goal: each baseline <= 3 x los")
 
