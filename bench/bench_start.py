@@ -144,6 +144,11 @@ def main() -> None:
                 warm[name].append(run_command(out, src, None))
                 cold[name].append(run_command(out, src, tmp / f"cache-{name[:4]}-{r}"))
                 stages[name].append(run_stages(out, src))
+                print(
+                    f"   round {r + 1}, {name}: warm {warm[name][-1]:.2f} s, "
+                    f"cold {cold[name][-1]:.2f} s",
+                    flush=True,
+                )
         print(
             f"\n1. losavoid run {CASE} (figure and files), wall s, median of {ROUNDS}, "
             "a fresh process each, interleaved"
