@@ -31,6 +31,9 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+from bench_sweep import baseline_src  # noqa: E402
+
 BASELINE = "e6e132d"  # before the method units and the one world step (issue 18)
 METHODS = ("los", "apf", "cbf", "orca", "vo")
 TRIALS = 400
@@ -99,26 +102,12 @@ def run_child(src: Path | None, rounds: int = ROUNDS) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
-def baseline_src(folder: Path) -> Path | None:
-    """The baseline commit's ``src`` tree, exported with git archive (None without git)."""
-    target = folder / "baseline"
-    try:
-        archive = subprocess.run(
-            ["git", "-C", str(ROOT), "archive", BASELINE, "src"], capture_output=True, check=True
-        ).stdout
-        target.mkdir()
-        subprocess.run(["tar", "-x", "-C", str(target)], input=archive, check=True)
-    except (OSError, subprocess.CalledProcessError):
-        return None
-    return target / "src"
-
-
 def main() -> None:
     if len(sys.argv) == 4 and sys.argv[1] == "--child":
         print(json.dumps(child(sys.argv[2].split(","), int(sys.argv[3]))))
         return
     with tempfile.TemporaryDirectory() as tmp:
-        base = baseline_src(Path(tmp))
+        base = baseline_src(Path(tmp), BASELINE)
         t = time.perf_counter()
         now = run_child(None)
         before = run_child(base, 1) if base else None  # one round: its vo alone took ~40 s

@@ -31,6 +31,9 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+from bench_sweep import baseline_src  # noqa: E402
+
 BASELINE = "e6e132d"  # before the method units and the one world step (issue 18)
 CASE = "thesis-2"
 ROUNDS = 3
@@ -111,27 +114,13 @@ def run_stages(out: Path, src: Path | None) -> dict:
     return got
 
 
-def baseline_src(folder: Path) -> Path | None:
-    """The baseline commit's ``src`` tree, exported with git archive (None without git)."""
-    target = folder / "baseline"
-    try:
-        archive = subprocess.run(
-            ["git", "-C", str(ROOT), "archive", BASELINE, "src"], capture_output=True, check=True
-        ).stdout
-        target.mkdir()
-        subprocess.run(["tar", "-x", "-C", str(target)], input=archive, check=True)
-    except (OSError, subprocess.CalledProcessError):
-        return None
-    return target / "src"
-
-
 def main() -> None:
     if len(sys.argv) == 3 and sys.argv[1] == "--child":
         print(json.dumps(child_stages(sys.argv[2])))
         return
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        base = baseline_src(tmp)
+        base = baseline_src(tmp, BASELINE)
         trees = {"this tree": None} | ({f"baseline {BASELINE}": base} if base else {})
         out = tmp / "run"
         for src in trees.values():  # fill each tree's warm cache first

@@ -250,12 +250,15 @@ def run_sweep_command(n: int, folder: Path) -> float:
     return wall
 
 
-def baseline_src(folder: Path) -> Path | None:
-    """The baseline commit's ``src`` tree, exported with git archive (None without git)."""
+def baseline_src(folder: Path, commit: str = BASELINE) -> Path | None:
+    """``commit``'s ``src`` tree, exported with git archive into ``folder`` (None without git).
+
+    The other benchmarks' "before" figures use it too.
+    """
     target = folder / "baseline"
     try:
         archive = subprocess.run(
-            ["git", "-C", str(ROOT), "archive", BASELINE, "src"], capture_output=True, check=True
+            ["git", "-C", str(ROOT), "archive", commit, "src"], capture_output=True, check=True
         ).stdout
         target.mkdir()
         subprocess.run(["tar", "-x", "-C", str(target)], input=archive, check=True)
