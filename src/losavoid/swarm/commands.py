@@ -45,6 +45,15 @@ def _worlds(text: str):
         fail(str(e))
 
 
+DetectionRadiusOption = Annotated[
+    float | None,
+    typer.Option(
+        help="sensing range of every method, m (replaces the world's)",
+        callback=cliopts.bounded(0.0, 1000.0, lo_open=True, unit="m"),
+    ),
+]
+
+
 @app.command("worlds")
 def worlds_command() -> None:
     """List the built-in worlds."""
@@ -63,13 +72,7 @@ def run_command(
         str | None,
         typer.Option(help="method (and rule: los@ttc) instead of the world's avoidance.method"),
     ] = None,
-    detection_radius: Annotated[
-        float | None,
-        typer.Option(
-            help="sensing range of every method, m (replaces the world's)",
-            callback=cliopts.bounded(0.0, 1000.0, lo_open=True, unit="m"),
-        ),
-    ] = None,
+    detection_radius: DetectionRadiusOption = None,
     seed: SeedOption = 0,
     every: Annotated[
         int, typer.Option(help="record poses every N steps (figure)", callback=cliopts.BINS)
@@ -134,13 +137,7 @@ def compare_command(
         int, typer.Option(help="trials (seeds 0..N-1) per world and method", callback=cliopts.BINS)
     ] = 20,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out/swarm-compare"),
-    detection_radius: Annotated[
-        float | None,
-        typer.Option(
-            help="sensing range of every method, m (replaces the world's)",
-            callback=cliopts.bounded(0.0, 1000.0, lo_open=True, unit="m"),
-        ),
-    ] = None,
+    detection_radius: DetectionRadiusOption = None,
 ) -> None:
     """Run methods over worlds and seeds; write results.parquet, trials.parquet and table.md."""
     from losavoid.atomic import dumps_strict, write_parquet, write_text
