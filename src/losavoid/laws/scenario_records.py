@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from losavoid.laws.supervisor import Limits
-from losavoid.laws.tracking import FollowerGains
+from losavoid.laws.tracking import FollowerGains, Limits
 from losavoid.methods import MethodUnit, get_method, method_names
 from losavoid.paths import PATH_KINDS, PathParams
 from losavoid.scenario import Scenario

@@ -17,21 +17,12 @@ command the follower's, clipped to ``[speed_min, speed_max]``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
 
-from losavoid.laws.tracking import FollowerGains, path_follower
+from losavoid.laws.tracking import FollowerGains, Limits, path_follower
 from losavoid.paths import PATH_NONE, PathParams, path_errors
-
-
-class Limits(NamedTuple):
-    """Actuator limits (read by :func:`track_path` and :func:`apply_limits`)."""
-
-    speed_min: float  # m/s
-    speed_max: float  # m/s
-    turn_rate_limit: float  # rad/s
 
 
 @register_jitable(inline="always")

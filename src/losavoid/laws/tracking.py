@@ -21,6 +21,14 @@ from numba.extending import register_jitable
 from losavoid.geometry import wrap_angle
 
 
+class Limits(NamedTuple):
+    """Actuator limits (read by ``laws.supervisor.track_path`` and ``apply_limits``)."""
+
+    speed_min: float  # m/s
+    speed_max: float  # m/s
+    turn_rate_limit: float  # rad/s
+
+
 class FollowerGains(NamedTuple):
     """Path-follower gains (read by :func:`path_follower`)."""
 

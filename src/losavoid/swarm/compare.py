@@ -109,23 +109,22 @@ def run_trials(
 
 
 def _t_interval(x: np.ndarray) -> tuple[float, float, float]:
-    """Mean and Student-t 95 % interval of ``x`` (nan where undefined)."""
+    """Mean and Student-t 95 % interval of the finite values of ``x`` (nan where undefined)."""
+    from losavoid.experiments.sweep_stats import mean_interval
+
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     if len(x) == 0:
         return math.nan, math.nan, math.nan
     m = float(x.mean())
-    if len(x) < 2:
-        return m, math.nan, math.nan
-    from scipy.stats import t
-
-    h = float(t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-    return m, m - h, m + h
+    std = float(x.std(ddof=1)) if len(x) > 1 else math.nan
+    lo, hi = mean_interval(m, std, len(x))
+    return m, float(lo), float(hi)
 
 
 def summarise(trials: pd.DataFrame) -> pd.DataFrame:
     """One row per (world, method): the cell's statistics (see the module docstring)."""
-    from losavoid.experiments.compare import wilson_interval
+    from losavoid.experiments.sweep_stats import wilson_interval
 
     rows = []
     for (world, method), g in trials.groupby(["world", "method"], sort=False):
@@ -139,7 +138,7 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
         }
         for key, f in flags.items():
             k = int(f.sum())
-            lo, hi = wilson_interval(k, n)
+            lo, hi = (float(v) for v in wilson_interval(k, n))
             row[key], row[f"{key}_lo"], row[f"{key}_hi"] = k / n, lo, hi
         for key, x in {
             "arrived_frac": g["arrived"] / g["robots"],

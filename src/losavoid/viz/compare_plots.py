@@ -28,7 +28,7 @@ def _panels(res, metric, ylabel, path, caption) -> Path:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from losavoid.experiments.compare import cell_rates
+    from losavoid.experiments.compare_stats import cell_rates
     from losavoid.viz.figures import save_figure
 
     rates = cell_rates(res, metric)
