@@ -70,6 +70,19 @@ def warn(message: str) -> None:
     err_console.print(f"[yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
 
 
+def key_or_fail(path) -> bytes | None:
+    """The shared link key in the file ``path`` (hex text; None: no key), or one error line
+    and exit 2 (``losavoid.robot.protocol.load_key`` says what is wrong with it)."""
+    if path is None:
+        return None
+    from losavoid.robot.protocol import load_key
+
+    try:
+        return load_key(str(path))
+    except ValueError as err:
+        fail(str(err))
+
+
 def scenario_or_fail(name: str):
     """The validated scenario NAME (a built-in or a file), or one error line and exit 2."""
     from losavoid.scenario import ScenarioError, load_scenario

@@ -390,8 +390,7 @@ def virtual_robot_command(
 
     Stops on SIGTERM or Ctrl-C. Robot at the scenario's start; obstacles move from ARM on.
     """
-    from losavoid.clierrors import fail
-    from losavoid.robot.protocol import load_key
+    from losavoid.clierrors import fail, key_or_fail
     from losavoid.scenario import ScenarioError, load_scenario
 
     try:
@@ -402,12 +401,7 @@ def virtual_robot_command(
         target = parse_mocap_target(mocap)
     except ValueError as err:
         fail(str(err))
-    key = None
-    if key_file is not None:
-        try:
-            key = load_key(str(key_file))
-        except ValueError as err:
-            fail(str(err))
+    key = key_or_fail(key_file)
     if pty_link is not None:
         from losavoid.outputs import OutputError, check_file_target
 

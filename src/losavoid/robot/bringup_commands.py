@@ -17,7 +17,7 @@ from typing import Annotated
 
 import typer
 
-from losavoid.clierrors import fail
+from losavoid.clierrors import fail, key_or_fail
 
 app = typer.Typer(
     name="bringup",
@@ -40,15 +40,9 @@ WriteOption = Annotated[bool, typer.Option(help="write the result into --config"
 def _session(link: str, key_file: Path | None):
     from losavoid.robot.bringup import Session
     from losavoid.robot.links import LinkError, open_link
-    from losavoid.robot.protocol import load_key
     from losavoid.robot.runtime import CommandLink
 
-    key = None
-    if key_file is not None:
-        try:
-            key = load_key(str(key_file))
-        except ValueError as err:
-            fail(str(err))
+    key = key_or_fail(key_file)
     try:
         raw = open_link(link)
     except LinkError as err:

@@ -15,19 +15,9 @@ import typer
 
 from losavoid import cliopts
 from losavoid.clierrors import fail as _fail
+from losavoid.clierrors import key_or_fail
 from losavoid.clierrors import scenario_or_fail as _scenario
 from losavoid.robot import ros2_commands as ros2_options
-
-
-def _key(path: Path | None) -> bytes | None:
-    if path is None:
-        return None
-    from losavoid.robot.protocol import load_key
-
-    try:
-        return load_key(str(path))
-    except ValueError as err:
-        _fail(str(err))
 
 
 def robot_command(
@@ -119,7 +109,7 @@ def robot_command(
     from losavoid.robot.runtime import RuntimeConfig
 
     sc = _scenario(scenario)
-    key = _key(key_file)
+    key = key_or_fail(key_file)
     from losavoid.robot import preflight_options
 
     tolerance = preflight_options.start_tolerance(start_tolerance)
