@@ -40,7 +40,7 @@ def domain():
 
 @pytest.fixture(scope="module")
 def nodes(domain):
-    a, b = Ros2Node(domain), Ros2Node(domain)
+    a, b = Ros2Node(domain, localhost=True), Ros2Node(domain, localhost=True)
     yield a, b
     a.close()
     b.close()
@@ -158,7 +158,7 @@ def test_settings_are_checked(monkeypatch, domain):
     with pytest.raises(Ros2Error, match="domain_id: 300"):
         domain_id_from_env(300)
     with pytest.raises(Ros2Error, match="namespace"):
-        Ros2Node(domain, namespace="robot1")
+        Ros2Node(domain, namespace="robot1", localhost=True)
     assert pose_topics(2) == {
         "robot": "/robot/pose",
         "obstacle_0": "/obstacle_0/pose",
@@ -169,7 +169,7 @@ def test_settings_are_checked(monkeypatch, domain):
 
 
 def test_a_closed_node_is_gone_from_the_domain(domain):
-    a, b = Ros2Node(domain), Ros2Node(domain)
+    a, b = Ros2Node(domain, localhost=True), Ros2Node(domain, localhost=True)
     reader = b.subscription("/t5/cmd_vel", msgs.Twist, msgs.default_qos())
     writer = a.publisher("/t5/cmd_vel", msgs.Twist, msgs.default_qos())
     assert wait_for(lambda: writer.get_matched_subscriptions(), timeout=5)
@@ -227,11 +227,11 @@ def test_discovery_shows_ros2_names_types_and_qos(domain):
     from losavoid.robot.runtime import RuntimeConfig
     from losavoid.scenario import load_scenario
 
-    spy = Ros2Node(domain)
+    spy = Ros2Node(domain, localhost=True)
     pubs = BuiltinDataReader(spy.participant, BuiltinTopicDcpsPublication)
     subs = BuiltinDataReader(spy.participant, BuiltinTopicDcpsSubscription)
     sc = load_scenario("thesis-2")
-    sim_node = Ros2Node(domain, "/disc")
+    sim_node = Ros2Node(domain, "/disc", localhost=True)
     sim = SimRos2(sc, sim_node, cmd_topic="cmd_vel", pose_topic="robot/pose", odom_topic="odom")
     settings = Ros2Settings(
         domain_id=domain,

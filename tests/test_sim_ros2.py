@@ -25,7 +25,7 @@ def _loopback_dds(monkeypatch):
 def test_sim_ros2_drives_on_twist_and_publishes_poses(tmp_path):
     domain = 150 + (os.getpid() + 7) % 80
     sc = load_scenario("thesis-2").model_copy(update={"duration": 1.5})
-    sim_node, ctl = Ros2Node(domain), Ros2Node(domain)
+    sim_node, ctl = Ros2Node(domain, localhost=True), Ros2Node(domain, localhost=True)
     sim = SimRos2(sc, sim_node, rate=50.0)
     scene = SceneLog(sc, tmp_path / "sim.mcap")
     poses = ctl.subscription("/robot/pose", msgs.PoseStamped, msgs.sensor_qos())
