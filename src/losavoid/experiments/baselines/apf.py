@@ -19,9 +19,10 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
+from numba.extending import register_jitable
 from pydantic import Field
 
-from losavoid.experiments.baselines.mapping import nominal_velocity, unicycle_commands
+from losavoid.experiments.baselines.mapping import nominal_xy, unicycle_command
 from losavoid.methods import MethodParams, register_method
 
 
@@ -36,24 +37,45 @@ class ApfParams(MethodParams):
     def controller(self, setup):
         return _Apf(self, setup)
 
+    def compiled(self) -> np.ndarray:
+        """The compiled step's parameters: ``(gain, min_clearance)``."""
+        return np.array([self.gain, self.min_clearance])
+
+
+@register_jitable
+def apf_command(cp, heading, v_nom, w_nom, rx, ry, radius, visible, kh, safety, reach):
+    """One robot's ``(speed, turn rate, active)`` (m/s, rad/s); the harness's compiled step.
+
+    ``cp`` the record of :meth:`ApfParams.compiled` (``gain, min_clearance``); ``rx, ry,
+    radius, visible`` (M,) each obstacle's relative position and radius (m) and whether it
+    is seen; ``kh`` the follower's heading gain (1/s), ``safety`` dsf (m), ``reach`` the
+    detection radius R (m). No repulsion: the follower's commands, off.
+    """
+    gain, min_clear = cp[0], cp[1]
+    fx, fy = 0.0, 0.0
+    active = False
+    for j in range(visible.shape[0]):
+        d = np.hypot(rx[j], ry[j])
+        clear = max(d - radius[j] - safety, min_clear)
+        if visible[j] and clear < reach:
+            mag = gain * (1 / clear - 1 / reach) / clear**2
+            active = active or mag > 0.0
+            dd = max(d, 1e-9)
+            fx += mag * (-rx[j] / dd)
+            fy += mag * (-ry[j] / dd)
+    if not active:
+        return v_nom, w_nom, False
+    nx, ny = nominal_xy(heading, v_nom, w_nom, kh)
+    v, w = unicycle_command(nx + fx, ny + fy, heading, kh)
+    return v, w, True
+
 
 class _Apf:
     def __init__(self, p: ApfParams, setup):
-        self.p, self.setup = p, setup
+        self.setup, self.cp = setup, p.compiled()
 
     def step(self, obs):
-        s, p = self.setup, self.p
-        nom = nominal_velocity(obs.heading, obs.speed_nominal, obs.turn_nominal, s.heading_gain)
-        d = np.hypot(obs.rel_pos[..., 0], obs.rel_pos[..., 1])
-        clear = np.maximum(d - obs.radius - s.safety[:, None], p.min_clearance)
-        R = p.detection_radius
-        mag = np.where(obs.visible & (clear < R), p.gain * (1 / clear - 1 / R) / clear**2, 0.0)
-        away = -obs.rel_pos / np.maximum(d, 1e-9)[..., None]
-        u = nom + np.sum(mag[..., None] * away, axis=1)
-        active = np.any(mag > 0.0, axis=1)
-        speed, turn = unicycle_commands(u, obs.heading, s.heading_gain)
-        return (
-            np.where(active, speed, obs.speed_nominal),
-            np.where(active, turn, obs.turn_nominal),
-            active,
-        )
+        """Commands for every trial (:func:`apf_command` on each)."""
+        from losavoid.experiments.baselines.harness_kernel import APF, controller_step
+
+        return controller_step(APF, self.cp, None, self.setup, obs)

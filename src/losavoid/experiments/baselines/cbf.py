@@ -31,6 +31,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
+from numba.extending import register_jitable
 from pydantic import Field
 
 from losavoid.methods import MethodParams, register_method
@@ -53,20 +54,67 @@ class CbfParams(MethodParams):
     def controller(self, setup):
         return _Cbf(self, setup)
 
+    def compiled(self) -> np.ndarray | None:
+        """The closed form's parameters ``(lookahead, alpha, margin, turn_weight)``; None for
+        ``solver: osqp`` (a Python callback in the harness)."""
+        if self.solver != "closed-form":
+            return None
+        return np.array([self.lookahead, self.alpha, self.margin, self.turn_weight])
+
+
+@register_jitable(inline="always")
+def barrier_row(c, s, la, rx, ry, ovx, ovy, radius, safety, margin, alpha):
+    """One constraint ``a0 v + a1 w >= b``: returns ``(a0, a1, b, h)``; scalars or arrays.
+
+    ``(c, s)`` the heading's cosine and sine, ``la`` the look-ahead (m), ``(rx, ry)`` the
+    obstacle's centre relative to the robot (m), ``(ovx, ovy)`` its velocity (m/s).
+    """
+    # look-ahead point relative to the obstacle centre: p - p_o = l e - rel
+    qx, qy = la * c - rx, la * s - ry
+    D = radius + (safety + margin) + la
+    h = (qx * qx + qy * qy) - D * D
+    # a = 2 M^T q, M = [[c, -l s], [s, l c]]
+    a0 = 2.0 * (c * qx + s * qy)
+    a1 = 2.0 * la * (-s * qx + c * qy)
+    b = 2.0 * (qx * ovx + qy * ovy) - alpha * h
+    return a0, a1, b, h
+
 
 def barrier_rows(obs, p: CbfParams, safety):
     """Constraint rows ``a . u >= b`` per obstacle: ``a`` (B, M, 2), ``b`` (B, M), and ``h``."""
-    la = p.lookahead
-    c, s = np.cos(obs.heading), np.sin(obs.heading)
-    # look-ahead point relative to the obstacle centre: p - p_o = l e - rel
-    q = np.stack([la * c, la * s], axis=-1)[:, None, :] - obs.rel_pos  # (B, M, 2)
-    D = obs.radius + (safety + p.margin)[:, None] + la
-    h = np.sum(q * q, axis=-1) - D * D
-    # a = 2 M^T q, M = [[c, -l s], [s, l c]]
-    a0 = 2.0 * (c[:, None] * q[..., 0] + s[:, None] * q[..., 1])
-    a1 = 2.0 * la * (-s[:, None] * q[..., 0] + c[:, None] * q[..., 1])
-    b = 2.0 * np.sum(q * obs.obs_vel, axis=-1) - p.alpha * h
+    c, s = np.cos(obs.heading)[:, None], np.sin(obs.heading)[:, None]
+    a0, a1, b, h = barrier_row(
+        c, s, p.lookahead, obs.rel_pos[..., 0], obs.rel_pos[..., 1], obs.obs_vel[..., 0],
+        obs.obs_vel[..., 1], obs.radius, safety[:, None], p.margin, p.alpha,
+    )  # fmt: skip
     return np.stack([a0, a1], axis=-1), b, h
+
+
+@register_jitable
+def cbf_command(cp, heading, v_nom, w_nom, rx, ry, ovx, ovy, radius, visible, safety):
+    """One robot's ``(speed, turn rate, active)`` by the closed form; the harness's compiled
+    step. ``cp`` the record of :meth:`CbfParams.compiled` (``lookahead, alpha, margin,
+    turn_weight``); ``rx .. visible`` (M,) each obstacle's relative position (m), velocity
+    (m/s), radius (m) and whether it is seen; ``safety`` dsf (m). Every constraint met: the
+    follower's commands, off; else the projection on the most violated one.
+    """
+    la, alpha, margin, turn_weight = cp[0], cp[1], cp[2], cp[3]
+    c, s = np.cos(heading), np.sin(heading)
+    worst, j_a0, j_a1 = np.inf, 0.0, 0.0
+    for j in range(visible.shape[0]):
+        if visible[j]:
+            a0, a1, b, _h = barrier_row(
+                c, s, la, rx[j], ry[j], ovx[j], ovy[j], radius[j], safety, margin, alpha
+            )
+            slack = (a0 * v_nom + a1 * w_nom) - b  # >= 0: constraint met
+            if slack < worst:
+                worst, j_a0, j_a1 = slack, a0, a1
+    if not worst < 0.0:
+        return v_nom, w_nom, False
+    w_inv = 1.0 / turn_weight
+    denom = j_a0 * j_a0 * 1.0 + j_a1 * j_a1 * w_inv
+    lam = -worst / max(denom, 1e-12) if denom > 1e-12 else 0.0
+    return v_nom + lam * j_a0 * 1.0, w_nom + lam * j_a1 * w_inv, True
 
 
 class _Cbf:
@@ -82,21 +130,16 @@ class _Cbf:
 
     def step(self, obs):
         s, p = self.setup, self.p
+        if p.solver != "osqp":  # the closed form: cbf_command on each trial
+            from losavoid.experiments.baselines.harness_kernel import CBF, controller_step
+
+            return controller_step(CBF, p.compiled(), None, s, obs)
         a, b, _h = barrier_rows(obs, p, s.safety)
         u_nom = np.stack([obs.speed_nominal, obs.turn_nominal], axis=-1)
         slack = np.sum(a * u_nom[:, None, :], axis=-1) - b  # >= 0: constraint met
         slack = np.where(obs.visible, slack, np.inf)
         active = np.any(slack < 0.0, axis=1)
-        if p.solver == "osqp":
-            return self._qp(obs, a, b, u_nom, active)
-        j = np.argmin(slack, axis=1)
-        rows = np.arange(s.n)
-        aj, viol = a[rows, j], np.minimum(slack[rows, j], 0.0)
-        winv = np.array([1.0, 1.0 / p.turn_weight])
-        denom = np.sum(aj * aj * winv, axis=-1)
-        lam = np.where(active & (denom > 1e-12), -viol / np.maximum(denom, 1e-12), 0.0)
-        u = u_nom + lam[:, None] * aj * winv
-        return u[:, 0], u[:, 1], active
+        return self._qp(obs, a, b, u_nom, active)
 
     def _qp(self, obs, a, b, u_nom, active):
         s, p = self.setup, self.p

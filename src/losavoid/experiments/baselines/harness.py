@@ -6,9 +6,15 @@ the limits of ``laws.supervisor.apply_limits`` (turn rate clipped to
 ``+-turn_rate_limit``, speed to ``[speed_min, speed_max]``), the world step
 ``sim.world.World`` (the engine's actuator and tracking-error draws, obstacle
 motions and exact unicycle step, compiled, for every trial at once), the
-counter-based noise of ``sim.noise`` and the metrics of ``sim.metrics``. The
-sensing and the follower are plain numpy arithmetic, here on arrays of every
-trial of the batch at once (one numpy operation per step for all trials).
+counter-based noise of ``sim.noise`` and the metrics of ``sim.metrics``.
+
+A method with a compiled step (``none``, ``apf``, ``vo``, ``cbf`` in closed form)
+runs in the compiled loop of ``harness_kernel`` (every step of every trial in
+compiled code). The others (``orca`` through pyrvo, ``cbf`` with OSQP, the
+camera-fed ones) are Python callbacks of this module's loop, whose sensing and
+follower are numpy arithmetic on arrays of every trial of the batch at once (one
+numpy operation per step for all trials). ``tests/test_harness_kernel.py``
+checks that both loops step a compiled method alike.
 
 Sensor model: each obstacle within the detection radius (``d - radius <= R``,
 the same sensing range as the LOS laws) is seen; the direction to it carries
@@ -37,6 +43,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from losavoid.experiments.baselines.harness_kernel import compiled_form, harness_kernel
 from losavoid.geometry import eta_from_los, wrap_angle
 from losavoid.laws.los_size import apparent_size
 from losavoid.laws.supervisor import Limits, track_path
@@ -44,7 +51,7 @@ from losavoid.laws.tracking import FollowerGains
 from losavoid.methods import MethodParams, get_method
 from losavoid.paths import PATH_WAYPOINTS, PathParams
 from losavoid.records import record_dtype, store
-from losavoid.sim.engine import N_TRAJ, SIZE_SALT, SQRT2, Batch, SimResult
+from losavoid.sim.engine import N_TRAJ, SIZE_SALT, SQRT2, Batch, Polylines, SimResult
 from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 from losavoid.sim.noise import normal, trial_keys
 from losavoid.sim.world import World
@@ -146,13 +153,17 @@ def simulate_harness(
     keys=0,
     record: bool = True,
     timing: dict | None = None,
+    compiled: bool = True,
 ) -> SimResult:
     """Run every trial of ``batch`` with the harness method ``params`` (one of its methods).
 
     Returns the engine's :class:`~losavoid.sim.engine.SimResult` (metrics and,
     with ``record``, every trial's trajectory). ``timing``, if given, receives
     ``method_seconds`` (time inside the method's step), ``loop_seconds`` (the
-    whole stepping loop) and ``robot_steps``.
+    whole stepping loop) and ``robot_steps``. A method with a compiled step
+    (``harness_kernel.compiled_form``) runs in the compiled loop
+    (``harness_kernel.harness_kernel``) unless ``compiled`` is False, which
+    steps the same compiled step from this module's Python loop.
     """
     entry = get_method(params.method)
     if entry.runs_in != "harness":
@@ -170,6 +181,10 @@ def simulate_harness(
     dt, pk = float(dts[0]), int(kinds[0])
     b, m = batch.size, batch.obs0.shape[1]
     keys = trial_keys(keys, b)
+    form = compiled_form(params) if compiled and entry.senses in ("nothing", "position+velocity")\
+        else None  # fmt: skip
+    if form is not None:
+        return _simulate_compiled(batch, params, form, keys, record, timing)
     steps = int(batch.steps.max())
     # the records with one array per field (the functions broadcast); the path kind a scalar
     path = PathParams(pk, *(batch.path[f].copy() for f in PathParams._fields[1:]))
@@ -275,6 +290,29 @@ def simulate_harness(
                      traj[:0])  # fmt: skip
 
 
+def _simulate_compiled(batch, params, form, keys, record, timing) -> SimResult:
+    """``simulate_harness`` in the compiled loop (``harness_kernel.harness_kernel``)."""
+    b, m = batch.size, batch.obs0.shape[1]
+    steps = int(batch.steps.max())
+    rec = np.arange(b) if record else np.zeros(0, np.int64)
+    rec_index = np.arange(b) if record else np.full(b, -1, np.int64)
+    traj = np.zeros((len(rec), steps + 1 if record else 1, N_TRAJ + 2 * m))
+    acc = np.empty(b, dtype=record_dtype(Accumulators))
+    code, cp, fan = form
+    any_noise = bool(np.any(batch.sensor["bearing_noise"] > 0.0))
+    t0 = time.perf_counter()
+    harness_kernel(
+        code, cp, fan, any_noise, float(params.detection_radius), batch.records(),
+        Polylines(batch.wx, batch.wy, batch.n_wp), batch.obstacles(), keys, acc, rec_index, traj,
+    )  # fmt: skip
+    if timing is not None:  # the method's step runs inside the loop: its time is the loop's
+        timing["method_seconds"] = timing["loop_seconds"] = time.perf_counter() - t0
+        timing["robot_steps"] = int(np.sum(batch.steps + 1))
+    metric = batch.metric
+    metrics = finish_metrics(acc, metric["safety_distance"], batch.dt, metric["rejoin_tolerance"])
+    return SimResult(batch=batch, metrics=metrics, recorded=rec, traj=traj)
+
+
 def harness_batch(scenarios) -> Batch:
     """The engine's batch arrays for scenarios whose method is a harness baseline.
 
@@ -283,10 +321,13 @@ def harness_batch(scenarios) -> Batch:
     return Batch.from_scenarios(list(scenarios))
 
 
-def simulate_scenarios(scenarios, seeds=0, record: bool = True, timing: dict | None = None):
+def simulate_scenarios(
+    scenarios, seeds=0, record: bool = True, timing: dict | None = None, compiled: bool = True
+):
     """Simulate scenarios of one method, in the engine or the harness as the method says.
 
-    ``seeds`` as for ``losavoid.sim.engine.simulate``. Returns a ``SimResult``.
+    ``seeds`` as for ``losavoid.sim.engine.simulate``; ``compiled`` as for
+    :func:`simulate_harness`. Returns a ``SimResult``.
     """
     from losavoid.sim.engine import simulate_batch
 
@@ -309,7 +350,7 @@ def simulate_scenarios(scenarios, seeds=0, record: bool = True, timing: dict | N
     if len({s.avoidance for s in scenarios}) != 1:
         raise ValueError("harness: every scenario of a batch needs the same method parameters")
     batch = harness_batch(scenarios)
-    return simulate_harness(batch, params, trial_keys(seeds, batch.size), record, timing)
+    return simulate_harness(batch, params, trial_keys(seeds, batch.size), record, timing, compiled)
 
 
 __all__ = ["Observation", "Setup", "harness_batch", "simulate_harness", "simulate_scenarios"]

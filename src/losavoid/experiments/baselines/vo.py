@@ -18,9 +18,10 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
+from numba.extending import register_jitable
 from pydantic import Field
 
-from losavoid.experiments.baselines.mapping import nominal_velocity, unicycle_commands
+from losavoid.experiments.baselines.mapping import nominal_xy, unicycle_command
 from losavoid.methods import MethodParams, register_method
 
 
@@ -38,60 +39,131 @@ class VoParams(MethodParams):
     def controller(self, setup):
         return _Vo(self, setup)
 
+    def compiled(self) -> tuple[np.ndarray, np.ndarray]:
+        """The compiled step's parameters: ``(time_horizon, margin, weight, n_headings)``, and
+        the fan (4, C): speed fractions (0..1, ``n_speeds``) by heading offsets (rad,
+        ``n_headings``), then the offsets' cosines and sines."""
+        frac = np.linspace(0.0, 1.0, self.n_speeds)
+        ang = np.linspace(-np.pi, np.pi, self.n_headings, endpoint=False)
+        frac, ang = np.meshgrid(frac, ang, indexing="ij")
+        cp = np.array([self.time_horizon, self.margin, self.weight, self.n_headings])
+        ang = ang.ravel()
+        return cp, np.ascontiguousarray(np.stack([frac.ravel(), ang, np.cos(ang), np.sin(ang)]))
 
-def time_to_collision(p, w, rho):
-    """First t >= 0 with ``|p - w t| <= rho`` (s): ``p`` relative position, ``w`` relative velocity.
 
-    Arrays broadcast over leading axes with the last axis (x, y); ``inf`` if never, 0 if inside.
-    """
-    a = np.sum(w * w, axis=-1)
-    bq = np.sum(p * w, axis=-1)
-    c = np.sum(p * p, axis=-1) - rho * rho
+@register_jitable(inline="always")
+def time_to_collision(px, py, wx, wy, rho):
+    """First t >= 0 with ``|p - w t| <= rho`` (s): ``p`` relative position (m), ``w`` relative
+    velocity (m/s); ``inf`` if never, 0 if inside. Scalars."""
+    a = wx * wx + wy * wy
+    bq = px * wx + py * wy
+    c = px * px + py * py - rho * rho
+    if c <= 0.0:
+        return 0.0
     disc = bq * bq - a * c
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = (bq - np.sqrt(np.maximum(disc, 0.0))) / a
-    t = np.where((disc >= 0.0) & (a > 1e-12) & (t >= 0.0), t, np.inf)
-    return np.where(c <= 0.0, 0.0, t)
+    if disc >= 0.0 and a > 1e-12:
+        t = (bq - np.sqrt(disc)) / a
+        if t >= 0.0:
+            return t
+    return np.inf
+
+
+@register_jitable
+def _fan_ttc(ux, uy, rx, ry, ovx, ovy, radius, visible, rho, horizon):
+    """The earliest collision (s) of velocity ``(ux, uy)`` with a seen obstacle within the
+    horizon (``inf`` if none); ``rho`` the clearance beyond each obstacle's radius (m)."""
+    ttc = np.inf
+    for j in range(visible.shape[0]):
+        if visible[j]:
+            t = time_to_collision(rx[j], ry[j], ux - ovx[j], uy - ovy[j], radius[j] + rho)
+            if t <= horizon and t < ttc:
+                ttc = t
+    return ttc
+
+
+@register_jitable
+def vo_command(cp, fan, heading, v_nom, w_nom, rx, ry, ovx, ovy, radius, visible, kh, vmax,
+               safety):  # fmt: skip
+    """One robot's ``(speed, turn rate, active)`` (m/s, rad/s); the harness's compiled step.
+
+    ``cp`` and ``fan`` as :meth:`VoParams.compiled` gives them; ``rx, ry,
+    ovx, ovy, radius, visible`` (M,) each obstacle's relative position (m), velocity (m/s),
+    radius (m) and whether it is seen; ``kh`` the follower's heading gain (1/s), ``vmax``
+    the top speed (m/s), ``safety`` dsf (m). Unseen: the follower's commands, off.
+    """
+    m = visible.shape[0]
+    seen = False
+    for j in range(m):
+        seen = seen or visible[j]
+    if not seen:
+        return v_nom, w_nom, False
+    horizon, margin, weight, n_h = cp[0], cp[1], cp[2], int(cp[3])
+    n_c = fan.shape[1]
+    rho = safety + margin
+    nx, ny = nominal_xy(heading, v_nom, w_nom, kh)
+    best, best_x, best_y = 0, nx, ny
+    best_cost = weight / _fan_ttc(nx, ny, rx, ry, ovx, ovy, radius, visible, rho, horizon)
+    # Pruning (only with weight > 0, when no cost is nan): a candidate's cost is at least its
+    # distance to the nominal velocity, so one whose distance cannot beat the best cost so
+    # far is skipped before its time to collision (and its heading's sine and cosine) is
+    # computed. The argmin is the same: the first lowest cost, ties to the lower index.
+    prune = weight > 0.0
+    if prune and best_cost <= 0.0:
+        return v_nom, w_nom, False  # the nominal velocity is safe: nothing is lower
+    n2 = nx * nx + ny * ny
+    ch, sh = np.cos(heading), np.sin(heading)
+    px, py = nx * ch + ny * sh, ny * ch - nx * sh  # the nominal velocity in the body frame
+    cos_d, sin_d = np.empty(n_h), np.empty(n_h)
+    known = np.zeros(n_h, np.bool_)
+    first = -1
+    if prune:  # first the candidate nearest the nominal velocity: a low bound early
+        n_s = n_c // n_h
+        row = min(max(int(np.rint(np.sqrt(n2) / max(vmax, 1e-12) * (n_s - 1))), 0), n_s - 1)
+        col = int(np.rint((np.arctan2(py, px) + np.pi) * n_h / (2.0 * np.pi))) % n_h
+        first = row * n_h + col
+    for it in range(n_c + 1):
+        c = first if it == 0 else it - 1  # fan candidate c is candidate c + 1 of the argmin
+        if c < 0 or (it > 0 and c == first):
+            continue
+        spd = vmax * fan[0, c]
+        d = c % n_h
+        if prune:
+            # |u - u_nom|^2 from the fan's own angle table (no sine of the heading), with a
+            # margin far above its rounding: cannot beat the best cost, then skip
+            lb2 = spd * spd + n2 - 2.0 * spd * (fan[2, d] * px + fan[3, d] * py)
+            bound = best_cost + 1e-9
+            if lb2 > bound * bound + 1e-10:
+                continue
+        if not known[d]:
+            head = heading + fan[1, d]
+            cos_d[d], sin_d[d], known[d] = np.cos(head), np.sin(head), True
+        ux, uy = spd * cos_d[d], spd * sin_d[d]
+        ex, ey = ux - nx, uy - ny
+        dist = np.sqrt(ex * ex + ey * ey)
+        if prune and (dist > best_cost or (dist == best_cost and c + 1 > best)):
+            continue
+        cost = dist + weight / _fan_ttc(ux, uy, rx, ry, ovx, ovy, radius, visible, rho, horizon)
+        if (
+            cost < best_cost
+            or (cost == best_cost and c + 1 < best)
+            or (np.isnan(cost) and not np.isnan(best_cost))
+        ):
+            best, best_cost, best_x, best_y = c + 1, cost, ux, uy  # the first lowest
+            if np.isnan(cost):
+                break  # numpy's argmin takes the first nan
+    if best == 0:
+        return v_nom, w_nom, False
+    v, w = unicycle_command(best_x, best_y, heading, kh)
+    return v, w, True
 
 
 class _Vo:
     def __init__(self, p: VoParams, setup):
-        self.p, self.setup = p, setup
-        frac = np.linspace(0.0, 1.0, p.n_speeds)
-        ang = np.linspace(-np.pi, np.pi, p.n_headings, endpoint=False)
-        self.frac, self.ang = np.meshgrid(frac, ang, indexing="ij")
-        self.frac, self.ang = self.frac.ravel(), self.ang.ravel()  # (C,)
+        self.setup = setup
+        self.cp, self.fan = p.compiled()
 
     def step(self, obs):
-        """Commands for every trial; the fan is scored only where an obstacle is seen (the
-        others keep the follower's commands, as they would with every candidate scored)."""
-        s, p = self.setup, self.p
-        seen = np.flatnonzero(obs.visible.any(axis=1))
-        speed, turn = obs.speed_nominal.copy(), obs.turn_nominal.copy()
-        active = np.zeros(s.n, bool)
-        if not len(seen):
-            return speed, turn, active
-        heading = obs.heading[seen]
-        nom = nominal_velocity(
-            heading, obs.speed_nominal[seen], obs.turn_nominal[seen], s.heading_gain[seen]
-        )
-        head = heading[:, None] + self.ang[None, :]
-        spd = s.speed_max[seen][:, None] * self.frac[None, :]
-        cand = np.stack([spd * np.cos(head), spd * np.sin(head)], axis=-1)  # (b, C, 2)
-        cand = np.concatenate([nom[:, None, :], cand], axis=1)  # the nominal velocity first
-        rel = obs.rel_pos[seen][:, None, :, :]  # (b, 1, M, 2)
-        w = cand[:, :, None, :] - obs.obs_vel[seen][:, None, :, :]  # (b, C, M, 2)
-        rho = (obs.radius[seen] + (s.safety[seen] + p.margin)[:, None])[:, None, :]
-        ttc = time_to_collision(rel, w, rho)
-        ttc = np.where(obs.visible[seen][:, None, :] & (ttc <= p.time_horizon), ttc, np.inf)
-        ttc = ttc.min(axis=2)  # (b, C)
-        with np.errstate(divide="ignore"):
-            cost = np.linalg.norm(cand - nom[:, None, :], axis=-1) + p.weight / ttc
-        best = np.argmin(cost, axis=1)
-        u = cand[np.arange(len(seen)), best]
-        on = best != 0
-        v, r = unicycle_commands(u, heading, s.heading_gain[seen])
-        speed[seen] = np.where(on, v, speed[seen])
-        turn[seen] = np.where(on, r, turn[seen])
-        active[seen] = on
-        return speed, turn, active
+        """Commands for every trial (:func:`vo_command` on each)."""
+        from losavoid.experiments.baselines.harness_kernel import VO, controller_step
+
+        return controller_step(VO, self.cp, self.fan, self.setup, obs)
