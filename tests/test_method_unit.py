@@ -82,6 +82,39 @@ def test_its_kernel_slows_and_the_supervisor_replays_it(slow_down):
     assert state.method.steps_on == int(on.sum())
 
 
+def test_the_sensor_fills_every_obstacles_row(slow_down):
+    """Three obstacles beside the path: the unit gets a row for each (its speed falls by
+    ``slow_factor`` per obstacle within reach), exactly as a ``Supervisor`` given a
+    measurement of each obstacle commands."""
+    sc = scenario_with(
+        _scenario().model_dump(),
+        duration=16.0,
+        obstacles=[
+            {"start": {"x": 4.0, "y": 5.2}, "radius": 0.2},
+            {"start": {"x": 5.5, "y": 3.8}, "radius": 0.2},
+            {"start": {"x": 6.0, "y": 7.0}, "radius": 0.3, "velocity": {"x": 0.0, "y": -0.1}},
+        ],
+        avoidance={"method": "slow-down", "detection_radius": 2.0, "slow_factor": 0.8},
+    )
+    traj = simulate(sc, seeds=1).trajectory(0)
+    sup = Supervisor.from_scenario(sc)
+    state = SupervisorState()
+    radius = [o.radius for o in sc.obstacles]
+    most = 0
+    for row in traj.itertuples():
+        meas, seen = [], 0
+        for j, r in enumerate(radius):
+            dx, dy = getattr(row, f"obstacle{j}_x") - row.x, getattr(row, f"obstacle{j}_y") - row.y
+            rng = float(np.hypot(dx, dy)) - r
+            meas.append(Measurement(wrap_angle(np.arctan2(dy, dx) - row.heading), rng))
+            seen += rng <= 2.0
+        most = max(most, seen)
+        cmd, state = sup.step(Pose(row.x, row.y, row.heading), meas, row.t, state)
+        assert abs(cmd.speed - row.speed) < 1e-9, (row.t, seen)
+        assert abs(cmd.turn_rate - row.turn_rate) < 1e-9
+    assert most == 3  # the case has steps with all three within reach
+
+
 def test_its_generated_kernel_is_cached_on_disk(slow_down, tmp_path):
     from losavoid.sim import kernels
 

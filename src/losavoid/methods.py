@@ -73,8 +73,8 @@ class Readings(NamedTuple):
     """What a compiled method may see of several obstacles at one step: (M,) arrays.
 
     Row ``j`` is obstacle (or detection) ``j``; rows with ``valid`` False carry
-    nothing. The engine's sensor fills the nearest obstacle's row only; a robot's
-    ``Supervisor.step`` one row per ``Measurement`` it is given.
+    nothing. The engine's sensor fills every obstacle's row (valid within the unit's
+    reach); a robot's ``Supervisor.step`` one row per ``Measurement`` it is given.
     """
 
     t: Any  # s: when each reading was taken (a delayed reading is older than the step)

@@ -1,8 +1,8 @@
 """Method ``slow-down``: a small compiled method from outside the package (one file).
 
-While an obstacle is seen within ``detection_radius`` it commands ``slow_factor``
-times the follower's speed and turns away from the obstacle's side at
-``turn_rate`` (rad/s); otherwise the follower's commands. Senses the bearing
+While obstacles are seen within ``detection_radius`` it commands ``slow_factor``
+times the follower's speed once for each of them, and turns away from the nearest
+one's side at ``turn_rate`` (rad/s); otherwise the follower's commands. Senses the bearing
 (and the range, for its radius). The registration at the bottom is all it takes.
 """
 
@@ -59,16 +59,18 @@ def slow_sense(rec, state, readings, own):
 
 @register_jitable
 def slow_command(rec, state, readings, own, speed_tr, turn_tr):
-    best, bearing = np.inf, 0.0
+    best, bearing, factor = np.inf, 0.0, 1.0
     for j in range(len(readings.valid)):
         r = readings.range[j]
-        if readings.valid[j] and r <= rec.detection_radius and r < best:
-            best, bearing = r, readings.bearing[j]
+        if readings.valid[j] and r <= rec.detection_radius:
+            factor *= rec.slow_factor  # once per obstacle seen
+            if r < best:
+                best, bearing = r, readings.bearing[j]
     on = best <= rec.detection_radius
     if not on:
         return speed_tr, turn_tr, False, SlowState(False, state.steps_on)
     away = -rec.turn_rate if bearing > 0.0 else rec.turn_rate
-    return rec.slow_factor * speed_tr, turn_tr + away, True, SlowState(True, state.steps_on + 1)
+    return factor * speed_tr, turn_tr + away, True, SlowState(True, state.steps_on + 1)
 
 
 SLOW_UNIT = MethodUnit(

@@ -6,10 +6,11 @@ this file with the block between the two ``method unit`` marker lines replaced
 by the other unit's names, so numba compiles and caches it as a module-level
 function of its own. Nothing but that block may name a unit.
 
-Step k at ``t_k = k dt``: the sensor reads the true geometry of the nearest
-obstacle (bearing with noise, then a delay line of whole steps; the apparent
-size for a unit that reads it), the unit's ``sense`` and ``command`` turn the
-reading and the follower's commands into a command, the robot's limits clip it,
+Step k at ``t_k = k dt``: the sensor reads the true geometry of every obstacle
+into its row of the unit's ``Readings`` (range; bearing with noise when within
+the unit's reach; the apparent size for a unit that reads it; then a delay line
+of whole steps), the unit's ``sense`` and ``command`` turn the readings and the
+follower's commands into a command, the robot's limits clip it,
 the metrics fold in the true separation, and ``sim.world`` advances the robot
 and the obstacles one exact step.
 """
@@ -145,7 +146,7 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
         det, rel, reach = unit_reach(rec)
         by_size = unit_uses_size(rec)
         state = unit_init(rec)
-        # the readings handed to the unit: the nearest obstacle's row only (the sensor's)
+        # the readings handed to the unit: one row per obstacle (filled by the sensor below)
         rd_t = np.zeros(max(m_max, 1))
         rd_bearing = np.zeros(max(m_max, 1))
         rd_size = np.full(max(m_max, 1), np.nan)
@@ -242,10 +243,10 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                 rng = range_to_surface(dx, dy, o_radius[j])
                 if rng < sep_min:
                     sep_min, near, near_dx, near_dy = rng, j, dx, dy
-                if ring > 1:
-                    rb_range[j, write] = rng
-                    rb_dx[j, write] = dx
-                    rb_dy[j, write] = dy
+                rb_range[j, write] = rng  # (without a delay the one slot: this step's)
+                rb_dx[j, write] = dx
+                rb_dy[j, write] = dy
+            read = write
             if decided:  # the enclosure's centre: every comparison of the range as the exact one
                 meas_range, seen, read_step = e, 0, k
                 read_dx, read_dy, read_heading = dx, dy, heading
@@ -266,31 +267,41 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                 read_step = rb_step[read]
                 read_dx, read_dy = rb_dx[seen, read], rb_dy[seen, read]
                 read_heading = rb_heading[read]
-            size = np.nan
-            if by_size and meas_range < np.inf:  # apparent size, for a unit that reads it
-                size = apparent_size(meas_range, o_radius[seen])
-                if sigma > 0.0:  # each of the two edges carries the bearing noise
-                    size += (
-                        SQRT2 * sigma * normal(key ^ SIZE_SALT, np.uint64(read_step * n_o + seen))
-                    )
-            perceived = unit_perceived_range(rec, meas_range, size)
-            meas_bearing = 0.0
-            valid = perceived <= reach
-            if valid:  # only then can the unit use the bearing
-                nz = 0.0
-                if sigma > 0.0:  # normal(key, c) of the reading's step, Box-Muller pairs reused
-                    c = read_step * n_o + seen  # the trial's own count, not the padding
-                    pair = c >> 1
-                    if pair != pair_cached:
-                        z0, z1 = normal_pair(key, np.uint64(pair))
-                        pair_cached = pair
-                    nz = z1 if c & 1 else z0
-                meas_bearing = measured_bearing(read_dx, read_dy, read_heading, sigma, nz)
-            rd_valid[seen] = valid
-            rd_t[seen] = read_step * dt
-            rd_bearing[seen] = meas_bearing
-            rd_size[seen] = size
-            rd_range[seen] = meas_range
+            # every obstacle's row of the readings: its range, its apparent size (for a unit
+            # that reads it) and, within reach, its bearing
+            n_rows = 1 if decided else n_o
+            for j in range(n_rows):
+                if j == seen:  # the nearest (the lazy step's one obstacle: its enclosure)
+                    j_range, j_dx, j_dy = meas_range, read_dx, read_dy
+                elif ring > 1 and k < ring - 1:  # before the first delayed reading: nothing
+                    j_range, j_dx, j_dy = np.inf, 0.0, 0.0
+                else:
+                    j_range, j_dx, j_dy = rb_range[j, read], rb_dx[j, read], rb_dy[j, read]
+                size = np.nan
+                if by_size and j_range < np.inf:  # apparent size, for a unit that reads it
+                    size = apparent_size(j_range, o_radius[j])
+                    if sigma > 0.0:  # each of the two edges carries the bearing noise
+                        size += (
+                            SQRT2 * sigma * normal(key ^ SIZE_SALT, np.uint64(read_step * n_o + j))
+                        )
+                perceived = unit_perceived_range(rec, j_range, size)
+                meas_bearing = 0.0
+                valid = perceived <= reach
+                if valid:  # only then can the unit use the bearing
+                    nz = 0.0
+                    if sigma > 0.0:  # normal(key, c) of the reading's step, Box-Muller pairs reused
+                        c = read_step * n_o + j  # the trial's own count, not the padding
+                        pair = c >> 1
+                        if pair != pair_cached:
+                            z0, z1 = normal_pair(key, np.uint64(pair))
+                            pair_cached = pair
+                        nz = z1 if c & 1 else z0
+                    meas_bearing = measured_bearing(j_dx, j_dy, read_heading, sigma, nz)
+                rd_valid[j] = valid
+                rd_t[j] = read_step * dt
+                rd_bearing[j] = meas_bearing
+                rd_size[j] = size
+                rd_range[j] = j_range
             own = Own(read_heading, v_act, w_act, dt)
             # the follower. Hold course is track_path's first branch, taken here without the
             # call: a call that takes the polyline arrays costs their reference counting.
@@ -317,7 +328,8 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
             state = unit_sense(rec, state, readings, own)
             speed, turn, active, state = unit_command(rec, state, readings, own, speed_tr, turn_tr)
             speed, turn = apply_limits(speed, turn, limits)
-            rd_valid[seen] = False
+            for j in range(n_rows):
+                rd_valid[j] = False
             acc = update_metrics(acc, t, sep_min, active, deviation, tol)
             if traj is not None and row_i >= 0:  # compiled out when nothing is recorded
                 los = los_angle(x, y, ox[near], oy[near])
