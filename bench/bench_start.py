@@ -56,7 +56,7 @@ def child_stages(out: str) -> dict:
     t4 = time.perf_counter()
     import matplotlib.pyplot
 
-    import losavoid.trajectory_io
+    import losavoid.io.trajectory
     import losavoid.viz.plots  # noqa: F401
 
     t5 = time.perf_counter()

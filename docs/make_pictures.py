@@ -5,11 +5,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from losavoid.runs import run_scenario  # noqa: E402
-from losavoid.scenario import load_scenario  # noqa: E402
-from losavoid.viz.plots import plot_run  # noqa: E402
+from losavoid.runs import run_scenario
+from losavoid.scenario import load_scenario
+from losavoid.viz.plots import plot_run
 
 out = Path(__file__).parent / "img"
 out.mkdir(exist_ok=True)

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from losavoid.arrow_columns import arrow_to_numpy, numpy_to_arrow
+from losavoid.io.arrow_columns import arrow_to_numpy, numpy_to_arrow
 
 DTYPES = st.sampled_from([np.float64, np.float32, np.int64, np.int32, np.uint64, np.bool_])
 

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from losavoid import atomic
+from losavoid.io import atomic
 
 SRC = Path(atomic.__file__).parent
 
@@ -72,4 +72,4 @@ def test_no_hand_rolled_temporary_file_and_rename_outside_the_helper():
         for n, line in enumerate(path.read_text().splitlines(), 1):
             if HAND_ROLLED.search(line):
                 offenders.append(f"{path.relative_to(SRC)}:{n}: {line.strip()}")
-    assert offenders == [], "use losavoid.atomic instead:\n" + "\n".join(offenders)
+    assert offenders == [], "use losavoid.io.atomic instead:\n" + "\n".join(offenders)

@@ -14,9 +14,9 @@ from typer.testing import CliRunner
 from losavoid import __version__
 from losavoid.cli import app
 from losavoid.clierrors import fail
+from losavoid.io.trajectory import TRAJECTORY_COLUMNS, read_units
 from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario
-from losavoid.trajectory_io import TRAJECTORY_COLUMNS, read_units
 from losavoid.viz.animate import animate_run
 from losavoid.viz.plots import ROBOT_COLOR, nearest_switches, plot_run, plot_snapshot
 from losavoid.viz.sweep_plots import parameter_label

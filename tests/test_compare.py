@@ -20,7 +20,7 @@ from losavoid.experiments.suite import (
     write_suite,
 )
 from losavoid.experiments.sweep import run_sweep
-from losavoid.outputs import output_lock
+from losavoid.io.outputs import output_lock
 
 runner = CliRunner()
 TINY = """name: tiny

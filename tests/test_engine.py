@@ -317,8 +317,7 @@ def test_compiled_half_step_rotation_equals_the_numpy_version(half):
 
 def test_kernel_cache_is_stamped_with_every_source_file(tmp_path):
     """An edit to a law in another module must recompile the cached kernel, not reuse it."""
-    from losavoid import jitcache
-    from losavoid.sim import kernel
+    from losavoid.sim import jitcache, kernel
 
     locator = kernel.kernel._cache._impl.locator
     assert isinstance(locator, jitcache.PackageInTreeLocator | jitcache.PackageUserDirLocator)
@@ -336,8 +335,7 @@ def test_read_only_install_falls_back_to_a_stamped_user_cache(monkeypatch, tmp_p
     """No writable __pycache__: the user-wide cache, still stamped with the whole package."""
     from numba.core import caching
 
-    from losavoid import jitcache
-    from losavoid.sim import kernel
+    from losavoid.sim import jitcache, kernel
 
     def unwritable(self):
         raise OSError("read-only file system")

@@ -16,8 +16,8 @@ from losavoid.certify.spec import SpecError, load_spec
 from losavoid.cli import app
 from losavoid.experiments.sweep_spec import SweepSpecError
 from losavoid.experiments.trials import load_plan
+from losavoid.io.yamlio import MAX_FILE_BYTES, MAX_QUOTED, shorten
 from losavoid.scenario import ScenarioError, load_scenario
-from losavoid.yamlio import MAX_FILE_BYTES, MAX_QUOTED, shorten
 
 SCENARIO = """name: tiny
 duration: 2.0

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from losavoid.records import record_array
+from losavoid.laws.records import record_array
 from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 
 DT = 0.1

@@ -8,8 +8,8 @@ import yaml
 from typer.testing import CliRunner
 
 from helpers import with_changes
-from losavoid.atomic import dumps_strict
 from losavoid.cli import app
+from losavoid.io.atomic import dumps_strict
 from losavoid.runs import NonFiniteError, run_scenario
 from losavoid.scenario import scenario_from_dict
 from losavoid.sim.sensors import range_to_surface

@@ -10,9 +10,9 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from losavoid import atomic
 from losavoid.cli import app
-from losavoid.outputs import OutputError, output_lock, staged_folder
+from losavoid.io import atomic
+from losavoid.io.outputs import OutputError, output_lock, staged_folder
 from losavoid.runs import RUN_FILES
 
 runner = CliRunner()

@@ -7,7 +7,7 @@ import pytest
 from losavoid.certify.spec import SpecError, parse_spec
 from losavoid.experiments.sweep_spec import SweepSpecError
 from losavoid.experiments.sweep_spec import parse_spec as parse_sweep
-from losavoid.limits import MAX_STEPS, human_bytes, reach_grid_bytes, run_size_problem
+from losavoid.io.size_caps import MAX_STEPS, human_bytes, reach_grid_bytes, run_size_problem
 from losavoid.scenario import ScenarioError, scenario_from_dict
 
 SPEC = {

@@ -18,7 +18,7 @@ import pytest
 from losavoid.experiments.chunks import CHUNK_KEY, ChunkStore
 from losavoid.experiments.sweep import load_plan, run_sweep
 from losavoid.experiments.sweep_spec import SweepSpecError
-from losavoid.outputs import OutputError
+from losavoid.io.outputs import OutputError
 from test_sweep_common import write_spec
 
 BENCH = Path(__file__).resolve().parent.parent / "bench"
@@ -140,7 +140,7 @@ def test_a_rerun_without_resume_says_what_it_discards(spec, serial, tmp_path):
 
 
 def test_a_second_sweep_on_one_out_is_refused_while_the_first_runs(spec, tmp_path):
-    from losavoid.outputs import output_lock
+    from losavoid.io.outputs import output_lock
 
     out = tmp_path / "r.parquet"
     with output_lock(out), pytest.raises(OutputError, match="another losavoid process"):

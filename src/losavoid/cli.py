@@ -88,7 +88,7 @@ def run(
 ) -> None:
     """Simulate one scenario; write summary.json, scenario.json, trajectory.parquet and run.png
     to OUT."""
-    from losavoid.outputs import (
+    from losavoid.io.outputs import (
         OutputError,
         check_file_target,
         check_folder_target,
@@ -184,7 +184,7 @@ def demo(
     """Run the thesis's four cases (Figures 3.2-3.5); write pictures and OUT/summary.md."""
     from rich.progress import track
 
-    from losavoid.outputs import OutputError, output_lock
+    from losavoid.io.outputs import OutputError, output_lock
     from losavoid.runs import run_scenario, save_run
 
     rows = []
@@ -232,7 +232,7 @@ def write_demo_index(out: Path, rows: list, fmt: str = "png") -> Path:
     lines.append("")
     for name, r in rows:
         lines += [f"## {name}", "", r.scenario.description, "", f"![{name}]({name}/run.{fmt})", ""]
-    from losavoid.atomic import dumps_strict, write_text
+    from losavoid.io.atomic import dumps_strict, write_text
 
     path = write_text(out / "summary.md", "\n".join(lines))
     write_text(out / "summary.json", dumps_strict({n: r.summary for n, r in rows}))

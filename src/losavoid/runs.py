@@ -7,7 +7,7 @@ folder. Every figure can be redrawn from the saved files.
 A run whose state becomes NaN or infinite (a pursuer at 1e300 m/s) raises
 :class:`NonFiniteError` naming the first bad step. A run's folder is written
 whole: under a staging name, swapped in when every file is there (see
-:mod:`losavoid.outputs`), under a lock on the folder, so it never mixes two runs.
+:mod:`losavoid.io.outputs`), under a lock on the folder, so it never mixes two runs.
 ``summary.json`` is strict JSON: a value that is not finite is ``null``.
 """
 
@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from losavoid.atomic import dumps_strict
-from losavoid.outputs import check_folder_target, output_lock, staged_folder
+from losavoid.io.atomic import dumps_strict
+from losavoid.io.outputs import check_folder_target, output_lock, staged_folder
 from losavoid.scenario import Scenario, scenario_warnings
 from losavoid.sim.engine import engine_methods, simulate
 
@@ -106,17 +106,17 @@ def save_run(
 
     The figure is ``run.{fmt}`` (png, pdf or svg) at ``dpi``; ``animate`` adds
     ``run.{video}`` (gif or mp4), with a progress bar when ``progress``.
-    ``locked``: the caller already holds :func:`~losavoid.outputs.output_lock` on ``out``.
+    ``locked``: the caller already holds :func:`~losavoid.io.outputs.output_lock` on ``out``.
     ``extra``: a function of the staged folder that writes more files there (the camera
     figure of ``run --camera``) and returns their names.
     ``panels``: also each panel alone, ``run-snapshot-1.{fmt}`` ... ``run-distance.{fmt}``,
     ``run-eta.{fmt}`` (:func:`losavoid.viz.plots.plot_panels`). Every file written is returned,
     ``scenario.json`` included.
-    Raises :class:`~losavoid.outputs.OutputError` (one line) when ``out`` cannot be written.
+    Raises :class:`~losavoid.io.outputs.OutputError` (one line) when ``out`` cannot be written.
     """
     import matplotlib.pyplot as plt
 
-    from losavoid.trajectory_io import write_trajectory
+    from losavoid.io.trajectory import write_trajectory
     from losavoid.viz.figures import save_figure
     from losavoid.viz.plots import plot_run
 

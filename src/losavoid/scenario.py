@@ -14,12 +14,12 @@ from typing import Annotated, Literal
 from pydantic import ConfigDict, Field, ValidationError, model_validator
 
 from losavoid.encounter_check import encounter_warnings
+from losavoid.io.nobool import NoBoolNumbers
+from losavoid.io.size_caps import run_size_problem
+from losavoid.io.yamlio import clip, read_yaml, shorten, shown_path
 from losavoid.laws.los import LosParams
-from losavoid.limits import run_size_problem
 from losavoid.methods import AvoidanceField, method_names
-from losavoid.nobool import NoBoolNumbers
 from losavoid.unit_checks import unit_warnings
-from losavoid.yamlio import clip, read_yaml, shorten, shown_path
 
 NonNeg = Annotated[float, Field(ge=0.0)]
 Pos = Annotated[float, Field(gt=0.0)]

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
+import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.certify.enclosure import ReachModel
 from losavoid.certify.reach import _interp, estimate, model_record
 from losavoid.certify.spec import CertifySpec

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
+import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.certify.enclosure import ReachModel
 
 S_BOUND = 4.0  # largest slope |s| searched (m/rad): steps stay within a few lattice rows

@@ -19,7 +19,6 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from losavoid.atomic import write_text
 from losavoid.certify import barrier as barrier_mod
 from losavoid.certify import design as design_mod
 from losavoid.certify import reach as reach_mod
@@ -35,6 +34,7 @@ from losavoid.certify.spec import CertifySpec, LawGains, SpecError
 from losavoid.certify.verdict import certifies_nothing, suggest_changes, verdict_lines
 from losavoid.cli_options import DpiOption, FormatOption
 from losavoid.clierrors import fail as _fail
+from losavoid.io.atomic import write_text
 from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
 
 console = Console()
@@ -292,8 +292,8 @@ def certify_command(
 ) -> None:
     """Check the thesis's theorem for SPEC (printed and corrected); optionally design the gains,
     compute the sound worst-case reachability certificate and falsify it."""
-    from losavoid.atomic import dumps_strict
-    from losavoid.outputs import OutputError, check_folder_target, os_problem
+    from losavoid.io.atomic import dumps_strict
+    from losavoid.io.outputs import OutputError, check_folder_target, os_problem
 
     try:
         if out is not None:

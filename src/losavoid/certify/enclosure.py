@@ -43,7 +43,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
+import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 
 TWO_PI = 2.0 * math.pi
 N_SUPPORT = 6  # support lines per cell besides the four box faces

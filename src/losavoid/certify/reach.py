@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
+import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.certify.enclosure import (
     N_SUPPORT,
     TWO_PI,
@@ -65,7 +65,7 @@ from losavoid.certify.enclosure import (
     row_columns,
 )
 from losavoid.certify.spec import CertifySpec
-from losavoid.limits import reach_grid_problem
+from losavoid.io.size_caps import reach_grid_problem
 
 DEFAULT_STEP = 0.2  # s, abstraction step on grids coarser than FINE_ETA cells in eta
 DEFAULT_SUBSTEP = 0.025  # s, face-lifting sub-step there

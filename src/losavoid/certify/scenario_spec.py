@@ -28,11 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from losavoid.atomic import atomic_path
 from losavoid.certify.design import theorem_design_values
 from losavoid.certify.spec import CertifySpec, LawGains, SpecError, load_spec, parse_spec
+from losavoid.io.atomic import atomic_path
+from losavoid.io.yamlio import read_yaml
 from losavoid.scenario import Scenario, ScenarioError, builtin_names, load_scenario
-from losavoid.yamlio import read_yaml
 
 SCENARIO_KEYS = {"duration", "dt", "obstacles"}
 """Top-level keys that mark a YAML file as a scenario rather than a certify spec."""

@@ -27,9 +27,9 @@ from typing import Any
 
 from pydantic import ConfigDict, Field, ValidationError, model_validator
 
-from losavoid.limits import reach_grid_problem
-from losavoid.nobool import NoBoolNumbers
-from losavoid.yamlio import read_yaml, shorten
+from losavoid.io.nobool import NoBoolNumbers
+from losavoid.io.size_caps import reach_grid_problem
+from losavoid.io.yamlio import read_yaml, shorten
 
 
 class _Strict(NoBoolNumbers):

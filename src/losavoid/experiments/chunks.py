@@ -1,6 +1,6 @@
 """The chunk store of a sweep: atomic chunk files, resume, final assembly, result metadata.
 
-Chunks are written atomically (:mod:`losavoid.atomic`) into ``OUT.chunks/``
+Chunks are written atomically (:mod:`losavoid.io.atomic`) into ``OUT.chunks/``
 beside ``OUT`` as they finish, so an interrupted sweep leaves only complete
 chunks behind, and a resumed one computes only the missing ones. When every
 chunk is present they are concatenated in trial order into ``OUT`` (also
@@ -28,11 +28,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from losavoid.arrow_columns import arrow_to_numpy
-from losavoid.atomic import atomic_open, write_text
 from losavoid.experiments.sweep_spec import SweepSpecError
 from losavoid.experiments.trials import SweepPlan
-from losavoid.outputs import os_problem
+from losavoid.io.arrow_columns import arrow_to_numpy
+from losavoid.io.atomic import atomic_open, write_text
+from losavoid.io.outputs import os_problem
 
 METADATA_KEY = b"losavoid.sweep"
 CHUNK_KEY = b"losavoid.chunk"

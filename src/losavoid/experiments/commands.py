@@ -60,7 +60,7 @@ def sweep_command(
     for name, value in (("--workers", workers), ("--processes", processes)):
         if value is not None and value < 1:
             _fail(f"{name}: must be >= 1 (got {value})")
-    from losavoid.outputs import OutputError, check_file_target
+    from losavoid.io.outputs import OutputError, check_file_target
 
     try:
         check_file_target(out)
@@ -165,7 +165,7 @@ def sweep_plot_command(
     pooled = [p for p in meta.get("parameters", []) if p not in (x, y)]
     dsf = meta.get("base_scenario", {}).get("safety_distance")
     fig = plot_sweep_summary(summary, kind=kind, title=title, pooled=pooled, safety_distance=dsf)
-    from losavoid.atomic import write_text
+    from losavoid.io.atomic import write_text
 
     try:
         save_figure(fig, out, dpi=dpi)

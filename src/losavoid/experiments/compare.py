@@ -49,7 +49,6 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from losavoid.atomic import write_bytes, write_text
 from losavoid.experiments.chunks import ChunkStore, read_sweep_metadata
 from losavoid.experiments.compare_stats import cell_rates, mcnemar_pairs, wilson_interval
 from losavoid.experiments.overrides import build_scenario
@@ -66,8 +65,9 @@ from losavoid.experiments.suite import (
     write_suite,
 )
 from losavoid.experiments.trials import load_plan, trial_parameters, trial_seeding
+from losavoid.io.atomic import write_bytes, write_text
+from losavoid.io.outputs import check_folder_target, output_lock
 from losavoid.methods import get_method
-from losavoid.outputs import check_folder_target, output_lock
 
 REFERENCE = "none"
 CHUNK = 400  # trials per compare chunk

@@ -39,8 +39,8 @@ def compare_command(
     from losavoid.experiments.compare import run_compare
     from losavoid.experiments.suite import SuiteError, suite_from_name_or_file
     from losavoid.experiments.sweep_spec import SweepSpecError
+    from losavoid.io.outputs import OutputError
     from losavoid.methods import UnknownMethodError, parse_method_list
-    from losavoid.outputs import OutputError
 
     if workers is not None and scheduler is not None:
         fail("--workers and --scheduler: give one of them")

@@ -15,11 +15,11 @@ from dataclasses import fields as dataclass_fields
 import numpy as np
 import pyarrow as pa
 
-from losavoid.arrow_columns import numpy_to_arrow
 from losavoid.experiments.columns import BadTrialError, columnar_batch
 from losavoid.experiments.overrides import build_scenario
 from losavoid.experiments.sweep_spec import SweepSpecError, _obstacle_derived, split_path
 from losavoid.experiments.trials import SweepPlan, trial_columns, trial_overrides, trial_seeding
+from losavoid.io.arrow_columns import numpy_to_arrow
 from losavoid.scenario import Scenario
 from losavoid.sim.engine import Batch, engine_methods, simulate_batch
 

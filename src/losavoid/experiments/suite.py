@@ -306,7 +306,7 @@ def write_suite(
     Returns ``{(cell, method): sweep file}``; any file also runs alone with
     ``losavoid sweep``. Files are written atomically.
     """
-    from losavoid.atomic import write_text
+    from losavoid.io.atomic import write_text
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -65,7 +65,7 @@ from losavoid.experiments.trials import (
     trial_seed,
     trial_seeding,
 )
-from losavoid.outputs import check_file_target, output_lock
+from losavoid.io.outputs import check_file_target, output_lock
 
 # ----------------------------------------------------------------------------- driver
 
@@ -114,8 +114,8 @@ def run_sweep(
     only complete chunks behind. ``note`` receives one line per chunk dropped on
     resume (torn, planted, foreign) or discarded without resume.
 
-    ``out`` is locked for the whole call (:func:`losavoid.outputs.output_lock`): a
-    second sweep onto it raises :class:`~losavoid.outputs.OutputError` at once, so
+    ``out`` is locked for the whole call (:func:`losavoid.io.outputs.output_lock`): a
+    second sweep onto it raises :class:`~losavoid.io.outputs.OutputError` at once, so
     a result file is always one whole sweep's. Unwritable targets (a folder, a
     read-only or full disk) raise OutputError too, with one line.
     """

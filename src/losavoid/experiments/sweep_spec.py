@@ -69,9 +69,9 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from losavoid.limits import linspace_problem, sweep_size_problem
-from losavoid.nobool import NoBoolNumbers
-from losavoid.yamlio import read_yaml, shorten, shown_path
+from losavoid.io.nobool import NoBoolNumbers
+from losavoid.io.size_caps import linspace_problem, sweep_size_problem
+from losavoid.io.yamlio import read_yaml, shorten, shown_path
 
 Scalar = bool | int | float | str
 

@@ -27,8 +27,8 @@ from losavoid.experiments.sweep_spec import (
     spec_digest,
     split_path,
 )
+from losavoid.io.yamlio import shown_path
 from losavoid.scenario import load_scenario
-from losavoid.yamlio import shown_path
 
 # ----------------------------------------------------------------------------- seeds
 

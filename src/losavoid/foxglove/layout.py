@@ -14,8 +14,8 @@ from pathlib import Path
 
 import foxglove.layouts as fl
 
-from losavoid import atomic
 from losavoid.foxglove.scene import SCENE_TOPICS, TOPIC_POSE, TOPIC_STATE, TOPIC_TF, WORLD
+from losavoid.io import atomic
 
 
 def _plot(title: str, fields: list[tuple[str, str]]) -> fl.PlotPanel:

@@ -65,7 +65,7 @@ from foxglove.messages import (
     Vector3,
 )
 
-from losavoid import atomic
+from losavoid.io import atomic
 from losavoid.paths import path_polyline
 from losavoid.scenario import Scenario
 

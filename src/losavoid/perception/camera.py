@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from losavoid.atomic import atomic_path
+from losavoid.io.atomic import atomic_path
 
 
 class CalibrationError(ValueError):

@@ -71,7 +71,7 @@ def calibrate_command(
 ) -> None:
     """Calibrate a camera from chessboard views (OpenCV) and write its calibration file."""
     from losavoid.clierrors import fail
-    from losavoid.outputs import OutputError, check_file_target, output_lock
+    from losavoid.io.outputs import OutputError, check_file_target, output_lock
     from losavoid.perception.calibrate import CalibrateError, calibrate_to_file
 
     try:

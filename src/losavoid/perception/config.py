@@ -17,7 +17,7 @@ from typing import Annotated, Literal
 
 from pydantic import ConfigDict, Field, ValidationError, model_validator
 
-from losavoid.nobool import NoBoolNumbers
+from losavoid.io.nobool import NoBoolNumbers
 from losavoid.perception.camera import CalibrationError, CameraMount, PinholeCamera
 from losavoid.perception.imu import GyroModel
 from losavoid.perception.pan import KeepInView, PanServo
@@ -189,8 +189,8 @@ class CameraConfig(_Model):
 
 def load_camera_config(source: str | Path) -> tuple[CameraConfig, Path | None]:
     """The configuration of a YAML file (or ``default``) and the folder it was read from."""
+    from losavoid.io.yamlio import read_yaml
     from losavoid.scenario import format_validation_error
-    from losavoid.yamlio import read_yaml
 
     if str(source) == "default":
         return CameraConfig(), None

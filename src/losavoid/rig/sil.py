@@ -36,7 +36,8 @@ from typing import Annotated
 
 import typer
 
-from losavoid import atomic, cliopts
+from losavoid import cliopts
+from losavoid.io import atomic
 from losavoid.rig.faults import Fault, FaultSpecError, LinkProxy, PoseRelay, parse_fault
 
 STARTUP_TIMEOUT = 60.0  # s for the virtual robot to print its link (imports on a loaded machine)
@@ -431,7 +432,7 @@ def sil_command(
     from losavoid.clierrors import fail as _fail
     from losavoid.clierrors import scenario_or_fail as _scenario
     from losavoid.clierrors import warn
-    from losavoid.outputs import OutputError, check_folder_target, output_lock, staged_folder
+    from losavoid.io.outputs import OutputError, check_folder_target, output_lock, staged_folder
 
     sc = _scenario(scenario)
     try:
@@ -491,7 +492,7 @@ def replay_command(
     import stat
 
     from losavoid.clierrors import fail as _fail
-    from losavoid.outputs import OutputError, check_folder_target, output_lock
+    from losavoid.io.outputs import OutputError, check_folder_target, output_lock
     from losavoid.robot.log import read_log
     from losavoid.robot.replay import log_summary, plot_log, replay_controller
 
@@ -520,7 +521,7 @@ def replay_command(
     except OutputError as err:
         _fail(str(err))
     except OSError as err:
-        from losavoid.outputs import os_problem
+        from losavoid.io.outputs import os_problem
 
         _fail(str(os_problem(err, out)))
     typer.echo(

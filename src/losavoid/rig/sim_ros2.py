@@ -40,10 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
-from losavoid import atomic
 from losavoid.geometry import eta_from_los
+from losavoid.io import atomic
+from losavoid.laws.records import record_array
 from losavoid.paths import PATH_NONE, path_errors
-from losavoid.records import record_array
 from losavoid.robot import ros2_msgs as msgs
 from losavoid.robot.ros2 import (
     ACTIVE_TOPIC,

@@ -31,7 +31,8 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from losavoid import atomic, cliopts
+from losavoid import cliopts
+from losavoid.io import atomic
 from losavoid.robot import mocap_udp
 from losavoid.scenario import Scenario
 from losavoid_fw import codec, core, hal_host, sabertooth
@@ -403,7 +404,7 @@ def virtual_robot_command(
         fail(str(err))
     key = key_or_fail(key_file)
     if pty_link is not None:
-        from losavoid.outputs import OutputError, check_file_target
+        from losavoid.io.outputs import OutputError, check_file_target
 
         try:
             check_file_target(pty_link)

@@ -225,7 +225,7 @@ def step_command(
         fail(f"--target: must be in (0, 0.8] m/s (got {target})")
     if plot.suffix.lower() not in (".png", ".pdf", ".svg"):
         fail(f"--plot: {plot}: unknown format (use .png, .pdf or .svg)")
-    from losavoid.outputs import OutputError, check_file_target, output_lock
+    from losavoid.io.outputs import OutputError, check_file_target, output_lock
 
     cfg = _config(config)
     robot, pid = section(cfg, "ROBOT"), section(cfg, "PID")

@@ -173,7 +173,7 @@ class _RobotRun:
 @contextlib.contextmanager
 def _locked_targets(*files: Path | None):
     """Each output file checked (not a folder, its folder a folder) and locked, or exit 2."""
-    from losavoid.outputs import OutputError, check_file_target, output_lock
+    from losavoid.io.outputs import OutputError, check_file_target, output_lock
 
     with contextlib.ExitStack() as stack:
         try:
@@ -264,7 +264,7 @@ def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
         "sent": dict(runtime.link.sent),
     }
     if stats is not None:
-        from losavoid.atomic import write_json
+        from losavoid.io.atomic import write_json
 
         write_json(stats, figures)
     typer.echo(

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from losavoid import atomic
+from losavoid.io import atomic
 
 TOPICS = (
     "/losavoid/pose",

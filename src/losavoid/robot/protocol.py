@@ -591,7 +591,7 @@ def load_key(path: str) -> bytes:
     """
     import os
 
-    from losavoid.inputfile import InputFileError, read_bounded
+    from losavoid.io.inputfile import InputFileError, read_bounded
 
     if not os.path.lexists(path):
         raise ValueError(f"key file: {path} does not exist")

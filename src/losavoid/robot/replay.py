@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from losavoid import atomic
+from losavoid.io import atomic
 from losavoid.robot.log import RunLog
 
 
@@ -100,7 +100,7 @@ def log_faults(log: RunLog) -> list[dict]:
 
 def log_summary(log: RunLog, scenario) -> dict:
     """``losavoid run``'s summary keys for a logged run (None where nothing was logged)."""
-    from losavoid.records import record_array
+    from losavoid.laws.records import record_array
     from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 
     traj = log_trajectory(log, scenario)

@@ -14,8 +14,8 @@ import json
 import math
 from pathlib import Path
 
-from losavoid.atomic import write_text
-from losavoid.outputs import OutputError, check_file_target, output_lock
+from losavoid.io.atomic import write_text
+from losavoid.io.outputs import OutputError, check_file_target, output_lock
 from losavoid_fw import config as fw_config
 
 

@@ -26,14 +26,14 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
+import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.geometry import wrap_angle
 from losavoid.laws import scenario_records
+from losavoid.laws.records import record_array, record_dtype
 from losavoid.laws.supervisor import Limits
 from losavoid.laws.tracking import FollowerGains
 from losavoid.methods import MethodUnit, get_method
 from losavoid.paths import PathParams
-from losavoid.records import record_array, record_dtype
 from losavoid.scenario import Scenario
 from losavoid.sim.metrics import Accumulators, MetricParams, finish_metrics, steps_to_seconds
 from losavoid.sim.models import OBSTACLE_KINDS, Actuator, waypoints_to_schedule

@@ -24,13 +24,13 @@ import numpy as np
 from numba.core import cgutils
 from numba.extending import intrinsic, register_jitable
 
-import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
+import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.geometry import apparent_size, eta_from_los, los_angle
+from losavoid.laws.records import load, store
 from losavoid.laws.supervisor import Limits, apply_limits, track_path
 from losavoid.laws.tracking import FollowerGains
 from losavoid.methods import Own, Readings
 from losavoid.paths import PATH_NONE, PathParams
-from losavoid.records import load, store
 from losavoid.sim.metrics import (
     MetricParams,
     fold_pending,

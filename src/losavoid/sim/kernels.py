@@ -26,9 +26,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from losavoid.atomic import write_text
-from losavoid.jitcache import package_source_stamp
+from losavoid.io.atomic import write_text
 from losavoid.methods import MethodUnit
+from losavoid.sim.jitcache import package_source_stamp
 
 _BLOCK = re.compile(r"# --- method unit: begin.*?\n(.*?)# --- method unit: end ---\n", re.DOTALL)
 _FUNCTIONS = ("command", "init_state", "perceived_range", "reach", "sense", "uses_size")

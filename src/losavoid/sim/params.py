@@ -1,6 +1,6 @@
 """The engine's per-trial records and array bundles (shared by ``sim.engine`` and its kernels).
 
-Nothing here runs: record types (``typing.NamedTuple``, see ``losavoid.records``)
+Nothing here runs: record types (``typing.NamedTuple``, see ``losavoid.laws.records``)
 and the constants of the trajectory layout and the size noise.
 """
 

@@ -30,8 +30,8 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
-import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
-from losavoid.records import load
+import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
+from losavoid.laws.records import load
 from losavoid.sim.models import (
     OBST_CONSTANT,
     OBST_INTERCEPT,

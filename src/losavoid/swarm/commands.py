@@ -3,7 +3,7 @@
 Bad input ends with one line on stderr naming the field and the value, exit code
 2. Outputs follow the project's rules: the ``--out`` folder is locked for the
 command, checked before any work, written under a staging name and swapped in
-whole (``losavoid.outputs``), each file written atomically (``losavoid.atomic``).
+whole (``losavoid.io.outputs``), each file written atomically (``losavoid.io.atomic``).
 """
 
 from __future__ import annotations
@@ -81,8 +81,8 @@ def run_command(
     dpi: DpiOption = DEFAULT_DPI,
 ) -> None:
     """Run one world; write summary.json, robots.parquet and world.png to OUT."""
-    from losavoid.atomic import dumps_strict, write_parquet, write_text
-    from losavoid.outputs import OutputError, check_folder_target, output_lock, staged_folder
+    from losavoid.io.atomic import dumps_strict, write_parquet, write_text
+    from losavoid.io.outputs import OutputError, check_folder_target, output_lock, staged_folder
     from losavoid.swarm.compare import parse_methods, world_for
     from losavoid.swarm.spec import WorldError
 
@@ -140,8 +140,8 @@ def compare_command(
     detection_radius: DetectionRadiusOption = None,
 ) -> None:
     """Run methods over worlds and seeds; write results.parquet, trials.parquet and table.md."""
-    from losavoid.atomic import dumps_strict, write_parquet, write_text
-    from losavoid.outputs import OutputError, check_folder_target, output_lock, staged_folder
+    from losavoid.io.atomic import dumps_strict, write_parquet, write_text
+    from losavoid.io.outputs import OutputError, check_folder_target, output_lock, staged_folder
     from losavoid.swarm.compare import parse_methods, run_trials, summarise, table_markdown
     from losavoid.swarm.spec import WorldError
 

@@ -36,7 +36,7 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
-import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
+import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.geometry import apparent_size
 from losavoid.laws.los_family import (
     LosState,
@@ -46,10 +46,10 @@ from losavoid.laws.los_family import (
     los_sense,
     los_uses_size,
 )
+from losavoid.laws.records import load, store
 from losavoid.laws.supervisor import apply_limits, track_path
 from losavoid.methods import Own, Readings
 from losavoid.paths import PathParams
-from losavoid.records import load, store
 from losavoid.sim.models import Actuator, unicycle_step
 from losavoid.sim.noise import normal
 from losavoid.sim.params import SIZE_SALT, SQRT2

@@ -29,10 +29,10 @@ from typing import Annotated, Literal
 
 from pydantic import ConfigDict, Field, ValidationError, model_validator
 
+from losavoid.io.nobool import NoBoolNumbers
+from losavoid.io.yamlio import read_yaml, shorten
 from losavoid.methods import AvoidanceField
-from losavoid.nobool import NoBoolNumbers
 from losavoid.scenario import Follower, Obstacle, Point, Sensor, StartPose, TrackingError
-from losavoid.yamlio import read_yaml, shorten
 
 NonNeg = Annotated[float, Field(ge=0.0)]
 Pos = Annotated[float, Field(gt=0.0)]

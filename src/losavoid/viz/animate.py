@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from losavoid import atomic
+from losavoid.io import atomic
 from losavoid.scenario import Scenario
 from losavoid.viz.plots import (
     OBSTACLE_COLOR,

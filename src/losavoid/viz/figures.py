@@ -11,7 +11,7 @@ from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from losavoid.atomic import atomic_open
+from losavoid.io.atomic import atomic_open
 
 if TYPE_CHECKING:  # the CLI imports FigureFormat; matplotlib loads only when a figure is saved
     from matplotlib.figure import Figure

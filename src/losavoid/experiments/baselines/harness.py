@@ -39,11 +39,11 @@ import numpy as np
 
 from losavoid.geometry import eta_from_los, wrap_angle
 from losavoid.laws.los_size import apparent_size
+from losavoid.laws.records import record_dtype, store
 from losavoid.laws.supervisor import Limits, track_path
 from losavoid.laws.tracking import FollowerGains
 from losavoid.methods import MethodParams, get_method
 from losavoid.paths import PATH_WAYPOINTS, PathParams
-from losavoid.records import record_dtype, store
 from losavoid.sim.engine import N_TRAJ, SIZE_SALT, SQRT2, Batch, SimResult
 from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 from losavoid.sim.noise import normal, trial_keys

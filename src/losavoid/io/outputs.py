@@ -23,7 +23,7 @@ import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
-from losavoid.atomic import fsync_dir
+from losavoid.io.atomic import fsync_dir
 
 
 class OutputError(ValueError):

@@ -16,7 +16,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from losavoid.atomic import atomic_open
+from losavoid.io.atomic import atomic_open
 
 TRAJECTORY_COLUMNS: dict[str, tuple[str, str]] = {
     "t": ("s", "time of the step, k dt"),

@@ -18,7 +18,7 @@ from pathlib import Path
 import yaml
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from losavoid.inputfile import InputFileError, read_bounded
+from losavoid.io.inputfile import InputFileError, read_bounded
 
 MAX_FILE_BYTES = 4 * 1024 * 1024  # 4 MiB: every real scenario, sweep or spec is a few kB
 MAX_DEPTH = 64  # nested lists/mappings

@@ -25,7 +25,7 @@ from numba.core.caching import (
     UserWideCacheLocator,
 )
 
-PACKAGE_DIR = Path(__file__).resolve().parent
+PACKAGE_DIR = Path(__file__).resolve().parent.parent
 
 
 def source_stamp(root: Path) -> str:
