@@ -49,7 +49,7 @@ def _cmd(spec: Path, out: Path) -> list[str]:
     return [
         sys.executable,
         "-m",
-        "losavoid.cli",
+        "losavoid.cli.app",
         "sweep",
         str(spec),
         "--out",

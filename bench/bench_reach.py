@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from losavoid.certify import adversary, barrier, design, falsify, reach  # noqa: E402
-from losavoid.certify.command import run_certify  # noqa: E402
+from losavoid.certify.run import run_certify  # noqa: E402
 from losavoid.certify.spec import load_spec  # noqa: E402
 
 QUICK = "--quick" in sys.argv

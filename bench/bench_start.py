@@ -42,7 +42,7 @@ ROUNDS = 3
 def child_stages(out: str) -> dict:
     """The stages of ``losavoid run CASE --out out`` in this process, seconds each."""
     t0 = time.perf_counter()
-    import losavoid.cli
+    import losavoid.cli.app
     from losavoid.scenario import load_scenario
 
     t1 = time.perf_counter()

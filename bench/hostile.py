@@ -66,7 +66,7 @@ def _limits(fsize: int | None = None, user: int | None = None):
 
 
 def cli_args(*args: str) -> list[str]:
-    return [sys.executable, "-m", "losavoid.cli", *map(str, args)]
+    return [sys.executable, "-m", "losavoid.cli.app", *map(str, args)]
 
 
 def run(

@@ -306,7 +306,7 @@ print("ok" if p.receive_time == fresh else f"stale pose taken as new (capture {{
         args = [
             sys.executable,
             "-m",
-            "losavoid.cli",
+            "losavoid.cli.app",
             "sil",
             "--scenario",
             "thesis-2",

@@ -12,8 +12,8 @@ import shutil
 import sys
 from pathlib import Path
 
+from losavoid.cli.compare import DEFAULT_METHODS
 from losavoid.experiments.compare import run_compare
-from losavoid.experiments.compare_command import DEFAULT_METHODS
 
 here = Path(__file__).parent
 suites = here / "suites"

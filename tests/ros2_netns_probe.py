@@ -218,7 +218,7 @@ def host(out: Path) -> None:
         while not (out / "remote-ready").exists():
             time.sleep(0.05)
         scenario = out / "short.yaml"
-        cli = [sys.executable, "-m", "losavoid.cli", "sim-ros2", str(scenario)]
+        cli = [sys.executable, "-m", "losavoid.cli.app", "sim-ros2", str(scenario)]
         for phase, extra in enumerate(([], ["--localhost"])):
             sim = subprocess.Popen(
                 [

@@ -141,7 +141,7 @@ def test_losavoid_run_takes_a_baseline_method(tmp_path):
     import yaml
     from typer.testing import CliRunner
 
-    from losavoid.cli import app
+    from losavoid.cli.app import app
 
     sc = base_scenario("cbf")
     sc["obstacles"][0].update(start={"x": 6.0, "y": 0.05}, velocity={"x": 0.0, "y": 0.0})

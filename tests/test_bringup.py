@@ -233,7 +233,7 @@ def test_robot_config_file_errors_name_the_field(tmp_path):
 def test_cli_bad_input_is_one_line_exit_2(tmp_path, args, match):
     from typer.testing import CliRunner
 
-    from losavoid.cli import app
+    from losavoid.cli.app import app
 
     bad = tmp_path / "bad.json"
     bad.write_text('{"ROBBOT": {}}')
@@ -246,7 +246,7 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, args, match):
 def test_virtual_robot_cli_refuses_an_unknown_miswire_part():
     from typer.testing import CliRunner
 
-    from losavoid.cli import app
+    from losavoid.cli.app import app
 
     res = CliRunner().invoke(
         app,

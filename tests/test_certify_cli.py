@@ -10,7 +10,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 
 runner = CliRunner()
 SPEC = {
@@ -150,7 +150,8 @@ def test_reach_writes_pictures_and_headline(tmp_path):
 
 
 def test_falsify_reports_first_violation_and_a_replayable_witness(tmp_path, monkeypatch):
-    from losavoid.certify import adversary, command
+    from losavoid.certify import adversary
+    from losavoid.certify import run as command
     from losavoid.certify.spec import parse_spec
 
     monkeypatch.setitem(command.FALSIFY_SEARCH, "n_angles", 4)

@@ -21,7 +21,7 @@ from helpers import SMALL_ADVERSARY, attack_certified_cells, small_robot_spec
 from losavoid.certify import reach
 from losavoid.certify.enclosure import TWO_PI, column_of, row_columns
 from losavoid.certify.spec import SpecError, parse_spec
-from losavoid.cli import app
+from losavoid.cli.app import app
 
 SPEC = small_robot_spec()
 SMALL = SMALL_ADVERSARY

@@ -9,8 +9,8 @@ import pytest
 from typer.testing import CliRunner
 
 from helpers import scenario_with
-from losavoid.certify import command as certify_command_mod
 from losavoid.certify import design, theorem
+from losavoid.certify import run as certify_command_mod
 from losavoid.certify.scenario_spec import (
     load_certify_input,
     obstacle_speed_max,
@@ -20,7 +20,7 @@ from losavoid.certify.scenario_spec import (
     write_gain,
 )
 from losavoid.certify.spec import SpecError
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.scenario import ScenarioError, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,7 +6,7 @@ import re
 
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.scenario import builtin_names
 from losavoid.viz.figures import DEFAULT_DPI
 

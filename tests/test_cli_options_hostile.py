@@ -13,8 +13,8 @@ import typer.main
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from losavoid.cli import app
-from losavoid.clierrors import click
+from losavoid.cli.app import app
+from losavoid.cli.errors import click
 
 ROOT = typer.main.get_command(app)
 HOSTILE = ["nan", "inf", "-inf", "1e300", "-1e300", "-1", "0", "9" * 30, "", "ünïcødé", "1e-320"]
@@ -102,7 +102,7 @@ def test_a_usage_error_is_one_line_naming_the_option(tmp_path, capfd):
     import sys
 
     p = subprocess.run(
-        [sys.executable, "-m", "losavoid.cli", "robot", "thesis-1", "--ttl", "inf"],
+        [sys.executable, "-m", "losavoid.cli.app", "robot", "thesis-1", "--ttl", "inf"],
         capture_output=True, text=True, env={**os.environ, "COLUMNS": "80"},
     )  # fmt: skip
     assert p.returncode == 2
@@ -113,7 +113,7 @@ def test_a_usage_error_is_one_line_naming_the_option(tmp_path, capfd):
 def test_fail_inside_a_runtime_error_handler_prints_once(capsys):
     """fail() raised typer's Exit (a RuntimeError), and `except RuntimeError: fail(...)` around
     it printed a second line `error: 2`. Now fail() raises a SystemExit."""
-    from losavoid.clierrors import fail
+    from losavoid.cli.errors import fail
 
     with pytest.raises(SystemExit) as info:
         try:

@@ -12,8 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from losavoid import __version__
-from losavoid.cli import app
-from losavoid.clierrors import fail
+from losavoid.cli.app import app
+from losavoid.cli.errors import fail
 from losavoid.io.trajectory import TRAJECTORY_COLUMNS, read_units
 from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario
@@ -181,7 +181,7 @@ def test_times_are_step_counts_times_dt_not_running_sums():
 
 
 def test_demo_table_has_both_outcomes(tmp_path):
-    from losavoid.cli import write_demo_index
+    from losavoid.cli.app import write_demo_index
 
     sc = load_scenario("thesis-1")
     md = write_demo_index(tmp_path, [("thesis-1", run_scenario(sc))]).read_text()

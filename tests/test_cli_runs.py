@@ -6,7 +6,7 @@ import pandas as pd
 from PIL import Image
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario
 from losavoid.viz.plots import plot_run

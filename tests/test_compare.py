@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.experiments import compare as compare_mod
 from losavoid.experiments.compare import mcnemar_pairs, wilson_interval
 from losavoid.experiments.suite import (

@@ -11,7 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from helpers import scenario_with
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.runs import run_scenario
 from losavoid.scenario import (
     DEFAULT_TRACKING_TURN_RATE,

@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 
 from losavoid.certify import design, reach
 from losavoid.certify.scenario_spec import obstacle_speed_max, spec_from_scenario
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 from typer.testing import CliRunner
 from websockets.sync.client import connect
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.foxglove.live_run import play_run, step_indices
 from losavoid.foxglove.scene import TOPIC_PATH, TOPICS, SceneLog
 from losavoid.runs import run_scenario

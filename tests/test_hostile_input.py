@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from losavoid.certify.spec import SpecError, load_spec
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.experiments.sweep_spec import SweepSpecError
 from losavoid.experiments.trials import load_plan
 from losavoid.io.yamlio import MAX_FILE_BYTES, MAX_QUOTED, shorten

@@ -94,24 +94,32 @@ def test_the_package_has_no_import_circle():
     assert circles(import_graph()) == []
 
 
+def _in_cli(name: str) -> bool:
+    return name == "losavoid.cli" or name.startswith("losavoid.cli.")
+
+
 def test_nothing_below_the_command_line_imports_it():
-    importers = sorted(m for m, deps in import_graph().items() if "losavoid.cli" in deps)
+    importers = sorted(
+        m for m, deps in import_graph().items() if not _in_cli(m) and any(_in_cli(d) for d in deps)
+    )
     assert importers == ["losavoid.__main__"]
 
 
 def test_a_circle_or_a_cli_import_added_is_found(tmp_path):
     pkg = tmp_path / "losavoid"
     (pkg / "laws").mkdir(parents=True)
+    (pkg / "cli").mkdir()
     (pkg / "__init__.py").write_text("")
-    (pkg / "cli.py").write_text("from losavoid.laws import a\n")
+    (pkg / "cli" / "__init__.py").write_text("")
+    (pkg / "cli" / "app.py").write_text("from losavoid.laws import a\n")
     (pkg / "laws" / "__init__.py").write_text("")
     (pkg / "laws" / "a.py").write_text("def f():\n    from . import b\n")  # lazy, still counts
     (pkg / "laws" / "b.py").write_text(
-        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from losavoid.cli import x\n"
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from losavoid.cli.app import x\n"
     )
     graph = import_graph(pkg)
     assert circles(graph) == []  # a type-only import ties nothing
-    (pkg / "laws" / "b.py").write_text("from losavoid.laws.a import f\nimport losavoid.cli\n")
+    (pkg / "laws" / "b.py").write_text("from losavoid.laws.a import f\nimport losavoid.cli.app\n")
     graph = import_graph(pkg)
-    assert circles(graph) == [["losavoid.cli", "losavoid.laws.a", "losavoid.laws.b"]]
-    assert "losavoid.cli" in graph["losavoid.laws.b"]
+    assert circles(graph) == [["losavoid.cli.app", "losavoid.laws.a", "losavoid.laws.b"]]
+    assert "losavoid.cli.app" in graph["losavoid.laws.b"]

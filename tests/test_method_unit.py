@@ -18,7 +18,7 @@ import yaml
 from typer.testing import CliRunner
 
 from helpers import scenario_with
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.geometry import wrap_angle
 from losavoid.laws.supervisor import Measurement, Pose, Supervisor, SupervisorState
 from losavoid.methods import get_method, unregister_method

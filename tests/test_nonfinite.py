@@ -8,7 +8,7 @@ import yaml
 from typer.testing import CliRunner
 
 from helpers import with_changes
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.io.atomic import dumps_strict
 from losavoid.runs import NonFiniteError, run_scenario
 from losavoid.scenario import scenario_from_dict

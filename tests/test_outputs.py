@@ -10,7 +10,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.io import atomic
 from losavoid.io.outputs import OutputError, output_lock, staged_folder
 from losavoid.runs import RUN_FILES
@@ -178,7 +178,7 @@ from losavoid.scenario import load_scenario
 from losavoid.sim.engine import simulate
 simulate(load_scenario(sys.argv[2]), record=True)  # the compiled kernel cached before the limit
 resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))  # a "disk" of 20 kB per file
-from losavoid.cli import app
+from losavoid.cli.app import app
 app(sys.argv[1:])
 """
 

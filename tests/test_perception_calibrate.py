@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.perception.calibrate import CalibrateError, calibrate, parse_pattern
 from losavoid.perception.camera import PinholeCamera, read_calibration
 

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.laws import supervisor as sup_mod
 from losavoid.perception.config import CameraConfig
 from losavoid.perception.loop import resize_obstacles, run_camera, size_law

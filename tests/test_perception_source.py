@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.perception.camera import CameraMount, PinholeCamera
 from losavoid.perception.config import CameraConfig
 from losavoid.perception.detectors import BlobDetector

@@ -7,7 +7,7 @@ import math
 import pytest
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.robot import preflight
 from losavoid.robot.runtime import RuntimeConfig
 from test_robot_runtime import _close, _rig
@@ -91,7 +91,7 @@ def test_robot_cli_warns_about_the_baud_and_checks_the_preflight_options(capsys)
     res = runner.invoke(app, [*base, "--link", "udp://127.0.0.1:1", "--arena", "0,0,1"])
     assert res.exit_code == 2 and "--arena" in res.output
     # the warnings, which the command prints once every option was accepted and the link opened
-    from losavoid.robot import preflight_options
+    from losavoid.cli import preflight_options
     from losavoid.scenario import load_scenario
 
     preflight_options.warn_link_budget("serial:///dev/ttyX?baud=9600", 50.0, bytes(range(32)))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 
 RUN = CliRunner()
 
@@ -90,7 +90,7 @@ def test_runtime_import_path_has_no_desktop_dependency():
     import sys
 
     code = (
-        "import sys, losavoid.cli, losavoid.robot.runtime, losavoid.robot.log, "
+        "import sys, losavoid.cli.app, losavoid.robot.runtime, losavoid.robot.log, "
         "losavoid.robot.links, losavoid.robot.mocap, losavoid.foxglove.scene\n"
         "bad = [m for m in ('pandas', 'matplotlib', 'losavoid.sim.engine') if m in sys.modules]\n"
         "sys.exit(str(bad) if bad else 0)"

@@ -144,7 +144,7 @@ def test_measure_bearing_convention():
 def test_replay_reproduces_every_logged_command_and_draws(tmp_path):
     from typer.testing import CliRunner
 
-    from losavoid.cli import app
+    from losavoid.cli.app import app
 
     cfg = RuntimeConfig(rate=50, start_delay=0.2, duration=1.0)
     rt, fake, *rest = _rig(tmp_path, cfg)

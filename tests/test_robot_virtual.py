@@ -11,7 +11,7 @@ import pytest
 import serial
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.rig.virtual import (
     Obstacles,
     PlantParams,
@@ -202,7 +202,7 @@ def test_process_end_to_end_over_a_real_pty_and_udp(tmp_path):
     key_file = tmp_path / "key"
     key_file.write_text(KEY.hex())
     pty_file = tmp_path / "pty"
-    cmd = [sys.executable, "-c", "from losavoid.cli import app; app()", "virtual-robot"]
+    cmd = [sys.executable, "-c", "from losavoid.cli.app import app; app()", "virtual-robot"]
     proc = subprocess.Popen(
         [*cmd, "--scenario", "thesis-1", "--mocap", f"udp://127.0.0.1:{port}",
          "--key-file", str(key_file), "--pty-link", str(pty_file)],

@@ -33,7 +33,7 @@ def test_case2_over_ros2_matches_the_simulator(case2, tmp_path):
         "ROS_DOMAIN_ID": str(100 + os.getpid() % 100),
         "MPLBACKEND": "Agg",
     }
-    cli = [sys.executable, "-m", "losavoid.cli"]
+    cli = [sys.executable, "-m", "losavoid.cli.app"]
     sim = subprocess.Popen(
         [*cli, "sim-ros2", "--scenario", str(case2), "--out", str(tmp_path / "sim")],
         env=env,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.robot.ros2 import LOCALHOST_ENV
 
 

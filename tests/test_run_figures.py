@@ -7,7 +7,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario, scenario_from_dict
 from losavoid.viz.plots import PANEL_NAMES, plot_panels, plot_run, scene_limits

@@ -120,7 +120,7 @@ def test_cli_bad_file_exit_code_2_one_line(tmp_path, change, field):
     f = tmp_path / "bad.yaml"
     f.write_text(yaml.safe_dump(_with(change)))
     proc = subprocess.run(
-        [sys.executable, "-m", "losavoid.cli", "run", str(f), "--out", str(tmp_path / "o")],
+        [sys.executable, "-m", "losavoid.cli.app", "run", str(f), "--out", str(tmp_path / "o")],
         capture_output=True,
         text=True,
         timeout=120,

@@ -6,7 +6,7 @@ import pytest
 from typer.testing import CliRunner
 
 from helpers import with_changes
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.scenario import scenario_from_dict, scenario_warnings
 
 

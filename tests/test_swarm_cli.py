@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.swarm.compare import parse_methods
 from losavoid.swarm.layout import layout
 from losavoid.swarm.spec import WorldError, load_world, world_from_dict

@@ -165,7 +165,7 @@ def test_a_killed_sweep_leaves_no_worker_processes(tmp_path):
     fixed = {"duration": 10.0, "obstacles.0.collision_time": 5.0}
     spec = write_spec(tmp_path, trials=400, chunk_size=40, fixed=fixed)
     out = tmp_path / "r.parquet"
-    cmd = [sys.executable, "-m", "losavoid.cli", "sweep", str(spec), "--out", str(out)]
+    cmd = [sys.executable, "-m", "losavoid.cli.app", "sweep", str(spec), "--out", str(out)]
     proc = subprocess.Popen(
         [*cmd, "--processes", "2", "--no-progress"],
         stdout=subprocess.DEVNULL,

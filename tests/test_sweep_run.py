@@ -115,7 +115,7 @@ def test_ctrl_c_on_the_command_leaves_only_complete_chunks(tmp_path, serial):
     spec = write_spec(tmp_path, trials=200, chunk_size=4)
     out = tmp_path / "big.parquet"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    cli = "from losavoid.cli import app; app()"
+    cli = "from losavoid.cli.app import app; app()"
     cmd = [sys.executable, "-c", cli, "sweep", str(spec), "--out", str(out)]
     proc = subprocess.Popen(
         [*cmd, "--processes", "1", "--no-progress"],
@@ -175,7 +175,7 @@ def test_recorded_trials_keep_their_trajectories(tmp_path):
 def test_command_shows_progress_with_rate_and_eta(spec, serial, tmp_path):
     from typer.testing import CliRunner
 
-    from losavoid.cli import app
+    from losavoid.cli.app import app
 
     out = tmp_path / "cli.parquet"
     res = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(out), "--processes", "1"])

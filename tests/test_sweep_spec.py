@@ -9,7 +9,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.experiments.sweep import (
     apply_overrides,
     build_scenario,

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from PIL import Image
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.perception.source import CameraError, FolderSource, open_camera
 from losavoid.robot import urls
 from losavoid.robot.links import LinkError, open_link, parse_link_url

@@ -1,5 +1,5 @@
 """``python -m losavoid``: the command line (the rig starts its processes this way)."""
 
-from losavoid.cli import main
+from losavoid.cli.app import main
 
 main()

@@ -1,7 +1,7 @@
 """``losavoid certify``'s verdict in words: what is certified, for which obstacles, what is not.
 
 The verdict comes first in the command's output, before the tables. It reads the JSON-ready
-result of :func:`losavoid.certify.command.run_certify` and says, in a few lines:
+result of :func:`losavoid.certify.run.run_certify` and says, in a few lines:
 
 * what the **reachability certificate** (sound, when ``--reach`` ran) guarantees: the largest
   obstacle speed for which every entry angle keeps the safety distance (the barrier curve's

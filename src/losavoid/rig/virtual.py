@@ -20,22 +20,16 @@ from __future__ import annotations
 
 import math
 import select
-import signal
 import socket
 import threading
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Annotated
 
 import numpy as np
-import typer
 
-from losavoid import cliopts
-from losavoid.io import atomic
 from losavoid.robot import mocap_udp
 from losavoid.scenario import Scenario
-from losavoid_fw import codec, core, hal_host, sabertooth
+from losavoid_fw import core, hal_host, sabertooth
 
 ROBOT_BODY = "robot"
 
@@ -339,120 +333,3 @@ def serve(
     finally:
         sock.close()
     return {"mocap_frames": sent, "mocap_send_errors": send_errors}
-
-
-def virtual_robot_command(
-    scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
-    mocap: Annotated[
-        str, typer.Option(help="where to send motion capture: udp://HOST:PORT (LSMC datagrams)")
-    ],
-    key_file: Annotated[
-        Path | None, typer.Option(help="shared key (hex text); frames must be signed with it")
-    ] = None,
-    pty_link: Annotated[
-        Path | None, typer.Option(help="also write the pseudo-terminal's path to this file")
-    ] = None,
-    rate: Annotated[
-        float, typer.Option(help="motion-capture frames per second, Hz", callback=cliopts.RATE)
-    ] = 100.0,
-    wiggle: Annotated[
-        float,
-        typer.Option(
-            help="m RMS of smooth lateral noise on the obstacles (hand-pushed)",
-            callback=cliopts.bounded(0.0, 10.0, unit="m"),
-        ),
-    ] = 0.0,
-    seed: Annotated[int, typer.Option(help="seed of the wiggle", callback=cliopts.SEED)] = 0,
-    robot_id: Annotated[
-        int, typer.Option(help="the robot's id on the link (0-255)", callback=cliopts.ROBOT_ID)
-    ] = 0,
-    driver: Annotated[
-        str, typer.Option(help="Sabertooth serial mode simulated: simplified or packetized")
-    ] = "simplified",
-    tau: Annotated[
-        float,
-        typer.Option(
-            help="s, the motors' mechanical time constant",
-            callback=cliopts.bounded(0.0, 10.0, lo_open=True, unit="s"),
-        ),
-    ] = 0.08,
-    robot_config: Annotated[
-        Path | None, typer.Option(help="robot config file (JSON) the firmware reads")
-    ] = None,
-    lifted: Annotated[bool, typer.Option(help="wheels off the ground (bring-up)")] = False,
-    miswire: Annotated[
-        list[str] | None,
-        typer.Option(help="wire a part backwards: left_motor, left_encoder, right_motor, ..."),
-    ] = None,
-) -> None:
-    """Run the firmware core as a virtual robot on a pseudo-terminal; publish motion capture.
-
-    Prints 'link: /dev/pts/N' first (the runtime's --link is serial://DEVICE).
-
-    Stops on SIGTERM or Ctrl-C. Robot at the scenario's start; obstacles move from ARM on.
-    """
-    from losavoid.clierrors import fail, key_or_fail
-    from losavoid.scenario import ScenarioError, load_scenario
-
-    try:
-        sc = load_scenario(scenario)
-    except ScenarioError as err:
-        fail(str(err))
-    try:
-        target = parse_mocap_target(mocap)
-    except ValueError as err:
-        fail(str(err))
-    key = key_or_fail(key_file)
-    if pty_link is not None:
-        from losavoid.io.outputs import OutputError, check_file_target
-
-        try:
-            check_file_target(pty_link)
-        except OutputError as err:
-            fail(f"--pty-link: {err}")
-    if driver not in ("simplified", "packetized"):
-        fail(f"--driver: {driver!r} (expected simplified or packetized)")
-    from losavoid.robot import robot_config as rc
-
-    try:
-        fw_config = rc.load(robot_config)
-    except rc.RobotConfigError as err:
-        fail(str(err))
-    wiring = None
-    if miswire:
-        parts = ("left_motor", "left_encoder", "right_motor", "right_encoder")
-        bad = [m for m in miswire if m not in parts]
-        if bad:
-            fail(f"--miswire: {bad[0]!r} (expected one of {', '.join(parts)})")
-        built = hal_host.configured_wiring(rc.section(fw_config, "ROBOT"))
-        wiring = tuple((p, -built[p] if p in miswire else built[p]) for p in parts)
-    link = hal_host.PtyLink()
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
-    try:
-        robot = VirtualRobot(
-            sc,
-            link,
-            key,
-            PlantParams(tau=tau, driver_mode=driver, wiring=wiring),
-            Wiggle(wiggle, seed),
-            t0=time.monotonic(),
-            robot_id=robot_id,
-            fw_config=fw_config,
-            lifted=lifted,
-        )
-        if pty_link is not None:  # before the link line: a reader of either finds both
-            pty_link.parent.mkdir(parents=True, exist_ok=True)
-            atomic.write_text(pty_link, link.slave_path + "\n")
-        print(f"link: {link.slave_path}", flush=True)
-        counts = serve(robot, link, target, rate, stop)
-    finally:
-        link.close()
-    fw = robot.fw
-    rejected = ", ".join(f"{r} {c}" for r, c in zip(codec.REASONS, fw.rx.counts, strict=True))
-    print(
-        f"stopped: {core.STATE_NAMES[fw.state]}, {fw.rx.accepted} frames accepted, "
-        f"rejected: {rejected}; {counts['mocap_frames']} capture frames sent",
-        flush=True,
-    )

@@ -17,7 +17,7 @@ from typing import Annotated
 
 import typer
 
-from losavoid.clierrors import fail, key_or_fail
+from losavoid.cli.errors import fail, key_or_fail
 
 app = typer.Typer(
     name="bringup",

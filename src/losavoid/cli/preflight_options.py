@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from losavoid.clierrors import fail, warn
+from losavoid.cli.errors import fail, warn
 from losavoid.robot import preflight
 
 

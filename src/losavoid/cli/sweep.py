@@ -1,4 +1,4 @@
-"""``losavoid sweep`` and ``losavoid sweep-plot`` (registered in losavoid.cli).
+"""``losavoid sweep`` and ``losavoid sweep-plot`` (registered in losavoid.cli.app).
 
 Bad input ends with one line on stderr naming the field, exit code 2; Ctrl-C
 ends with exit code 130 and leaves only complete chunks (``--resume`` goes on).
@@ -13,9 +13,9 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from losavoid import cliopts
-from losavoid.cli_options import DpiOption, FormatOption
-from losavoid.clierrors import fail as _fail
+from losavoid.cli import option_types
+from losavoid.cli.errors import fail as _fail
+from losavoid.cli.options import DpiOption, FormatOption
 from losavoid.viz.figures import DEFAULT_DPI, FigureFormat, save_figure
 
 _err = Console(stderr=True)
@@ -33,7 +33,7 @@ def sweep_command(
     workers: Annotated[
         int | None,
         typer.Option(
-            help="run on a Dask LocalCluster of N worker processes", callback=cliopts.WORKERS
+            help="run on a Dask LocalCluster of N worker processes", callback=option_types.WORKERS
         ),
     ] = None,
     scheduler: Annotated[
@@ -43,7 +43,7 @@ def sweep_command(
         int | None,
         typer.Option(
             help="local processes (default 1: this process, the engine on every core)",
-            callback=cliopts.WORKERS,
+            callback=option_types.WORKERS,
         ),
     ] = None,
     resume: Annotated[bool, typer.Option(help="keep chunks already written; run the rest")] = False,
@@ -68,7 +68,7 @@ def sweep_command(
     except (SweepSpecError, OutputError) as err:
         _fail(str(err))
     store = ChunkStore(out, plan)
-    from losavoid.clierrors import warn
+    from losavoid.cli.errors import warn
     from losavoid.experiments.sweep_warnings import sweep_warnings
 
     for line in sweep_warnings(plan):
@@ -125,10 +125,11 @@ def sweep_plot_command(
     y: Annotated[str | None, typer.Option("--y", help="second parameter")] = None,
     kind: Annotated[str, typer.Option(help="with --y: heatmap or lines")] = "heatmap",
     bins: Annotated[
-        int | None, typer.Option(help="bin continuous parameters into N", callback=cliopts.BINS)
+        int | None,
+        typer.Option(help="bin continuous parameters into N", callback=option_types.BINS),
     ] = None,
     level: Annotated[
-        float, typer.Option(help="confidence level of the intervals", callback=cliopts.LEVEL)
+        float, typer.Option(help="confidence level of the intervals", callback=option_types.LEVEL)
     ] = 0.95,
     out: Annotated[
         Path | None, typer.Option(help="picture (.png/.pdf/.svg; default RESULTS.FORMAT)")
@@ -174,3 +175,9 @@ def sweep_plot_command(
     except OSError as err:
         _fail(f"{err.filename or out}: cannot write: {err.strerror or err}")
     _out.print(f"wrote {out}", highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``sweep`` and ``sweep-plot`` to the app."""
+    app.command("sweep")(sweep_command)
+    app.command("sweep-plot")(sweep_plot_command)

@@ -15,9 +15,9 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from losavoid import cliopts
-from losavoid.cli_options import DpiOption, FormatOption, SeedOption
-from losavoid.clierrors import fail
+from losavoid.cli import option_types
+from losavoid.cli.errors import fail
+from losavoid.cli.options import DpiOption, FormatOption, SeedOption
 from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
 
 console = Console()
@@ -49,7 +49,7 @@ DetectionRadiusOption = Annotated[
     float | None,
     typer.Option(
         help="sensing range of every method, m (replaces the world's)",
-        callback=cliopts.bounded(0.0, 1000.0, lo_open=True, unit="m"),
+        callback=option_types.bounded(0.0, 1000.0, lo_open=True, unit="m"),
     ),
 ]
 
@@ -75,7 +75,7 @@ def run_command(
     detection_radius: DetectionRadiusOption = None,
     seed: SeedOption = 0,
     every: Annotated[
-        int, typer.Option(help="record poses every N steps (figure)", callback=cliopts.BINS)
+        int, typer.Option(help="record poses every N steps (figure)", callback=option_types.BINS)
     ] = 4,
     fmt: FormatOption = FigureFormat.png,
     dpi: DpiOption = DEFAULT_DPI,
@@ -134,7 +134,8 @@ def compare_command(
         str, typer.Option(help="comma-separated methods, a rule after @ (los@ttc)")
     ] = "los,los-near,orca",
     seeds: Annotated[
-        int, typer.Option(help="trials (seeds 0..N-1) per world and method", callback=cliopts.BINS)
+        int,
+        typer.Option(help="trials (seeds 0..N-1) per world and method", callback=option_types.BINS),
     ] = 20,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out/swarm-compare"),
     detection_radius: DetectionRadiusOption = None,
@@ -170,3 +171,8 @@ def compare_command(
 
 
 __all__ = ["app"]
+
+
+def register(parent: typer.Typer) -> None:
+    """Add the ``swarm`` group (worlds, run, compare) to the app."""
+    parent.add_typer(app, name="swarm")

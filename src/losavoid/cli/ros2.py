@@ -11,9 +11,9 @@ from typing import Annotated
 
 import typer
 
-from losavoid import cliopts
-from losavoid.clierrors import fail as _fail
-from losavoid.clierrors import scenario_or_fail as _scenario
+from losavoid.cli import option_types
+from losavoid.cli.errors import fail as _fail
+from losavoid.cli.errors import scenario_or_fail as _scenario
 
 LocalhostFlag = Annotated[
     bool,
@@ -33,12 +33,12 @@ def sim_ros2_command(
     scenario: Annotated[str, typer.Option(help="scenario YAML file or built-in name")],
     out: Annotated[Path, typer.Option(help="folder for summary.json")] = Path("out/sim-ros2"),
     rate: Annotated[
-        float, typer.Option(help="pose and odometry publish rate, Hz", callback=cliopts.RATE)
+        float, typer.Option(help="pose and odometry publish rate, Hz", callback=option_types.RATE)
     ] = 50.0,
     domain_id: Annotated[
         int | None,
         typer.Option(
-            help="ROS 2 domain id (default: ROS_DOMAIN_ID or 0)", callback=cliopts.DOMAIN_ID
+            help="ROS 2 domain id (default: ROS_DOMAIN_ID or 0)", callback=option_types.DOMAIN_ID
         ),
     ] = None,
     namespace: Annotated[str, typer.Option(help="ROS 2 namespace for relative topics")] = "",
@@ -46,18 +46,18 @@ def sim_ros2_command(
     pose_topic: Annotated[str, typer.Option(help="robot PoseStamped")] = "/robot/pose",
     odom_topic: Annotated[str, typer.Option(help="robot nav_msgs/Odometry")] = "/odom",
     cmd_timeout: Annotated[
-        float, typer.Option(help="s after which a command lapses", callback=cliopts.TIMEOUT)
+        float, typer.Option(help="s after which a command lapses", callback=option_types.TIMEOUT)
     ] = 0.5,
     wait_timeout: Annotated[
-        float, typer.Option(help="s to wait for the first command", callback=cliopts.TIMEOUT)
+        float, typer.Option(help="s to wait for the first command", callback=option_types.TIMEOUT)
     ] = 60.0,
     seed: Annotated[
-        int, typer.Option(help="seed of the tracking disturbance", callback=cliopts.SEED)
+        int, typer.Option(help="seed of the tracking disturbance", callback=option_types.SEED)
     ] = 0,
     mcap: Annotated[Path | None, typer.Option(help="Foxglove channels of the world")] = None,
     live: Annotated[bool, typer.Option(help="serve them on a Foxglove WebSocket")] = False,
     port: Annotated[
-        int, typer.Option(help="--live WebSocket port (127.0.0.1)", callback=cliopts.PORT)
+        int, typer.Option(help="--live WebSocket port (127.0.0.1)", callback=option_types.PORT)
     ] = 8765,
     localhost: LocalhostFlag = False,
 ) -> None:
@@ -163,13 +163,13 @@ Frame = Annotated[
 DomainId = Annotated[
     int | None,
     typer.Option(
-        help="--ros2: domain id (default: ROS_DOMAIN_ID or 0)", callback=cliopts.DOMAIN_ID
+        help="--ros2: domain id (default: ROS_DOMAIN_ID or 0)", callback=option_types.DOMAIN_ID
     ),
 ]
 Namespace = Annotated[str, typer.Option(help="--ros2: namespace for relative topics")]
 Live = Annotated[bool, typer.Option(help="serve the log's Foxglove channels live as well")]
 LivePort = Annotated[
-    int, typer.Option(help="--live WebSocket port (127.0.0.1)", callback=cliopts.PORT)
+    int, typer.Option(help="--live WebSocket port (127.0.0.1)", callback=option_types.PORT)
 ]
 
 

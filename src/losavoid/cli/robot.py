@@ -1,4 +1,5 @@
-"""CLI commands of the robot: ``robot``, ``sil``, ``replay`` (``register_robot_commands``).
+"""CLI commands of the robot: ``robot``; ``virtual-robot``, ``sil``, ``replay`` (``cli.rig``)
+and ``bringup`` (``cli.bringup``) are registered with it.
 
 Bad input (a URL, a device, a key file, a scenario) ends with one line naming
 it and exit code 2; a run that ends in an e-stop exits 1.
@@ -13,11 +14,11 @@ from typing import Annotated
 
 import typer
 
-from losavoid import cliopts
-from losavoid.clierrors import fail as _fail
-from losavoid.clierrors import key_or_fail
-from losavoid.clierrors import scenario_or_fail as _scenario
-from losavoid.robot import ros2_commands as ros2_options
+from losavoid.cli import option_types
+from losavoid.cli import ros2 as ros2_options
+from losavoid.cli.errors import fail as _fail
+from losavoid.cli.errors import key_or_fail
+from losavoid.cli.errors import scenario_or_fail as _scenario
 
 
 def robot_command(
@@ -39,23 +40,23 @@ def robot_command(
     key_file: Annotated[
         Path | None, typer.Option(help="shared key (hex text) to sign frames with")
     ] = None,
-    rate: cliopts.ControlRate = 50.0,
-    start_delay: cliopts.StartDelay = 5.0,
-    ttl: cliopts.CommandTtl = 0.2,
+    rate: option_types.ControlRate = 50.0,
+    start_delay: option_types.StartDelay = 5.0,
+    ttl: option_types.CommandTtl = 0.2,
     max_pose_age: Annotated[
-        float, typer.Option(help="s after which a pose is stale", callback=cliopts.POSE_AGE)
+        float, typer.Option(help="s after which a pose is stale", callback=option_types.POSE_AGE)
     ] = 0.2,
     max_pose_lag: Annotated[
         float,
         typer.Option(
             help="s a pose may arrive later than its stream's capture progress allows",
-            callback=cliopts.POSE_LAG,
+            callback=option_types.POSE_LAG,
         ),
     ] = 0.1,
     robot_id: Annotated[
-        int, typer.Option(help="the robot's id on the link (0-255)", callback=cliopts.ROBOT_ID)
+        int, typer.Option(help="the robot's id on the link (0-255)", callback=option_types.ROBOT_ID)
     ] = 0,
-    duration: cliopts.ControlDuration = None,
+    duration: option_types.ControlDuration = None,
     log: Annotated[Path | None, typer.Option(help="MCAP log to write")] = None,
     stats: Annotated[Path | None, typer.Option(help="JSON file for the run's figures")] = None,
     live: ros2_options.Live = False,
@@ -78,7 +79,9 @@ def robot_command(
     ] = None,
     arena_margin: Annotated[
         float,
-        typer.Option(help="m kept from the arena's edges", callback=cliopts.bounded(0.0, 100.0)),
+        typer.Option(
+            help="m kept from the arena's edges", callback=option_types.bounded(0.0, 100.0)
+        ),
     ] = 0.3,
     camera: Annotated[
         str | None,
@@ -95,7 +98,7 @@ def robot_command(
         float,
         typer.Option(
             help="s without a new camera frame before the robot stops",
-            callback=cliopts.bounded(0.0, 60.0, lo_open=True),
+            callback=option_types.bounded(0.0, 60.0, lo_open=True),
         ),
     ] = 0.5,
 ) -> None:
@@ -110,7 +113,7 @@ def robot_command(
 
     sc = _scenario(scenario)
     key = key_or_fail(key_file)
-    from losavoid.robot import preflight_options
+    from losavoid.cli import preflight_options
 
     tolerance = preflight_options.start_tolerance(start_tolerance)
     fence = preflight_options.arena(arena, arena_margin)
@@ -199,7 +202,7 @@ def _drive(sc, key, run: _RobotRun, mocap, link: str, log, stats, camera_args=No
         parse_link_url(link)  # a bad link URL fails before anything is opened
     except LinkError as err:
         _fail(f"--link: {err}")
-    from losavoid.robot import preflight_options
+    from losavoid.cli import preflight_options
 
     perception = None
     if camera_args is not None:
@@ -281,19 +284,18 @@ def report_run(sc, runtime, result, rate: float, stats: Path | None) -> None:
         raise typer.Exit(1)
 
 
-def register_robot_commands(app: typer.Typer) -> None:
+def register(app: typer.Typer) -> None:
     """Add ``virtual-robot``, ``robot``, ``sil``, ``replay`` and ``bringup`` to the app."""
-    from losavoid.rig.virtual import virtual_robot_command
+    from losavoid.cli.rig import replay_command, sil_command, virtual_robot_command
 
     app.command("virtual-robot")(virtual_robot_command)
     app.command("robot")(robot_command)
-    from losavoid.rig.sil import replay_command, sil_command
 
     app.command("sil")(sil_command)
     app.command("replay")(replay_command)
-    from losavoid.robot.bringup_commands import app as bringup_app
+    from losavoid.cli.bringup import app as bringup_app
 
     app.add_typer(bringup_app, name="bringup")
 
 
-__all__ = ["register_robot_commands", "robot_command"]
+__all__ = ["register", "robot_command"]

@@ -1,4 +1,4 @@
-"""The ``losavoid compare`` command (registered in ``losavoid.cli``)."""
+"""The ``losavoid compare`` command (registered in ``losavoid.cli.app``)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from losavoid import cliopts
+from losavoid.cli import option_types
 
 DEFAULT_METHODS = "los,los-side,los-ttc,orca,vo,cbf,orca-cam,vo-cam,cbf-cam,none"
 
@@ -23,7 +23,7 @@ def compare_command(
     workers: Annotated[
         int | None,
         typer.Option(
-            help="run on a Dask LocalCluster of N worker processes", callback=cliopts.WORKERS
+            help="run on a Dask LocalCluster of N worker processes", callback=option_types.WORKERS
         ),
     ] = None,
     scheduler: Annotated[
@@ -35,7 +35,7 @@ def compare_command(
 
     Resumable: run the same command again after an interruption.
     """
-    from losavoid.clierrors import console, err_console, fail
+    from losavoid.cli.errors import console, err_console, fail
     from losavoid.experiments.compare import run_compare
     from losavoid.experiments.suite import SuiteError, suite_from_name_or_file
     from losavoid.experiments.sweep_spec import SweepSpecError
@@ -68,3 +68,8 @@ def compare_command(
         )
         raise typer.Exit(130) from None
     console.print(f"wrote {out / 'results.parquet'}, {out / 'table.md'} and pictures")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``compare`` to the app."""
+    app.command("compare")(compare_command)

@@ -18,7 +18,7 @@ from typing import Annotated
 import typer
 from typer.core import TyperCommand, TyperOption
 
-from losavoid import cliopts
+from losavoid.cli import option_types
 from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
 
 FormatOption = Annotated[
@@ -27,12 +27,14 @@ FormatOption = Annotated[
 DpiOption = Annotated[
     int,
     typer.Option(
-        help=f"figure resolution, dots per inch (default {DEFAULT_DPI})", callback=cliopts.DPI
+        help=f"figure resolution, dots per inch (default {DEFAULT_DPI})", callback=option_types.DPI
     ),
 ]
 SeedOption = Annotated[
     int,
-    typer.Option(help="seed of every random draw (noise, disturbances)", callback=cliopts.SEED),
+    typer.Option(
+        help="seed of every random draw (noise, disturbances)", callback=option_types.SEED
+    ),
 ]
 
 _display_type_rich = TyperOption.display_type_rich
@@ -55,7 +57,7 @@ class ScenarioFirstCommand(TyperCommand):
     def parse_args(self, ctx, args: list[str]) -> list[str]:
         args = list(args)
         if "--scenario" in args or any(a.startswith("--scenario=") for a in args):
-            from losavoid.clierrors import warn
+            from losavoid.cli.errors import warn
 
             warn(
                 f"--scenario is deprecated in `losavoid {ctx.info_name}`: give the scenario "

@@ -1,7 +1,5 @@
-"""The ``losavoid`` command line (typer).
-
-Bad input ends with one line on stderr naming the field and value, exit code 2.
-"""
+"""``losavoid run`` (one scenario: figures, trajectory, optional animation, camera, live view)
+and ``losavoid demo`` (the thesis's four cases and their summary)."""
 
 from __future__ import annotations
 
@@ -11,44 +9,15 @@ from typing import Annotated
 import typer
 from rich.markup import escape
 
-from losavoid import cliopts
-from losavoid.cli_options import DpiOption, FormatOption, SeedOption, scenario_first
-from losavoid.clierrors import OneLineErrors, console, fail, warn
-from losavoid.scenario import ScenarioError, builtin_names, load_scenario
+from losavoid.cli import option_types
+from losavoid.cli.errors import console, fail, warn
+from losavoid.cli.options import DpiOption, FormatOption, SeedOption
+from losavoid.scenario import ScenarioError, load_scenario
 from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
-
-app = typer.Typer(
-    name="losavoid",
-    help="Collision avoidance for unicycle robots from the line-of-sight angle alone.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    cls=OneLineErrors,
-)
-
 
 THESIS_CASES = ("thesis-1", "thesis-2", "thesis-3", "thesis-4")
 
 
-def _version(value: bool) -> None:
-    if value:
-        from losavoid import __version__
-
-        typer.echo(f"losavoid {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _main(
-    version: Annotated[
-        bool,
-        typer.Option("--version", callback=_version, is_eager=True, help="print the version"),
-    ] = False,
-) -> None:
-    """Collision avoidance for unicycle robots from the line-of-sight angle alone."""
-
-
-@app.command()
 def run(
     scenario: Annotated[str, typer.Argument(help="scenario YAML file or built-in name")],
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out/run"),
@@ -61,12 +30,14 @@ def run(
     dpi: DpiOption = DEFAULT_DPI,
     mcap: Annotated[Path | None, typer.Option(help="also write Foxglove channels here")] = None,
     live: Annotated[bool, typer.Option(help="serve a Foxglove live view while playing")] = False,
-    port: Annotated[int, typer.Option(help="--live WebSocket port", callback=cliopts.PORT)] = 8765,
+    port: Annotated[
+        int, typer.Option(help="--live WebSocket port", callback=option_types.PORT)
+    ] = 8765,
     playback: Annotated[
         float,
         typer.Option(
             help="--live playback speed, a factor (1 = real time)",
-            callback=cliopts.bounded(0.0, 1000.0, lo_open=True),
+            callback=option_types.bounded(0.0, 1000.0, lo_open=True),
         ),
     ] = 1.0,
     rate: Annotated[
@@ -74,7 +45,7 @@ def run(
         typer.Option(
             hidden=True,
             help="deprecated spelling of --playback",
-            callback=cliopts.bounded(0.0, 1000.0, lo_open=True),
+            callback=option_types.bounded(0.0, 1000.0, lo_open=True),
         ),
     ] = None,
     panels: Annotated[
@@ -117,7 +88,7 @@ def run(
                 check_file_target(mcap)  # a folder given for the file: one line, before the run
             camera_log, extra = None, None
             if camera is not None:  # vision in the loop (losavoid.perception)
-                from losavoid.perception.command import CameraRunError, camera_files, camera_run
+                from losavoid.perception.camera_run import CameraRunError, camera_files, camera_run
 
                 try:
                     result, camera_log, notes = camera_run(sc, camera, seed=seed)
@@ -175,7 +146,6 @@ def _verdict(s: dict) -> str:
     return "[green]safety distance kept[/]"
 
 
-@app.command()
 def demo(
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out"),
     fmt: FormatOption = FigureFormat.png,
@@ -239,54 +209,7 @@ def write_demo_index(out: Path, rows: list, fmt: str = "png") -> Path:
     return path
 
 
-@app.command()
-def scenarios() -> None:
-    """List the built-in scenarios."""
-    names = builtin_names()
-    width = max(len(n) for n in names)
-    for name in names:
-        console.print(
-            f"{name:<{width}}  {load_scenario(name).description}", highlight=False, soft_wrap=True
-        )
-
-
-@app.command()
-def schemes() -> None:
-    """List the URL schemes of robot links (--link), pose sources (--mocap) and cameras
-    (--camera), with an example and what each does (losavoid.robot.urls)."""
-    from losavoid.robot.urls import listing
-
-    console.print(listing(), end="", highlight=False, soft_wrap=True, markup=False)
-
-
-# --- subcommands registered by other modules (one import + one app.command line each) ---
-from losavoid.certify.command import certify_command  # noqa: E402
-from losavoid.experiments.commands import sweep_command, sweep_plot_command  # noqa: E402
-from losavoid.experiments.compare_command import compare_command  # noqa: E402
-
-app.command("sweep")(sweep_command)
-app.command("sweep-plot")(sweep_plot_command)
-app.command("certify")(certify_command)
-app.command("compare")(compare_command)
-from losavoid.perception.command import calibrate_command  # noqa: E402
-
-app.command("calibrate")(calibrate_command)
-from losavoid.robot.ros2_commands import register as register_ros2  # noqa: E402
-
-register_ros2(app)
-
-from losavoid.robot.commands import register_robot_commands  # noqa: E402
-
-register_robot_commands(app)
-from losavoid.swarm.commands import app as swarm_app  # noqa: E402
-
-app.add_typer(swarm_app, name="swarm")
-scenario_first(app)  # the scenario first in every command (old --scenario still works)
-
-
-def main() -> None:  # pragma: no cover - console entry
-    app()
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()
+def register(app: typer.Typer) -> None:
+    """Add ``run`` and ``demo`` to the app."""
+    app.command()(run)
+    app.command()(demo)
