@@ -16,11 +16,11 @@ import numpy as np
 from losavoid.laws.supervisor import (
     Measurement,
     Pose,
-    Supervisor,
     SupervisorState,
 )
 from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario
+from losavoid.scenario_records import supervisor_for
 from losavoid.sim.engine import simulate
 from losavoid.sim.models import unicycle_step
 from losavoid.sim.sensors import measured_bearing, range_to_surface
@@ -38,7 +38,7 @@ def best_of(fn, n=5):
 
 def python_loop(sc, steps):
     """The same loop in Python through the Supervisor object (the runtime's path)."""
-    sup = Supervisor.from_scenario(sc)
+    sup = supervisor_for(sc)
     x, y, h = sc.robot.start.x, sc.robot.start.y, sc.robot.start.heading
     c, sn = np.cos(h), np.sin(h)
     ob = sc.obstacles[0].start

@@ -352,8 +352,8 @@ def test_read_only_install_falls_back_to_a_stamped_user_cache(monkeypatch, tmp_p
 
 def test_batch_packs_each_trial_like_its_own_supervisor():
     """Trials sharing sub-objects (as a sweep's do) still get their own parameter vectors."""
+    from losavoid import scenario_records as rec
     from losavoid.experiments.overrides import build_scenario
-    from losavoid.laws import scenario_records as rec
 
     base = scenario_with("thesis-4")
     changes = [

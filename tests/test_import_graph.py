@@ -1,4 +1,8 @@
-"""The package's import graph: no circle, and nothing below the command line imports it.
+"""The package's import graph: no circle, no import from a higher layer, and nothing outside
+the command line imports it.
+
+The layers are the table of docs/architecture.md, bottom first (``LAYERS``); a module imports
+only from its own layer and the ones below it.
 
 Every import counts, module-level or inside a function (a lazy import still ties the two
 modules together); only imports under ``if TYPE_CHECKING:`` are left out, since they never
@@ -13,6 +17,23 @@ from pathlib import Path
 import losavoid
 
 ROOT = Path(losavoid.__file__).parent
+
+# bottom first; a module belongs to the layer of its longest matching prefix
+LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("plumbing", ("losavoid", "losavoid.io", "losavoid.methods", "losavoid.units",
+                  "losavoid.sim.jitcache")),
+    ("geometry", ("losavoid.geometry", "losavoid.paths")),
+    ("laws", ("losavoid.laws",)),
+    ("input", ("losavoid.scenario", "losavoid.scenario_records", "losavoid.unit_checks",
+               "losavoid.encounter_check")),
+    ("simulation", ("losavoid.sim",)),
+    ("presentation", ("losavoid.viz",)),
+    ("analysis", ("losavoid.runs", "losavoid.certify", "losavoid.experiments",
+                  "losavoid.swarm")),
+    ("perception", ("losavoid.perception",)),
+    ("robot", ("losavoid.robot", "losavoid.rig", "losavoid.foxglove")),
+    ("cli", ("losavoid.cli", "losavoid.__main__")),
+)  # fmt: skip
 
 
 def _module_name(path: Path, root: Path) -> str:
@@ -90,6 +111,39 @@ def circles(graph: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
+def layer_of(module: str) -> int | None:
+    """Index in ``LAYERS`` of the module's layer (longest prefix), None if it has none."""
+    best: tuple[int, int] | None = None
+    for i, (_, prefixes) in enumerate(LAYERS):
+        for p in prefixes:
+            # the root package "losavoid" is itself plumbing, not a prefix of every module
+            inside = module == p or (p != "losavoid" and module.startswith(p + "."))
+            if inside and (best is None or len(p) > best[1]):
+                best = (i, len(p))
+    return None if best is None else best[0]
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Every import of a module from a layer above its own, as 'a (layer) -> b (layer)'."""
+    found = []
+    for a in sorted(graph):
+        for b in sorted(graph[a]):
+            la, lb = layer_of(a), layer_of(b)
+            if la is not None and lb is not None and lb > la:
+                found.append(f"{a} ({LAYERS[la][0]}) -> {b} ({LAYERS[lb][0]})")
+    return found
+
+
+def test_every_module_has_a_layer():
+    graph = import_graph()
+    assert len(graph) > 100
+    assert [m for m in graph if layer_of(m) is None] == []
+
+
+def test_no_module_imports_from_a_higher_layer():
+    assert upward_imports(import_graph()) == []
+
+
 def test_the_package_has_no_import_circle():
     assert circles(import_graph()) == []
 
@@ -123,3 +177,19 @@ def test_a_circle_or_a_cli_import_added_is_found(tmp_path):
     graph = import_graph(pkg)
     assert circles(graph) == [["losavoid.cli.app", "losavoid.laws.a", "losavoid.laws.b"]]
     assert "losavoid.cli.app" in graph["losavoid.laws.b"]
+
+
+def test_an_upward_import_added_is_found(tmp_path):
+    pkg = tmp_path / "losavoid"
+    (pkg / "laws").mkdir(parents=True)
+    (pkg / "sim").mkdir()
+    for f in ("__init__.py", "laws/__init__.py", "sim/__init__.py", "geometry.py"):
+        (pkg / f).write_text("")
+    (pkg / "sim" / "engine.py").write_text("from losavoid.laws import los\n")  # down: fine
+    (pkg / "laws" / "los.py").write_text("from losavoid import geometry\n")
+    assert upward_imports(import_graph(pkg)) == []
+    (pkg / "laws" / "los.py").write_text("def f():\n    from losavoid.sim import engine\n")
+    assert upward_imports(import_graph(pkg)) == [
+        "losavoid.laws.los (laws) -> losavoid.sim (simulation)",
+        "losavoid.laws.los (laws) -> losavoid.sim.engine (simulation)",
+    ]

@@ -11,12 +11,12 @@ from losavoid.laws.avoidance import los_avoidance_from_bearing, los_avoidance_tu
 from losavoid.laws.supervisor import (
     Measurement,
     Pose,
-    Supervisor,
     SupervisorState,
 )
 from losavoid.laws.tracking import FollowerGains, path_follower
 from losavoid.laws.triggers import TRIGGER_RANGE, TRIGGER_RANGE_AHEAD, avoidance_trigger
 from losavoid.scenario import load_scenario
+from losavoid.scenario_records import supervisor_for
 from losavoid.sim.engine import simulate
 
 
@@ -117,7 +117,7 @@ def test_follower_turns_toward_the_path():
 def test_supervisor_object_reproduces_the_engine_commands(sc):
     """The runtime's Supervisor and the compiled engine call the same functions."""
     traj = simulate(sc).trajectory(0)
-    sup = Supervisor.from_scenario(sc)
+    sup = supervisor_for(sc)
     state = SupervisorState()
     for row in traj.rename(columns={"lambda": "los"}).itertuples():
         bearing = wrap_angle(row.los - row.heading)  # body frame, as the sensor reports it
@@ -138,7 +138,8 @@ def test_supervisor_builds_from_a_scenario_without_the_simulator():
         "import sys\n"
         "from losavoid.laws.supervisor import Measurement, Pose, Supervisor, SupervisorState\n"
         "from losavoid.scenario import load_scenario\n"
-        "sup = Supervisor.from_scenario(load_scenario('thesis-4'))\n"
+        "from losavoid.scenario_records import supervisor_for\n"
+        "sup = supervisor_for(load_scenario('thesis-4'))\n"
         "state = SupervisorState()\n"
         "cmd, state = sup.step(Pose(0.0, 0.0, 0.0), Measurement(0.1, 1.0), 0.0, state)\n"
         "assert state.active and cmd.turn_rate < 0, (cmd, state)\n"

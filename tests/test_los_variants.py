@@ -13,7 +13,8 @@ from losavoid.experiments.suite import base_scenario
 from losavoid.geometry import wrap_angle
 from losavoid.laws.avoidance import SIDE_LEFT, SIDE_LOS_RATE, SIDE_NEAR, orbit_eta, orbit_side
 from losavoid.laws.los_size import apparent_size, range_from_size
-from losavoid.laws.supervisor import Measurement, Pose, Supervisor, SupervisorState
+from losavoid.laws.supervisor import Measurement, Pose, SupervisorState
+from losavoid.scenario_records import supervisor_for
 
 
 def encounter(method, heading, ratio, c, noise=0.0, radius=None, **avoidance):
@@ -106,7 +107,7 @@ def test_los_size_triggers_where_los_does_for_the_assumed_size_and_earlier_for_a
 def test_supervisor_object_reproduces_the_engine_for_each_variant(method, heading, extra):
     sc = encounter(method, heading, 0.75, 0.2, **extra)
     traj = simulate_scenarios([sc], record=True).trajectory(0)
-    sup = Supervisor.from_scenario(sc)
+    sup = supervisor_for(sc)
     state = SupervisorState()
     r = sc.obstacles[0].radius
     for row in traj.rename(columns={"lambda": "los"}).itertuples():

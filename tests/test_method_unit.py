@@ -20,9 +20,10 @@ from typer.testing import CliRunner
 from helpers import scenario_with
 from losavoid.cli.app import app
 from losavoid.geometry import wrap_angle
-from losavoid.laws.supervisor import Measurement, Pose, Supervisor, SupervisorState
+from losavoid.laws.supervisor import Measurement, Pose, SupervisorState
 from losavoid.methods import get_method, unregister_method
 from losavoid.scenario import Scenario
+from losavoid.scenario_records import supervisor_for
 from losavoid.sim.engine import simulate
 
 runner = CliRunner()
@@ -69,7 +70,7 @@ def test_its_kernel_slows_and_the_supervisor_replays_it(slow_down):
     assert on.any() and not on.all()
     cruise = sc.robot.speed
     assert np.all(traj["speed"][on] < cruise) and traj["speed"][~on].max() > 0.9 * cruise
-    sup = Supervisor.from_scenario(sc)
+    sup = supervisor_for(sc)
     state = SupervisorState()
     for row in traj.rename(columns={"lambda": "los"}).itertuples():
         bearing = wrap_angle(row.los - row.heading)

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from losavoid.rig.sim_ros2 import AVOIDANCE_KEYS, SimWorld
 from losavoid.runs import run_scenario
 from losavoid.scenario import load_scenario
+from losavoid.sim.stepped_world import AVOIDANCE_KEYS, SimWorld
 
 
 def _mixed():

@@ -10,8 +10,8 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from losavoid.cli.app import app
+from losavoid.io import urls
 from losavoid.perception.source import CameraError, FolderSource, open_camera
-from losavoid.robot import urls
 from losavoid.robot.links import LinkError, open_link, parse_link_url
 from losavoid.robot.mocap import PoseSourceError, open_pose_source
 

@@ -20,8 +20,8 @@ def scenarios() -> None:
 
 def schemes() -> None:
     """List the URL schemes of robot links (--link), pose sources (--mocap) and cameras
-    (--camera), with an example and what each does (losavoid.robot.urls)."""
-    from losavoid.robot.urls import listing
+    (--camera), with an example and what each does (losavoid.io.urls)."""
+    from losavoid.io.urls import listing
 
     console.print(listing(), end="", highlight=False, soft_wrap=True, markup=False)
 

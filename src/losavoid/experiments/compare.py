@@ -450,9 +450,11 @@ def write_report(res: pd.DataFrame, out: Path, suite: SuiteSpec) -> list[Path]:
     out = Path(out)
     head = f"# Encounter benchmark: suite `{suite.name}`\n\n"
     paths = [write_text(out / "table.md", head + table_markdown(res, suite))]
+    from losavoid.experiments.compare_stats import cell_rates
     from losavoid.viz.compare_plots import plot_cells
 
-    paths += plot_cells(res, out, caption(suite))
+    rates = {m: cell_rates(res, m) for m in ("safety_violation", "contact")}
+    paths += plot_cells(res, rates, out, caption(suite))
     return paths
 
 

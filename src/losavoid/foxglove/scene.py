@@ -151,7 +151,7 @@ def _circle(cx: float, cy: float, r: float, color: Color, thickness: float = 0.0
 
 def scenario_path_points(scenario: Scenario) -> np.ndarray:
     """Points (N, 2, m) that draw the scenario's path (a line runs as far as the robot can go)."""
-    from losavoid.laws.scenario_records import path_params
+    from losavoid.scenario_records import path_params
 
     params = path_params(scenario)
     if scenario.path.kind == "waypoints":

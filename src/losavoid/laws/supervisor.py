@@ -177,21 +177,6 @@ class Supervisor:
         self._wx, self._wy, self._n_points = wp[:, 0].copy(), wp[:, 1].copy(), len(wp)
         self.dt = float(dt)
 
-    @classmethod
-    def from_scenario(cls, scenario) -> Supervisor:
-        """The supervisor of a scenario's robot, path, follower and avoidance settings."""
-        from losavoid.laws import scenario_records as rec
-
-        return cls(
-            rec.path_params(scenario),
-            rec.follower_gains(scenario),
-            rec.method_record(scenario),
-            rec.limits(scenario),
-            scenario.dt,
-            rec.waypoints(scenario),
-            unit=rec.method_unit(scenario),
-        )
-
     def step(
         self,
         own_pose: Pose,

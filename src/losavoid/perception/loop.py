@@ -29,24 +29,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from losavoid.laws.supervisor import Pose, Supervisor, SupervisorState
+from losavoid.laws.supervisor import Pose, SupervisorState
 from losavoid.perception.camera import body_bearing
 from losavoid.perception.config import CameraConfig
 from losavoid.perception.estimator import ObstacleEstimator
 from losavoid.perception.render import Faults, Renderer, camera_pose
+from losavoid.scenario_records import supervisor_for
 
 
 def make_world(scenario, seed: int = 0):
     """The world a camera run steps: the one place to change for another world step.
 
-    A ``losavoid.rig.sim_ros2.SimWorld`` (its state, separation, path deviation and the
+    A ``losavoid.sim.stepped_world.SimWorld`` (its state, separation, path deviation and the
     engine's metrics) whose step is the simulator's own compiled world step,
     ``losavoid.sim.world.step_worlds`` (actuator limits and errors, obstacle motions,
     unicycle): ``x, y, heading`` (m, rad), ``ox, oy, radius`` (m) of the obstacles,
     ``w_act`` (rad/s, the turn rate achieved over the last step), ``t`` (s),
     ``step(speed, turn_rate, active)`` and ``summary(True)``.
     """
-    from losavoid.rig.sim_ros2 import SimWorld  # steps sim.world (a World of one)
+    from losavoid.sim.stepped_world import SimWorld  # steps sim.world (a World of one)
 
     return SimWorld(scenario, seed)
 
@@ -201,7 +202,7 @@ def run_camera(scenario, config: CameraConfig, seed: int = 0, base=None, keep_ev
 
     if scenario.avoidance.method != "los-size":
         raise ValueError("avoidance: the camera loop needs a size trigger (los-size)")
-    sup = Supervisor.from_scenario(scenario)
+    sup = supervisor_for(scenario)
     world = make_world(scenario, seed)
     cam = CameraSim(config, seed, base, keep_every)
     servo, mount = config.servo(), cam.mount

@@ -1,7 +1,7 @@
 """Camera sources for the robot: a USB camera, a video file or a folder of images.
 
 :func:`open_camera` takes what ``losavoid robot --camera`` is given, a URL of the registry
-``losavoid.robot.urls`` (``losavoid schemes`` lists them) or its shorthand:
+``losavoid.io.urls`` (``losavoid schemes`` lists them) or its shorthand:
 
 * ``usb://0`` or a whole number (``0``): the USB camera of that index
   (``cv2.VideoCapture(index)``);
@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from losavoid.robot import urls
+from losavoid.io import urls
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 MAX_IMAGE_PIXELS = 4096 * 4096

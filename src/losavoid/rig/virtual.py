@@ -285,7 +285,7 @@ def parse_mocap_target(url: str) -> tuple[str, int]:
         port = None
     if not u.hostname or port is None or port == 0:
         raise ValueError(f"--mocap: {url!r}: needs a host and a port 1 .. 65535")
-    from losavoid.robot.hostnames import host_problem
+    from losavoid.io.hostnames import host_problem
 
     if why := host_problem(u.hostname):
         raise ValueError(f"--mocap: {why}")

@@ -12,7 +12,7 @@ goes to ``lost`` and reopens the same path every ``reconnect_interval`` s.
 Bytes are a stream on serial (frames are split on the 0x00 delimiter by the
 caller), one datagram per chunk on UDP, one RF payload per chunk on XBee.
 
-URLs (registered in ``losavoid.robot.urls``, which ``losavoid schemes`` lists; nothing is
+URLs (registered in ``losavoid.io.urls``, which ``losavoid schemes`` lists; nothing is
 guessed)::
 
     serial:///dev/ttyUSB0?baud=115200     pyserial, 8N1; baud defaults to 115200
@@ -36,8 +36,8 @@ from collections import Counter
 from collections.abc import Callable
 from typing import Protocol
 
-from losavoid.robot import urls
-from losavoid.robot.urls import RobotURL
+from losavoid.io import urls
+from losavoid.io.urls import RobotURL
 
 LINK_STATES = ("connecting", "connected", "lost", "closed")
 DEFAULT_BAUD = 115200
@@ -70,7 +70,7 @@ class Link(Protocol):
     def state(self) -> str: ...
 
 
-LinkURL = RobotURL  # a link URL split by ``losavoid.robot.urls.split_url``
+LinkURL = RobotURL  # a link URL split by ``losavoid.io.urls.split_url``
 
 
 def parse_link_url(url: str) -> RobotURL:

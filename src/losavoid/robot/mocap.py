@@ -7,7 +7,7 @@ capture system's clock) and the receive time (s, this machine's
 never blocks. The runtime treats a pose older than its ``max_age`` (by receive
 time) or marked invalid as no pose at all, and stops the robot.
 
-URLs (registered in ``losavoid.robot.urls``, which ``losavoid schemes`` lists)::
+URLs (registered in ``losavoid.io.urls``, which ``losavoid schemes`` lists)::
 
     udp://127.0.0.1:PORT       the LSMC datagram stream (``losavoid.robot.mocap_udp``),
                                listening on PORT (host: the address to bind)
@@ -31,9 +31,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from losavoid.robot import mocap_udp, urls
+from losavoid.io import urls
+from losavoid.io.urls import RobotURL
+from losavoid.robot import mocap_udp
 from losavoid.robot.freshness import BodyFreshness, FreshnessRules
-from losavoid.robot.urls import RobotURL
 
 POLL = 0.05  # s: how often workers look at their stop flag
 CONNECT_TIMEOUT = 5.0  # s

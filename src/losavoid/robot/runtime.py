@@ -49,6 +49,7 @@ from losavoid.robot import preflight, protocol
 from losavoid.robot.camera_size import apparent_size_from_poses
 from losavoid.robot.mocap import BodyPose, PoseSource
 from losavoid.scenario import Scenario
+from losavoid.scenario_records import supervisor_for
 
 ROBOT_BODY = "robot"
 ARM_RETRY = 0.1  # s between ARM frames until the firmware reports ARMED
@@ -58,7 +59,7 @@ OBSTACLE_PREFIX = "obstacle_"
 
 def make_supervisor(scenario: Scenario) -> Supervisor:
     """The scenario's supervisor, built the way the simulator builds it (the one place)."""
-    return Supervisor.from_scenario(scenario)
+    return supervisor_for(scenario)
 
 
 @dataclass(frozen=True)

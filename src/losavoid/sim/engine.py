@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
+from losavoid import scenario_records
 from losavoid.geometry import wrap_angle
-from losavoid.laws import scenario_records
 from losavoid.laws.records import record_array, record_dtype
 from losavoid.laws.supervisor import Limits
 from losavoid.laws.tracking import FollowerGains

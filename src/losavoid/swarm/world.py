@@ -22,8 +22,8 @@ import pandas as pd
 
 from losavoid.laws.los_family import LosRecord, LosState, los_reach
 from losavoid.laws.records import record_array, record_dtype
-from losavoid.laws.scenario_records import follower_gains, limits
 from losavoid.paths import PATH_WAYPOINTS, PathParams
+from losavoid.scenario_records import follower_gains, limits
 from losavoid.sim.models import Actuator
 from losavoid.sim.noise import trial_keys
 from losavoid.sim.params import Obstacles

@@ -14,24 +14,31 @@ from pathlib import Path
 import pandas as pd
 
 
-def plot_cells(res: pd.DataFrame, out: Path, caption: str = "") -> list[Path]:
-    """``compare-cells.png`` (violation of dsf) and ``compare-contact.png`` (contact)."""
+def plot_cells(
+    res: pd.DataFrame, rates: dict[str, pd.DataFrame], out: Path, caption: str = ""
+) -> list[Path]:
+    """``compare-cells.png`` (violation of dsf) and ``compare-contact.png`` (contact).
+
+    ``rates``: per metric (``safety_violation``, ``contact``) the cell table of
+    ``losavoid.experiments.compare_stats.cell_rates`` (method, encounter, speed_ratio, n,
+    rate, low, high); ``res`` gives the order of encounters and methods.
+    """
     return [
-        _panels(res, "safety_violation", "separation < dsf", out / "compare-cells.png", caption),
-        _panels(res, "contact", "contact (separation <= 0)", out / "compare-contact.png", caption),
-    ]
+        _panels(res, rates["safety_violation"], "separation < dsf",
+                out / "compare-cells.png", caption),
+        _panels(res, rates["contact"], "contact (separation <= 0)",
+                out / "compare-contact.png", caption),
+    ]  # fmt: skip
 
 
-def _panels(res, metric, ylabel, path, caption) -> Path:
+def _panels(res, rates, ylabel, path, caption) -> Path:
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from losavoid.experiments.compare_stats import cell_rates
     from losavoid.viz.figures import save_figure
 
-    rates = cell_rates(res, metric)
     encounters = list(dict.fromkeys(res["encounter"]))
     methods = list(dict.fromkeys(res["method"]))
     cols = min(4, len(encounters))

@@ -27,9 +27,9 @@ from matplotlib.markers import MarkerStyle
 from matplotlib.patches import Patch
 from matplotlib.transforms import Affine2D
 
-from losavoid.laws.scenario_records import path_params
 from losavoid.paths import path_polyline
 from losavoid.scenario import Scenario
+from losavoid.scenario_records import path_params
 
 ROBOT_COLOR = "tab:blue"
 OBSTACLE_COLOR = "tab:red"

@@ -1,6 +1,6 @@
 """A scenario's parameter records: what the supervisor (and the engine) read from it.
 
-One function per record; ``Supervisor.from_scenario`` and the engine's batch
+One function per record; :func:`supervisor_for` and the engine's batch
 packing both call these, so a scenario becomes the same numbers in a robot
 process and in a simulated trial. Importing this module imports neither the
 simulator nor pandas.
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from losavoid.laws.supervisor import Supervisor
 from losavoid.laws.tracking import FollowerGains, Limits
 from losavoid.methods import MethodUnit, get_method, method_names
 from losavoid.paths import PATH_KINDS, PathParams
@@ -84,3 +85,17 @@ def path_params(s: Scenario) -> PathParams:
         pts = np.asarray(p.points, float)
         return PathParams(kind, cruise, length=float(np.hypot(*np.diff(pts, axis=0).T).sum()))
     return PathParams(kind, cruise)
+
+
+def supervisor_for(scenario: Scenario) -> Supervisor:
+    """The supervisor of a scenario's robot, path, follower and avoidance settings: what a
+    robot process and ``run --camera`` call, the records the engine packs for a trial."""
+    return Supervisor(
+        path_params(scenario),
+        follower_gains(scenario),
+        method_record(scenario),
+        limits(scenario),
+        scenario.dt,
+        waypoints(scenario),
+        unit=method_unit(scenario),
+    )

@@ -5,7 +5,7 @@ picks a :class:`Scheme` of that kind, and the scheme's opener gets the parsed
 :class:`RobotURL` (one signature for every driver). ``losavoid schemes`` lists them all
 with their help. A URL is split once, by :func:`split_url`: the scheme is lower-cased, the
 query becomes ``options`` (a repeated key keeps its last value), a host is checked by
-``losavoid.robot.hostnames`` before any resolver sees it, and a port that is not a number in
+``losavoid.io.hostnames`` before any resolver sees it, and a port that is not a number in
 0-65535 is refused. Errors are one line, of the kind's own exception class
 (``LinkError``, ``PoseSourceError``, ``CameraError``), naming the scheme and the part at fault.
 
@@ -13,7 +13,7 @@ A lab adds its own driver in one file, either by calling :func:`register_scheme`
 or through the entry-point group ``losavoid.schemes`` (each entry point names a module that
 registers its schemes when imported)::
 
-    from losavoid.robot.urls import register_scheme
+    from losavoid.io.urls import register_scheme
 
     def open_my_link(u):              # u: RobotURL
         return MyLink(u.host, u.port)
@@ -145,7 +145,7 @@ def split_url(kind: str, url: str) -> RobotURL:
     except ValueError as err:
         raise error(f"{scheme}: {err} in {url}") from None
     if host:
-        from losavoid.robot.hostnames import host_problem
+        from losavoid.io.hostnames import host_problem
 
         if why := host_problem(host):
             raise error(f"{scheme}: {why}")
