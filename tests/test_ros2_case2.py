@@ -45,8 +45,8 @@ def test_case2_over_ros2_matches_the_simulator(case2, tmp_path):
         robot = subprocess.run(
             [
                 *cli,
-                *("robot", "--ros2", "--scenario", str(case2), "--start-delay", "1"),
-                *("--pose-kind", "odom", "--pose-topic", "/odom"),
+                *("robot", "--scenario", str(case2), "--start-delay", "1"),
+                *("--ros2", "ros2://localhost?kind=odom&pose=/odom"),
                 *("--stats", str(tmp_path / "stats.json"), "--log", str(tmp_path / "log.mcap")),
             ],
             env=env,

@@ -26,16 +26,25 @@ runner = CliRunner()
         (["sim-ros2", "thesis-2", "--cmd-topic", "/cmd vel"], "'/cmd vel'"),
         (["sim-ros2", "thesis-2", "--domain-id", "999"], "'--domain-id': 999"),
         (["sim-ros2", "thesis-2", "--namespace", "r1"], "namespace: 'r1'"),
-        (["robot", "--ros2", "thesis-2", "--pose-kind", "imu"], "--pose-kind"),
-        (["robot", "--ros2", "thesis-2", "--pose-topic", "/9lives"], "/9lives"),
+        (["robot", "thesis-2", "--ros2", "ros2://?kind=imu"], "--ros2: kind='imu'"),
+        (["robot", "thesis-2", "--ros2", "ros2://?pose=/9lives"], "/9lives"),
+        (["robot", "thesis-2", "--ros2", "ros2://?domain=233"], "--ros2: domain='233'"),
+        (["robot", "thesis-2", "--ros2", "ros2://robot.lab:7400"], "host 'robot.lab:7400'"),
+        (["robot", "thesis-2", "--ros2", "thesis-2"], "--ros2: thesis-2: unknown scheme"),
+        (["robot", "thesis-2", "--ros2", "ros2://?cmd_topic=/x"], "unknown option 'cmd_topic'"),
         (
-            [
-                *("robot", "--ros2", "thesis-2"),
-                *("--obstacle-topic", "/a/pose", "--obstacle-topic", "/b/pose"),
-            ],
-            "obstacle_topic: 2 given, the scenario has 1",
+            ["robot", "thesis-2", "--ros2", "ros2://", "--link", "udp://127.0.0.1:9"],
+            "--ros2: give no --mocap, --link or --camera",
+        ),
+        (
+            ["robot", "thesis-2", "--ros2", "ros2://?obstacles=/a/pose,/b/pose"],
+            "obstacles: 2 topics given, the scenario has 1",
         ),
         (["robot", "thesis-2"], "--mocap and --link"),
+        # the options ros2:// replaced name what to write instead
+        (["robot", "thesis-2", "--ros2"], "a ros2:// URL"),
+        (["robot", "thesis-2", "--pose-kind", "odom"], "--pose-kind is now --ros2 'ros2://?kind"),
+        (["robot", "thesis-2", "--localhost"], "--localhost is now --ros2 ros2://localhost"),
     ],
 )
 def test_bad_ros2_settings_exit_2_with_one_line(args, named):

@@ -164,7 +164,7 @@ def test_settings_are_checked(monkeypatch, domain):
         "obstacle_0": "/obstacle_0/pose",
         "obstacle_1": "/obstacle_1/pose",
     }
-    with pytest.raises(Ros2Error, match="obstacle_topic: 1 given, the scenario has 2"):
+    with pytest.raises(Ros2Error, match="obstacles: 1 topics given, the scenario has 2"):
         pose_topics(2, obstacle_topics=["/a"])
 
 

@@ -38,6 +38,20 @@ def fail(message: str, code: int = 2) -> NoReturn:
     raise Failed(code)
 
 
+# option -> what to write instead, for options a command no longer takes (command modules add
+# theirs); a usage error naming one of them says so on the same line
+REPLACED_OPTIONS: dict[str, str] = {}
+
+
+def _replacement_hint(err: click.ClickException) -> str:
+    name = getattr(err, "option_name", None)
+    if isinstance(err, click.exceptions.NoSuchOption) and name in REPLACED_OPTIONS:
+        return f"; {name} is now {REPLACED_OPTIONS[name]}"
+    if isinstance(err, click.exceptions.BadOptionUsage) and name in REPLACED_OPTIONS:
+        return f" ({REPLACED_OPTIONS[name]})"
+    return ""
+
+
 class OneLineErrors(typer.core.TyperGroup):
     """The app's command group: a usage error (a bad or missing option) is one ``error:`` line
     naming the command and the option, exit 2, instead of a framed usage box."""
@@ -54,7 +68,7 @@ class OneLineErrors(typer.core.TyperGroup):
         except click.ClickException as err:
             ctx = getattr(err, "ctx", None)
             where = f"{ctx.command_path}: " if ctx is not None else ""
-            line = " ".join(err.format_message().split())
+            line = " ".join(err.format_message().split()) + _replacement_hint(err)
             err_console.print(
                 f"[bold red]error:[/] {escape(where + line)}", highlight=False, soft_wrap=True
             )

@@ -61,16 +61,7 @@ def robot_command(
     stats: Annotated[Path | None, typer.Option(help="JSON file for the run's figures")] = None,
     live: ros2_options.Live = False,
     port: ros2_options.LivePort = 8765,
-    ros2: ros2_options.Ros2Flag = False,
-    cmd_topic: ros2_options.CmdTopic = "/cmd_vel",
-    pose_topic: ros2_options.PoseTopic = "/robot/pose",
-    obstacle_topic: ros2_options.ObstacleTopics = None,
-    pose_kind: ros2_options.PoseKind = "pose",
-    stamped: ros2_options.Stamped = False,
-    domain_id: ros2_options.DomainId = None,
-    namespace: ros2_options.Namespace = "",
-    frame: ros2_options.Frame = None,
-    localhost: ros2_options.LocalhostFlag = False,
+    ros2: ros2_options.Ros2Url = None,
     start_tolerance: Annotated[
         str, typer.Option(help="M,DEG the robot may stand off the start before ARM, or off")
     ] = "0.3,20",
@@ -132,18 +123,10 @@ def robot_command(
         live_port=port if live else None,
     )
     with _locked_targets(log, stats):  # --log and --stats checked (and held) before any work
-        if ros2:  # ROS 2 topics as pose source and command sink (losavoid.robot.ros2_robot)
-            settings = ros2_options.settings(
-                cmd_topic,
-                pose_topic,
-                obstacle_topic,
-                pose_kind,
-                stamped,
-                domain_id,
-                namespace,
-                frame,
-                localhost,
-            )
+        if ros2 is not None:  # ROS 2 topics as pose source and command sink (ros2_robot)
+            if mocap is not None or link is not None or camera is not None:
+                _fail("--ros2: give no --mocap, --link or --camera (ROS 2 is both pose and link)")
+            settings = ros2_options.settings(ros2)
             runtime, result = ros2_options.run_ros2(
                 sc,
                 run.config,

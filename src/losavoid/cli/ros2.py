@@ -12,6 +12,7 @@ from typing import Annotated
 import typer
 
 from losavoid.cli import option_types
+from losavoid.cli.errors import REPLACED_OPTIONS
 from losavoid.cli.errors import fail as _fail
 from losavoid.cli.errors import scenario_or_fail as _scenario
 
@@ -141,32 +142,29 @@ def sim_ros2_command(
 
 
 # --- `losavoid robot --ros2`: its options (used in robot/commands.py) and its run -----------
-Ros2Flag = Annotated[
-    bool, typer.Option("--ros2", help="ROS 2 topics as pose source and command sink")
-]
-CmdTopic = Annotated[str, typer.Option(help="--ros2: velocity command topic")]
-PoseTopic = Annotated[str, typer.Option(help="--ros2: the robot's pose topic")]
-ObstacleTopics = Annotated[
-    list[str] | None,
-    typer.Option(
-        help="--ros2: obstacle j's PoseStamped topic, once per obstacle (default /obstacle_j/pose)"
-    ),
-]
-PoseKind = Annotated[
-    str, typer.Option(help="--ros2: the robot topic's type: pose (PoseStamped) or odom (Odometry)")
-]
-Stamped = Annotated[bool, typer.Option(help="--ros2: TwistStamped instead of Twist")]
-Frame = Annotated[
+REPLACED_OPTIONS.update(
+    {
+        "--cmd-topic": "--ros2 'ros2://?cmd=TOPIC'",
+        "--pose-topic": "--ros2 'ros2://?pose=TOPIC'",
+        "--obstacle-topic": "--ros2 'ros2://?obstacles=T0,T1'",
+        "--pose-kind": "--ros2 'ros2://?kind=odom'",
+        "--stamped": "--ros2 'ros2://?stamped=1'",
+        "--domain-id": "--ros2 'ros2://?domain=N'",
+        "--namespace": "--ros2 ros2:///NAMESPACE",
+        "--frame": "--ros2 'ros2://?frame=ID'",
+        "--localhost": "--ros2 ros2://localhost",
+        "--ros2": "a ros2:// URL; ros2:// for every default, ros2://localhost for loopback",
+    }
+)
+Ros2Url = Annotated[
     str | None,
-    typer.Option(help="--ros2: the robot poses' frame_id (default world; odom with odom kind)"),
-]
-DomainId = Annotated[
-    int | None,
     typer.Option(
-        help="--ros2: domain id (default: ROS_DOMAIN_ID or 0)", callback=option_types.DOMAIN_ID
+        "--ros2",
+        help="ROS 2 topics as pose source and command sink: ros2://[localhost][/NAMESPACE]"
+        "?domain=N&cmd=/cmd_vel&pose=/robot/pose&obstacles=T0,T1&kind=pose|odom&stamped=1"
+        "&frame=ID (ros2:// for every default; losavoid schemes)",
     ),
 ]
-Namespace = Annotated[str, typer.Option(help="--ros2: namespace for relative topics")]
 Live = Annotated[bool, typer.Option(help="serve the log's Foxglove channels live as well")]
 LivePort = Annotated[
     int, typer.Option(help="--live WebSocket port (127.0.0.1)", callback=option_types.PORT)
@@ -187,37 +185,14 @@ def open_log(path: Path | None, sc, live_port: int | None):
     return writer
 
 
-def settings(
-    cmd_topic,
-    pose_topic,
-    obstacle_topic,
-    pose_kind,
-    stamped,
-    domain_id,
-    namespace,
-    frame=None,
-    localhost=False,
-):
-    """``Ros2Settings`` from the ``robot`` command's options (bad ones: exit 2)."""
-    from losavoid.robot.ros2_robot import Ros2Settings
+def settings(url: str):
+    """``Ros2Settings`` of ``robot --ros2 URL`` (``losavoid.robot.ros2_settings``); bad: exit 2."""
+    from losavoid.io import urls
 
-    if pose_kind not in ("pose", "odom"):
-        _fail(f"--pose-kind: {pose_kind!r}, expected pose or odom")
-    if frame is not None and (
-        not frame or frame.startswith("/") or any(c.isspace() for c in frame)
-    ):
-        _fail(f"--frame: {frame!r} is not a frame id (no leading slash, no spaces)")
-    return Ros2Settings(
-        cmd_topic=cmd_topic,
-        pose_topic=pose_topic,
-        obstacle_topics=tuple(obstacle_topic or ()),
-        pose_kind=pose_kind,
-        stamped=stamped,
-        frame_id=frame,
-        domain_id=domain_id,
-        namespace=namespace,
-        localhost=localhost,
-    )
+    try:
+        return urls.open_url("ros2", url)
+    except ValueError as err:
+        _fail(f"--ros2: {str(err).removeprefix('ros2: ')}")
 
 
 def run_ros2(

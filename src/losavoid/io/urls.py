@@ -1,13 +1,14 @@
 """One registry of the URLs losavoid opens beside a robot: links, pose sources, cameras.
 
-Every URL a command takes (``--link``, ``--mocap``, ``--camera``) is opened here: its scheme
-picks a :class:`Scheme` of that kind, and the scheme's opener gets the parsed
-:class:`RobotURL` (one signature for every driver). ``losavoid schemes`` lists them all
+Every URL a command takes (``--link``, ``--mocap``, ``--camera``, ``--ros2``) is opened
+here: its scheme picks a :class:`Scheme` of that kind, and the scheme's opener gets the
+parsed :class:`RobotURL` (one signature for every driver). ``losavoid schemes`` lists them all
 with their help. A URL is split once, by :func:`split_url`: the scheme is lower-cased, the
 query becomes ``options`` (a repeated key keeps its last value), a host is checked by
 ``losavoid.io.hostnames`` before any resolver sees it, and a port that is not a number in
-0-65535 is refused. Errors are one line, of the kind's own exception class
-(``LinkError``, ``PoseSourceError``, ``CameraError``), naming the scheme and the part at fault.
+0-65535 is refused. Errors are one line, of the kind's own exception class (``LinkError``,
+``PoseSourceError``, ``CameraError``, ``Ros2UrlError``), naming the scheme and the part at
+fault.
 
 A lab adds its own driver in one file, either by calling :func:`register_scheme` before use
 or through the entry-point group ``losavoid.schemes`` (each entry point names a module that
@@ -35,6 +36,7 @@ KINDS: dict[str, tuple[str, str]] = {
     "link": ("robot link (--link)", "losavoid.robot.links"),
     "pose": ("pose source (--mocap)", "losavoid.robot.mocap"),
     "camera": ("camera (--camera)", "losavoid.perception.source"),
+    "ros2": ("ROS 2 graph (robot --ros2)", "losavoid.robot.ros2_settings"),
 }
 ENTRY_POINT_GROUP = "losavoid.schemes"
 MAX_URL = 2048  # characters

@@ -48,13 +48,12 @@ from losavoid.robot.ros2 import (
     DEFAULT_CMD_TOPIC,
     DEFAULT_ODOM_TOPIC,
     DEFAULT_POSE_TOPIC,
-    ODOM_FRAME,
     ROBOT_BODY,
     TF_TOPIC,
-    WORLD_FRAME,
     Ros2Node,
     default_obstacle_topic,
 )
+from losavoid.robot.ros2_settings import ODOM_FRAME, WORLD_FRAME
 from losavoid.scenario import Scenario
 from losavoid.sim.stepped_world import SimWorld
 

@@ -58,13 +58,12 @@ from cyclonedds.topic import Topic
 
 from losavoid.robot import ros2_msgs as msgs
 from losavoid.robot.mocap import BodyPose, PoseSource
+from losavoid.robot.ros2_settings import WORLD_FRAME
 
 log = logging.getLogger("losavoid.ros2")
 
 ROBOT_BODY = "robot"
 OBSTACLE_PREFIX = "obstacle_"
-WORLD_FRAME = "world"
-ODOM_FRAME = "odom"  # REP 105: the odometry frame; diff_drive_controller's and TurtleBot's
 TF_TOPIC = "/tf"
 DEFAULT_CMD_TOPIC = "/cmd_vel"
 DEFAULT_POSE_TOPIC = "/robot/pose"
@@ -463,7 +462,7 @@ def pose_topics(
         obstacle_topics = [default_obstacle_topic(j) for j in range(n_obstacles)]
     if len(obstacle_topics) != n_obstacles:
         raise Ros2Error(
-            f"obstacle_topic: {len(obstacle_topics)} given, the scenario has {n_obstacles} "
+            f"obstacles: {len(obstacle_topics)} topics given, the scenario has {n_obstacles} "
             "obstacles"
         )
     out = {ROBOT_BODY: pose_topic}

@@ -30,20 +30,19 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from losavoid.robot import protocol
 from losavoid.robot import ros2_msgs as msgs
 from losavoid.robot.ros2 import (
     ACTIVE_TOPIC,
-    ODOM_FRAME,
-    WORLD_FRAME,
     Ros2CommandSink,
     Ros2Node,
     Ros2PoseSource,
     pose_topics,
 )
+from losavoid.robot.ros2_settings import Ros2Settings
 from losavoid.robot.runtime import RefusedError, Runtime, RuntimeConfig
 from losavoid.scenario import Scenario
 
@@ -183,29 +182,6 @@ class ActiveFlagLog:
         if inner is not None:
             return getattr(inner, name)
         return lambda *args, **kwargs: None
-
-
-@dataclass(frozen=True)
-class Ros2Settings:
-    """Topics and domain of ``robot --ros2`` (defaults: the ones ``sim-ros2`` uses)."""
-
-    cmd_topic: str = "/cmd_vel"
-    pose_topic: str = "/robot/pose"
-    obstacle_topics: Sequence[str] = ()
-    pose_kind: str = "pose"  # the robot's topic: "pose" (PoseStamped) or "odom" (Odometry)
-    stamped: bool = False  # TwistStamped instead of Twist
-    frame_id: str | None = None  # the robot's poses' frame; None: world, odom for Odometry
-    world_frame: str = WORLD_FRAME  # the obstacles' frame, where the scenario is laid out
-    max_jump: float = 1.0  # m
-    domain_id: int | None = None
-    namespace: str = ""
-    localhost: bool = False  # bind loopback only (ros2.Ros2Node)
-
-    @property
-    def robot_frame(self) -> str:
-        if self.frame_id is not None:
-            return self.frame_id
-        return ODOM_FRAME if self.pose_kind == "odom" else self.world_frame
 
 
 def build_runtime(
