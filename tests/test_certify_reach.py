@@ -185,3 +185,34 @@ def test_bisection_reports_progress_and_is_monotone():
     assert done == sorted(done) and seen[-1][1] == seen[-1][2]
     assert all("Vo" in s for s, _, _ in seen[:-1])
     assert res is not None and res.obstacle_speed == vo and vo > 0
+
+
+def test_the_problem_resolves_every_default_once():
+    from losavoid.certify.problem import ReachProblem, default_step
+
+    spec = _spec(vo=0.03)
+    p = ReachProblem.resolve(spec, n_d=20, n_eta=36)
+    assert (p.gain, p.obstacle_speed) == (spec.law.gain, 0.03)
+    assert p.shape == (20, 36) and p.d_min == pytest.approx(0.25 * spec.safety_distance)
+    assert (p.step, p.substep) == default_step(36) and p.steps == (p.step,)
+    faster = p.with_speed(0.05)
+    assert faster.obstacle_speed == 0.05 and p.obstacle_speed == 0.03  # a copy
+    assert faster.model().obstacle_speed == 0.05
+    with pytest.raises(ValueError, match="d_edges: edges must increase strictly"):
+        p.with_edges(p.d_edges[::-1], p.eta_edges)
+    lawless = spec.model_copy(update={"law": None})
+    with pytest.raises(ValueError, match="no gain: give law.gain"):
+        ReachProblem.resolve(lawless)
+    assert ReachProblem.resolve(lawless, gain=2.0).gain == 2.0
+
+
+def test_solving_the_spec_is_solving_its_problem():
+    from losavoid.certify.problem import ReachProblem
+
+    spec = _spec(vo=0.02)
+    by_spec = reach.solve(spec, n_d=24, n_eta=48, refine=0)
+    by_problem = reach.solve_problem(ReachProblem.resolve(spec, n_d=24, n_eta=48))
+    assert np.array_equal(by_spec.value, by_problem.value)
+    assert np.array_equal(by_spec.entry_value, by_problem.entry_value)
+    refined = reach.refine_problem(ReachProblem.resolve(spec, n_d=24, n_eta=48), levels=1)
+    assert np.array_equal(refined.value, reach.refined_solve(spec, None, None, 24, 48).value)

@@ -184,10 +184,8 @@ def falsify_states(
     t0 = time.perf_counter()
     d = np.atleast_1d(np.asarray(d, float))
     eta = np.atleast_1d(np.asarray(eta, float))
-    gain = gain if gain is not None else (spec.law.gain if spec.law else None)
-    if gain is None:
-        raise ValueError("no gain: give law.gain in the spec or pass gain=")
-    vo = spec.obstacle.speed_max if obstacle_speed is None else obstacle_speed
+    gain = spec.gain_or(gain)
+    vo = spec.obstacle_speed_or(obstacle_speed)
     b_sim = spec.robot.tracking_turn_rate_bound - zoh_margin(spec, gain, vo, dt)
     settings = robot_settings(spec, b_sim)
     n = len(d)

@@ -55,7 +55,6 @@ import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of los
 from losavoid.certify.enclosure import (
     N_SUPPORT,
     TWO_PI,
-    ReachModel,
     _sat,
     _support_normals,
     cell_enclosure,
@@ -64,22 +63,19 @@ from losavoid.certify.enclosure import (
     locate_row,
     row_columns,
 )
+from losavoid.certify.problem import (  # noqa: F401  (re-exported: reach.model_record, ...)
+    DEFAULT_STEP,
+    DEFAULT_SUBSTEP,
+    FINE_ETA,
+    FINE_STEP,
+    FINE_SUBSTEP,
+    ReachProblem,
+    default_d_min,
+    default_step,
+    model_record,
+)
 from losavoid.certify.spec import CertifySpec
 from losavoid.io.size_caps import reach_grid_problem
-
-DEFAULT_STEP = 0.2  # s, abstraction step on grids coarser than FINE_ETA cells in eta
-DEFAULT_SUBSTEP = 0.025  # s, face-lifting sub-step there
-FINE_STEP = 0.15  # s, from FINE_ETA cells (400 x 720: certified 0.0344 against 0.0336 m/s
-FINE_SUBSTEP = 0.0125  # s  with 0.2 s / 25 ms; 0.2 s / 6.25 ms also 0.0344, 1.7x slower)
-FINE_ETA = 720
-
-
-def default_step(n_eta: int) -> tuple[float, float]:
-    """(abstraction step, sub-step) in s for a grid: short steps pay once cells are small."""
-    if n_eta >= FINE_ETA:
-        return FINE_STEP, FINE_SUBSTEP
-    return DEFAULT_STEP, DEFAULT_SUBSTEP
-
 
 # ------------------------------------------------------------------ transitions and sweeps
 
@@ -407,43 +403,6 @@ class ReachResult:
         }
 
 
-def default_d_min(spec: CertifySpec) -> float:
-    """Lowest d of the grid (m): a quarter of dsf unless the spec says otherwise."""
-    return spec.reach.d_min if spec.reach.d_min is not None else 0.25 * spec.safety_distance
-
-
-def model_record(
-    spec: CertifySpec,
-    gain: float,
-    vo: float,
-    d_floor: float = 0.0,
-    substep: float = 0.025,
-    wrap_guard: bool = True,
-) -> ReachModel:
-    """The kernels' :class:`ReachModel` for this spec, gain k (1/s) and obstacle speed (m/s)."""
-    r = spec.robot
-    return ReachModel(
-        gain=float(gain),
-        tracking=r.tracking_turn_rate_bound,
-        turn_error=r.turn_rate_error,
-        turn_limit=r.turn_rate_limit,
-        speed_min=r.speed_min,
-        speed_max=r.speed_max,
-        obstacle_speed=float(vo),
-        radius=spec.detection_radius,
-        d_floor=float(d_floor),
-        substep=float(substep),
-        wrap_guard=bool(wrap_guard),
-    )
-
-
-def _check_edges(edges: np.ndarray, lo: float, hi: float, name: str) -> None:
-    """Raise ValueError unless ``edges`` increase strictly from ``lo`` to ``hi``."""
-    ok = edges.ndim == 1 and len(edges) >= 3 and np.all(np.diff(edges) > 0.0)
-    if not ok or not (math.isclose(edges[0], lo) and math.isclose(edges[-1], hi)):
-        raise ValueError(f"{name}: edges must increase strictly from {lo:.6g} to {hi:.6g}")
-
-
 def solve(
     spec: CertifySpec,
     gain: float | None = None,
@@ -476,48 +435,28 @@ def solve(
     jumps (:func:`refined_solve`); ``params["refine"]`` then says what was split.
     """
     levels = spec.reach.refine if refine is None else refine
+    problem = ReachProblem.resolve(
+        spec, gain, obstacle_speed, n_d, n_eta, step, substep, steps, edges, wrap_guard
+    )
     if levels > 0:
         thr = spec.reach.refine_threshold if refine_threshold is None else refine_threshold
-        return refined_solve(
-            spec,
-            gain,
-            obstacle_speed,
-            n_d,
-            n_eta,
-            step,
-            substep,
-            levels,
-            thr,
-            edges=edges,
-            wrap_guard=wrap_guard,
-            steps=steps,
-        )
+        return refine_problem(problem, levels, thr)  # a start is for one grid: not passed on
+    return solve_problem(problem, start, max_iterations)
+
+
+def solve_problem(
+    problem: ReachProblem, start: np.ndarray | None = None, max_iterations: int = 100_000
+) -> ReachResult:
+    """The certified value function of one :class:`ReachProblem` on its cells (no refinement).
+
+    ``start``: values to iterate down from instead of ``d_i`` (see :func:`solve`).
+    """
     t_start = time.perf_counter()
-    if gain is None:
-        if spec.law is None:
-            raise ValueError("no gain: give law.gain in the spec or pass gain=")
-        gain = spec.law.gain
-    vo = spec.obstacle.speed_max if obstacle_speed is None else obstacle_speed
-    R = spec.detection_radius
-    d_min = default_d_min(spec)
-    if edges is not None:
-        d_edges, eta_edges = (np.asarray(e, float) for e in edges)
-        _check_edges(d_edges, d_min, R, "d_edges")
-        _check_edges(eta_edges, -math.pi, math.pi, "eta_edges")
-        n_d, n_eta = len(d_edges) - 1, len(eta_edges) - 1
-    else:
-        n_d = n_d or spec.reach.n_d
-        n_eta = n_eta or spec.reach.n_eta
-        d_edges = np.linspace(d_min, R, n_d + 1)
-        eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)
-    auto_step, auto_substep = default_step(n_eta)
-    if step is None:
-        step = spec.reach.step if spec.reach.step is not None else auto_step
-    if substep is None:
-        substep = auto_substep
-    steps = [step] if steps is None else list(steps)
-    m = model_record(spec, gain, vo, d_min, substep, wrap_guard)
-    horizons = np.asarray(sorted(set(steps)), float)
+    p = problem
+    d_edges, eta_edges = p.d_edges, p.eta_edges
+    n_d, n_eta = p.shape
+    m = p.model()
+    horizons = np.asarray(sorted(set(p.steps)), float)
     tube, status, box, hs = _enclosures(d_edges, eta_edges, m, horizons)
     hd, he = _spacing(d_edges), _spacing(eta_edges)
     first, count = _row_ranges(d_edges, hd, box, status)
@@ -549,17 +488,17 @@ def solve(
         eta_edges=eta_edges,
         value=V,
         entry=entry,
-        safety_distance=spec.safety_distance,
-        obstacle_speed=vo,
-        gain=gain,
-        step=step,
+        safety_distance=p.spec.safety_distance,
+        obstacle_speed=p.obstacle_speed,
+        gain=p.gain,
+        step=p.step,
         iterations=it,
         seconds=time.perf_counter() - t_start,
         params={
-            "d_min": d_min,
-            "substep": substep,
-            "R": R,
-            "wrap_guard": wrap_guard,
+            "d_min": p.d_min,
+            "substep": p.substep,
+            "R": p.spec.detection_radius,
+            "wrap_guard": p.wrap_guard,
             "crossing_radius": crossing_radius(m),
             "lookups": int(offsets[-1]),
         },
@@ -631,7 +570,21 @@ def refined_solve(
     threshold: float | None = None,
     edges: tuple[np.ndarray, np.ndarray] | None = None,
     start: np.ndarray | None = None,
-    **kw,
+    wrap_guard: bool = True,
+    steps=None,
+) -> ReachResult:
+    """:func:`refine_problem` of the spec's problem with these overrides (see :func:`solve`)."""
+    problem = ReachProblem.resolve(
+        spec, gain, obstacle_speed, n_d, n_eta, step, substep, steps, edges, wrap_guard
+    )
+    return refine_problem(problem, levels, threshold, start)
+
+
+def refine_problem(
+    problem: ReachProblem,
+    levels: int = 1,
+    threshold: float | None = None,
+    start: np.ndarray | None = None,
 ) -> ReachResult:
     """Solve, split the rows and columns where the value jumps (:func:`refine_edges`) and solve
     again from scratch on the new edges, ``levels`` times; the step stays the first grid's.
@@ -642,19 +595,7 @@ def refined_solve(
     wall time of each solve. The edges depend on the speed solved for, so bisect on fixed edges
     (:func:`max_safe_obstacle_speed` does)."""
     t0 = time.perf_counter()
-    res = solve(
-        spec,
-        gain,
-        obstacle_speed,
-        n_d,
-        n_eta,
-        step,
-        substep,
-        edges=edges,
-        refine=0,
-        start=start,
-        **kw,
-    )
+    res = solve_problem(problem, start)
     thresholds = []
     grids = [list(res.value.shape)]
     seconds = [res.seconds]
@@ -667,16 +608,7 @@ def refined_solve(
         stopped = reach_grid_problem(len(new[0]) - 1, len(new[1]) - 1)
         if stopped:
             break
-        res = solve(
-            spec,
-            res.gain,
-            res.obstacle_speed,
-            step=res.step,
-            substep=res.params["substep"],
-            edges=new,
-            refine=0,
-            **kw,
-        )
+        res = solve_problem(problem.with_edges(*new))
         grids.append(list(res.value.shape))
         seconds.append(res.seconds)
         entry_min.append(float(res.entry_value.min()))
@@ -719,11 +651,12 @@ def max_safe_obstacle_speed(
     hi = hi if hi is not None else spec.robot.speed_max
     total = 2 + max(0, math.ceil(math.log2(max(hi - lo, tol) / tol)))
     done = [0]
+    problem = ReachProblem.resolve(spec, gain, lo, n_d, n_eta, step, substep, edges=edges)
 
     warm: list[np.ndarray | None] = [None]
 
     def run(vo: float) -> ReachResult:
-        res = solve(spec, gain, vo, n_d, n_eta, step, substep, start=warm[0], edges=edges, refine=0)
+        res = solve_problem(problem.with_speed(vo), start=warm[0])
         done[0] += 1
         if progress is not None:
             verdict = "safe" if res.all_entries_safe else "not safe"
@@ -789,20 +722,12 @@ def max_safe_speed_refined(
     hi = hi if hi is not None else spec.robot.speed_max
     done = [0]
     total = 2 + max(0, math.ceil(math.log2(max(v_uni, tol) / tol)))
+    problem = ReachProblem.resolve(
+        spec, res_uni.gain, v_uni, n_d, n_eta, res_uni.step, res_uni.params["substep"]
+    )
 
     def run(vo: float) -> ReachResult:
-        res = refined_solve(
-            spec,
-            res_uni.gain,
-            vo,
-            n_d,
-            n_eta,
-            res_uni.step,
-            res_uni.params["substep"],
-            levels,
-            threshold,
-            start=res_uni.value,
-        )
+        res = refine_problem(problem.with_speed(vo), levels, threshold, start=res_uni.value)
         done[0] += 1
         if progress is not None:
             verdict = "safe" if res.all_entries_safe else "not safe"
@@ -941,8 +866,8 @@ def estimate(
     a certificate. ``value`` holds node values (nodes at the cell centres of the same grid).
     """
     t_start = time.perf_counter()
-    gain = gain if gain is not None else spec.law.gain
-    vo = spec.obstacle.speed_max if obstacle_speed is None else obstacle_speed
+    problem = ReachProblem.resolve(spec, gain, obstacle_speed)
+    gain, vo = problem.gain, problem.obstacle_speed
     d_min = default_d_min(spec)
     d_edges = np.linspace(d_min, spec.detection_radius, n_d + 1)
     eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)

@@ -128,6 +128,20 @@ class CertifySpec(_Strict):
         """A copy with the given gains."""
         return self.model_copy(update={"law": law})
 
+    def gain_or(self, gain: float | None) -> float:
+        """``gain`` (k, 1/s), or the spec's ``law.gain`` when None: the one place certify
+        falls back to the spec's gain."""
+        if gain is not None:
+            return float(gain)
+        if self.law is None:
+            raise ValueError("no gain: give law.gain in the spec or pass gain=")
+        return float(self.law.gain)
+
+    def obstacle_speed_or(self, speed: float | None) -> float:
+        """``speed`` (m/s), or the spec's bound ``obstacle.speed_max`` (Vo_max) when None: the
+        one place certify falls back to the spec's obstacle speed."""
+        return float(self.obstacle.speed_max if speed is None else speed)
+
     def with_obstacle_speed(self, speed: float) -> CertifySpec:
         """A copy with ``obstacle.speed_max = speed`` (m/s)."""
         return self.model_copy(update={"obstacle": ObstacleBounds(speed_max=speed)})
