@@ -201,7 +201,7 @@ def test_the_problem_resolves_every_default_once():
     with pytest.raises(ValueError, match="d_edges: edges must increase strictly"):
         p.with_edges(p.d_edges[::-1], p.eta_edges)
     lawless = spec.model_copy(update={"law": None})
-    with pytest.raises(ValueError, match="no gain: give law.gain"):
+    with pytest.raises(ValueError, match=r"no gain: give law\.gain"):
         ReachProblem.resolve(lawless)
     assert ReachProblem.resolve(lawless, gain=2.0).gain == 2.0
 
