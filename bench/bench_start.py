@@ -42,7 +42,7 @@ ROUNDS = 3
 def child_stages(out: str) -> dict:
     """The stages of ``losavoid run CASE --out out`` in this process, seconds each."""
     t0 = time.perf_counter()
-    import losavoid.cli
+    import losavoid.cli.app
     from losavoid.scenario import load_scenario
 
     t1 = time.perf_counter()
@@ -56,7 +56,7 @@ def child_stages(out: str) -> dict:
     t4 = time.perf_counter()
     import matplotlib.pyplot
 
-    import losavoid.trajectory_io
+    import losavoid.io.trajectory
     import losavoid.viz.plots  # noqa: F401
 
     t5 = time.perf_counter()

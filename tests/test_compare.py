@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from losavoid.cli import app
+from losavoid.cli.app import app
 from losavoid.experiments import compare as compare_mod
 from losavoid.experiments.compare import mcnemar_pairs, wilson_interval
 from losavoid.experiments.suite import (
@@ -20,7 +20,7 @@ from losavoid.experiments.suite import (
     write_suite,
 )
 from losavoid.experiments.sweep import run_sweep
-from losavoid.outputs import output_lock
+from losavoid.io.outputs import output_lock
 
 runner = CliRunner()
 TINY = """name: tiny

@@ -49,7 +49,6 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from losavoid.atomic import write_bytes, write_text
 from losavoid.experiments.chunks import ChunkStore, read_sweep_metadata
 from losavoid.experiments.compare_stats import cell_rates, mcnemar_pairs, wilson_interval
 from losavoid.experiments.overrides import build_scenario
@@ -66,8 +65,9 @@ from losavoid.experiments.suite import (
     write_suite,
 )
 from losavoid.experiments.trials import load_plan, trial_parameters, trial_seeding
+from losavoid.io.atomic import write_bytes, write_text
+from losavoid.io.outputs import check_folder_target, output_lock
 from losavoid.methods import get_method
-from losavoid.outputs import check_folder_target, output_lock
 
 REFERENCE = "none"
 CHUNK = 400  # trials per compare chunk
@@ -450,9 +450,11 @@ def write_report(res: pd.DataFrame, out: Path, suite: SuiteSpec) -> list[Path]:
     out = Path(out)
     head = f"# Encounter benchmark: suite `{suite.name}`\n\n"
     paths = [write_text(out / "table.md", head + table_markdown(res, suite))]
+    from losavoid.experiments.compare_stats import cell_rates
     from losavoid.viz.compare_plots import plot_cells
 
-    paths += plot_cells(res, out, caption(suite))
+    rates = {m: cell_rates(res, m) for m in ("safety_violation", "contact")}
+    paths += plot_cells(res, rates, out, caption(suite))
     return paths
 
 

@@ -36,15 +36,15 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
-import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
+import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.experiments.baselines.apf import apf_command
 from losavoid.experiments.baselines.cbf import cbf_command
 from losavoid.experiments.baselines.vo import vo_command
 from losavoid.geometry import eta_from_los
+from losavoid.laws.records import load, store
 from losavoid.laws.supervisor import Limits, apply_limits, track_path
 from losavoid.laws.tracking import FollowerGains
 from losavoid.paths import PATH_NONE, PathParams
-from losavoid.records import load, store
 from losavoid.sim.metrics import MetricParams, init_metrics, update_metrics
 from losavoid.sim.models import Actuator, unicycle_step
 from losavoid.sim.noise import normal_pair

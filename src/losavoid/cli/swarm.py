@@ -3,7 +3,7 @@
 Bad input ends with one line on stderr naming the field and the value, exit code
 2. Outputs follow the project's rules: the ``--out`` folder is locked for the
 command, checked before any work, written under a staging name and swapped in
-whole (``losavoid.outputs``), each file written atomically (``losavoid.atomic``).
+whole (``losavoid.io.outputs``), each file written atomically (``losavoid.io.atomic``).
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from losavoid import cliopts
-from losavoid.cli_options import DpiOption, FormatOption, SeedOption
-from losavoid.clierrors import fail
+from losavoid.cli import option_types
+from losavoid.cli.errors import fail
+from losavoid.cli.options import DpiOption, FormatOption, SeedOption
 from losavoid.viz.figures import DEFAULT_DPI, FigureFormat
 
 console = Console()
@@ -49,7 +49,7 @@ DetectionRadiusOption = Annotated[
     float | None,
     typer.Option(
         help="sensing range of every method, m (replaces the world's)",
-        callback=cliopts.bounded(0.0, 1000.0, lo_open=True, unit="m"),
+        callback=option_types.bounded(0.0, 1000.0, lo_open=True, unit="m"),
     ),
 ]
 
@@ -75,14 +75,14 @@ def run_command(
     detection_radius: DetectionRadiusOption = None,
     seed: SeedOption = 0,
     every: Annotated[
-        int, typer.Option(help="record poses every N steps (figure)", callback=cliopts.BINS)
+        int, typer.Option(help="record poses every N steps (figure)", callback=option_types.BINS)
     ] = 4,
     fmt: FormatOption = FigureFormat.png,
     dpi: DpiOption = DEFAULT_DPI,
 ) -> None:
     """Run one world; write summary.json, robots.parquet and world.png to OUT."""
-    from losavoid.atomic import dumps_strict, write_parquet, write_text
-    from losavoid.outputs import OutputError, check_folder_target, output_lock, staged_folder
+    from losavoid.io.atomic import dumps_strict, write_parquet, write_text
+    from losavoid.io.outputs import OutputError, check_folder_target, output_lock, staged_folder
     from losavoid.swarm.compare import parse_methods, world_for
     from losavoid.swarm.spec import WorldError
 
@@ -134,14 +134,15 @@ def compare_command(
         str, typer.Option(help="comma-separated methods, a rule after @ (los@ttc)")
     ] = "los,los-near,orca",
     seeds: Annotated[
-        int, typer.Option(help="trials (seeds 0..N-1) per world and method", callback=cliopts.BINS)
+        int,
+        typer.Option(help="trials (seeds 0..N-1) per world and method", callback=option_types.BINS),
     ] = 20,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out/swarm-compare"),
     detection_radius: DetectionRadiusOption = None,
 ) -> None:
     """Run methods over worlds and seeds; write results.parquet, trials.parquet and table.md."""
-    from losavoid.atomic import dumps_strict, write_parquet, write_text
-    from losavoid.outputs import OutputError, check_folder_target, output_lock, staged_folder
+    from losavoid.io.atomic import dumps_strict, write_parquet, write_text
+    from losavoid.io.outputs import OutputError, check_folder_target, output_lock, staged_folder
     from losavoid.swarm.compare import parse_methods, run_trials, summarise, table_markdown
     from losavoid.swarm.spec import WorldError
 
@@ -170,3 +171,8 @@ def compare_command(
 
 
 __all__ = ["app"]
+
+
+def register(parent: typer.Typer) -> None:
+    """Add the ``swarm`` group (worlds, run, compare) to the app."""
+    parent.add_typer(app, name="swarm")
