@@ -119,6 +119,7 @@ def main() -> None:
         head = f"{'method':8s} {'compute s':>10s} {'x los':>6s} {'mean d_min':>10s}"
         if before:
             head += f"   baseline {BASELINE} (1 round): {'compute s':>9s} {'x los':>6s}"
+            head += f" {'d_min':>6s}"
         print(head)
         for m in METHODS:
             r = now[m]
@@ -130,8 +131,9 @@ def main() -> None:
                 b = before[m]
                 ratio = b["compute_s"] / before["los"]["compute_s"]
                 line += f"   {'':>{len(BASELINE) + 20}s} {b['compute_s']:9.3f} {ratio:6.1f}"
+                line += f" {b['min_distance']:6.3f}"
             print(line)
-        print("goal: each baseline <= 3 x los")
+        print("goal: each baseline <= 3 x los; mean d_min (m) equal in both trees: the same runs")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from losavoid.experiments.baselines.cbf import CbfParams, _Cbf
+from losavoid.experiments.baselines import make_controller
+from losavoid.experiments.baselines.cbf import CbfParams
 from losavoid.experiments.baselines.harness import (
     Observation,
     Setup,
@@ -128,8 +129,8 @@ def test_cbf_closed_form_and_osqp_agree_when_no_limit_binds():
         radius=np.full((b, 1), 0.2),
         visible=np.ones((b, 1), bool),
     )
-    v1, w1, act1 = _Cbf(CbfParams(), setup).step(obs)
-    v2, w2, act2 = _Cbf(CbfParams(solver="osqp"), setup).step(obs)
+    v1, w1, act1 = make_controller(CbfParams(), setup).step(obs)
+    v2, w2, act2 = make_controller(CbfParams(solver="osqp"), setup).step(obs)
     assert act1.all() and (act1 == act2).all()
     np.testing.assert_allclose(v1, v2, atol=1e-4)
     np.testing.assert_allclose(w1, w2, atol=1e-3)

@@ -34,9 +34,6 @@ class ApfParams(MethodParams):
     gain: Annotated[float, Field(gt=0.0, description="repulsion gain, m^3/s")] = 0.05
     min_clearance: Annotated[float, Field(gt=0.0, description="m")] = 0.02
 
-    def controller(self, setup):
-        return _Apf(self, setup)
-
     def compiled(self) -> np.ndarray:
         """The compiled step's parameters: ``(gain, min_clearance)``."""
         return np.array([self.gain, self.min_clearance])
@@ -68,14 +65,3 @@ def apf_command(cp, heading, v_nom, w_nom, rx, ry, radius, visible, kh, safety, 
     nx, ny = nominal_xy(heading, v_nom, w_nom, kh)
     v, w = unicycle_command(nx + fx, ny + fy, heading, kh)
     return v, w, True
-
-
-class _Apf:
-    def __init__(self, p: ApfParams, setup):
-        self.setup, self.cp = setup, p.compiled()
-
-    def step(self, obs):
-        """Commands for every trial (:func:`apf_command` on each)."""
-        from losavoid.experiments.baselines.harness_kernel import APF, controller_step
-
-        return controller_step(APF, self.cp, None, self.setup, obs)

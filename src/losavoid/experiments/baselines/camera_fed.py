@@ -20,6 +20,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field
 
+from losavoid.experiments.baselines import make_controller
 from losavoid.experiments.baselines.cbf import CbfParams
 from losavoid.experiments.baselines.orca import OrcaParams
 from losavoid.experiments.baselines.vo import VoParams
@@ -52,7 +53,7 @@ class CameraFed:
 
 def _camera_controller(params, oracle_cls, setup):
     fields = {k: getattr(params, k) for k in oracle_cls.model_fields if k != "method"}
-    inner = oracle_cls(**fields).controller(setup)
+    inner = make_controller(oracle_cls(**fields), setup)
     trk = TrackerParams(
         radius_prior=0.5 * params.diameter,
         bearing_sigma=params.bearing_sigma,

@@ -52,6 +52,10 @@ class CbfParams(MethodParams):
     solver: Literal["closed-form", "osqp"] = "closed-form"
 
     def controller(self, setup):
+        """The QP form's controller (``solver: osqp``); the closed form is a compiled step
+        (:meth:`compiled`, run by ``baselines.make_controller`` and the harness's kernel)."""
+        if self.solver != "osqp":
+            raise ValueError("cbf closed form: a compiled step (baselines.make_controller)")
         return _Cbf(self, setup)
 
     def compiled(self) -> np.ndarray | None:
@@ -130,10 +134,6 @@ class _Cbf:
 
     def step(self, obs):
         s, p = self.setup, self.p
-        if p.solver != "osqp":  # the closed form: cbf_command on each trial
-            from losavoid.experiments.baselines.harness_kernel import CBF, controller_step
-
-            return controller_step(CBF, p.compiled(), None, s, obs)
         a, b, _h = barrier_rows(obs, p, s.safety)
         u_nom = np.stack([obs.speed_nominal, obs.turn_nominal], axis=-1)
         slack = np.sum(a * u_nom[:, None, :], axis=-1) - b  # >= 0: constraint met

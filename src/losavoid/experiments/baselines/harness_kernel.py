@@ -107,13 +107,29 @@ def controller_step(code: int, cp, fan, setup, obs):
     def f(a, dtype=float):
         return np.ascontiguousarray(a, dtype)
 
+    blind = obs.rel_pos is None  # a method that senses nothing: no obstacle rows
+    rel, vel = (np.zeros((n, 0, 2)),) * 2 if blind else (f(obs.rel_pos), f(obs.obs_vel))
+    radius = np.zeros((n, 0)) if blind else f(obs.radius)
+    visible = np.zeros((n, 0), np.bool_) if blind else f(obs.visible, np.bool_)
     _step_all(
         code, f(cp), f(_NO_FAN if fan is None else fan), f(obs.heading), f(obs.speed_nominal),
-        f(obs.turn_nominal), f(obs.rel_pos), f(obs.obs_vel), f(obs.radius),
-        f(obs.visible, np.bool_), f(setup.heading_gain), f(setup.speed_max), f(setup.safety),
+        f(obs.turn_nominal), rel, vel, radius, visible, f(setup.heading_gain),
+        f(setup.speed_max), f(setup.safety),
         float(setup.params.detection_radius), speed, turn, active,
     )  # fmt: skip
     return speed, turn, active
+
+
+class CompiledController:
+    """A compiled step as the harness's Python loop steps a controller: ``step(obs)``."""
+
+    def __init__(self, form: tuple[int, np.ndarray, np.ndarray], setup):
+        self.form, self.setup = form, setup
+
+    def step(self, obs):
+        """``(speed, turn, active)`` for every trial of an ``Observation`` (:func:`command`)."""
+        code, cp, fan = self.form
+        return controller_step(code, cp, fan, self.setup, obs)
 
 
 @numba.njit(error_model="numpy", nogil=True)
@@ -231,4 +247,12 @@ def harness_kernel(code, cp, fan, any_noise, reach, trials, polylines, obstacles
                   acc_out, rec_index, traj)  # fmt: skip
 
 
-__all__ = ["CODES", "command", "compiled_form", "controller_step", "harness_kernel", "run_trial"]
+__all__ = [
+    "CODES",
+    "CompiledController",
+    "command",
+    "compiled_form",
+    "controller_step",
+    "harness_kernel",
+    "run_trial",
+]

@@ -1,13 +1,12 @@
 """Method ``none``: no avoidance, the path follower's commands as they are.
 
-The reference for path deviation and time lost. Senses nothing.
+The reference for path deviation and time lost. Senses nothing. Its step (the
+follower's commands) is the compiled harness's code ``NONE`` (``harness_kernel``).
 """
 
 from __future__ import annotations
 
 from typing import Literal
-
-import numpy as np
 
 from losavoid.methods import MethodParams, register_method
 
@@ -17,14 +16,3 @@ class NoneParams(MethodParams):
     """No avoidance: the reference run for path deviation and time lost."""
 
     method: Literal["none"] = "none"
-
-    def controller(self, setup):
-        return _Follow(setup.n)
-
-
-class _Follow:
-    def __init__(self, n: int):
-        self.off = np.zeros(n, bool)
-
-    def step(self, obs):
-        return obs.speed_nominal, obs.turn_nominal, self.off

@@ -36,9 +36,6 @@ class VoParams(MethodParams):
     n_speeds: Annotated[int, Field(ge=2, le=20)] = 5
     n_headings: Annotated[int, Field(ge=4, le=72)] = 24
 
-    def controller(self, setup):
-        return _Vo(self, setup)
-
     def compiled(self) -> tuple[np.ndarray, np.ndarray]:
         """The compiled step's parameters: ``(time_horizon, margin, weight, n_headings)``, and
         the fan (4, C): speed fractions (0..1, ``n_speeds``) by heading offsets (rad,
@@ -155,15 +152,3 @@ def vo_command(cp, fan, heading, v_nom, w_nom, rx, ry, ovx, ovy, radius, visible
         return v_nom, w_nom, False
     v, w = unicycle_command(best_x, best_y, heading, kh)
     return v, w, True
-
-
-class _Vo:
-    def __init__(self, p: VoParams, setup):
-        self.setup = setup
-        self.cp, self.fan = p.compiled()
-
-    def step(self, obs):
-        """Commands for every trial (:func:`vo_command` on each)."""
-        from losavoid.experiments.baselines.harness_kernel import VO, controller_step
-
-        return controller_step(VO, self.cp, self.fan, self.setup, obs)
