@@ -7,6 +7,8 @@
    *warm* (numba's cache filled by an earlier run) and *cold* (an empty numba
    cache and kernel directory, ``NUMBA_CACHE_DIR`` and ``LOSAVOID_KERNEL_DIR``
    pointed at a new folder each time). Goals: warm <= 3 s, cold <= 2 x warm.
+   For this tree also the first run after ``losavoid warm-cache --no-harness``
+   (what ``make venv`` runs) into a new folder: a new user's first run.
 2. The same run's stages in one fresh, warm process (perf_counter, median of 3
    processes): Python start-up to the CLI's imports, loading the scenario, the
    kernel (numba's cache load), the simulation, the run's other imports
@@ -102,6 +104,16 @@ def run_command(out: Path, src: Path | None, cache: Path | None) -> float:
     return wall
 
 
+def warm_cache_command(cache: Path) -> float:
+    """Wall seconds of ``python -m losavoid warm-cache --no-harness`` into an empty ``cache``."""
+    cmd = [sys.executable, "-m", "losavoid", "warm-cache", "--no-harness"]
+    t = time.perf_counter()
+    res = subprocess.run(cmd, capture_output=True, text=True, env=_env(None, cache), check=False)
+    if res.returncode:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr}{res.stdout}")
+    return time.perf_counter() - t
+
+
 def run_stages(out: Path, src: Path | None) -> dict:
     cmd = [sys.executable, __file__, "--child", str(out)]
     t = time.perf_counter()
@@ -128,6 +140,7 @@ def main() -> None:
         warm = {name: [] for name in trees}
         cold = {name: [] for name in trees}
         stages = {name: [] for name in trees}
+        filled, fill = [], []  # this tree: a first run after `losavoid warm-cache`
         for r in range(ROUNDS):
             for name, src in trees.items():
                 warm[name].append(run_command(out, src, None))
@@ -138,6 +151,13 @@ def main() -> None:
                     f"cold {cold[name][-1]:.2f} s",
                     flush=True,
                 )
+            fill.append(warm_cache_command(tmp / f"filled-{r}"))
+            filled.append(run_command(out, None, tmp / f"filled-{r}"))
+            print(
+                f"   round {r + 1}, this tree: warm-cache {fill[-1]:.1f} s, then the first run "
+                f"{filled[-1]:.2f} s",
+                flush=True,
+            )
         print(
             f"\n1. losavoid run {CASE} (figure and files), wall s, median of {ROUNDS}, "
             "a fresh process each, interleaved"
@@ -146,6 +166,13 @@ def main() -> None:
         for name in trees:
             w, c = statistics.median(warm[name]), statistics.median(cold[name])
             print(f"   {name:22s} {w:6.2f} {c:6.2f} {c / w:9.2f}")
+        w = statistics.median(warm["this tree"])
+        f = statistics.median(filled)
+        print(
+            f"   {'this tree, warm-cache':22s} {'':6s} {f:6.2f} {f / w:9.2f}   (the first run "
+            "after `losavoid warm-cache --no-harness`, which took "
+            f"{statistics.median(fill):.1f} s; make venv runs it)"
+        )
         print("   goals: warm <= 3 s, cold <= 2 x warm")
         print(f"\n2. stages of a warm run, s (median of {ROUNDS} processes)")
         names = list(trees)

@@ -84,3 +84,19 @@ def test_mp4_needs_the_video_extra(tmp_path):
     else:
         res = runner.invoke(app, ["run", "thesis-2", "--out", str(tmp_path), "--mp4"])
         assert res.exit_code == 0 and (tmp_path / "run.mp4").stat().st_size > 1000
+
+
+def test_warm_cache_leaves_the_run_kernels_on_disk():
+    """``losavoid warm-cache`` (make venv runs it): both engine specialisations are in numba's
+    disk cache afterwards, so a first ``run`` or ``sweep`` loads rather than compiles."""
+    from pathlib import Path
+
+    from losavoid.sim.kernel import kernel
+
+    res = runner.invoke(app, ["warm-cache", "--no-harness"])
+    assert res.exit_code == 0, res.output
+    assert "with trajectory" in res.output and "metrics only" in res.output
+    assert len(kernel.signatures) >= 2  # with and without the trajectory
+    index = Path(kernel._cache._cache_path) / kernel._cache._cache_file._index_name
+    assert index.exists()
+    assert len(kernel._cache._cache_file._load_index()) >= 2  # both on disk

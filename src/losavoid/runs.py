@@ -89,6 +89,37 @@ def run_scenario(scenario: Scenario, seed: int = 0) -> Run:
     return Run(scenario, traj, summary)
 
 
+def warm_cache(harness: bool = True) -> list[tuple[str, float]]:
+    """Compile the kernels a first run needs (or load them), so numba's disk cache holds them.
+
+    The engine's line-of-sight kernel with a trajectory (``losavoid run``) and without one
+    (sweeps, ``compare``), and with ``harness`` the baselines' compiled loop, each on a
+    two-step ``thesis-2``. numba writes each cache file to a temporary name and renames it,
+    so a run that starts meanwhile reads a whole file or none. Returns (what, seconds).
+    """
+    import time
+
+    from losavoid.scenario import load_scenario
+
+    sc = load_scenario("thesis-2")
+    short = sc.model_copy(update={"duration": 2 * sc.dt})
+    done = []
+    t = time.perf_counter()
+    simulate(short, record=True)
+    done.append(("engine kernel, with trajectory (run)", time.perf_counter() - t))
+    t = time.perf_counter()
+    simulate(short, record=False)
+    done.append(("engine kernel, metrics only (sweep, compare)", time.perf_counter() - t))
+    if harness:
+        from losavoid.experiments.baselines.harness import simulate_scenarios
+
+        none = {**short.model_dump(mode="json"), "avoidance": {"method": "none"}}
+        t = time.perf_counter()
+        simulate_scenarios([Scenario.model_validate(none)], record=False)
+        done.append(("baselines' compiled loop (none, apf, vo, cbf)", time.perf_counter() - t))
+    return done
+
+
 def save_run(
     run: Run,
     out: Path,

@@ -209,7 +209,24 @@ def write_demo_index(out: Path, rows: list, fmt: str = "png") -> Path:
     return path
 
 
+def warm_cache(
+    harness: Annotated[
+        bool, typer.Option(help="also the baselines' compiled loop (about as long again)")
+    ] = True,
+) -> None:
+    """Compile the simulation kernels once into numba's disk cache, so a first run starts warm.
+
+    ``make venv`` runs it. A later change to the package's sources compiles them again (the
+    cache is stamped with them).
+    """
+    from losavoid.runs import warm_cache as fill
+
+    for what, seconds in fill(harness=harness):
+        console.print(f"{what}: {seconds:.1f} s", highlight=False)
+
+
 def register(app: typer.Typer) -> None:
-    """Add ``run`` and ``demo`` to the app."""
+    """Add ``run``, ``demo`` and ``warm-cache`` to the app."""
     app.command()(run)
     app.command()(demo)
+    app.command("warm-cache")(warm_cache)
