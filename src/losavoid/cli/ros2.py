@@ -160,9 +160,9 @@ Ros2Url = Annotated[
     str | None,
     typer.Option(
         "--ros2",
-        help="ROS 2 topics as pose source and command sink: ros2://[localhost][/NAMESPACE]"
+        help="ROS 2 topics as pose source and command sink: ros2://localhost/NAMESPACE"
         "?domain=N&cmd=/cmd_vel&pose=/robot/pose&obstacles=T0,T1&kind=pose|odom&stamped=1"
-        "&frame=ID (ros2:// for every default; losavoid schemes)",
+        "&frame=ID, host and every part optional (ros2:// for every default; docs/ros2.md)",
     ),
 ]
 Live = Annotated[bool, typer.Option(help="serve the log's Foxglove channels live as well")]
