@@ -11,7 +11,8 @@ from losavoid.robot.ros2 import LOCALHOST_ENV
 
 @pytest.fixture(autouse=True)
 def _loopback_dds(monkeypatch):
-    """Cyclone DDS on loopback only (unicast to localhost, no multicast) for every test here."""
+    """Cyclone DDS on loopback only (unicast to localhost, no multicast) for every test here,
+    beside the --localhost / ros2://localhost each invocation that may reach DDS passes."""
     monkeypatch.setenv(LOCALHOST_ENV, "1")
 
 
@@ -22,12 +23,12 @@ runner = CliRunner()
     ("args", "named"),
     [
         (["sim-ros2", "nope"], "nope"),
-        (["sim-ros2", "thesis-2", "--rate", "0"], "--rate"),
-        (["sim-ros2", "thesis-2", "--cmd-topic", "/cmd vel"], "'/cmd vel'"),
-        (["sim-ros2", "thesis-2", "--domain-id", "999"], "'--domain-id': 999"),
-        (["sim-ros2", "thesis-2", "--namespace", "r1"], "namespace: 'r1'"),
+        (["sim-ros2", "thesis-2", "--rate", "0", "--localhost"], "--rate"),
+        (["sim-ros2", "thesis-2", "--cmd-topic", "/cmd vel", "--localhost"], "'/cmd vel'"),
+        (["sim-ros2", "thesis-2", "--domain-id", "999", "--localhost"], "'--domain-id': 999"),
+        (["sim-ros2", "thesis-2", "--namespace", "r1", "--localhost"], "namespace: 'r1'"),
         (["robot", "thesis-2", "--ros2", "ros2://?kind=imu"], "--ros2: kind='imu'"),
-        (["robot", "thesis-2", "--ros2", "ros2://?pose=/9lives"], "/9lives"),
+        (["robot", "thesis-2", "--ros2", "ros2://localhost?pose=/9lives"], "/9lives"),
         (["robot", "thesis-2", "--ros2", "ros2://?domain=233"], "--ros2: domain='233'"),
         (["robot", "thesis-2", "--ros2", "ros2://robot.lab:7400"], "host 'robot.lab:7400'"),
         (["robot", "thesis-2", "--ros2", "thesis-2"], "--ros2: thesis-2: unknown scheme"),
@@ -37,7 +38,7 @@ runner = CliRunner()
             "--ros2: give no --mocap, --link or --camera",
         ),
         (
-            ["robot", "thesis-2", "--ros2", "ros2://?obstacles=/a/pose,/b/pose"],
+            ["robot", "thesis-2", "--ros2", "ros2://localhost?obstacles=/a/pose,/b/pose"],
             "obstacles: 2 topics given, the scenario has 1",
         ),
         (["robot", "thesis-2"], "--mocap and --link"),
