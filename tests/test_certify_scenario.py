@@ -13,8 +13,8 @@ from losavoid.certify import design, theorem
 from losavoid.certify import run as certify_command_mod
 from losavoid.certify.scenario_spec import (
     load_certify_input,
-    obstacle_speed_max,
     proof_constants,
+    scenario_obstacle_speed,
     spec_from_scenario,
     speed_floor,
     write_gain,
@@ -45,7 +45,7 @@ def test_spec_from_scenario_takes_each_quantity_from_its_key():
 
 def test_obstacle_speed_max_over_kinds():
     sc = load_scenario("thesis-3")  # constant velocity (0.176777, -0.176777)
-    assert obstacle_speed_max(sc) == pytest.approx(0.25, abs=1e-6)
+    assert scenario_obstacle_speed(sc) == pytest.approx(0.25, abs=1e-6)
 
 
 def test_proof_constants_keep_the_gain_and_find_a_feasible_point_when_one_exists():

@@ -17,7 +17,7 @@ import yaml
 from typer.testing import CliRunner
 
 from losavoid.certify import design, reach
-from losavoid.certify.scenario_spec import obstacle_speed_max, spec_from_scenario
+from losavoid.certify.scenario_spec import scenario_obstacle_speed, spec_from_scenario
 from losavoid.cli.app import app
 from losavoid.scenario import load_scenario
 
@@ -157,7 +157,7 @@ def test_three_fresh_scenarios_through_run_sweep_certify(tmp_path, small_designs
         vo, solve = reach.max_safe_obstacle_speed(
             spec_from_scenario(sc), sc.avoidance.gain, 60, 120, hi=sc.robot.speed_limits[1]
         )
-        assert solve is not None and vo >= obstacle_speed_max(sc), (name, vo)
+        assert solve is not None and vo >= scenario_obstacle_speed(sc), (name, vo)
 
 
 def test_a_small_compare(tmp_path):

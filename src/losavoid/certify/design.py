@@ -123,7 +123,7 @@ def _values(spec, logk, logdd, logcd, version, objective):
         val = np.where(lam_v > 0, val, -np.inf)
         viol = viol + np.maximum(-val, 0.0)
     elif objective == "eta0":
-        vo = spec.obstacle.speed_max
+        vo = spec.obstacle_speed
         lhs = vo * cd * np.sqrt(1.0 + cd * cd) / (lam_pos * dd) + dist / lam_pos
         # (2.21) is strict: keep a relative margin of 1e-9
         slack = lhs - factor * cd * (1.0 - 1e-9)

@@ -38,7 +38,7 @@ SCENARIO_KEYS = {"duration", "dt", "obstacles"}
 """Top-level keys that mark a YAML file as a scenario rather than a certify spec."""
 
 
-def obstacle_speed_max(sc: Scenario) -> float:
+def scenario_obstacle_speed(sc: Scenario) -> float:
     """The largest speed (m/s) any of the scenario's obstacles can have."""
     speeds = [0.0]
     for o in sc.obstacles:
@@ -140,7 +140,7 @@ def spec_from_scenario(sc: Scenario, source: str = "scenario") -> CertifySpec:
             "speed_error": abs(te.speed),
             "turn_rate_error": abs(te.turn_rate),
         },
-        "obstacle": {"speed_max": obstacle_speed_max(sc)},
+        "obstacle": {"speed_max": scenario_obstacle_speed(sc)},
         "safety_distance": sc.safety_distance,
         "detection_radius": sc.avoidance.detection_radius,
     }

@@ -137,10 +137,16 @@ class CertifySpec(_Strict):
             raise ValueError("no gain: give law.gain in the spec or pass gain=")
         return float(self.law.gain)
 
+    @property
+    def obstacle_speed(self) -> float:
+        """The obstacle speed bound Vo_max (m/s): the file's ``obstacle.speed_max``. In code the
+        bound is called ``obstacle_speed`` everywhere (records, parameters, ``ReachProblem``)."""
+        return float(self.obstacle.speed_max)
+
     def obstacle_speed_or(self, speed: float | None) -> float:
-        """``speed`` (m/s), or the spec's bound ``obstacle.speed_max`` (Vo_max) when None: the
-        one place certify falls back to the spec's obstacle speed."""
-        return float(self.obstacle.speed_max if speed is None else speed)
+        """``speed`` (m/s), or the spec's bound :attr:`obstacle_speed` when None: the one place
+        certify falls back to the spec's obstacle speed."""
+        return self.obstacle_speed if speed is None else float(speed)
 
     def with_obstacle_speed(self, speed: float) -> CertifySpec:
         """A copy with ``obstacle.speed_max = speed`` (m/s)."""

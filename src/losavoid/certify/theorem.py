@@ -158,7 +158,7 @@ def conditions(spec: CertifySpec, law: LawGains | None = None) -> dict[str, dict
     v_min, v_max = r.speed_min, r.speed_max
     dist = r.tracking_turn_rate_bound + r.turn_rate_error
     vo, dsf, R, eta0 = (
-        spec.obstacle.speed_max,
+        spec.obstacle_speed,
         spec.safety_distance,
         spec.detection_radius,
         (spec.entry_angle),

@@ -152,7 +152,7 @@ def certify_command(
         refused = None
         if write_gain:
             try:
-                result["wrote_gain"] = write_designed_gain(spec, result, s.obstacle.speed_max)
+                result["wrote_gain"] = write_designed_gain(spec, result, s.obstacle_speed)
             except SpecError as err:
                 refused = str(err)
                 result["write_gain_refused"] = refused
