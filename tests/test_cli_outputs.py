@@ -181,7 +181,7 @@ def test_times_are_step_counts_times_dt_not_running_sums():
 
 
 def test_demo_table_has_both_outcomes(tmp_path):
-    from losavoid.cli.app import write_demo_index
+    from losavoid.cli.run import write_demo_index
 
     sc = load_scenario("thesis-1")
     md = write_demo_index(tmp_path, [("thesis-1", run_scenario(sc))]).read_text()

@@ -29,7 +29,10 @@ app = typer.Typer(
     add_completion=False,
 )
 
-RUN_FILES = frozenset({"summary.json", "robots.parquet", "world.png", "world.pdf", "world.svg"})
+RUN_FILES = frozenset(
+    {"summary.json", "robots.parquet", "world.png", "world.pdf", "world.svg", "world.gif",
+     "world.mp4"}
+)  # fmt: skip
 COMPARE_FILES = frozenset({"results.parquet", "trials.parquet", "table.md", "table.json"})
 
 
@@ -79,10 +82,24 @@ def run_command(
     ] = 4,
     fmt: FormatOption = FigureFormat.png,
     dpi: DpiOption = DEFAULT_DPI,
+    animate: Annotated[bool, typer.Option(help="also write OUT/world.gif")] = False,
+    mp4: Annotated[
+        bool, typer.Option(help="write the animation as OUT/world.mp4 (needs imageio-ffmpeg)")
+    ] = False,
+    mcap: Annotated[
+        Path | None,
+        typer.Option(help="also write Foxglove channels of every robot here (docs/swarm.md)"),
+    ] = None,
 ) -> None:
     """Run one world; write summary.json, robots.parquet and world.png to OUT."""
     from losavoid.io.atomic import dumps_strict, write_parquet, write_text
-    from losavoid.io.outputs import OutputError, check_folder_target, output_lock, staged_folder
+    from losavoid.io.outputs import (
+        OutputError,
+        check_file_target,
+        check_folder_target,
+        output_lock,
+        staged_folder,
+    )
     from losavoid.swarm.compare import parse_methods, world_for
     from losavoid.swarm.spec import WorldError
 
@@ -99,9 +116,19 @@ def run_command(
             w = world_for(w, name, rule, detection_radius)
         except WorldError as e:
             fail(str(e))
+    movie = "world.mp4" if mp4 else ("world.gif" if animate else None)
+    if movie is not None:
+        from losavoid.viz.animate import check_animation_format
+
+        try:
+            check_animation_format(movie)
+        except (ValueError, RuntimeError) as e:
+            fail(f"--mp4: {e}")
     try:
         with output_lock(out):
             check_folder_target(out, RUN_FILES)
+            if mcap is not None:
+                check_file_target(mcap)  # before the run: a folder given for the file
             from losavoid.swarm.world import run_world
             from losavoid.viz.figures import save_figure
             from losavoid.viz.swarm_plots import world_figure
@@ -111,6 +138,15 @@ def run_command(
                 write_text(stage / "summary.json", dumps_strict(r.summary) + "\n")
                 write_parquet(r.robots, stage / "robots.parquet")
                 save_figure(world_figure(r), stage / f"world.{fmt.value}", dpi=dpi)
+                if movie is not None:
+                    from losavoid.viz.swarm_animate import animate_world
+
+                    animate_world(r, stage / movie, progress=True)
+            if mcap is not None:
+                from losavoid.foxglove.swarm_scene import write_swarm_mcap
+
+                with output_lock(mcap):
+                    write_swarm_mcap(r, mcap)
     except OutputError as e:
         fail(str(e))
     s = r.summary
@@ -124,7 +160,10 @@ def run_command(
         "robot-steps/s",
         highlight=False,
     )
-    console.print(f"  wrote {out}/summary.json, robots.parquet, world.{fmt.value}", highlight=False)
+    extra = (f", {movie}" if movie else "") + (f"; {mcap}" if mcap is not None else "")
+    console.print(
+        f"  wrote {out}/summary.json, robots.parquet, world.{fmt.value}{extra}", highlight=False
+    )
 
 
 @app.command("compare")

@@ -173,6 +173,19 @@ def animate_run(
                 c.center = (ox[k - 1], oy[k - 1])
         title.set_text(f"t = {times[n]:.1f} s" + ("  (avoiding)" if active[k - 1] else ""))
 
+    return write_blitted(fig, animated, update, frames, path, fps, progress)
+
+
+def write_blitted(
+    fig: Figure, animated: list, update, frames: int, path: Path, fps: int, progress: bool
+) -> Path:
+    """Render ``frames`` frames of ``fig`` into ``path`` (.gif or .mp4), atomically.
+
+    The static scene is laid out and drawn once; each frame calls ``update(n)``, restores that
+    picture and draws only the ``animated`` artists on it. The file is written under a
+    temporary name and renamed when complete; ``progress`` shows a rich bar on stderr.
+    """
+    ax_of = {a: a.axes for a in animated}
     # lay out and draw the static scene once, then blit the moving artists on a copy of it
     canvas = fig.canvas
     canvas.draw()
@@ -191,7 +204,7 @@ def animate_run(
         update(n)
         canvas.restore_region(background)
         for a in animated:
-            ax.draw_artist(a)
+            ax_of[a].draw_artist(a)
         return np.asarray(canvas.buffer_rgba())[..., :3]
 
     try:

@@ -13,21 +13,26 @@ from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.figure import Figure
 
 
+def robot_colours(wa):
+    """One colour per robot: by group (flow, side), or round a colour wheel for one group
+    (a circle swap), so that neighbours are told apart."""
+    groups = wa.layout.group
+    colours = np.array(["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown",
+                        "tab:pink", "tab:olive", "tab:cyan"])  # fmt: skip
+    if len(np.unique(groups)) > 1:
+        return colours[groups % len(colours)]
+    from matplotlib import colormaps
+
+    return colormaps["twilight"](np.arange(wa.n) / max(wa.n, 1))
+
+
 def world_figure(result, width: float = 8.0) -> Figure:
     """A ``Figure`` of a ``swarm.world.SwarmResult`` (recorded: ``run_world(record_every=...)``)."""
     wa, robots, s = result.arrays, result.robots, result.summary
     fig = Figure(figsize=(width, width), layout="constrained")
     ax = fig.add_subplot()
     ax.set_aspect("equal")
-    groups = wa.layout.group
-    colours = np.array(["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown",
-                        "tab:pink", "tab:olive", "tab:cyan"])  # fmt: skip
-    if len(np.unique(groups)) > 1:
-        col = colours[groups % len(colours)]
-    else:  # one group (a circle swap): a cyclic colour map by robot, neighbours told apart
-        from matplotlib import colormaps
-
-        col = colormaps["twilight"](np.arange(wa.n) / max(wa.n, 1))
+    col = robot_colours(wa)
     traj = result.traj
     if traj is not None and len(traj) > 1:
         segs = np.transpose(traj[:, :, :2], (1, 0, 2))  # (N, S, 2)
@@ -76,4 +81,4 @@ def world_figure(result, width: float = 8.0) -> Figure:
     return fig
 
 
-__all__ = ["world_figure"]
+__all__ = ["robot_colours", "world_figure"]
