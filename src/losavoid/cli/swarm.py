@@ -139,9 +139,10 @@ def run_command(
                 write_parquet(r.robots, stage / "robots.parquet")
                 save_figure(world_figure(r), stage / f"world.{fmt.value}", dpi=dpi)
                 if movie is not None:
+                    from losavoid.swarm.tracks import obstacle_track
                     from losavoid.viz.swarm_animate import animate_world
 
-                    animate_world(r, stage / movie, progress=True)
+                    animate_world(r, obstacle_track(r), stage / movie, progress=True)
             if mcap is not None:
                 from losavoid.foxglove.swarm_scene import write_swarm_mcap
 

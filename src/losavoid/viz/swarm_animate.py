@@ -4,8 +4,9 @@ Each robot is a disc at its true radius (m, equal axes; at least 2 cm so that sm
 stay visible), coloured as in the world figure (by group, or round a colour wheel for one
 group), with a short heading tick, and outlined orange while its avoidance is on; goals are
 small crosses, walls black segments, obstacles grey discs where they are at that time
-(``swarm.tracks``). The title gives the time and how many robots are avoiding. Written as
-GIF or MP4 through the run animation's writer (``viz.animate.write_blitted``).
+(handed in: ``swarm.tracks.obstacle_track``). The title gives the time and how many robots
+are avoiding. Written as GIF or MP4 through the run animation's writer
+(``viz.animate.write_blitted``).
 """
 
 from __future__ import annotations
@@ -17,27 +18,30 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.figure import Figure
 
-from losavoid.swarm.tracks import obstacle_track
 from losavoid.viz.animate import check_animation_format, write_blitted
 from losavoid.viz.swarm_plots import robot_colours
 
 
 def animate_world(
     result,
+    obstacles: np.ndarray,
     path: Path,
     frames: int = 150,
     fps: int = 15,
     dpi: int = 80,
     progress: bool = False,
 ) -> Path:
-    """Write the animation of a recorded ``SwarmResult`` to ``path`` (.gif or .mp4)."""
+    """Write the animation of a recorded ``SwarmResult`` to ``path`` (.gif or .mp4).
+
+    ``obstacles``: (S, M, 2) the obstacles' positions (m) at the S recorded rows.
+    """
     path = Path(path)
     check_animation_format(path)
     traj = result.traj
     if traj is None or len(traj) < 2:
         raise ValueError("animation: the run recorded no poses (run_world(record_every=...))")
     wa = result.arrays
-    obs = obstacle_track(result)
+    obs = np.asarray(obstacles, float).reshape(len(traj), -1, 2)
     rows = np.unique(np.linspace(0, len(traj) - 1, min(frames, len(traj))).round().astype(int))
     dt = wa.settings.dt * result.every
     col = robot_colours(wa)
