@@ -141,7 +141,7 @@ def sim_ros2_command(
     )
 
 
-# --- `losavoid robot --ros2`: its options (used in robot/commands.py) and its run -----------
+# --- `losavoid robot --ros2`: its option (used in cli/robot.py) and its run ---------------------
 REPLACED_OPTIONS.update(
     {
         "--cmd-topic": "--ros2 'ros2://?cmd=TOPIC'",
