@@ -45,7 +45,9 @@ class VoParams(MethodParams):
         frac, ang = np.meshgrid(frac, ang, indexing="ij")
         cp = np.array([self.time_horizon, self.margin, self.weight, self.n_headings])
         ang = ang.ravel()
-        return cp, np.ascontiguousarray(np.stack([frac.ravel(), ang, np.cos(ang), np.sin(ang)]))
+        return cp, np.ascontiguousarray(
+            np.stack([frac.ravel(), ang, np.cos(ang), np.sin(ang)])
+        )
 
 
 @register_jitable(inline="always")
@@ -72,7 +74,9 @@ def _fan_ttc(ux, uy, rx, ry, ovx, ovy, radius, visible, rho, horizon):
     ttc = np.inf
     for j in range(visible.shape[0]):
         if visible[j]:
-            t = time_to_collision(rx[j], ry[j], ux - ovx[j], uy - ovy[j], radius[j] + rho)
+            t = time_to_collision(
+                rx[j], ry[j], ux - ovx[j], uy - ovy[j], radius[j] + rho
+            )
             if t <= horizon and t < ttc:
                 ttc = t
     return ttc
@@ -99,55 +103,81 @@ def vo_command(cp, fan, heading, v_nom, w_nom, rx, ry, ovx, ovy, radius, visible
     rho = safety + margin
     nx, ny = nominal_xy(heading, v_nom, w_nom, kh)
     best, best_x, best_y = 0, nx, ny
-    best_cost = weight / _fan_ttc(nx, ny, rx, ry, ovx, ovy, radius, visible, rho, horizon)
+    best_cost = weight / _fan_ttc(
+        nx, ny, rx, ry, ovx, ovy, radius, visible, rho, horizon
+    )
     # Pruning (only with weight > 0, when no cost is nan): a candidate's cost is at least its
     # distance to the nominal velocity, so one whose distance cannot beat the best cost so
     # far is skipped before its time to collision (and its heading's sine and cosine) is
-    # computed. The argmin is the same: the first lowest cost, ties to the lower index.
+    # computed. The argmin is numpy's, whatever the order of the visits: the first lowest
+    # cost (ties to the lower index), or the first nan.
     prune = weight > 0.0
     if prune and best_cost <= 0.0:
         return v_nom, w_nom, False  # the nominal velocity is safe: nothing is lower
     n2 = nx * nx + ny * ny
     ch, sh = np.cos(heading), np.sin(heading)
-    px, py = nx * ch + ny * sh, ny * ch - nx * sh  # the nominal velocity in the body frame
+    px, py = (
+        nx * ch + ny * sh,
+        ny * ch - nx * sh,
+    )  # the nominal velocity in the body frame
     cos_d, sin_d = np.empty(n_h), np.empty(n_h)
     known = np.zeros(n_h, np.bool_)
-    first = -1
-    if prune:  # first the candidate nearest the nominal velocity: a low bound early
-        n_s = n_c // n_h
-        row = min(max(int(np.rint(np.sqrt(n2) / max(vmax, 1e-12) * (n_s - 1))), 0), n_s - 1)
+    n_s = n_c // n_h
+    # With pruning, the fan's headings are visited outwards from the one nearest the nominal
+    # velocity's, on both sides. The distance from the nominal velocity of any speed along
+    # heading d is at least n sin(angle) (n if the angle is beyond 90 degrees), which grows
+    # along each side: once it cannot beat the best cost, that side's remaining headings
+    # are skipped. Without pruning every candidate in turn.
+    col = 0
+    if prune:
         col = int(np.rint((np.arctan2(py, px) + np.pi) * n_h / (2.0 * np.pi))) % n_h
-        first = row * n_h + col
-    for it in range(n_c + 1):
-        c = first if it == 0 else it - 1  # fan candidate c is candidate c + 1 of the argmin
-        if c < 0 or (it > 0 and c == first):
-            continue
-        spd = vmax * fan[0, c]
-        d = c % n_h
+    side_open = np.ones(2, np.bool_)
+    for it in range(n_h):
         if prune:
-            # |u - u_nom|^2 from the fan's own angle table (no sine of the heading), with a
-            # margin far above its rounding: cannot beat the best cost, then skip
-            lb2 = spd * spd + n2 - 2.0 * spd * (fan[2, d] * px + fan[3, d] * py)
-            bound = best_cost + 1e-9
-            if lb2 > bound * bound + 1e-10:
+            delta = (it + 1) // 2  # 0, 1, 1, 2, 2, ...: col, col + 1, col - 1, ...
+            side = it % 2  # 1: the + side, 0: the - side (delta 0 on side 0)
+            if not side_open[side]:
                 continue
-        if not known[d]:
-            head = heading + fan[1, d]
-            cos_d[d], sin_d[d], known[d] = np.cos(head), np.sin(head), True
-        ux, uy = spd * cos_d[d], spd * sin_d[d]
-        ex, ey = ux - nx, uy - ny
-        dist = np.sqrt(ex * ex + ey * ey)
-        if prune and (dist > best_cost or (dist == best_cost and c + 1 > best)):
-            continue
-        cost = dist + weight / _fan_ttc(ux, uy, rx, ry, ovx, ovy, radius, visible, rho, horizon)
-        if (
-            cost < best_cost
-            or (cost == best_cost and c + 1 < best)
-            or (np.isnan(cost) and not np.isnan(best_cost))
-        ):
-            best, best_cost, best_x, best_y = c + 1, cost, ux, uy  # the first lowest
+            d = (col + delta) % n_h if side == 1 else (col - delta) % n_h
+            cr = fan[2, d] * px + fan[3, d] * py  # n cos(angle)
+            col_b2 = n2 - cr * cr if cr > 0.0 else n2
+            bound = best_cost + 1e-9
+            if col_b2 > bound * bound + 1e-10:
+                side_open[side] = False
+                if delta == 0:
+                    side_open[1] = False
+                continue
+        else:
+            d = it
+        for row in range(n_s):
+            c = row * n_h + d  # fan candidate c is candidate c + 1 of the argmin
+            spd = vmax * fan[0, c]
+            if prune:
+                # |u - u_nom|^2 from the fan's angle table, with a margin above its rounding
+                lb2 = spd * spd + n2 - 2.0 * spd * (fan[2, d] * px + fan[3, d] * py)
+                bound = best_cost + 1e-9
+                if lb2 > bound * bound + 1e-10:
+                    continue
+            if not known[d]:
+                head = heading + fan[1, d]
+                cos_d[d], sin_d[d], known[d] = np.cos(head), np.sin(head), True
+            ux, uy = spd * cos_d[d], spd * sin_d[d]
+            ex, ey = ux - nx, uy - ny
+            dist = np.sqrt(ex * ex + ey * ey)
+            if prune and (dist > best_cost or (dist == best_cost and c + 1 > best)):
+                continue
+            cost = dist + weight / _fan_ttc(
+                ux, uy, rx, ry, ovx, ovy, radius, visible, rho, horizon
+            )
+            # numpy's argmin: the first nan if any, else the first lowest
             if np.isnan(cost):
-                break  # numpy's argmin takes the first nan
+                better = not np.isnan(best_cost) or c + 1 < best
+            else:
+                better = not np.isnan(best_cost) and (
+                    cost < best_cost or (cost == best_cost and c + 1 < best)
+                )
+            if better:
+                best, best_cost, best_x, best_y = c + 1, cost, ux, uy
     if best == 0:
         return v_nom, w_nom, False
     v, w = unicycle_command(best_x, best_y, heading, kh)
