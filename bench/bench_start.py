@@ -44,7 +44,10 @@ ROUNDS = 3
 def child_stages(out: str) -> dict:
     """The stages of ``losavoid run CASE --out out`` in this process, seconds each."""
     t0 = time.perf_counter()
-    import losavoid.cli.app
+    try:  # the CLI package (a module before it, as in the baseline)
+        import losavoid.cli.app
+    except ImportError:
+        import losavoid.cli
     from losavoid.scenario import load_scenario
 
     t1 = time.perf_counter()
