@@ -6,7 +6,7 @@ goals on a jittered grid, so the neighbours per robot stay constant as N grows),
 robot radius 0.2 m, 0.5 m/s, the thesis's law (``los``) with a 2 m sensing range.
 
 * ``losavoid``: ``swarm.world.run_world``'s compiled loop on one core (sensing
-  through the uniform grid, follower, law, limits, metrics, the world step);
+  through the neighbour lists, follower, law, limits, metrics, the world step);
 * ``pyrvo``: RVO2's ORCA (kd-tree) on the same starts and goals, agent radius
   0.25 m, neighbour distance 2.4 m, 10 neighbours, time horizon 4 s, one OpenMP
   thread: ``do_step`` alone (its own holonomic integration, the least a user of it
@@ -14,9 +14,9 @@ robot radius 0.2 m, 0.5 m/s, the thesis's law (``los``) with a 2 m sensing range
   step (how a user drives it, and what ``orca`` in a swarm world costs at least).
 
 Each figure is the fastest of three runs after a warm-up (compiled and cached);
-the growth exponent is the slope of log(time per step) on log N between N = 100
-and 10,000 (1: linear). Wall-clock on a possibly shared machine: compare within
-one run.
+the growth exponent is the slope of log(time per step) on log N, over N = 10 to
+10,000 and over N = 100 to 10,000 (1: linear). Wall-clock on a possibly shared
+machine: compare within one run.
 """
 
 from __future__ import annotations
@@ -96,11 +96,13 @@ def main() -> None:
         rows.append((n, ours, rvo_step, rvo_all))
         print(f"{n:>7} {ours:>12.3g} {rvo_step:>12.3g} {rvo_all:>12.3g} {ours / rvo_step:>7.1f}",
               flush=True)  # fmt: skip
-    ns = np.array([r[0] for r in rows if r[0] >= 100], float)
-    for label, col in (("losavoid", 1), ("pyrvo do_step", 2)):
-        per_step = ns / np.array([r[col] for r in rows if r[0] >= 100])  # s per step
-        slope = np.polyfit(np.log(ns), np.log(per_step), 1)[0]
-        print(f"growth exponent, {label}: time per step ~ N^{slope:.2f} (N = 100..10,000)")
+    for lo in (10, 100):
+        ns = np.array([r[0] for r in rows if r[0] >= lo], float)
+        for label, col in (("losavoid", 1), ("pyrvo do_step", 2)):
+            per_step = ns / np.array([r[col] for r in rows if r[0] >= lo])  # s per step
+            slope = np.polyfit(np.log(ns), np.log(per_step), 1)[0]
+            print(f"growth exponent, {label}: time per step ~ N^{slope:.2f} "
+                  f"(N = {lo:,}..10,000)")  # fmt: skip
     at = {r[0]: r for r in rows}[1000]
     goal = "meets" if at[1] >= 10 * at[2] else "misses"
     print(f"N = 1,000: losavoid {at[1] / at[2]:.1f}x pyrvo's do_step, {at[1] / at[3]:.1f}x pyrvo "

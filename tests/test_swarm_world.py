@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from losavoid.scenario import scenario_from_dict
@@ -76,15 +77,18 @@ def test_wall_contact_and_orca_deadlock_at_a_wall():
     assert 0.0 < r["ro_min"] < 0.3
 
 
-def test_one_robot_is_the_engine_bit_for_bit():
-    """A world of one robot of radius 0 (a goal, one static obstacle, los) moves exactly as
-    the one-robot engine moves the same scenario."""
+@pytest.mark.parametrize("method", ["los", "los-ttc"])
+def test_one_robot_is_the_engine_bit_for_bit(method):
+    """A world of one robot of radius 0 (a goal, one static obstacle, ``los`` or the camera-only
+    ``los-ttc``) moves exactly as the one-robot engine moves the same scenario: the world's loop
+    runs the engine's law code (its method unit), not a copy."""
     sc = scenario_from_dict({
         "name": "one", "duration": 20.0, "dt": 0.05,
         "robot": {"start": {"x": 0.0, "y": 0.1, "heading": 0.0}, "speed": 0.5,
                   "speed_limits": [0.0, 0.75]},
         "path": {"kind": "waypoints", "points": [[0.0, 0.1], [30.0, 0.1]]},
         "obstacles": [{"start": {"x": 4.0, "y": 0.0}, "radius": 0.3}],
+        "avoidance": {"method": method},
     })  # fmt: skip
     eng = simulate(sc, record=True).trajectory(0)
     w = world_from_dict({
@@ -93,7 +97,7 @@ def test_one_robot_is_the_engine_bit_for_bit():
             {"start": {"x": 0.0, "y": 0.1, "heading": 0.0}, "goal": [30.0, 0.1]}]},
             "radius": 0.0, "speed": 0.5, "speed_limits": [0.0, 0.75]},
         "obstacles": [{"start": {"x": 4.0, "y": 0.0}, "radius": 0.3}],
-        "safety_distance": 0.3,
+        "safety_distance": 0.3, "avoidance": {"method": method},
     })  # fmt: skip
     res = run_world(w, 0, record_every=1)
     traj = res.traj[:, 0, :]
@@ -158,3 +162,26 @@ def test_a_record_too_large_is_thinned_in_time(monkeypatch):
     r = run_world(w, 0, record_every=1)
     assert r.every == 21 and r.traj.shape == (10, 10, 4)
     assert r.traj.shape[0] * r.traj.shape[1] <= 100
+
+
+def test_results_do_not_depend_on_the_neighbour_lists_skin():
+    """The neighbour lists kept over steps (any skin) give the run of lists rebuilt at every
+    step (skin 0) bit for bit: robots, a moving and a static obstacle, a wall, sensor noise,
+    the ``ttc`` rule (whose memory follows the lists' order). A list that missed a neighbour
+    after some body moved would change a gap, a pick or a pose."""
+    w = world_from_dict({
+        "name": "mix", "duration": 15.0, "dt": 0.05,
+        "robots": {"pattern": {"kind": "random", "n": 40, "density": 0.4}, "radius": 0.2},
+        "obstacles": [{"start": {"x": 0.5, "y": 0.5}, "radius": 0.4,
+                       "velocity": {"x": 0.3, "y": -0.2}},
+                      {"start": {"x": -2.0, "y": 1.0}, "radius": 0.6}],
+        "walls": [[-5.0, -3.0, 5.0, -2.5]],
+        "sensor": {"bearing_noise": 0.02}, "selection": "ttc",
+        "avoidance": {"method": "los-size", "detection_radius": 2.0, "diameter": 0.4},
+    })  # fmt: skip
+    ref = run_world(w, 3, skin=0.0)
+    assert ref.robots["rr_violation"].any() and np.isfinite(ref.robots["ro_min"]).any()
+    for skin in (0.3, 2.0):
+        got = run_world(w, 3, skin=skin)
+        pd.testing.assert_frame_equal(got.robots, ref.robots)
+        np.testing.assert_array_equal(got.final_pose, ref.final_pose)

@@ -39,7 +39,8 @@ import numpy as np
 
 from losavoid.experiments.baselines.mapping import nominal_velocity, unicycle_commands
 from losavoid.laws.supervisor import apply_limits
-from losavoid.swarm.kernel import record_row, segment_nearest, swarm_move, swarm_sense, swarm_start
+from losavoid.swarm.kernel import record_row, swarm_move, swarm_sense, swarm_start
+from losavoid.swarm.neighbours import segment_nearest
 
 
 def _polygon_disc(x: float, y: float, r: float, sides: int = 12) -> list[tuple[float, float]]:
@@ -183,8 +184,10 @@ def run_baseline(world, wa, work, traj, every: int) -> None:
     k_h = world.follower.heading_p
     swarm_start(st, wa.rec, wa.robots, wa.obstacles, work)
     row = 0
+    ids = work.nbr_ids
     for k in range(st.steps + 1):
-        swarm_sense(k, st, wa.rec, wa.limits, wa.gains, wa.robots, wa.obstacles, wa.walls, work)
+        ids = swarm_sense(k, st, wa.rec, wa.limits, wa.gains, wa.robots, wa.obstacles, wa.walls,
+                          work, ids)  # fmt: skip
         if traj.shape[0] > row and k % every == 0:
             record_row(work, traj, row)
             row += 1

@@ -3,8 +3,9 @@
 Each step ``k`` at ``t = k dt``, for every robot at once (all read the poses of
 ``t``, then all move):
 
-1. the bodies (robots, then disc obstacles) go into the uniform grid
-   (``swarm.grid``); each robot scans the 3 x 3 cells around it and every wall;
+1. each robot scans its neighbour list (``swarm.neighbours``: the bodies, robots
+   then disc obstacles, and the walls near it, rebuilt through the uniform grid
+   ``swarm.grid`` only when some body has moved more than half the lists' skin);
 2. **sensing**: each other body within the method's reach (the gap between
    surfaces, m, as the unit's ``perceived_range`` takes it) is a candidate; the
    **selection rule** picks the one the law reacts to (``SELECT_NEAREST``: the
@@ -24,12 +25,14 @@ Each step ``k`` at ``t = k dt``, for every robot at once (all read the poses of
    exact unicycle), ``sim.world.step_obstacles`` the obstacles.
 
 A wall is a segment seen at its nearest point (bearing and range to it; its
-apparent size the angle it subtends). Walls are checked by brute force (cost
-N x W); robots and disc obstacles by the grid.
+apparent size the angle it subtends); it is on a robot's list when near, as a
+body is. Gaps beyond the horizon (the larger of the reach and the safety
+distance) are neither sensed nor folded into the metrics, for walls as for bodies.
 """
 
 from __future__ import annotations
 
+import importlib
 from typing import NamedTuple
 
 import numba
@@ -38,24 +41,33 @@ from numba.extending import register_jitable
 
 import losavoid.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
 from losavoid.geometry import apparent_size
-from losavoid.laws.los_family import (
-    LosState,
-    los_command,
-    los_init,
-    los_perceived_range,
-    los_sense,
-    los_uses_size,
-)
 from losavoid.laws.supervisor import apply_limits, track_path
 from losavoid.methods import Own, Readings
 from losavoid.paths import PathParams
 from losavoid.records import load, store
+from losavoid.sim.kernel import _inlined, _unowned  # the engine's two tools against refcounts
 from losavoid.sim.models import Actuator, unicycle_step
 from losavoid.sim.noise import normal
 from losavoid.sim.params import SIZE_SALT, SQRT2
 from losavoid.sim.sensors import measured_bearing, range_to_surface
 from losavoid.sim.world import actuate, step_obstacles
-from losavoid.swarm.grid import grid_build, grid_candidates
+from losavoid.swarm.neighbours import neighbours_refresh, segment_nearest
+
+# --- method unit: begin (replaced in a generated kernel) ---
+_unit = importlib.import_module("losavoid.laws.los_family")
+unit_record = _unit.LosRecord
+unit_state = _unit.LosState
+unit_command = _unit.los_command
+unit_init = _unit.los_init
+unit_perceived_range = _unit.los_perceived_range
+unit_reach = _unit.los_reach
+unit_sense = _unit.los_sense
+unit_uses_size = _unit.los_uses_size
+UNIT_QUIET_WHEN_BLIND = True
+# --- method unit: end ---
+
+unit_sense = _inlined(unit_sense)
+unit_command = _inlined(unit_command)
 
 SELECT_NEAREST = 0
 SELECT_LARGEST = 1
@@ -78,6 +90,7 @@ class Settings(NamedTuple):
     avoid: bool  # False: the method is `none` (follower only)
     cell: float  # m: grid cell side (>= reach + 2 * the largest radius)
     reach: float  # m: the method's reach (readings beyond it are ignored)
+    skin: float  # m: the neighbour lists' skin (swarm.neighbours; changes no result)
 
 
 class RobotAcc(NamedTuple):
@@ -95,17 +108,6 @@ class RobotAcc(NamedTuple):
     best_goal: float = np.inf  # m: least distance to the goal so far (by `progress` steps)
     best_time: float = 0.0  # s: when it was reached
     stall_time: float = np.nan  # s: first time with no progress for deadlock_after
-
-
-@register_jitable
-def segment_nearest(x, y, ax, ay, bx, by):
-    """The point of segment ``a -> b`` nearest ``(x, y)`` (m)."""
-    sx, sy = bx - ax, by - ay
-    ss = sx * sx + sy * sy
-    u = 0.0
-    if ss > 0.0:
-        u = min(max(((x - ax) * sx + (y - ay) * sy) / ss, 0.0), 1.0)
-    return ax + u * sx, ay + u * sy
 
 
 @register_jitable
@@ -151,6 +153,10 @@ class Work(NamedTuple):
     order: np.ndarray
     cursor: np.ndarray
     cand: np.ndarray
+    nbr_start: np.ndarray  # (N + 1,) the neighbour lists' starts (swarm.neighbours)
+    ref_x: np.ndarray  # (N + M,) the bodies' positions at the lists' build (nan: none yet)
+    ref_y: np.ndarray
+    nbr_ids: np.ndarray  # the lists' first storage (swarm_sense returns the one in use)
     ttc_id: np.ndarray  # (N, TTC_SLOTS) or (0, TTC_SLOTS): the ttc rule's memory
     ttc_size: np.ndarray
     rd_t: np.ndarray  # (1,) each: the reading handed to the unit
@@ -166,7 +172,7 @@ def swarm_start(st, rec, robots, obstacles, work):
     n = work.pose.shape[0]
     m = obstacles.n_obs[0]
     for i in range(n):
-        store(work.lstate, i, los_init(rec))
+        store(work.lstate, i, unit_init(rec))
         store(work.acc, i, RobotAcc(np.inf, np.inf, 0, False, 0.0, 0.0, False, np.nan, 0.0,
                                     np.inf, 0.0, np.nan))  # fmt: skip
         work.prev_cmd[i, 0] = robots.path[i].cruise
@@ -176,9 +182,11 @@ def swarm_start(st, rec, robots, obstacles, work):
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=False, nogil=True)
-def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work):
+def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work, ids):
     """Step ``k``'s sensing, commands (into ``work.cmd``) and metrics, every robot at ``t = k dt``.
 
+    ``ids`` the neighbour lists' storage (``work.nbr_ids`` at the first step); returns the
+    storage in use afterwards (a larger one when the lists outgrew it), to pass next step.
     With ``st.avoid`` False the commands are the follower's (a baseline then
     replaces them for the robots it steers; an arrived robot's stay 0).
     """
@@ -188,35 +196,49 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work):
     nb = n + m
     dt = st.dt
     t = k * dt
-    pose, bx, by, br, cand, acc = work.pose, work.bx, work.by, work.br, work.cand, work.acc
+    pose, bx, by, br, acc = work.pose, work.bx, work.by, work.br, work.acc
     for i in range(n):
         bx[i], by[i] = pose[i, 0], pose[i, 1]
     for j in range(m):
         bx[n + j], by[n + j] = work.obs[0, j, 0], work.obs[0, j, 1]
-    x0, y0, cell, nx, ny = grid_build(bx, by, nb, st.cell, work.cell_start, work.order,
-                                      work.cursor)  # fmt: skip
+    horizon = max(st.reach, st.safety_distance)  # gaps beyond it are neither sensed nor folded
+    ids = neighbours_refresh(n, nb, bx, by, br, walls, horizon, st.cell, st.skin, work.nbr_start,
+                             ids, work.cell_start, work.order, work.cursor, work.cand,
+                             work.ref_x, work.ref_y)  # fmt: skip
     ttc = st.selection == SELECT_TTC
-    by_size = los_uses_size(rec) or st.selection != SELECT_NEAREST
+    by_size = unit_uses_size(rec) or st.selection != SELECT_NEAREST
     sigma = st.bearing_noise
     n_count = np.uint64(nb + n_w)
-    horizon = max(st.reach, st.safety_distance)  # gaps beyond it are neither sensed nor folded
-    readings = Readings(work.rd_t, work.rd_bearing, work.rd_size, work.rd_range, work.rd_valid)
+    # views that count no references (the arrays outlive the call): the loop below binds
+    # and passes them per robot, which would otherwise pay atomic reference counts
+    pose, bx, by, br, acc = _unowned(pose), _unowned(bx), _unowned(by), _unowned(br), _unowned(acc)
+    nbr, ids_v = _unowned(work.nbr_start), _unowned(ids)
+    radius, keys, goal = _unowned(robots.radius), _unowned(robots.keys), _unowned(robots.goal)
+    paths, wx, wy, n_wp = (_unowned(robots.path), _unowned(robots.wx), _unowned(robots.wy),
+                           _unowned(robots.n_wp))  # fmt: skip
+    lstate, achieved, travelled = _unowned(work.lstate), _unowned(work.achieved), _unowned(
+        work.travelled)  # fmt: skip
+    int_along, int_cross = _unowned(work.int_along), _unowned(work.int_cross)
+    cmd, active_out = _unowned(work.cmd), _unowned(work.active)
+    ttc_id, ttc_size = _unowned(work.ttc_id), _unowned(work.ttc_size)
+    rd_t, rd_bearing, rd_size = _unowned(work.rd_t), _unowned(work.rd_bearing), _unowned(
+        work.rd_size)  # fmt: skip
+    rd_range, rd_valid = _unowned(work.rd_range), _unowned(work.rd_valid)
+    readings = Readings(rd_t, rd_bearing, rd_size, rd_range, rd_valid)
     for i in range(n):
         x, y, h = pose[i, 0], pose[i, 1], pose[i, 2]
-        ri = robots.radius[i]
+        ri = radius[i]
         a = load(RobotAcc, acc, i)
-        key = robots.keys[i]
+        key = keys[i]
         # --- sensing: every body and wall near, the rule's pick
         rr_gap, ro_gap = np.inf, np.inf
         pick, pick_dx, pick_dy, pick_range, pick_size, pick_r = -1, 0.0, 0.0, np.inf, np.nan, 0.0
         best = np.inf
         w = 0
-        n_c = grid_candidates(x, y, x0, y0, cell, nx, ny, work.cell_start, work.order, cand)
-        for q in range(n_c + n_w):
-            if q < n_c:
-                j = cand[q]
-                if j == i:
-                    continue
+        q0, q1 = nbr[i], nbr[i + 1]
+        for q in range(q0, q1):
+            j = ids_v[q]
+            if j < nb:
                 dx, dy = bx[j] - x, by[j] - y
                 rj = br[j]
                 lim = horizon + ri + rj
@@ -228,15 +250,16 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work):
                     rr_gap = min(rr_gap, gap)
                 else:
                     ro_gap = min(ro_gap, gap)
-                ident = j
             else:
-                w = q - n_c
+                w = j - nb
                 px, py = segment_nearest(x, y, walls[w, 0], walls[w, 1], walls[w, 2], walls[w, 3])
                 dx, dy = px - x, py - y
                 gap = range_to_surface(dx, dy, 0.0) - ri
+                if gap > horizon:
+                    continue
                 ro_gap = min(ro_gap, gap)
                 rj = -1.0
-                ident = nb + w
+            ident = j
             if not st.avoid or gap > st.reach:
                 continue
             size = np.nan
@@ -248,7 +271,7 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work):
                 if sigma > 0.0:
                     c = np.uint64(k) * n_count + np.uint64(ident)
                     size += SQRT2 * sigma * normal(key ^ SIZE_SALT, c)
-            perceived = los_perceived_range(rec, gap, size)
+            perceived = unit_perceived_range(rec, gap, size)
             if not perceived <= st.reach:
                 continue
             if st.selection == SELECT_NEAREST:
@@ -258,8 +281,8 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work):
             else:  # time to contact from the size's growth since the last step
                 score = np.inf
                 for s_ in range(TTC_SLOTS):
-                    if work.ttc_id[i, s_] == ident:
-                        grow = (size - work.ttc_size[i, s_]) / dt
+                    if ttc_id[i, s_] == ident:
+                        grow = (size - ttc_size[i, s_]) / dt
                         if grow > 0.0:
                             score = size / grow
                         break
@@ -269,43 +292,43 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work):
                 best, pick = score, ident
                 pick_dx, pick_dy, pick_range, pick_size, pick_r = dx, dy, gap, size, rj
         if ttc and st.avoid:  # remember this step's candidates' sizes (a second pass)
-            _ttc_remember(i, x, y, ri, key, k, n_count, sigma, cand, n_c, bx, by, br, walls, nb,
-                          st, work.ttc_id, work.ttc_size, horizon)  # fmt: skip
+            _ttc_remember(i, x, y, ri, key, k, n_count, sigma, ids_v, q0, q1, bx, by, br, walls,
+                          nb, st, ttc_id, ttc_size, horizon)  # fmt: skip
         # --- the reading the unit gets (the one-robot engine's one row)
-        work.rd_valid[0] = pick >= 0
-        work.rd_t[0] = t
+        rd_valid[0] = pick >= 0
+        rd_t[0] = t
         if pick >= 0:  # the sensor's range, as the one-robot engine takes it (np.hypot)
             pick_range = range_to_surface(pick_dx, pick_dy, max(pick_r, 0.0)) - ri
             if by_size and pick_r >= 0.0 and sigma == 0.0:
                 pick_size = apparent_size(pick_range + ri, pick_r)
-        work.rd_size[0] = pick_size
-        work.rd_range[0] = pick_range
-        work.rd_bearing[0] = 0.0
+        rd_size[0] = pick_size
+        rd_range[0] = pick_range
+        rd_bearing[0] = 0.0
         if pick >= 0:
             nz = 0.0
             if sigma > 0.0:
                 nz = normal(key, np.uint64(k) * n_count + np.uint64(pick))
-            work.rd_bearing[0] = measured_bearing(pick_dx, pick_dy, h, sigma, nz)
-        own = Own(h, work.achieved[i, 0], work.achieved[i, 1], dt)
+            rd_bearing[0] = measured_bearing(pick_dx, pick_dy, h, sigma, nz)
+        own = Own(h, achieved[i, 0], achieved[i, 1], dt)
         # --- follower, method, limits
-        p = load(PathParams, robots.path, i)
-        state = load(LosState, work.lstate, i)
+        p = load(PathParams, paths, i)
+        state = load(unit_state, lstate, i)
         speed_tr, turn_tr, ia, ic, _dev = track_path(
-            p, robots.wx[i], robots.wy[i], robots.n_wp[i], x, y, h, t, work.int_along[i],
-            work.int_cross[i], gains, limits, dt, state.active,
+            p, wx[i], wy[i], n_wp[i], x, y, h, t, int_along[i], int_cross[i], gains, limits, dt,
+            state.active,
         )  # fmt: skip
-        work.int_along[i], work.int_cross[i] = ia, ic
+        int_along[i], int_cross[i] = ia, ic
         active = False
         if st.avoid:
-            state = los_sense(rec, state, readings, own)
-            speed, turn, active, state = los_command(rec, state, readings, own, speed_tr,
-                                                     turn_tr)  # fmt: skip
-            store(work.lstate, i, state)
+            state = unit_sense(rec, state, readings, own)
+            speed, turn, active, state = unit_command(rec, state, readings, own, speed_tr,
+                                                      turn_tr)  # fmt: skip
+            store(lstate, i, state)
         else:
             speed, turn = speed_tr, turn_tr
         speed, turn = apply_limits(speed, turn, limits)
         # --- metrics (the state at t)
-        gx, gy = robots.goal[i, 0], robots.goal[i, 1]
+        gx, gy = goal[i, 0], goal[i, 1]
         arrived, arrival_time = a.arrived, a.arrival_time
         best_goal, best_time, dead = a.best_goal, a.best_time, a.stall_time
         if np.isfinite(gx) and not arrived:
@@ -326,11 +349,12 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work):
             a.contact_events + (touching and not a.in_contact), touching,
             a.violation_time + (dt if (gap_min < st.safety_distance and running) else 0.0),
             a.active_time + (dt if (active and running) else 0.0),
-            arrived, arrival_time, work.travelled[i], best_goal, best_time, dead,
+            arrived, arrival_time, travelled[i], best_goal, best_time, dead,
         )  # fmt: skip
         store(acc, i, a)
-        work.cmd[i, 0], work.cmd[i, 1] = speed, turn
-        work.active[i] = active
+        cmd[i, 0], cmd[i, 1] = speed, turn
+        active_out[i] = active
+    return ids
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=False, nogil=True)
@@ -340,6 +364,8 @@ def swarm_move(k, st, robots, obstacles, work):
     n = work.pose.shape[0]
     dt = st.dt
     pose, ach = work.pose, work.achieved
+    act, keys, cmd = _unowned(robots.act), _unowned(robots.keys), _unowned(work.cmd)
+    prev, travelled = _unowned(work.prev_cmd), _unowned(work.travelled)
     if n > 0:  # the only robot obstacle kinds may follow are refused by the world file
         r0 = work.robot0
         r0[0, 0], r0[0, 1] = pose[0, 0], pose[0, 1]
@@ -347,15 +373,14 @@ def swarm_move(k, st, robots, obstacles, work):
     step_obstacles(k * dt, dt, work.obs, work.vel, obstacles, work.robot0)
     for i in range(n):
         v_act, w_act, sl, tl = actuate(
-            load(Actuator, robots.act, i), robots.keys[i], k, work.cmd[i, 0], work.cmd[i, 1],
-            work.prev_cmd[i, 0], work.prev_cmd[i, 1], dt,
+            load(Actuator, act, i), keys[i], k, cmd[i, 0], cmd[i, 1], prev[i, 0], prev[i, 1], dt,
         )  # fmt: skip
-        work.prev_cmd[i, 0], work.prev_cmd[i, 1] = sl, tl
+        prev[i, 0], prev[i, 1] = sl, tl
         ach[i, 0], ach[i, 1] = v_act, w_act
         pose[i, 0], pose[i, 1], pose[i, 2], pose[i, 3], pose[i, 4] = unicycle_step(
             pose[i, 0], pose[i, 1], pose[i, 2], pose[i, 3], pose[i, 4], v_act, w_act, dt
         )
-        work.travelled[i] += v_act * dt
+        travelled[i] += v_act * dt
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=False, nogil=True)
@@ -380,8 +405,9 @@ def swarm_kernel(st, rec, limits, gains, robots, obstacles, walls, work, traj, e
     """
     swarm_start(st, rec, robots, obstacles, work)
     row = 0
+    ids = work.nbr_ids
     for k in range(st.steps + 1):
-        swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work)
+        ids = swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work, ids)
         if traj.shape[0] > row and k % every == 0:
             record_row(work, traj, row)
             row += 1
@@ -390,37 +416,36 @@ def swarm_kernel(st, rec, limits, gains, robots, obstacles, walls, work, traj, e
 
 
 @register_jitable
-def _ttc_remember(i, x, y, ri, key, k, n_count, sigma, cand, n_c, bx, by, br, walls, nb, st,
+def _ttc_remember(i, x, y, ri, key, k, n_count, sigma, ids, q0, q1, bx, by, br, walls, nb, st,
                   ttc_id, ttc_size, horizon):  # fmt: skip
-    """Store robot ``i``'s candidates' apparent sizes of step ``k`` (the ``ttc`` rule's memory)."""
+    """Store robot ``i``'s candidates' apparent sizes of step ``k`` (the ``ttc`` rule's memory):
+    the first ``TTC_SLOTS`` within reach of its list ``ids[q0:q1]`` (ascending index)."""
     slot = 0
     for s_ in range(TTC_SLOTS):
         ttc_id[i, s_] = -1
-    for q in range(n_c + walls.shape[0]):
+    for q in range(q0, q1):
         if slot >= TTC_SLOTS:
             break
-        if q < n_c:
-            j = cand[q]
+        j = ids[q]
+        if j < nb:
             dx, dy = bx[j] - x, by[j] - y
             lim = horizon + ri + br[j]
             d2 = dx * dx + dy * dy
-            if j == i or d2 > lim * lim:
+            if d2 > lim * lim:
                 continue
             gap = np.sqrt(d2) - br[j] - ri  # as the scan computes it
             size = apparent_size(gap + ri, br[j])
-            ident = j
         else:
-            w = q - n_c
+            w = j - nb
             px, py = segment_nearest(x, y, walls[w, 0], walls[w, 1], walls[w, 2], walls[w, 3])
             gap = range_to_surface(px - x, py - y, 0.0) - ri
             size = subtended(x, y, walls[w, 0], walls[w, 1], walls[w, 2], walls[w, 3])
-            ident = nb + w
         if gap > st.reach:
             continue
         if sigma > 0.0:
-            c = np.uint64(k) * n_count + np.uint64(ident)
+            c = np.uint64(k) * n_count + np.uint64(j)
             size += SQRT2 * sigma * normal(key ^ SIZE_SALT, c)
-        ttc_id[i, slot] = ident
+        ttc_id[i, slot] = j
         ttc_size[i, slot] = size
         slot += 1
 

@@ -39,7 +39,9 @@ Pos = Annotated[float, Field(gt=0.0)]
 MAX_ROBOTS = 100_000
 MAX_STEPS = 2_000_000
 MAX_ROBOT_STEPS = 1e10  # about an hour and a half of the compiled loop at 2 M robot-steps/s
-SWARM_METHODS = ("los", "los-ahead", "los-side", "los-near", "los-size", "none", "orca", "cbf")
+SWARM_METHODS = (
+    "los", "los-ahead", "los-side", "los-near", "los-size", "los-ttc", "none", "orca", "cbf",
+)  # fmt: skip
 
 
 class WorldError(ValueError):

@@ -15,13 +15,15 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
 
-from losavoid.laws.los_family import LosRecord, LosState, los_reach
+from losavoid.laws.los_family import LOS_UNIT
 from losavoid.laws.scenario_records import follower_gains, limits
+from losavoid.methods import MethodUnit, get_method
 from losavoid.paths import PATH_WAYPOINTS, PathParams
 from losavoid.records import record_array, record_dtype
 from losavoid.sim.models import Actuator
@@ -37,9 +39,10 @@ from losavoid.swarm.kernel import (
     swarm_kernel,
 )
 from losavoid.swarm.layout import Layout, layout
+from losavoid.swarm.neighbours import SKIN
 from losavoid.swarm.spec import World
 
-LOS_METHODS = ("los", "los-ahead", "los-side", "los-near", "los-size")
+LOS_METHODS = ("los", "los-ahead", "los-side", "los-near", "los-size", "los-ttc")
 MAX_RECORD = 4_000_000  # recorded robot poses of one run (x, y, heading, active: 128 MB)
 
 
@@ -48,7 +51,7 @@ class WorldArrays:
     """Everything the compiled loop (or a baseline's loop) takes, for one trial."""
 
     settings: Settings
-    rec: LosRecord
+    rec: tuple  # the unit's record (laws.los_family.LosRecord for the line-of-sight methods)
     limits: tuple
     gains: tuple
     robots: Robots
@@ -57,6 +60,7 @@ class WorldArrays:
     walls: np.ndarray
     straight: np.ndarray  # (N,) m: each robot's reference polyline length
     layout: Layout
+    unit: MethodUnit  # the compiled method unit the loop runs
 
     @property
     def n(self) -> int:
@@ -88,18 +92,41 @@ def _obstacles(world: World) -> Obstacles:
     )  # fmt: skip
 
 
-def method_record(world: World) -> tuple[LosRecord, bool]:
-    """The line-of-sight record the compiled loop runs, and whether avoidance is on at all."""
+def method_unit(world: World) -> MethodUnit:
+    """The compiled method unit the world's loop runs (the line-of-sight unit for the baselines
+    and ``none``, which use only its follower and the sensing for the metrics)."""
+    unit = get_method(world.avoidance.method).unit
+    return unit if unit is not None else LOS_UNIT
+
+
+def method_record(world: World) -> tuple[tuple, bool]:
+    """The unit's record the compiled loop runs, and whether avoidance is on at all."""
     m = world.avoidance
-    if m.method in LOS_METHODS:
-        return m.to_record(None), True
+    if get_method(m.method).unit is not None:
+        shim = SimpleNamespace(follower=world.follower, robot=world.robots)  # what to_record reads
+        return m.to_record(shim), True
     from losavoid.laws.los import LosParams
 
     return LosParams(detection_radius=m.detection_radius).to_record(None), False
 
 
-def world_arrays(world: World, seed: int = 0) -> WorldArrays:
-    """Trial ``seed`` of ``world``: the layout's draws and the noise keys from one seed."""
+def swarm_kernel_for(unit: MethodUnit):
+    """The compiled world loop (``swarm.kernel.swarm_kernel``'s signature) of a method unit:
+    ``swarm/kernel.py`` itself for the line-of-sight unit, else its copy generated for the unit
+    (``sim.kernels.unit_module``, cached on disk as the engine's kernels are)."""
+    if unit is LOS_UNIT:
+        return swarm_kernel
+    from losavoid.sim.kernels import unit_module
+    from losavoid.swarm import kernel
+
+    return unit_module(unit, Path(kernel.__file__), "losavoid_swarm_kernel").swarm_kernel
+
+
+def world_arrays(world: World, seed: int = 0, skin: float = SKIN) -> WorldArrays:
+    """Trial ``seed`` of ``world``: the layout's draws and the noise keys from one seed.
+
+    ``skin`` (m) the neighbour lists' (``swarm.neighbours``): it changes the cost, no result.
+    """
     root = np.random.SeedSequence(int(seed))
     lay_ss, noise_ss = root.spawn(2)
     lay = layout(world, lay_ss)
@@ -118,15 +145,16 @@ def world_arrays(world: World, seed: int = 0) -> WorldArrays:
     act = record_array(Actuator, [(e.speed, e.turn_rate, e.kind == "bias", 0.0, 0.0)] * n)
     shim = SimpleNamespace(follower=world.follower, robot=r)  # what the record builders read
     rec, avoid = method_record(world)
+    unit = method_unit(world)
     obstacles = _obstacles(world)
     radius = np.full(n, r.radius)
     rmax = max(r.radius, float(obstacles.radius.max()) if obstacles.radius.size else 0.0)
-    reach = los_reach(rec)[2]
+    reach = unit.reach(rec)[2]
     settings = Settings(
         world.dt, int(round(world.duration / world.dt)), world.sensor.bearing_noise,
         world.safety_distance, world.goal_tolerance, world.deadlock.after,
         world.deadlock.progress, SELECTIONS[world.selection], avoid,
-        max(reach, world.safety_distance) + 2.0 * rmax + 1e-9, reach,
+        max(reach, world.safety_distance) + 2.0 * rmax + 1e-9, reach, skin,
     )  # fmt: skip
     h = lay.start[:, 2]
     pose = np.column_stack([lay.start[:, :2], h, np.cos(h), np.sin(h)])
@@ -141,7 +169,7 @@ def world_arrays(world: World, seed: int = 0) -> WorldArrays:
         radius,
     )
     return WorldArrays(settings, rec, limits(shim), follower_gains(shim), robots, pose, obstacles,
-                       np.ascontiguousarray(lay.walls, float), straight, lay)  # fmt: skip
+                       np.ascontiguousarray(lay.walls, float), straight, lay, unit)  # fmt: skip
 
 
 def new_work(wa: WorldArrays) -> Work:
@@ -153,10 +181,11 @@ def new_work(wa: WorldArrays) -> Work:
     z = np.zeros
     return Work(
         wa.pose.copy(), z((n, 2)), z((n, 2)), z((n, 2)), z(n), z(n), z(n), z(n, np.bool_),
-        np.zeros(n, record_dtype(LosState)), np.zeros(n, record_dtype(RobotAcc)),
+        np.zeros(n, record_dtype(wa.unit.state)), np.zeros(n, record_dtype(RobotAcc)),
         np.ascontiguousarray(wa.obstacles.start, float).copy(), z(wa.obstacles.start.shape),
         z((1, 4)), z(nb), z(nb), z(nb), z(cells + 1, np.int64), z(max(nb, 1), np.int64),
         z(cells + 1, np.int64), z(max(nb, 1), np.int64),
+        z(n + 1, np.int64), np.full(nb, np.nan), np.full(nb, np.nan), z(8 * n + 64, np.int64),
         np.full((n if ttc else 0, TTC_SLOTS), -1, np.int64), z((n if ttc else 0, TTC_SLOTS)),
         z(1), z(1), np.full(1, np.nan), np.full(1, np.inf), z(1, np.bool_),
     )  # fmt: skip
@@ -176,13 +205,16 @@ class SwarmResult:
     final_pose: np.ndarray | None = field(default=None, repr=False)  # (N, 5) at the end
 
 
-def run_world(world: World, seed: int = 0, record_every: int = 0) -> SwarmResult:
+def run_world(world: World, seed: int = 0, record_every: int = 0, skin: float = SKIN
+              ) -> SwarmResult:  # fmt: skip
     """Run trial ``seed`` of ``world`` with its ``avoidance.method``.
+
+    ``skin`` (m): the neighbour lists' skin (``swarm.neighbours``; a cost, not a result).
 
     ``record_every`` > 0 records every robot's pose every that many steps (more, so that
     at most ``MAX_RECORD`` poses are kept; the result's ``every`` says which).
     """
-    wa = world_arrays(world, seed)
+    wa = world_arrays(world, seed, skin)
     st = wa.settings
     every = max(int(record_every), 1)
     if record_every > 0:  # at most MAX_RECORD poses in memory: thinner in time if need be
@@ -197,8 +229,8 @@ def run_world(world: World, seed: int = 0, record_every: int = 0) -> SwarmResult
 
         run_baseline(world, wa, work, traj, every)
     else:
-        swarm_kernel(st, wa.rec, wa.limits, wa.gains, wa.robots, wa.obstacles, wa.walls, work,
-                     traj, every)  # fmt: skip
+        swarm_kernel_for(wa.unit)(st, wa.rec, wa.limits, wa.gains, wa.robots, wa.obstacles,
+                                  wa.walls, work, traj, every)  # fmt: skip
     wall = time.perf_counter() - t0
     robots = robot_table(work.acc, wa, senses_active=method not in ("orca", "cbf"))
     summary = world_summary(robots, world, seed, wall)
