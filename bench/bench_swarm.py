@@ -13,10 +13,12 @@ robot radius 0.2 m, 0.5 m/s, the thesis's law (``los``) with a 2 m sensing range
   pays), and with the preferred velocities towards the goals set from Python every
   step (how a user drives it, and what ``orca`` in a swarm world costs at least).
 
-Each figure is the fastest of three runs after a warm-up (compiled and cached);
+Times are CPU time of this process (``time.process_time``: one core, since the loop
+and pyrvo's one OpenMP thread each use one), so other work on a shared machine
+slows neither figure much. Each figure is the fastest of three runs after a warm-up
+(compiled and cached);
 the growth exponent is the slope of log(time per step) on log N, over N = 10 to
-10,000 and over N = 100 to 10,000 (1: linear). Wall-clock on a possibly shared
-machine: compare within one run.
+10,000 and over N = 100 to 10,000 (1: linear). Compare within one run.
 """
 
 from __future__ import annotations
@@ -29,8 +31,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core for pyrvo too (before 
 
 import numpy as np
 
+from losavoid.swarm.neighbours import SKIN
 from losavoid.swarm.spec import world_from_dict
-from losavoid.swarm.world import run_world, world_arrays
+from losavoid.swarm.world import new_work, run_world, swarm_kernel_for, world_arrays
 
 SIZES = (10, 100, 1000, 10_000)
 REPEATS = 3
@@ -46,13 +49,17 @@ def world(n: int, steps: int):
     })  # fmt: skip
 
 
-def time_losavoid(n: int) -> float:
+def time_losavoid(n: int, skin: float = SKIN) -> float:
     steps = max(20, WORK // n)
-    w = world(n, steps)
+    wa = world_arrays(world(n, steps), 0, skin)
+    kernel = swarm_kernel_for(wa.unit)
+    args = (wa.settings, wa.rec, wa.limits, wa.gains, wa.robots, wa.obstacles, wa.walls)
     best = math.inf
     for _ in range(REPEATS):
-        r = run_world(w, 0)
-        best = min(best, r.summary["wall_s"])
+        work = new_work(wa)
+        t0 = time.process_time()
+        kernel(*args, work, np.zeros((0, n, 4)), 1)
+        best = min(best, time.process_time() - t0)
     return n * (steps + 1) / best
 
 
@@ -68,7 +75,7 @@ def time_pyrvo(n: int) -> tuple[float, float]:
         for i in range(n):
             sim.add_agent((float(wa.pose[i, 0]), float(wa.pose[i, 1])))
         t_step = 0.0
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _k in range(steps):
             for i in range(n):
                 p = sim.get_agent_position(i)
@@ -76,10 +83,10 @@ def time_pyrvo(n: int) -> tuple[float, float]:
                 d = math.hypot(dx, dy)
                 s = min(0.5, d) / max(d, 1e-9)
                 sim.set_agent_pref_velocity(i, (dx * s, dy * s))
-            t1 = time.perf_counter()
+            t1 = time.process_time()
             sim.do_step()
-            t_step += time.perf_counter() - t1
-        t_all = time.perf_counter() - t0
+            t_step += time.process_time() - t1
+        t_all = time.process_time() - t0
         best_step, best_all = min(best_step, t_step), min(best_all, t_all)
     return n * steps / best_step, n * steps / best_all
 
@@ -87,15 +94,17 @@ def time_pyrvo(n: int) -> tuple[float, float]:
 def main() -> None:
     run_world(world(10, 20), 0)  # warm-up: compile or load the cached kernel
     print(__doc__.split("\n\n")[0])
-    print(f"{'N':>7} {'losavoid':>12} {'pyrvo step':>12} {'pyrvo+prefs':>12} {'ratio':>7}"
-          "   (robot-steps/s; ratio = losavoid / pyrvo do_step)")  # fmt: skip
+    print(f"{'N':>7} {'losavoid':>12} {'skin 0':>12} {'pyrvo step':>12} {'pyrvo+prefs':>12} "
+          f"{'ratio':>7}   (robot-steps/s per core; skin 0: neighbour lists rebuilt every "
+          "step; ratio = losavoid / pyrvo do_step)")  # fmt: skip
     rows = []
     for n in SIZES:
         ours = time_losavoid(n)
+        every_step = time_losavoid(n, 0.0)
         rvo_step, rvo_all = time_pyrvo(n)
         rows.append((n, ours, rvo_step, rvo_all))
-        print(f"{n:>7} {ours:>12.3g} {rvo_step:>12.3g} {rvo_all:>12.3g} {ours / rvo_step:>7.1f}",
-              flush=True)  # fmt: skip
+        print(f"{n:>7} {ours:>12.3g} {every_step:>12.3g} {rvo_step:>12.3g} {rvo_all:>12.3g} "
+              f"{ours / rvo_step:>7.1f}", flush=True)  # fmt: skip
     for lo in (10, 100):
         ns = np.array([r[0] for r in rows if r[0] >= lo], float)
         for label, col in (("losavoid", 1), ("pyrvo do_step", 2)):
