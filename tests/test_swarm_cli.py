@@ -102,10 +102,12 @@ def test_bad_options_and_targets_fail_before_work(tmp_path):
 
 
 def test_builtin_worlds_load():
-    for name in ("circle-10", "circle-50", "circle-200", "crossing", "corridor"):
+    for name in ("circle-10", "circle-50", "circle-200", "crossing", "corridor", "flat"):
         w = load_world(name)
         assert layout(w, 0).n == {"circle-10": 10, "circle-50": 50, "circle-200": 200,
-                                  "crossing": 40, "corridor": 20}[name]  # fmt: skip
+                                  "crossing": 40, "corridor": 20, "flat": 6}[name]  # fmt: skip
+    flat = load_world("flat")
+    assert len(flat.walls) == 12 and sum(o.kind == "waypoints" for o in flat.obstacles) == 2
 
 
 @settings(max_examples=60, deadline=None)
