@@ -10,11 +10,17 @@ import typer
 from losavoid.cli import option_types
 
 DEFAULT_METHODS = "los,los-side,los-ttc,orca,vo,cbf,orca-cam,vo-cam,cbf-cam,none"
+WORLD_METHODS = "los,los@ttc,los-ttc,orca,cbf,none"  # the default methods of a world suite
+WORLD_SEEDS = 20
 
 
 def compare_command(
     suite: Annotated[
-        str, typer.Option(help="named suite (smoke, standard, full) or a suite YAML file")
+        str,
+        typer.Option(
+            help="named suite (smoke, standard, full), a suite YAML file, or worlds:W1,W2 "
+            "(swarm worlds, 20 seeds each: one row per robot, world, method and seed)"
+        ),
     ] = "standard",
     methods: Annotated[
         str, typer.Option(help="comma-separated methods (`none` is always run as the reference)")
@@ -46,6 +52,14 @@ def compare_command(
         fail("--workers and --scheduler: give one of them")
     if workers is not None and workers < 1:
         fail(f"--workers: must be >= 1 (got {workers})")
+    if suite.startswith("worlds:"):  # a world suite: losavoid swarm compare's run and files
+        from losavoid.cli.swarm import compare_command as worlds_compare
+
+        if workers is not None or scheduler is not None:
+            fail("--suite worlds:...: world suites run in this process (no --workers/--scheduler)")
+        worlds_compare(suite.removeprefix("worlds:"), WORLD_METHODS if methods == DEFAULT_METHODS
+                       else methods, WORLD_SEEDS, out, None)  # fmt: skip
+        return
     try:
         spec = suite_from_name_or_file(suite)
     except SuiteError as err:
