@@ -133,3 +133,22 @@ def test_circle_swap_goals_are_antipodal(n, radius, seed):
     lay = layout(w, seed)
     np.testing.assert_allclose(lay.goal, -lay.start[:, :2], atol=1e-9)
     np.testing.assert_allclose(np.hypot(*lay.start[:, :2].T), radius)
+
+
+def test_losavoid_compare_runs_a_world_suite(tmp_path):
+    """``losavoid compare --suite worlds:...``: the swarm comparison's files (one row per robot,
+    world, method and seed; one world summary per trial), 20 seeds; refused on Dask."""
+    world = tmp_path / "tiny.yaml"
+    world.write_text(SMALL.replace("duration: 12", "duration: 4").replace("n: 4", "n: 2"))
+    out = tmp_path / "cmp"
+    res = runner.invoke(app, ["compare", "--suite", f"worlds:{world}", "--methods", "los,none",
+                              "--out", str(out), "--no-progress"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    robots = pd.read_parquet(out / "results.parquet")
+    trials = pd.read_parquet(out / "trials.parquet")
+    assert len(trials) == 2 * 20 and set(trials["method"]) == {"los", "none"}
+    assert len(robots) == 2 * 20 * 2 and {"world", "method", "seed", "robot"} <= set(robots)
+    assert (out / "table.md").read_text().count("| small (2) |") == 2
+    res = runner.invoke(app, ["compare", "--suite", f"worlds:{world}", "--workers", "2",
+                              "--out", str(tmp_path / "x")])  # fmt: skip
+    assert res.exit_code == 2 and "world suites run in this process" in res.output
