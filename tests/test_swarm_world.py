@@ -185,3 +185,14 @@ def test_results_do_not_depend_on_the_neighbour_lists_skin():
         got = run_world(w, 3, skin=skin)
         pd.testing.assert_frame_equal(got.robots, ref.robots)
         np.testing.assert_array_equal(got.final_pose, ref.final_pose)
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.3])
+def test_camera_only_law_resolves_a_head_on_pair(offset):
+    """Two robots head-on (``2 offset`` m apart across), the camera-only ``los-ttc`` on both:
+    both arrive and neither touches the other (where ``los``, reacting to the nearest, orbits
+    and never arrives)."""
+    r = run_world(world_from_dict(_pair(offset, "los-ttc")), 0).robots
+    assert r["arrived"].all() and not r["rr_contact"].any()
+    assert (r["rr_min"] > 0.5).all()
+    assert not run_world(world_from_dict(_pair(offset, "los")), 0).robots["arrived"].any()
