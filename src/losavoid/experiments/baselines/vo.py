@@ -45,9 +45,7 @@ class VoParams(MethodParams):
         frac, ang = np.meshgrid(frac, ang, indexing="ij")
         cp = np.array([self.time_horizon, self.margin, self.weight, self.n_headings])
         ang = ang.ravel()
-        return cp, np.ascontiguousarray(
-            np.stack([frac.ravel(), ang, np.cos(ang), np.sin(ang)])
-        )
+        return cp, np.ascontiguousarray(np.stack([frac.ravel(), ang, np.cos(ang), np.sin(ang)]))
 
 
 @register_jitable(inline="always")
@@ -74,9 +72,7 @@ def _fan_ttc(ux, uy, rx, ry, ovx, ovy, radius, visible, rho, horizon):
     ttc = np.inf
     for j in range(visible.shape[0]):
         if visible[j]:
-            t = time_to_collision(
-                rx[j], ry[j], ux - ovx[j], uy - ovy[j], radius[j] + rho
-            )
+            t = time_to_collision(rx[j], ry[j], ux - ovx[j], uy - ovy[j], radius[j] + rho)
             if t <= horizon and t < ttc:
                 ttc = t
     return ttc
@@ -103,9 +99,7 @@ def vo_command(cp, fan, heading, v_nom, w_nom, rx, ry, ovx, ovy, radius, visible
     rho = safety + margin
     nx, ny = nominal_xy(heading, v_nom, w_nom, kh)
     best, best_x, best_y = 0, nx, ny
-    best_cost = weight / _fan_ttc(
-        nx, ny, rx, ry, ovx, ovy, radius, visible, rho, horizon
-    )
+    best_cost = weight / _fan_ttc(nx, ny, rx, ry, ovx, ovy, radius, visible, rho, horizon)
     # Pruning (only with weight > 0, when no cost is nan): a candidate's cost is at least its
     # distance to the nominal velocity, so one whose distance cannot beat the best cost so
     # far is skipped before its time to collision (and its heading's sine and cosine) is
@@ -166,9 +160,7 @@ def vo_command(cp, fan, heading, v_nom, w_nom, rx, ry, ovx, ovy, radius, visible
             dist = np.sqrt(ex * ex + ey * ey)
             if prune and (dist > best_cost or (dist == best_cost and c + 1 > best)):
                 continue
-            cost = dist + weight / _fan_ttc(
-                ux, uy, rx, ry, ovx, ovy, radius, visible, rho, horizon
-            )
+            cost = dist + weight / _fan_ttc(ux, uy, rx, ry, ovx, ovy, radius, visible, rho, horizon)
             # numpy's argmin: the first nan if any, else the first lowest
             if np.isnan(cost):
                 better = not np.isnan(best_cost) or c + 1 < best
