@@ -20,6 +20,7 @@ suites = here / "suites"
 STRESS = "los,los-side,los-ttc,orca,cbf,orca-cam,cbf-cam,none"
 RUNS = {
     "standard": ("standard", DEFAULT_METHODS),
+    "standard-variants": ("standard", "los-ahead,los-near,los-size"),
     "size-larger": (str(suites / "size-larger.yaml"), "los-ttc,none"),
     "size-smaller": (str(suites / "size-smaller.yaml"), "los-ttc,none"),
     "stress-5": (str(suites / "stress-5.yaml"), STRESS),
