@@ -128,7 +128,7 @@ def test_three_fresh_scenarios_through_run_sweep_certify(tmp_path, small_designs
         text = _invoke(["run", str(path), "--out", str(out)])
         _check_run(out)
         if name == "walker":  # outmatched: said, with the benchmark's number
-            assert "crosses from the left at 1 times" in text and "of 60 such trials" in text
+            assert "crosses from the left at 1 times" in text and "152 of 200 such trials" in text
         sweep = tmp_path / f"sweep-{name}.yaml"
         sweep.write_text(
             f"name: {name}\nbase: {path.name}\naxes:\n  avoidance.gain: {{values: [1.0, 2.0]}}\n"

@@ -1,6 +1,7 @@
 """Legal values that look like a unit mistake, and the b/k warning: each names its field."""
 
 import copy
+import math
 
 import pytest
 from typer.testing import CliRunner
@@ -95,16 +96,47 @@ def test_a_crossing_from_the_left_at_the_robots_speed_warns_with_the_benchmarks_
     bench = [w for w in lines if "benchmark" in w]
     assert len(bench) == 1, lines
     assert bench[0].startswith("obstacles.0: crosses from the left at 1 times the robot's speed")
-    assert "turns right, into this one" in bench[0] and "39 of 60 such trials (65 %)" in bench[0]
+    assert "turns right, into this one" in bench[0] and "152 of 200 such trials (76 %)" in bench[0]
+    assert "57 in contact (los, standard suite, crossing-left-90 @ 1;" in bench[0]
     assert any("no worst-case certificate covers it" in w for w in lines), lines
+
+
+def _crossing_at(angle_deg: float, from_left: bool, ratio: float, method: str) -> dict:
+    """A crossing at ``angle_deg`` between the courses that meets the robot at x = 8 m."""
+    h = math.radians(-angle_deg if from_left else angle_deg)
+    vx, vy = 0.5 * ratio * math.cos(h), 0.5 * ratio * math.sin(h)
+    data = _crossing(from_left, ratio, method)
+    data["obstacles"] = [
+        {"start": {"x": 8.0 - 16 * vx, "y": -16 * vy}, "velocity": {"x": vx, "y": vy}}
+    ]
+    return data
+
+
+def test_the_warning_quotes_the_cell_of_the_nearest_crossing_angle():
+    line = scenario_warnings(scenario_from_dict(_crossing_at(140, False, 1.0, "los")))[0]
+    assert line.startswith("obstacles.0: crosses from the right at 1 times")
+    assert "35 of 200 such trials (18 %)" in line and "crossing-right-150 @ 1;" in line
+    line = scenario_warnings(scenario_from_dict(_crossing_at(40, True, 1.0, "los")))[0]
+    assert "163 of 200" in line and "125 in contact" in line and "crossing-left-30 @ 1;" in line
+
+
+def test_los_ttc_is_quoted_where_it_loses_and_gets_no_certificate_line():
+    assert scenario_warnings(scenario_from_dict(_crossing(True, 1.0, "los-ttc"))) == []
+    data = _crossing(True, 1.0, "los-ttc")
+    data["obstacles"] = [{"start": {"x": -8.0, "y": 0.3}, "velocity": {"x": 1.0, "y": 0.0}}]
+    (line,) = scenario_warnings(scenario_from_dict(data))
+    assert line.startswith("obstacles.0: overtakes the robot at 2 times the robot's speed;")
+    assert "41 of 200 such trials (20 %)" in line and "5 in contact (los-ttc," in line
 
 
 def test_a_slow_crossing_and_one_from_the_right_get_no_encounter_warning():
     assert scenario_warnings(scenario_from_dict(_crossing(True, 0.5))) == []
     assert scenario_warnings(scenario_from_dict(_crossing(False, 0.75))) == []
-    # los-side picks its side: from the right at 0.75 it did lose some trials
-    (line,) = scenario_warnings(scenario_from_dict(_crossing(False, 0.75, "los-side")))
-    assert "crosses from the right" in line and "4 of 60" in line
+    # los-side sees from R like every method: it picks the thesis's side, and loses none either
+    assert scenario_warnings(scenario_from_dict(_crossing(False, 0.75, "los-side"))) == []
+    # los-near picks the side with the smaller |eta|: from the right it loses them
+    (line,) = scenario_warnings(scenario_from_dict(_crossing(False, 0.75, "los-near")))
+    assert "crosses from the right" in line and "129 of 200" in line
 
 
 def test_an_obstacle_that_never_comes_within_the_detection_radius_gets_no_line():

@@ -4,10 +4,11 @@ Two quick checks of a scenario's obstacles against what losavoid has measured an
 (docs/scenarios.md, "Warnings"); both read numbers stored here, so a run costs nothing more:
 
 * **the benchmark**: each obstacle's encounter is classified as the encounter benchmark
-  classifies its suite (docs/compare.md: crossing from the left or the right, head-on,
-  overtaking, overtaken, pursuer) at its speed ratio (obstacle speed / ``robot.speed``), and the
-  share of the benchmark's trials of that cell that ended under the safety distance is quoted
-  when it is above zero. The fixed-side laws keep the obstacle on their left, so they turn
+  classifies its suite (docs/compare.md: crossing from the left or the right at the nearest
+  measured crossing angle, 30, 90 or 150 deg, head-on, overtaking, overtaken, pursuer) at the
+  nearest measured speed ratio (obstacle speed / ``robot.speed``), and the share of the
+  benchmark's trials of that one cell that ended under the safety distance is quoted when it is
+  above zero. The fixed-side laws keep the obstacle on their left, so they turn
   right, into an obstacle crossing from the left.
 * **the certificate**: an obstacle at least as fast as the robot's cruise speed is outside every
   worst-case certificate (one this fast can close in whatever the robot does; the reachability
@@ -26,62 +27,292 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from losavoid.scenario import Obstacle, Scenario
 
-BENCHMARK_COMMAND = (
-    "losavoid compare --suite standard --methods los,los-ahead,los-side,los-near,los-size"
+BENCHMARK_COMMANDS = (
+    "losavoid compare --suite standard",
+    "losavoid compare --suite standard --methods los-ahead,los-near,los-size",
 )
-"""The command whose ``results.parquet`` gave :data:`BENCHMARK_CELLS` (30 s encounters, robot
-0.5 m/s, R = 2 m, dsf = 0.3 m, bearing noise 0 and 2 deg; the position-based ORCA lost no
-crossing of the same suite)."""
+"""The commands whose ``results.parquet`` gave :data:`BENCHMARK_CELLS` (``python
+docs/make_compare.py standard standard-variants``; tables docs/compare/standard.md and
+standard-variants.md, which ``tests/test_encounter_cells.py`` checks cell for cell): robot
+0.5 m/s, R = 2 m, dsf = 0.3 m, 2 deg of bearing noise, acceleration limits, 200 trials per cell;
+the position-based ORCA lost at most 9 trials in 200 in any encounter cell of the same suite."""
 
-# method -> encounter group -> [(speed ratio, trials, under dsf, in contact), ...]
+# method -> the suite's encounter -> [(speed ratio, trials, under dsf, in contact), ...]
 BENCHMARK_CELLS = {
     "los": {
-        "crossing-left": [(0.25, 60, 0, 0), (0.5, 60, 0, 0), (0.75, 60, 24, 0), (1.0, 60, 39, 20)],
-        "crossing-right": [(0.25, 60, 0, 0), (0.5, 60, 0, 0), (0.75, 60, 0, 0), (1.0, 60, 0, 0)],
-        "head-on": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 0, 0), (1.0, 12, 2, 0)],
-        "overtaken": [(1.25, 12, 0, 0), (1.5, 12, 0, 0), (1.75, 12, 0, 0), (2.0, 12, 2, 0)],
-        "overtaking": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 9, 0)],
-        "pursuer": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 12, 0), (1.0, 12, 12, 5)],
-        "static": [(0.0, 24, 0, 0)],
+        "static": [(0.0, 200, 0, 0)],
+        "head-on": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 1, 0), (1.0, 200, 42, 0)],
+        "crossing-left-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 162, 0),
+            (1.0, 200, 163, 125),
+        ],
+        "crossing-left-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 126, 0),
+            (1.0, 200, 152, 57),
+        ],
+        "crossing-left-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 13, 0),
+            (1.0, 200, 100, 0),
+        ],
+        "crossing-right-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-right-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-right-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 35, 0),
+        ],
+        "overtaking": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 102, 0)],
+        "overtaken": [(1.25, 200, 0, 0), (1.5, 200, 0, 0), (1.75, 200, 16, 0), (2.0, 200, 38, 10)],
+        "pursuer": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 200, 0), (1.0, 200, 200, 77)],
     },
     "los-ahead": {
-        "crossing-left": [(0.25, 60, 0, 0), (0.5, 60, 0, 0), (0.75, 60, 24, 0), (1.0, 60, 38, 16)],
-        "crossing-right": [(0.25, 60, 0, 0), (0.5, 60, 0, 0), (0.75, 60, 0, 0), (1.0, 60, 0, 0)],
-        "head-on": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 0, 0), (1.0, 12, 1, 0)],
-        "overtaken": [(1.25, 12, 7, 2), (1.5, 12, 9, 4), (1.75, 12, 6, 3), (2.0, 12, 8, 4)],
-        "overtaking": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 7, 0)],
-        "pursuer": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 3, 0), (1.0, 12, 12, 0)],
-        "static": [(0.0, 24, 0, 0)],
-    },
-    "los-near": {
-        "crossing-left": [(0.25, 60, 0, 0), (0.5, 60, 0, 0), (0.75, 60, 24, 0), (1.0, 60, 37, 20)],
-        "crossing-right": [(0.25, 60, 0, 0), (0.5, 60, 0, 0), (0.75, 60, 26, 0), (1.0, 60, 35, 15)],
-        "head-on": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 0, 0), (1.0, 12, 0, 0)],
-        "overtaken": [(1.25, 12, 0, 0), (1.5, 12, 0, 0), (1.75, 12, 0, 0), (2.0, 12, 3, 0)],
-        "overtaking": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 2, 0)],
-        "pursuer": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 12, 0), (1.0, 12, 12, 9)],
-        "static": [(0.0, 24, 0, 0)],
+        "static": [(0.0, 200, 0, 0)],
+        "head-on": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 0, 0), (1.0, 200, 42, 0)],
+        "crossing-left-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 154, 0),
+            (1.0, 200, 145, 123),
+        ],
+        "crossing-left-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 124, 0),
+            (1.0, 200, 147, 51),
+        ],
+        "crossing-left-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 6, 0),
+            (1.0, 200, 96, 0),
+        ],
+        "crossing-right-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-right-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-right-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 35, 0),
+        ],
+        "overtaking": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 90, 0)],
+        "overtaken": [
+            (1.25, 200, 122, 54),
+            (1.5, 200, 96, 39),
+            (1.75, 200, 105, 43),
+            (2.0, 200, 95, 34),
+        ],
+        "pursuer": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 135, 0), (1.0, 200, 200, 0)],
     },
     "los-side": {
-        "crossing-left": [(0.25, 60, 0, 0), (0.5, 60, 0, 0), (0.75, 60, 9, 0), (1.0, 60, 14, 7)],
-        "crossing-right": [(0.25, 60, 0, 0), (0.5, 60, 0, 0), (0.75, 60, 4, 0), (1.0, 60, 14, 3)],
-        "head-on": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 0, 0), (1.0, 12, 0, 0)],
-        "overtaken": [(1.25, 12, 0, 0), (1.5, 12, 0, 0), (1.75, 12, 0, 0), (2.0, 12, 0, 0)],
-        "overtaking": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 9, 0)],
-        "pursuer": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 12, 0), (1.0, 12, 12, 8)],
-        "static": [(0.0, 24, 0, 0)],
+        "static": [(0.0, 200, 0, 0)],
+        "head-on": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 1, 0), (1.0, 200, 42, 0)],
+        "crossing-left-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 162, 0),
+            (1.0, 200, 163, 125),
+        ],
+        "crossing-left-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 126, 0),
+            (1.0, 200, 152, 57),
+        ],
+        "crossing-left-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 13, 0),
+            (1.0, 200, 100, 0),
+        ],
+        "crossing-right-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-right-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-right-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 35, 0),
+        ],
+        "overtaking": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 102, 0)],
+        "overtaken": [(1.25, 200, 0, 0), (1.5, 200, 0, 0), (1.75, 200, 16, 0), (2.0, 200, 38, 10)],
+        "pursuer": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 200, 0), (1.0, 200, 200, 77)],
+    },
+    "los-near": {
+        "static": [(0.0, 200, 0, 0)],
+        "head-on": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 0, 0), (1.0, 200, 0, 0)],
+        "crossing-left-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 162, 0),
+            (1.0, 200, 163, 125),
+        ],
+        "crossing-left-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 126, 0),
+            (1.0, 200, 152, 57),
+        ],
+        "crossing-left-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 50, 0),
+        ],
+        "crossing-right-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 158, 0),
+            (1.0, 200, 163, 126),
+        ],
+        "crossing-right-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 129, 0),
+            (1.0, 200, 127, 56),
+        ],
+        "crossing-right-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 42, 0),
+        ],
+        "overtaking": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 10, 0)],
+        "overtaken": [(1.25, 200, 0, 0), (1.5, 200, 0, 0), (1.75, 200, 28, 0), (2.0, 200, 73, 25)],
+        "pursuer": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 200, 0), (1.0, 200, 200, 147)],
     },
     "los-size": {
-        "crossing-left": [(0.25, 60, 0, 0), (0.5, 60, 0, 0), (0.75, 60, 24, 2), (1.0, 60, 39, 20)],
-        "crossing-right": [(0.25, 60, 0, 0), (0.5, 60, 0, 0), (0.75, 60, 0, 0), (1.0, 60, 1, 0)],
-        "head-on": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 0, 0), (1.0, 12, 2, 0)],
-        "overtaken": [(1.25, 12, 0, 0), (1.5, 12, 0, 0), (1.75, 12, 0, 0), (2.0, 12, 2, 0)],
-        "overtaking": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 9, 0)],
-        "pursuer": [(0.25, 12, 0, 0), (0.5, 12, 0, 0), (0.75, 12, 12, 0), (1.0, 12, 12, 5)],
-        "static": [(0.0, 24, 0, 0)],
+        "static": [(0.0, 200, 0, 0)],
+        "head-on": [(0.25, 200, 0, 0), (0.5, 200, 2, 0), (0.75, 200, 39, 0), (1.0, 200, 64, 8)],
+        "crossing-left-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 180, 48),
+            (1.0, 200, 163, 125),
+        ],
+        "crossing-left-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 128, 0),
+            (1.0, 200, 151, 58),
+        ],
+        "crossing-left-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 1, 0),
+            (0.75, 200, 54, 0),
+            (1.0, 200, 105, 10),
+        ],
+        "crossing-right-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-right-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 4, 0),
+            (1.0, 200, 28, 1),
+        ],
+        "crossing-right-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 2, 0),
+            (0.75, 200, 28, 0),
+            (1.0, 200, 57, 7),
+        ],
+        "overtaking": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 124, 0)],
+        "overtaken": [(1.25, 200, 0, 0), (1.5, 200, 0, 0), (1.75, 200, 16, 3), (2.0, 200, 43, 17)],
+        "pursuer": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 30, 0),
+            (0.75, 200, 200, 0),
+            (1.0, 200, 200, 105),
+        ],
+    },
+    "los-ttc": {
+        "static": [(0.0, 200, 0, 0)],
+        "head-on": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 0, 0), (1.0, 200, 0, 0)],
+        "crossing-left-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-left-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-left-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-right-30": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-right-90": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 0, 0),
+        ],
+        "crossing-right-150": [
+            (0.25, 200, 0, 0),
+            (0.5, 200, 0, 0),
+            (0.75, 200, 0, 0),
+            (1.0, 200, 1, 0),
+        ],
+        "overtaking": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 0, 0)],
+        "overtaken": [(1.25, 200, 0, 0), (1.5, 200, 0, 0), (1.75, 200, 7, 0), (2.0, 200, 41, 5)],
+        "pursuer": [(0.25, 200, 0, 0), (0.5, 200, 0, 0), (0.75, 200, 0, 0), (1.0, 200, 0, 0)],
     },
 }
 
+
+CERTIFIED_METHODS = ("los", "los-ahead", "los-side", "los-near", "los-size")
+"""The thesis's law and its variants: the methods the worst-case certificates speak of (the
+certificate line below); ``los-ttc`` has no certificate at all (docs/certify.md)."""
 
 CERTIFIED_SPEED_MAX = 0.0559
 """m/s: the fastest obstacle any certificate in losavoid's docs covers for every entry angle
@@ -125,15 +356,16 @@ def _meets(sc: Scenario, o: Obstacle, v: tuple[float, float]) -> bool:
     return math.hypot(px + vx * t, py + vy * t) - o.radius <= radius
 
 
-def encounter_group(sc: Scenario, o: Obstacle) -> tuple[str, float] | None:
-    """The benchmark's group of this obstacle's encounter and its speed ratio, or None.
+def encounter_group(sc: Scenario, o: Obstacle) -> tuple[str, float, float | None] | None:
+    """The benchmark's group of this obstacle's encounter, its speed ratio and crossing angle.
 
-    None when the obstacle is static or never comes within the detection radius.
+    The angle (deg, between the two courses) for crossings, else None. None when the
+    obstacle is static or never comes within the detection radius.
     """
     ratio_of = 1.0 / sc.robot.speed
     v = _velocity(o)
     if v is None:  # pursuit, intercept: the benchmark's pursuers
-        return ("pursuer", o.speed * ratio_of)
+        return ("pursuer", o.speed * ratio_of, None)
     speed = math.hypot(*v)
     if speed == 0.0 or not _meets(sc, o, v):
         return None
@@ -146,19 +378,34 @@ def encounter_group(sc: Scenario, o: Obstacle) -> tuple[str, float] | None:
         ahead = (o.start.x - sc.robot.start.x) * math.cos(psi) + (
             o.start.y - sc.robot.start.y
         ) * math.sin(psi)
-        return ("overtaking" if ahead > 0.0 else "overtaken", ratio)
+        return ("overtaking" if ahead > 0.0 else "overtaken", ratio, None)
     if angle > HEAD_ON_DEG:
-        return ("head-on", ratio)
-    return ("crossing-left" if rel < 0.0 else "crossing-right", ratio)  # moving to our right
+        return ("head-on", ratio, None)
+    side = "crossing-left" if rel < 0.0 else "crossing-right"  # moving to our right: from the left
+    return (side, ratio, angle)
 
 
-def _cell(method: str, group: str, ratio: float) -> tuple[float, int, int, int, bool] | None:
-    """The benchmark cell nearest in speed ratio, and whether the ratio is beyond the table."""
-    cells = BENCHMARK_CELLS.get(method, {}).get(group)
+def _cell(
+    method: str, group: str, ratio: float, angle: float | None
+) -> tuple[str, float, int, int, int, bool] | None:
+    """The benchmark cell nearest in crossing angle, then in speed ratio, and its name.
+
+    Returns ``(encounter, ratio, trials, under dsf, in contact, beyond)``, ``beyond`` when
+    the ratio is past the fastest the benchmark measured for that encounter.
+    """
+    table = BENCHMARK_CELLS.get(method, {})
+    if angle is None:
+        encounter = group
+    else:
+        angles = [int(e.rsplit("-", 1)[1]) for e in table if e.startswith(group + "-")]
+        if not angles:
+            return None
+        encounter = f"{group}-{min(angles, key=lambda a: abs(a - angle))}"
+    cells = table.get(encounter)
     if not cells:
         return None
     best = min(cells, key=lambda c: abs(c[0] - ratio))
-    return (*best, ratio > cells[-1][0] * 1.1)
+    return (encounter, *best, ratio > cells[-1][0] * 1.1)
 
 
 _WORDS = {
@@ -179,12 +426,12 @@ def encounter_warnings(sc: Scenario) -> list[str]:
         found = encounter_group(sc, o)
         if found is None:
             continue
-        group, ratio = found
+        group, ratio, angle = found
         speed = ratio * sc.robot.speed
-        cell = _cell(method, group, ratio)
-        if cell is not None and cell[2] > 0:
-            r, n, lost, contact, beyond = cell
-            cell_name = f"speed ratio {r:g}" + (", the fastest it measured" if beyond else "")
+        cell = _cell(method, group, ratio, angle)
+        if cell is not None and cell[3] > 0:
+            encounter, r, n, lost, contact, beyond = cell
+            cell_name = f"{encounter} @ {r:g}" + (", the fastest it measured" if beyond else "")
             turn = (
                 f" ({method} keeps the obstacle on its left: it turns right, into this one)"
                 if group == "crossing-left" and method in ("los", "los-ahead", "los-size")
@@ -196,7 +443,7 @@ def encounter_warnings(sc: Scenario) -> list[str]:
                 f"({100.0 * lost / n:.0f} %) under the safety distance, {contact} in contact "
                 f"({method}, standard suite, {cell_name}; docs/compare.md)"
             )
-        if method in BENCHMARK_CELLS and speed >= sc.robot.speed:
+        if method in CERTIFIED_METHODS and speed >= sc.robot.speed:
             out.append(
                 f"obstacles.{i}: speed {speed:.3g} m/s is not below the robot's "
                 f"{sc.robot.speed:g} m/s: no worst-case certificate covers it (an obstacle this "
