@@ -73,6 +73,8 @@ def test_compare_table_has_a_row_per_world_and_method(tmp_path):
         ("robots:\n  pattern: {kind: random, n: 100000}\ndt: 0.00001\n", "robot-steps"),
         ("robots:\n  pattern: {kind: circle_swap, n: 3, radius: 2.0}\nobstacles:\n"
          "  - {start: {x: 0, y: 0}, kind: pursuit, speed: 1}\n", "obstacles.0.kind"),
+        ("robots:\n  pattern: {kind: circle_swap, n: 3, radius: 2.0}\n"
+         "sensor: {field_of_view: 1.0}\n", "sensor.field_of_view 1.0 rad"),
     ],
 )  # fmt: skip
 def test_bad_world_is_one_line_naming_the_field(tmp_path, change, needle):

@@ -7,6 +7,7 @@ error names the field path and the value (``ScenarioError``).
 from __future__ import annotations
 
 import itertools
+import math
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
@@ -245,10 +246,15 @@ class Obstacle(_Model):
 
 
 class Sensor(_Model):
-    """Bearing sensor: Gaussian bearing noise (rad, std) and a pure delay (s)."""
+    """Bearing sensor: Gaussian bearing noise (rad, std), a pure delay (s), a field of view."""
 
     bearing_noise: NonNeg = 0.0
     delay: NonNeg = 0.0
+    field_of_view: Annotated[float, Field(gt=0.0, le=math.pi)] = Field(
+        math.pi,
+        description="half-angle (rad) about the heading within which obstacles are seen; "
+        "pi (the default): all round. Every method, engine and harness alike.",
+    )
 
 
 class Scenario(_Model):

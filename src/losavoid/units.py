@@ -40,6 +40,7 @@ _PARAMETERS = {
     "follower.heading_p": ("follower heading gain", "1/s"),
     "sensor.bearing_noise": ("bearing noise (std)", "rad"),
     "sensor.delay": ("sensor delay", "s"),
+    "sensor.field_of_view": ("field of view (half-angle)", "rad"),
     "obstacles.<i>.speed": ("obstacle <i> speed", "m/s"),
     "obstacles.<i>.speed_ratio": ("obstacle <i> speed / robot speed", "-"),
     "obstacles.<i>.heading": ("obstacle <i> heading", "rad"),

@@ -32,6 +32,7 @@ from pydantic import ConfigDict, Field, ValidationError, model_validator
 from losavoid.methods import AvoidanceField
 from losavoid.nobool import NoBoolNumbers
 from losavoid.scenario import Follower, Obstacle, Point, Sensor, StartPose, TrackingError
+from losavoid.sim.sensors import ALL_ROUND
 from losavoid.yamlio import read_yaml, shorten
 
 NonNeg = Annotated[float, Field(ge=0.0)]
@@ -181,6 +182,11 @@ class World(_Model):
             )
         if self.sensor.delay > 0.0:
             raise ValueError(f"sensor.delay {self.sensor.delay} s: swarm worlds have no delay yet")
+        if self.sensor.field_of_view < ALL_ROUND:
+            raise ValueError(
+                f"sensor.field_of_view {self.sensor.field_of_view} rad: swarm worlds see all "
+                "round (no field of view yet)"
+            )
         for j, o in enumerate(self.obstacles):
             if o.kind in ("pursuit", "intercept"):
                 raise ValueError(
