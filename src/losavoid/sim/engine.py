@@ -265,7 +265,10 @@ def _record_arrays(scenarios: Sequence[Scenario]) -> dict[str, np.ndarray]:
         ),
         "sensor": record_array(
             SensorParams,
-            [(s.sensor.bearing_noise, int(round(s.sensor.delay / s.dt))) for s in scenarios],
+            [
+                (s.sensor.bearing_noise, int(round(s.sensor.delay / s.dt)), s.sensor.field_of_view)
+                for s in scenarios
+            ],
         ),
         "run": record_array(RunParams, [(s.dt, s.steps) for s in scenarios]),
         "metric": record_array(

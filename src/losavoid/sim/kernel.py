@@ -41,7 +41,13 @@ from losavoid.sim.metrics import (
 from losavoid.sim.models import OBST_CONSTANT, Actuator, unicycle_step
 from losavoid.sim.noise import normal, normal_pair
 from losavoid.sim.params import N_TRAJ, SIZE_SALT, SQRT2, RobotStart, RunParams
-from losavoid.sim.sensors import SensorParams, measured_bearing, range_to_surface
+from losavoid.sim.sensors import (
+    ALL_ROUND,
+    SensorParams,
+    in_view,
+    measured_bearing,
+    range_to_surface,
+)
 from losavoid.sim.world import actuate, move_obstacles
 
 # --- method unit: begin (replaced in a generated kernel) ---
@@ -117,6 +123,8 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
         dt, steps = run.dt, run.steps
         key = keys[i]
         sigma = sensor.bearing_noise
+        fov = sensor.field_of_view
+        narrow = fov < ALL_ROUND  # a field of view hides some obstacles (sim.sensors.in_view)
         n_o = obstacles.n_obs[i]
         ring = sensor.delay_steps + 1
         # delay line of readings: range to surface, and the geometry to take a bearing from
@@ -249,9 +257,19 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
             if decided:  # the enclosure's centre: every comparison of the range as the exact one
                 meas_range, seen, read_step = e, 0, k
                 read_dx, read_dy, read_heading = dx, dy, heading
+                if narrow and not in_view(dx, dy, heading, fov):
+                    meas_range = np.inf
             elif ring == 1:  # no delay: the nearest obstacle, now
                 meas_range, seen, read_step = sep_min, near, k
                 read_dx, read_dy, read_heading = near_dx, near_dy, heading
+                if narrow:  # the nearest obstacle in view
+                    meas_range = np.inf
+                    for j in range(n_o):
+                        jdx, jdy = ox[j] - x, oy[j] - y
+                        if in_view(jdx, jdy, heading, fov):
+                            rng = range_to_surface(jdx, jdy, o_radius[j])
+                            if rng < meas_range:
+                                meas_range, seen, read_dx, read_dy = rng, j, jdx, jdy
             else:
                 rb_heading[write] = heading
                 rb_step[write] = k
@@ -260,7 +278,10 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                 meas_range, seen, read_step = np.inf, 0, 0
                 if k >= ring - 1:
                     for j in range(n_o):
-                        if rb_range[j, read] < meas_range:
+                        if rb_range[j, read] < meas_range and (
+                            not narrow
+                            or in_view(rb_dx[j, read], rb_dy[j, read], rb_heading[read], fov)
+                        ):
                             meas_range = rb_range[j, read]
                             seen = j
                 read_step = rb_step[read]

@@ -11,7 +11,8 @@ sensing and the follower are plain numpy arithmetic, here on arrays of every
 trial of the batch at once (one numpy operation per step for all trials).
 
 Sensor model: each obstacle within the detection radius (``d - radius <= R``,
-the same sensing range as the LOS laws) is seen; the direction to it carries
+the same sensing range as the LOS laws) and in the field of view (``sensor.field_of_view``,
+the engine's test ``sim.sensors.in_view``) is seen; the direction to it carries
 the same Gaussian bearing noise as the LOS laws' bearing (the engine's normal
 draw for that step and obstacle), and its range and velocity are true. A
 method receives an :class:`Observation` holding only what it declares it
@@ -47,6 +48,7 @@ from losavoid.records import record_dtype, store
 from losavoid.sim.engine import N_TRAJ, SIZE_SALT, SQRT2, Batch, SimResult
 from losavoid.sim.metrics import Accumulators, finish_metrics, init_metrics, update_metrics
 from losavoid.sim.noise import normal, trial_keys
+from losavoid.sim.sensors import in_view
 from losavoid.sim.world import World
 
 
@@ -176,6 +178,7 @@ def simulate_harness(
     gains = FollowerGains(*(batch.follower[f].copy() for f in FollowerGains._fields))
     limits = Limits(*(batch.limits[f].copy() for f in Limits._fields))
     noise = batch.sensor["bearing_noise"]
+    fov = batch.sensor["field_of_view"]  # sim.sensors.in_view: the engine's field of view
     safety = batch.metric["safety_distance"].copy()
     setup = Setup(
         n=b,
@@ -213,7 +216,7 @@ def simulate_harness(
         sep = np.where(exists, dist - radius, np.inf)
         near = np.argmin(sep, axis=1)
         sep_min = sep[rows, near]
-        vis = exists & (sep <= reach[:, None])
+        vis = exists & (sep <= reach[:, None]) & in_view(dx, dy, heading[:, None], fov[:, None])
         if np.any(noise > 0.0):
             c = np.uint64(k) * n_o[:, None] + np.arange(m, dtype=np.uint64)[None, :]
             nz = noise[:, None] * _normal(keys[:, None], c)
