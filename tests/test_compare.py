@@ -59,7 +59,8 @@ def test_compare_writes_per_cell_rows_tables_and_pictures(tiny):
     assert (res.groupby("method").size() == 3 * len(cells)).all()
     table = (out / "table.md").read_text()
     for needle in ("R = 2.0 m", "dsf = 0.3 m", "bearing noise 2.0 deg", "dt = 0.05 s",
-                   "seed 20261215", "losavoid ", "crossing-left-90 @ 1", "McNemar",
+                   "seed 20261215", "losavoid ", "field of view all round",
+                   "crossing-left-90 @ 1", "McNemar",
                    "Escape test", "camera-fed baseline", "time lost p90 (s)"):  # fmt: skip
         assert needle in table, needle
     assert "step cost" not in table
@@ -160,6 +161,7 @@ def test_a_locked_folder_is_refused_in_one_line(tmp_path):
         ("trials: 0", "trials = 0"),
         ("noise_deg: -1", "noise_deg = -1"),
         ("angles: [200]", "angles.0 = 200"),
+        ("field_of_view_deg: 200", "field_of_view_deg = 200"),
         ("colour: red", "colour"),
         ("method_settings: {los: {gain: -1}}", "method_settings.los: gain = -1"),
         ("method_settings: {lso: {}}", "did you mean 'los'"),
@@ -174,6 +176,23 @@ def test_a_bad_suite_file_names_the_field_and_value(tmp_path, change, needle):
     assert done.exit_code == 2, done.output
     assert needle in done.output.replace("\n", " ") and "Traceback" not in done.output
     assert not (tmp_path / "out").exists()
+
+
+def test_a_suites_field_of_view_reaches_every_methods_scenario_and_the_caption():
+    from losavoid.experiments.compare import caption
+    from losavoid.experiments.suite import base_scenario
+    from losavoid.scenario import scenario_from_dict
+
+    narrow = SuiteSpec(name="v", trials=1, noise_deg=2.0, field_of_view_deg=60.0)
+    wide = SuiteSpec(name="v", trials=1, noise_deg=2.0)
+    cell = suite_cells(narrow)[1]
+    for method in ("los", "los-ttc", "orca", "cbf-cam", "none"):
+        sc = scenario_from_dict(base_scenario(method, narrow, cell))
+        assert sc.sensor.field_of_view == pytest.approx(math.radians(60.0)), method
+        # all round writes no key: the sweep files stay as they were
+        assert "field_of_view" not in base_scenario(method, wide, cell)["sensor"]
+    assert "field of view +-60 deg about the heading for every method" in caption(narrow)
+    assert "field of view all round for every method" in caption(wide)
 
 
 def test_a_bad_suite_name_or_method_is_refused(tmp_path):

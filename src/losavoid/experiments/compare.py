@@ -55,6 +55,7 @@ from losavoid.experiments.compare_stats import cell_rates, mcnemar_pairs, wilson
 from losavoid.experiments.overrides import build_scenario
 from losavoid.experiments.suite import (
     ACCEL_LIMIT,
+    ALL_ROUND_DEG,
     DETECTION_RADIUS,
     DT,
     ROBOT_SPEED,
@@ -285,6 +286,11 @@ def _derive(res: pd.DataFrame) -> pd.DataFrame:
 # ----------------------------------------------------------------------------- tables
 
 
+def _view(suite: SuiteSpec) -> str:
+    fov = suite.field_of_view_deg
+    return "all round" if fov >= ALL_ROUND_DEG else f"+-{fov:g} deg about the heading"
+
+
 def caption(suite: SuiteSpec) -> str:
     """What every table was made with: robot, R, dsf, noise, dt, seed, version."""
     from losavoid import __version__
@@ -295,7 +301,8 @@ def caption(suite: SuiteSpec) -> str:
         f"one obstacle of radius {suite.obstacle_radius} m (camera size prior "
         f"{suite.size_prior} m), sensing range R = {DETECTION_RADIUS} m for every method, "
         f"dsf = {SAFETY_DISTANCE} m, bearing noise {suite.noise_deg} deg (size: sqrt(2) times "
-        f"it), sensor delay {suite.delay} s, dt = {DT} s, {suite.trials} trials per cell, "
+        f"it), sensor delay {suite.delay} s, field of view {_view(suite)} for every method, "
+        f"dt = {DT} s, {suite.trials} trials per cell, "
         f"seed {suite.seed}, losavoid {__version__}."
     )
 

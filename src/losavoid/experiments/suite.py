@@ -35,7 +35,8 @@ the same time after the meeting for every cell, so "back on the path by the
 end" means the same in every cell.
 
 **The same sensing for every method.** Every method sees the obstacle only
-within ``R`` of its surface (``los-side`` reads its LOS-rate filter from ``R``
+within ``R`` of its surface and within the suite's field of view (``field_of_view_deg``,
+half-angle; all round unless the suite says) (``los-side`` reads its LOS-rate filter from ``R``
 too: ``lookout: 0``), with the suite's bearing noise; the camera methods'
 trackers assume that noise (``bearing_sigma``) and the suite's size prior.
 
@@ -70,6 +71,7 @@ CROSSING_ANGLES = (30, 60, 90, 120, 150)  # deg
 SPEED_RATIOS = (0.25, 0.5, 0.75, 1.0)
 OVERTAKEN_RATIOS = (1.25, 1.5, 1.75, 2.0)
 FAMILIES = ("static", "crossing", "overtaking", "overtaken", "pursuer")
+ALL_ROUND_DEG = 180.0  # a field of view's half-angle that hides nothing
 Family = Literal["static", "crossing", "overtaking", "overtaken", "pursuer"]
 
 
@@ -87,6 +89,9 @@ class SuiteSpec(BaseModel):
     seed: Annotated[int, Field(ge=0)] = 20261215
     noise_deg: Annotated[float, Field(ge=0.0, le=45.0, description="bearing noise std, deg")]
     delay: Annotated[float, Field(ge=0.0, le=2.0, description="sensor delay, s")] = 0.0
+    field_of_view_deg: Annotated[
+        float, Field(gt=0.0, le=180.0, description="every method's view half-angle, deg")
+    ] = ALL_ROUND_DEG
     obstacle_radius: Annotated[float, Field(gt=0.0, le=2.0, description="m")] = OBSTACLE_RADIUS
     size_prior: Annotated[
         float, Field(gt=0.0, le=4.0, description="the camera methods' assumed diameter, m")
@@ -254,6 +259,9 @@ def base_scenario(method: str = "los", suite: SuiteSpec | None = None, cell: Cel
     if cell is not None and cell.family == "pursuer":
         obstacle = {"start": {"x": 8.0, "y": 0.0}, "radius": radius, "kind": "pursuit",
                     "speed": cell.ratio * ROBOT_SPEED}  # fmt: skip
+    sensor: dict[str, Any] = {"bearing_noise": noise, "delay": suite.delay if suite else 0.0}
+    if suite is not None and suite.field_of_view_deg < ALL_ROUND_DEG:  # else the default
+        sensor["field_of_view"] = math.radians(suite.field_of_view_deg)
     return {
         "name": f"encounter-{method}",
         "description": "encounter suite: robot on y = 0 at 0.5 m/s, one obstacle",
@@ -271,7 +279,7 @@ def base_scenario(method: str = "los", suite: SuiteSpec | None = None, cell: Cel
         "follower": {"speed_p": 0.5, "heading_p": 2.0, "lookahead": 0.5, "turn_rate_limit": 0.5},
         "avoidance": avoidance,
         "safety_distance": SAFETY_DISTANCE,
-        "sensor": {"bearing_noise": noise, "delay": suite.delay if suite else 0.0},
+        "sensor": sensor,
         "obstacles": [obstacle],
     }
 
