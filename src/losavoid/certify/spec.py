@@ -27,9 +27,9 @@ from typing import Any
 
 from pydantic import ConfigDict, Field, ValidationError, model_validator
 
-from losavoid.limits import reach_grid_problem
-from losavoid.nobool import NoBoolNumbers
-from losavoid.yamlio import read_yaml, shorten
+from losavoid.io.nobool import NoBoolNumbers
+from losavoid.io.size_caps import reach_grid_problem
+from losavoid.io.yamlio import read_yaml, shorten
 
 
 class _Strict(NoBoolNumbers):
@@ -127,6 +127,20 @@ class CertifySpec(_Strict):
     def with_law(self, law: LawGains) -> CertifySpec:
         """A copy with the given gains."""
         return self.model_copy(update={"law": law})
+
+    def gain_or(self, gain: float | None) -> float:
+        """``gain`` (k, 1/s), or the spec's ``law.gain`` when None: the one place certify
+        falls back to the spec's gain."""
+        if gain is not None:
+            return float(gain)
+        if self.law is None:
+            raise ValueError("no gain: give law.gain in the spec or pass gain=")
+        return float(self.law.gain)
+
+    def obstacle_speed_or(self, speed: float | None) -> float:
+        """``speed`` (m/s), or the spec's bound ``obstacle.speed_max`` (Vo_max) when None: the
+        one place certify falls back to the spec's obstacle speed."""
+        return float(self.obstacle.speed_max if speed is None else speed)
 
     def with_obstacle_speed(self, speed: float) -> CertifySpec:
         """A copy with ``obstacle.speed_max = speed`` (m/s)."""
