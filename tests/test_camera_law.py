@@ -245,3 +245,24 @@ def test_los_ttc_clears_the_likely_obstacle_velocities_in_a_fast_head_on_with_a_
     assert np.any(run(0.0)["safety_violation"])
     kept = run(1.0)
     assert not np.any(kept["safety_violation"]), np.asarray(kept["min_distance"])
+
+
+def test_los_ttc_lets_a_fast_obstacle_from_behind_pass_on_the_side_it_is_seen_on():
+    """Overtaken at twice the robot's speed, the obstacle passing 0.6-1 m to either side (it
+    misses without avoidance). While the likely velocities disagree on the side, the law keeps
+    the obstacle on the side it is seen on; for one behind, which approaches moving forward,
+    that is the other sign of the LOS rotation than for one ahead. With the sign of one ahead,
+    the robot crossed in front of it (0.205 of the standard suite's trials under dsf)."""
+    from losavoid.experiments.suite import SuiteSpec, suite_cells
+    from losavoid.scenario import Scenario
+
+    suite = SuiteSpec(name="t", trials=1, noise_deg=2.0, families=("overtaken",),
+                      overtaken_ratios=(2.0,))  # fmt: skip
+    (cell,) = suite_cells(suite)
+    offsets = np.tile([-1.0, -0.9, -0.8, -0.7, -0.6, 0.6, 0.7, 0.8, 0.9, 1.0], 2)
+    sc = Scenario.model_validate(base_scenario("los-ttc", suite, cell))
+    fixed = {"obstacles.0.collision_time": cell.meeting_time(0.2),
+             "obstacles.0.heading": cell.heading, "obstacles.0.speed_ratio": 2.0}  # fmt: skip
+    scs = [build_scenario(sc, {**fixed, "obstacles.0.closest_approach": c}) for c in offsets]
+    m = simulate_scenarios(scs, np.arange(len(offsets)), record=False).metrics
+    assert not np.any(m["safety_violation"]), np.asarray(m["min_distance"])

@@ -37,7 +37,9 @@ The law (each step, every quantity from the tracker):
 2. **Side**, latched at the switch-on: the side on which the obstacle already
    passes (the sign of ``p x w``, the LOS rate with the robot's own rotation
    removed) when every likely velocity gives the same sign, else the side the
-   obstacle is seen on; unless the predicted miss is within ``side_band`` of
+   obstacle is seen on (``sign(sin 2 beta)``: one seen on the left passes
+   counter-clockwise if it is ahead, clockwise if it comes from behind);
+   unless the predicted miss is within ``side_band`` of
    zero (a collision course, where the sign is noise); then, for an obstacle
    moving across the robot's course faster than ``crossing_speed`` by
    ``velocity_margin`` standard deviations, the side that

@@ -304,7 +304,10 @@ def ttc_command(rec, state, readings, own, speed_tr, turn_tr):
     for h in range(1, n_h):
         _d, side_h = _miss(px, py, hyp[h, 0] - uox, hyp[h, 1] - uoy, rec.horizon)
         sure = sure and side_h == side_now
-    by_bearing = 1.0 if wrap_angle(np.arctan2(py, px) - psi) >= 0.0 else -1.0
+    # the side it is seen on, in the candidates' sign: one behind approaches moving forward,
+    # so it stays on the side it is seen on with the other sign (sin 2 beta: both at once)
+    bearing = wrap_angle(np.arctan2(py, px) - psi)
+    by_bearing = 1.0 if np.sin(2.0 * bearing) >= 0.0 else -1.0
     by_rate = by_rate if sure else by_bearing
     if rec.side_rule == SIDE_BEHIND:
         pick_side = behind if crossing else (by_cost if (collision and sure) else by_rate)
