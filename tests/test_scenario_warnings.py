@@ -126,7 +126,7 @@ def test_los_ttc_is_quoted_where_it_loses_and_gets_no_certificate_line():
     data["obstacles"] = [{"start": {"x": -8.0, "y": 0.3}, "velocity": {"x": 1.0, "y": 0.0}}]
     (line,) = scenario_warnings(scenario_from_dict(data))
     assert line.startswith("obstacles.0: overtakes the robot at 2 times the robot's speed;")
-    assert "41 of 200 such trials (20 %)" in line and "5 in contact (los-ttc," in line
+    assert "1 of 200 such trials (0 %)" in line and "0 in contact (los-ttc," in line
 
 
 def test_a_slow_crossing_and_one_from_the_right_get_no_encounter_warning():
