@@ -33,6 +33,7 @@ from losavoid.io.nobool import NoBoolNumbers
 from losavoid.io.yamlio import read_yaml, shorten
 from losavoid.methods import AvoidanceField
 from losavoid.scenario import Follower, Obstacle, Point, Sensor, StartPose, TrackingError
+from losavoid.sim.sensors import ALL_ROUND
 
 NonNeg = Annotated[float, Field(ge=0.0)]
 Pos = Annotated[float, Field(gt=0.0)]
@@ -183,6 +184,11 @@ class World(_Model):
             )
         if self.sensor.delay > 0.0:
             raise ValueError(f"sensor.delay {self.sensor.delay} s: swarm worlds have no delay yet")
+        if self.sensor.field_of_view < ALL_ROUND:
+            raise ValueError(
+                f"sensor.field_of_view {self.sensor.field_of_view} rad: swarm worlds see all "
+                "round (no field of view yet)"
+            )
         for j, o in enumerate(self.obstacles):
             if o.kind in ("pursuit", "intercept"):
                 raise ValueError(
