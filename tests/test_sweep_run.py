@@ -106,6 +106,21 @@ def test_resume_refuses_chunks_of_another_sweep(spec, tmp_path):
         run_sweep(other, out, processes=1, resume=True)
 
 
+def test_chunks_made_by_other_code_are_not_reused(spec, tmp_path, monkeypatch):
+    """The digest covers the code: after a law changes, a resume must not reuse old chunks."""
+    from losavoid.experiments.sweep_spec import SweepSpecError
+    from losavoid.sim import jitcache
+
+    out = tmp_path / "r.parquet"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, out, processes=1, on_chunk=_interrupt)
+    before = load_plan(spec).digest
+    monkeypatch.setattr(jitcache, "package_source_stamp", lambda: "another-version-of-the-code")
+    assert load_plan(spec).digest != before
+    with pytest.raises(SweepSpecError, match="different sweep"):
+        run_sweep(spec, out, processes=1, resume=True)
+
+
 def _interrupt(*_):
     raise KeyboardInterrupt
 

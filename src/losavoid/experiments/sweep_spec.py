@@ -322,8 +322,15 @@ def column_dtype(values: list[Scalar]) -> str:
 
 
 def spec_digest(spec: SweepSpec, base_scenario: dict) -> str:
-    """A short hash of everything that determines a sweep's results."""
+    """A short hash of everything that determines a sweep's results: the sweep, the base
+    scenario and the code (the stamp of losavoid's sources), so that a chunk or a part made
+    by other code (a law changed since) is recomputed on resume, never reused."""
+    from losavoid.sim.jitcache import package_source_stamp
+
     blob = json.dumps(
-        {"spec": spec.model_dump(mode="json"), "base": base_scenario}, sort_keys=True, default=str
-    )
+        {"spec": spec.model_dump(mode="json"), "base": base_scenario,
+         "code": package_source_stamp()},
+        sort_keys=True,
+        default=str,
+    )  # fmt: skip
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
