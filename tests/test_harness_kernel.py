@@ -71,6 +71,16 @@ def test_the_compiled_loop_steps_as_the_python_loop(method, avoidance):
     np.testing.assert_array_equal(quiet.metrics["min_distance"], fast.metrics["min_distance"])
 
 
+@pytest.mark.parametrize("method", ["apf", "vo", "cbf"])
+def test_the_compiled_loop_is_blind_outside_the_field_of_view_as_the_python_loop(method):
+    narrow = [s.with_changes({"sensor.field_of_view": 0.5}) for s in _trials(method)]
+    fast = simulate_scenarios(narrow, seeds=11, record=True)
+    slow = simulate_scenarios(narrow, seeds=11, record=True, compiled=False)
+    np.testing.assert_allclose(fast.traj, slow.traj, rtol=0, atol=1e-9)
+    wide = simulate_scenarios(_trials(method), seeds=11, record=True)
+    assert np.abs(fast.traj - wide.traj).max() > 1e-3  # the view hid something that mattered
+
+
 def test_only_compiled_steps_take_the_compiled_loop():
     assert compiled_form(get_method("orca").params()) is None  # pyrvo: a Python callback
     assert compiled_form(get_method("cbf").params(solver="osqp")) is None

@@ -298,6 +298,8 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                     j_range, j_dx, j_dy = np.inf, 0.0, 0.0
                 else:
                     j_range, j_dx, j_dy = rb_range[j, read], rb_dx[j, read], rb_dy[j, read]
+                    if narrow and not in_view(j_dx, j_dy, read_heading, fov):
+                        j_range = np.inf  # outside the field of view: not seen
                 size = np.nan
                 if by_size and j_range < np.inf:  # apparent size, for a unit that reads it
                     size = apparent_size(j_range, o_radius[j])

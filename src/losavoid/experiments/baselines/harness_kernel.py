@@ -49,7 +49,7 @@ from losavoid.sim.metrics import MetricParams, init_metrics, update_metrics
 from losavoid.sim.models import Actuator, unicycle_step
 from losavoid.sim.noise import normal_pair
 from losavoid.sim.params import N_TRAJ, RobotStart, RunParams
-from losavoid.sim.sensors import SensorParams
+from losavoid.sim.sensors import ALL_ROUND, SensorParams, in_view
 from losavoid.sim.world import actuate, move_obstacles
 
 NONE, APF, VO, CBF = 0, 1, 2, 3
@@ -149,6 +149,8 @@ def run_trial(i, code, cp, fan, any_noise, reach, trials, polylines, obstacles, 
     dt, steps, key = run.dt, run.steps, keys[i]
     sigma = sensor.bearing_noise
     ring = sensor.delay_steps + 1
+    fov = sensor.field_of_view
+    narrow = fov < ALL_ROUND  # a field of view hides some obstacles
     m = obstacles.start.shape[1]
     n_exist = obstacles.n_obs[i]
     n_o = np.uint64(max(n_exist, 1))  # the noise counter's stride: this trial's count
@@ -185,6 +187,8 @@ def run_trial(i, code, cp, fan, any_noise, reach, trials, polylines, obstacles, 
             if sep < sep_min:
                 sep_min, near, near_dx, near_dy = sep, j, dx, dy
             vis = j < n_exist and sep <= reach
+            if vis and narrow:  # the engine's field of view (sim.sensors.in_view), true geometry
+                vis = in_view(dx, dy, heading, fov)
             if any_noise and vis:  # (an unseen obstacle's reading is read by no compiled step)
                 c = np.uint64(k) * n_o + np.uint64(j)  # sim.noise.normal(key, c), pairs reused
                 if c >> np.uint64(1) != pair_cached:
