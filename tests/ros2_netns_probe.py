@@ -175,6 +175,7 @@ def remote_phase(out: Path, phase: int) -> None:
     cfg = (out / f"remote-go-{phase}").read_text()
     domain = Domain(phase, cfg) if cfg else None
     p = DomainParticipant(phase)
+    (out / f"remote-listening-{phase}").write_text("")  # the host starts the local node now
     seen = topics_seen(p, 8.0, {"pub rt/robot/pose"})
     (out / f"remote-{phase}.json").write_text(json.dumps(seen))
     del domain
@@ -245,6 +246,13 @@ def host(out: Path) -> None:
                 else ""
             )
             (out / f"remote-go-{phase}").write_text(peer)
+            # the remote participant listens before the local node starts (a loaded machine
+            # may take seconds to start a process: its window must not miss the local node)
+            deadline = time.monotonic() + 60.0
+            while not (out / f"remote-listening-{phase}").exists():
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"the remote host's phase {phase} never started listening")
+                time.sleep(0.05)
             # the stock node: a process of its own (Cyclone keeps some settings per process)
             subprocess.run(
                 [sys.executable, __file__, "local", str(out), str(phase)], check=True, timeout=120
