@@ -175,7 +175,6 @@ def remote_phase(out: Path, phase: int) -> None:
     cfg = (out / f"remote-go-{phase}").read_text()
     domain = Domain(phase, cfg) if cfg else None
     p = DomainParticipant(phase)
-    (out / f"remote-listening-{phase}").write_text("")  # the host starts the local node now
     seen = topics_seen(p, 8.0, {"pub rt/robot/pose"})
     (out / f"remote-{phase}.json").write_text(json.dumps(seen))
     del domain
@@ -245,18 +244,18 @@ def host(out: Path) -> None:
                 if phase
                 else ""
             )
-            (out / f"remote-go-{phase}").write_text(peer)
-            # the remote participant listens before the local node starts (a loaded machine
-            # may take seconds to start a process: its window must not miss the local node)
+            # the stock node: a process of its own (Cyclone keeps some settings per process).
+            # The remote host looks only once it exists (a remote SPDP sent before it would be
+            # resent only 30 s later), and it stays until the remote host has looked.
+            node = subprocess.Popen([sys.executable, __file__, "local", str(out), str(phase)])
             deadline = time.monotonic() + 60.0
-            while not (out / f"remote-listening-{phase}").exists():
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f"the remote host's phase {phase} never started listening")
+            while not (out / f"local-up-{phase}").exists():
+                if time.monotonic() > deadline or node.poll() is not None:
+                    raise RuntimeError(f"the local node of phase {phase} did not come up")
                 time.sleep(0.05)
-            # the stock node: a process of its own (Cyclone keeps some settings per process)
-            subprocess.run(
-                [sys.executable, __file__, "local", str(out), str(phase)], check=True, timeout=120
-            )
+            (out / f"remote-go-{phase}").write_text(peer)
+            if node.wait(timeout=120) != 0:
+                raise RuntimeError(f"the local node of phase {phase} failed")
             local = json.loads((out / f"local-{phase}.json").read_text())
             sim_out, _ = sim.communicate(timeout=120)
             summary = json.loads((out / f"sim-{phase}" / "summary.json").read_text())
@@ -284,6 +283,7 @@ def local(out: Path, phase: int) -> None:
     """
     domain = Domain(phase, LOCALHOST_XML) if phase else None
     p = DomainParticipant(phase)
+    (out / f"local-up-{phase}").write_text("")  # the remote host may look now
     want = {"pub rt/robot/pose", "pub rt/odom", "pub rt/tf", "sub rt/cmd_vel"}
     seen = topics_seen(p, 15.0, want)
     twist_poses, *_keep1 = _drive(p, False, 0.4, 1.5)
@@ -295,6 +295,9 @@ def local(out: Path, phase: int) -> None:
         moved = [math.hypot(b.x - a.x, b.y - a.y), math.hypot(c.x - b.x, c.y - b.y)]
     report = {"seen": seen, "moved_twist": moved[0], "moved_stamped": moved[1]}
     (out / f"local-{phase}.json").write_text(json.dumps(report))
+    end = time.monotonic() + 60.0  # alive (and discoverable) until the remote host has looked
+    while not (out / f"remote-{phase}.json").exists() and time.monotonic() < end:
+        time.sleep(0.1)
     del domain
 
 
