@@ -27,14 +27,17 @@ runner = CliRunner()
         (["sim-ros2", "thesis-2", "--cmd-topic", "/cmd vel", "--localhost"], "'/cmd vel'"),
         (["sim-ros2", "thesis-2", "--domain-id", "999", "--localhost"], "'--domain-id': 999"),
         (["sim-ros2", "thesis-2", "--namespace", "r1", "--localhost"], "namespace: 'r1'"),
-        (["robot", "thesis-2", "--ros2", "ros2://?kind=imu"], "--ros2: kind='imu'"),
+        (["robot", "thesis-2", "--ros2", "ros2://localhost?kind=imu"], "--ros2: kind='imu'"),
         (["robot", "thesis-2", "--ros2", "ros2://localhost?pose=/9lives"], "/9lives"),
-        (["robot", "thesis-2", "--ros2", "ros2://?domain=233"], "--ros2: domain='233'"),
+        (["robot", "thesis-2", "--ros2", "ros2://localhost?domain=233"], "--ros2: domain='233'"),
         (["robot", "thesis-2", "--ros2", "ros2://robot.lab:7400"], "host 'robot.lab:7400'"),
         (["robot", "thesis-2", "--ros2", "thesis-2"], "--ros2: thesis-2: unknown scheme"),
-        (["robot", "thesis-2", "--ros2", "ros2://?cmd_topic=/x"], "unknown option 'cmd_topic'"),
         (
-            ["robot", "thesis-2", "--ros2", "ros2://", "--link", "udp://127.0.0.1:9"],
+            ["robot", "thesis-2", "--ros2", "ros2://localhost?cmd_topic=/x"],
+            "unknown option 'cmd_topic'",
+        ),
+        (
+            ["robot", "thesis-2", "--ros2", "ros2://localhost", "--link", "udp://127.0.0.1:9"],
             "--ros2: give no --mocap, --link or --camera",
         ),
         (

@@ -239,6 +239,7 @@ def test_discovery_shows_ros2_names_types_and_qos(domain):
         cmd_topic="cmd_vel",
         pose_topic="robot/pose",
         obstacle_topics=("/obstacle_0/pose",),
+        localhost=True,
     )
     _runtime, robot_node, _poses = build_runtime(sc, RuntimeConfig(), settings)
     seen: dict[tuple[str, str], set] = {}
