@@ -866,8 +866,7 @@ def estimate(
     a certificate. ``value`` holds node values (nodes at the cell centres of the same grid).
     """
     t_start = time.perf_counter()
-    problem = ReachProblem.resolve(spec, gain, obstacle_speed)
-    gain, vo = problem.gain, problem.obstacle_speed
+    gain, vo = spec.gain_or(gain), spec.obstacle_speed_or(obstacle_speed)
     d_min = default_d_min(spec)
     d_edges = np.linspace(d_min, spec.detection_radius, n_d + 1)
     eta_edges = np.linspace(-math.pi, math.pi, n_eta + 1)

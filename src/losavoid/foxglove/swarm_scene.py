@@ -58,7 +58,8 @@ ROBOT = _color(0.15, 0.45, 0.9, 0.9)
 GOAL = 0.15  # m, half the arm of a goal's cross
 
 
-def _static(wa, stamp: Timestamp) -> SceneEntity:
+def _static_lines(wa) -> list[LinePrimitive]:
+    """Walls (segments) and goal crosses, in frame ``world``."""
     lines = []
     if len(wa.walls):
         pts = [Point3(x=float(x), y=float(y), z=0.0) for x, y in wa.walls.reshape(-1, 2)]
@@ -71,7 +72,7 @@ def _static(wa, stamp: Timestamp) -> SceneEntity:
     if goals:
         lines.append(LinePrimitive(type=LinePrimitiveLineType.LineList, thickness=0.02,
                                    color=GREY, points=goals))  # fmt: skip
-    return SceneEntity(timestamp=stamp, frame_id=WORLD, id="static", lines=lines)
+    return lines
 
 
 def write_swarm_mcap(result, path: Path, time_origin_ns: int | None = None) -> Path:
@@ -96,6 +97,7 @@ def write_swarm_mcap(result, path: Path, time_origin_ns: int | None = None) -> P
     tmp = atomic.part_name(path)
     writer = foxglove.open_mcap(tmp, allow_overwrite=True, context=ctx)
     next_static = -np.inf
+    static = _static_lines(wa)  # built once, re-sent with each stamp
     try:
         for s in range(len(traj)):
             t = s * dt
@@ -130,7 +132,8 @@ def write_swarm_mcap(result, path: Path, time_origin_ns: int | None = None) -> P
                 ent = SceneEntity(timestamp=stamp, frame_id=WORLD, id="obstacles", cylinders=cyl)
                 obstacles_ch.log(SceneUpdate(entities=[ent]), log_time=ns)
             if t >= next_static:
-                static_ch.log(SceneUpdate(entities=[_static(wa, stamp)]), log_time=ns)
+                ent = SceneEntity(timestamp=stamp, frame_id=WORLD, id="static", lines=static)
+                static_ch.log(SceneUpdate(entities=[ent]), log_time=ns)
                 next_static = t + 1.0
             state_ch.log(
                 {"t": t, "avoiding": int((active > 0.5).sum()), "robots": int(wa.n)}, log_time=ns

@@ -23,7 +23,7 @@ def obstacle_track(result) -> np.ndarray:
     out = np.zeros((rows, m, 2))
     if rows == 0 or m == 0:
         return out
-    obs = ob.start[:, :, :].astype(float).copy()
+    obs = ob.start.astype(float)  # a copy: the world's start stays as it is
     vel = np.zeros_like(obs)
     robot = np.zeros((1, 4))
     dt, every = wa.settings.dt, result.every

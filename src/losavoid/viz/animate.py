@@ -185,7 +185,6 @@ def write_blitted(
     picture and draws only the ``animated`` artists on it. The file is written under a
     temporary name and renamed when complete; ``progress`` shows a rich bar on stderr.
     """
-    ax_of = {a: a.axes for a in animated}
     # lay out and draw the static scene once, then blit the moving artists on a copy of it
     canvas = fig.canvas
     canvas.draw()
@@ -204,7 +203,7 @@ def write_blitted(
         update(n)
         canvas.restore_region(background)
         for a in animated:
-            ax_of[a].draw_artist(a)
+            a.axes.draw_artist(a)
         return np.asarray(canvas.buffer_rgba())[..., :3]
 
     try:
