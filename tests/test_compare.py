@@ -195,6 +195,17 @@ def test_a_suites_field_of_view_reaches_every_methods_scenario_and_the_caption()
     assert "field of view all round for every method" in caption(wide)
 
 
+def test_the_caption_names_the_sources_and_any_methods_settings():
+    from losavoid.experiments.compare import caption
+    from losavoid.sim.jitcache import package_source_stamp
+
+    settings = {"los-ttc": {"horizon": 4.0, "velocity_margin": 0.5}}
+    tuned = SuiteSpec(name="v", trials=1, noise_deg=2.0, method_settings=settings)
+    assert f"(sources {package_source_stamp()[:12]})" in caption(tuned)
+    assert "`los-ttc` set to horizon = 4.0, velocity_margin = 0.5." in caption(tuned)
+    assert " set to " not in caption(SuiteSpec(name="v", trials=1, noise_deg=2.0))
+
+
 def test_a_bad_suite_name_or_method_is_refused(tmp_path):
     done = runner.invoke(app, ["compare", "--suite", "huge", "--out", str(tmp_path / "o")])
     assert done.exit_code == 2 and "neither a named suite (smoke, standard, full)" in done.output
@@ -240,3 +251,43 @@ def test_a_suite_cell_runs_as_a_plain_sweep_file(tmp_path, method, tiny):
     ref = pd.read_parquet(out / "results.parquet")
     ref = ref[(ref.method == method) & (ref.encounter == "crossing-left-90")].sort_values("trial")
     assert rows["min_distance"].tolist() == pytest.approx(ref["min_distance"].tolist())
+
+
+def test_compare_on_a_dask_scheduler_gives_the_same_trials(tiny, tmp_path):
+    """``--scheduler ADDRESS``: the chunks run on that cluster; every trial as in this process."""
+    import logging
+
+    from distributed import LocalCluster
+
+    suite, out = tiny
+    quiet = {"dashboard_address": None, "silence_logs": logging.CRITICAL}
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, **quiet) as cluster:
+        res = runner.invoke(
+            app, ["compare", "--suite", str(suite), "--methods", METHODS, "--out",
+                  str(tmp_path / "dask"), "--scheduler", cluster.scheduler_address,
+                  "--no-progress"],
+        )  # fmt: skip
+        ran = list(cluster.scheduler.task_prefixes)
+    assert res.exit_code == 0, res.output
+    assert "compute_compare_chunk" in ran  # the chunks ran there, not in this process
+    keys = ["method", "encounter", "speed_ratio", "trial"]
+    here = pd.read_parquet(out / "results.parquet").sort_values(keys, ignore_index=True)
+    there = pd.read_parquet(tmp_path / "dask" / "results.parquet").sort_values(
+        keys, ignore_index=True
+    )
+    pd.testing.assert_frame_equal(here, there)
+
+
+def test_an_unreachable_scheduler_is_one_line(tmp_path):
+    import dask
+
+    suite = tmp_path / "tiny.yaml"
+    suite.write_text(TINY)
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        res = runner.invoke(
+            app, ["compare", "--suite", str(suite), "--methods", "los", "--out",
+                  str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "--no-progress"],
+        )  # fmt: skip
+    assert res.exit_code == 2, res.output
+    assert "--scheduler tcp://127.0.0.1:9" in res.output and "Traceback" not in res.output
+    assert len(res.output.strip().splitlines()) == 1

@@ -75,6 +75,10 @@ def compare_command(
         )  # fmt: skip
     except (SuiteError, OutputError, SweepSpecError) as err:
         fail(str(err))
+    except OSError as err:  # Dask's client: a scheduler that does not answer
+        if scheduler is None:
+            raise
+        fail(f"--scheduler {scheduler}: {err}")
     except KeyboardInterrupt:
         err_console.print(
             f"interrupted: complete chunks are kept in {out}/parts; run the same command to finish",

@@ -292,9 +292,15 @@ def _view(suite: SuiteSpec) -> str:
 
 
 def caption(suite: SuiteSpec) -> str:
-    """What every table was made with: robot, R, dsf, noise, dt, seed, version."""
+    """What every table was made with: robot, R, dsf, noise, dt, seed, version (and the stamp
+    of the sources, which the parts' digests also carry), and any method's settings."""
     from losavoid import __version__
+    from losavoid.sim.jitcache import package_source_stamp
 
+    settings = "".join(
+        f" `{m}` set to {', '.join(f'{k} = {v}' for k, v in sorted(kv.items()))}."
+        for m, kv in sorted(suite.method_settings.items()) if kv
+    )  # fmt: skip
     return (
         f"Suite `{suite.name}`: unicycle at {ROBOT_SPEED} m/s on a line (speed 0-0.7 m/s, turn "
         f"rate <= 2 rad/s, acceleration <= {ACCEL_LIMIT} m/s^2 and {TURN_ACCEL_LIMIT} rad/s^2), "
@@ -303,7 +309,8 @@ def caption(suite: SuiteSpec) -> str:
         f"dsf = {SAFETY_DISTANCE} m, bearing noise {suite.noise_deg} deg (size: sqrt(2) times "
         f"it), sensor delay {suite.delay} s, field of view {_view(suite)} for every method, "
         f"dt = {DT} s, {suite.trials} trials per cell, "
-        f"seed {suite.seed}, losavoid {__version__}."
+        f"seed {suite.seed}, losavoid {__version__} (sources {package_source_stamp()[:12]})."
+        f"{settings}"
     )
 
 
