@@ -25,6 +25,10 @@ RUNS = {
     "size-smaller": (str(suites / "size-smaller.yaml"), "los-ttc,none"),
     "stress-5": (str(suites / "stress-5.yaml"), STRESS),
     "stress-10": (str(suites / "stress-10.yaml"), STRESS),
+    "fov-60": (str(suites / "fov-60.yaml"), "los,los-side,los-ttc,orca,cbf,orca-cam,none"),
+    "ttc-h4m05": (str(suites / "ttc-h4m05.yaml"), "los-ttc,none"),
+    "ttc-h4m05-larger": (str(suites / "ttc-h4m05-larger.yaml"), "los-ttc,none"),
+    "ttc-h4m05-stress-5": (str(suites / "ttc-h4m05-stress-5.yaml"), "los-ttc,none"),
 }
 
 
