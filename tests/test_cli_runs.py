@@ -100,3 +100,19 @@ def test_warm_cache_leaves_the_run_kernels_on_disk():
     index = Path(kernel._cache._cache_path) / kernel._cache._cache_file._index_name
     assert index.exists()
     assert len(kernel._cache._cache_file._load_index()) >= 2  # both on disk
+
+
+def test_a_many_trial_batch_uses_the_kernel_a_one_trial_warm_up_built():
+    """warm-cache warms on one trial; a sweep's batch of many must find the same compiled
+    kernel (a stride-0 view typed 'C' for one trial but 'A' for many once cost every fresh
+    install a 40 s compile on its first sweep)."""
+    from losavoid.scenario import load_scenario
+    from losavoid.sim.engine import simulate
+    from losavoid.sim.kernel import kernel
+
+    sc = load_scenario("thesis-2")
+    short = sc.model_copy(update={"duration": 2 * sc.dt})
+    simulate(short, record=False)
+    known = list(kernel.signatures)
+    simulate([short] * 3, record=False)
+    assert list(kernel.signatures) == known

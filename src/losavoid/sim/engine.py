@@ -384,11 +384,10 @@ def simulate_batch(
         rec = np.zeros(0, np.int64)
     else:
         rec = np.asarray(record, np.int64)
-    if len(rec):
-        rec_index = np.full(b, -1, np.int64)
-        rec_index[rec] = np.arange(len(rec))
-    else:  # nothing recorded: every trial -1, without B entries in memory
-        rec_index = np.broadcast_to(np.int64(-1), (b,))
+    # a plain C-contiguous array whatever B: numba types a stride-0 view of B > 1 as layout
+    # 'A' but of B = 1 as 'C', so a one-trial warm-up would not serve a sweep's kernel
+    rec_index = np.full(b, -1, np.int64)
+    rec_index[rec] = np.arange(len(rec))
     m = batch.obs0.shape[1]
     n_rows = int(batch.steps[rec].max()) + 1 if len(rec) else 1
     # no recording: traj is None, and the kernel is compiled without the recording code
