@@ -3,6 +3,8 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# test workers (pytest-xdist): one per core, at most 4 (make test TEST_JOBS=0 runs in one process)
+TEST_JOBS ?= auto
 
 .PHONY: demo test bench lint clean venv interop
 
@@ -19,7 +21,7 @@ demo: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/losavoid demo --out out
 
 test: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m pytest
+	MPLBACKEND=Agg $(BIN)/python -m pytest -n $(TEST_JOBS) --maxprocesses 4 --dist loadgroup
 
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python bench/run_all.py

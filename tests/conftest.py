@@ -21,6 +21,29 @@ settings.register_profile(
 )
 settings.load_profile("losavoid")
 
+# `make test` spreads the tests over the machine's cores (pytest-xdist, --dist loadgroup).
+# The files that open DDS participants run in one worker, one after another: their domain
+# ids are drawn from the process id, and two workers could draw the same one and hear each
+# other. tests/test_test_setup.py checks that every file opening a participant is listed.
+DDS_TEST_FILES = frozenset(
+    {
+        "test_robot_ros2.py",
+        "test_ros2_case2.py",
+        "test_ros2_cli.py",
+        "test_ros2_default_discovery.py",
+        "test_ros2_discovery_config.py",
+        "test_ros2_topics.py",
+        "test_sim_ros2.py",
+    }
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Put every test of a DDS file into the one xdist group "dds"."""
+    for item in items:
+        if item.path.name in DDS_TEST_FILES:
+            item.add_marker(pytest.mark.xdist_group("dds"))
+
 
 @pytest.fixture
 def hold_course() -> dict:

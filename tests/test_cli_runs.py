@@ -93,10 +93,10 @@ def test_warm_cache_leaves_the_run_kernels_on_disk():
 
     from losavoid.sim.kernel import kernel
 
-    res = runner.invoke(app, ["warm-cache", "--no-harness"])
+    res = runner.invoke(app, ["warm-cache", "--no-harness", "--jobs", "2"])
     assert res.exit_code == 0, res.output
     assert "with trajectory" in res.output and "metrics only" in res.output
-    assert len(kernel.signatures) >= 2  # with and without the trajectory
+    assert "los-ttc" in res.output  # the camera-only law's own kernel too
     index = Path(kernel._cache._cache_path) / kernel._cache._cache_file._index_name
     assert index.exists()
     assert len(kernel._cache._cache_file._load_index()) >= 2  # both on disk

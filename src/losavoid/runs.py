@@ -89,35 +89,75 @@ def run_scenario(scenario: Scenario, seed: int = 0) -> Run:
     return Run(scenario, traj, summary)
 
 
-def warm_cache(harness: bool = True) -> list[tuple[str, float]]:
-    """Compile the kernels a first run needs (or load them), so numba's disk cache holds them.
-
-    The engine's line-of-sight kernel with a trajectory (``losavoid run``) and without one
-    (sweeps, ``compare``), and with ``harness`` the baselines' compiled loop, each on a
-    two-step ``thesis-2``. numba writes each cache file to a temporary name and renames it,
-    so a run that starts meanwhile reads a whole file or none. Returns (what, seconds).
-    """
-    import time
-
+def _short_thesis_2(avoidance: dict | None = None) -> Scenario:
+    """Thesis case 2 cut to two steps (a warm-up), with ``avoidance`` replacing its law's."""
     from losavoid.scenario import load_scenario
 
     sc = load_scenario("thesis-2")
-    short = sc.model_copy(update={"duration": 2 * sc.dt})
+    d = {**sc.model_dump(mode="json"), "duration": 2 * sc.dt}
+    if avoidance is not None:
+        d["avoidance"] = avoidance
+        d["obstacles"] = [{**o, "radius": 0.2} for o in d["obstacles"]]  # an apparent size
+    return Scenario.model_validate(d)
+
+
+def _warm(group: str) -> list[tuple[str, float]]:
+    """Compile (or load) one group of kernels; returns (what, seconds) per kernel.
+
+    A group holds the specialisations of one compiled function: numba's index file is one
+    per function, and two processes writing it at once could each drop the other's entry.
+    """
+    import time
+
     done = []
-    t = time.perf_counter()
-    simulate(short, record=True)
-    done.append(("engine kernel, with trajectory (run)", time.perf_counter() - t))
-    t = time.perf_counter()
-    simulate(short, record=False)
-    done.append(("engine kernel, metrics only (sweep, compare)", time.perf_counter() - t))
-    if harness:
+
+    def timed(what: str, job) -> None:
+        t = time.perf_counter()
+        job()
+        done.append((what, time.perf_counter() - t))
+
+    if group == "los":
+        sc = _short_thesis_2()
+        timed("engine kernel, with trajectory (run)", lambda: simulate(sc, record=True))
+        timed("engine kernel, metrics only (sweep, compare)", lambda: simulate(sc, record=False))
+    elif group == "los-ttc":
+        sc = _short_thesis_2({"method": "los-ttc", "detection_radius": 2.0})
+        timed("camera-only law los-ttc, metrics only (compare)", lambda: simulate(sc, record=False))
+        timed("camera-only law los-ttc, with trajectory (run)", lambda: simulate(sc, record=True))
+    elif group == "harness":
         from losavoid.experiments.baselines.harness import simulate_scenarios
 
-        none = {**short.model_dump(mode="json"), "avoidance": {"method": "none"}}
-        t = time.perf_counter()
-        simulate_scenarios([Scenario.model_validate(none)], record=False)
-        done.append(("baselines' compiled loop (none, apf, vo, cbf)", time.perf_counter() - t))
+        sc = _short_thesis_2({"method": "none"})
+        timed(
+            "baselines' compiled loop (none, apf, vo, cbf)",
+            lambda: simulate_scenarios([sc], record=False),
+        )
+    else:
+        raise ValueError(f"warm-cache group: {group!r} (los, los-ttc or harness)")
     return done
+
+
+def warm_cache(harness: bool = True, jobs: int | None = None) -> list[tuple[str, float]]:
+    """Compile the kernels a first run needs (or load them), so numba's disk cache holds them.
+
+    The engine's line-of-sight kernel with a trajectory (``losavoid run``) and without one
+    (sweeps, ``compare``), the camera-only law ``los-ttc``'s kernel both ways, and with
+    ``harness`` the baselines' compiled loop, each on a two-step ``thesis-2``. The groups
+    compile in ``jobs`` processes at once (default: one per core, numba compiles on one);
+    numba writes each cache file to a temporary name and renames it, so a run that starts
+    meanwhile reads a whole file or none. Returns (what, seconds) per kernel.
+    """
+    import os
+
+    groups = ["los", "los-ttc"] + (["harness"] if harness else [])
+    jobs = min(jobs or os.cpu_count() or 1, len(groups))
+    if jobs <= 1:
+        return [row for g in groups for row in _warm(g)]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return [row for rows in pool.map(_warm, groups) for row in rows]
 
 
 def save_run(

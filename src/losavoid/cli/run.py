@@ -213,6 +213,10 @@ def warm_cache(
     harness: Annotated[
         bool, typer.Option(help="also the baselines' compiled loop (about as long again)")
     ] = True,
+    jobs: Annotated[
+        int,
+        typer.Option(min=0, help="processes compiling at once (0: one per core)"),
+    ] = 0,
 ) -> None:
     """Compile the simulation kernels once into numba's disk cache, so a first run starts warm.
 
@@ -221,7 +225,7 @@ def warm_cache(
     """
     from losavoid.runs import warm_cache as fill
 
-    for what, seconds in fill(harness=harness):
+    for what, seconds in fill(harness=harness, jobs=jobs or None):
         console.print(f"{what}: {seconds:.1f} s", highlight=False)
 
 
