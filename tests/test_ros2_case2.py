@@ -54,10 +54,11 @@ def test_case2_over_ros2_matches_the_simulator(case2, tmp_path):
             text=True,
             timeout=120,
         )
-        sim_out, _ = sim.communicate(timeout=60)
+        # a robot that failed leaves the sim waiting for commands: say why the robot failed
+        assert robot.returncode == 0, robot.stdout + robot.stderr
+        sim_out, _ = sim.communicate(timeout=90)  # past the sim's own 60 s wait for commands
     finally:
         sim.kill()
-    assert robot.returncode == 0, robot.stdout + robot.stderr
     assert sim.returncode == 0, sim_out
     stats = json.loads((tmp_path / "stats.json").read_text())
     assert stats["status"] == "completed"

@@ -79,7 +79,7 @@ def test_run_writes_an_animation_and_a_foxglove_file_of_every_robot(tmp_path):
     assert {m["robots"] for m in states} == {3} and states[-1]["t"] == 6.0
     assert max(m["avoiding"] for m in states) >= 1  # a swap of 3: someone gives way
     assert not list(tmp_path.glob("views/.*"))  # no temporary file left beside it
-    assert str(mcap) in res.output
+    assert str(mcap) in res.output.replace("\n", "")  # the console wraps long paths
 
 
 def test_a_bad_animation_or_mcap_target_fails_before_the_run(tmp_path):

@@ -215,7 +215,7 @@ def warm_cache(
     ] = True,
     jobs: Annotated[
         int,
-        typer.Option(min=0, help="processes compiling at once (0: one per core)"),
+        typer.Option(min=0, max=64, help="processes compiling at once (0: one per core)"),
     ] = 0,
 ) -> None:
     """Compile the simulation kernels once into numba's disk cache, so a first run starts warm.
