@@ -21,10 +21,12 @@ settings.register_profile(
 )
 settings.load_profile("losavoid")
 
-# `make test` spreads the tests over the machine's cores (pytest-xdist, --dist loadgroup).
-# The files that open DDS participants run in one worker, one after another: their domain
-# ids are drawn from the process id, and two workers could draw the same one and hear each
-# other. tests/test_test_setup.py checks that every file opening a participant is listed.
+# `make test` spreads the tests over the machine's cores (pytest-xdist, --dist loadgroup),
+# one file to a worker: a file's tests share the kernels numba compiled for its first test,
+# where two workers would each compile them. The files that open DDS participants run in one
+# worker, one after another: their domain ids are drawn from the process id, and two workers
+# could draw the same one and hear each other. tests/test_test_setup.py checks that every
+# file opening a participant is listed.
 DDS_TEST_FILES = frozenset(
     {
         "test_robot_ros2.py",
@@ -39,26 +41,7 @@ DDS_TEST_FILES = frozenset(
 
 
 def pytest_collection_modifyitems(config, items):
-    """Put every test of a DDS file into the one xdist group "dds"."""
+    """One xdist group per test file, and one group "dds" for all the DDS files."""
     for item in items:
-        if item.path.name in DDS_TEST_FILES:
-            item.add_marker(pytest.mark.xdist_group("dds"))
-
-
-@pytest.fixture
-def hold_course() -> dict:
-    """A minimal hold-course encounter: robot at the origin heading +x, static obstacle ahead."""
-    return {
-        "name": "hold",
-        "duration": 12.0,
-        "dt": 0.01,
-        "robot": {
-            "start": {"x": 0.0, "y": 0.0, "heading": 0.0},
-            "speed": 0.5,
-            "turn_rate_limit": 2.0,
-        },
-        "path": {"kind": "none"},
-        "avoidance": {"gain": 1.5, "trigger": "range", "detection_radius": 1.5},
-        "safety_distance": 0.3,
-        "obstacles": [{"start": {"x": 4.0, "y": 0.1}}],
-    }
+        name = item.path.name
+        item.add_marker(pytest.mark.xdist_group("dds" if name in DDS_TEST_FILES else name))
