@@ -45,3 +45,22 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         name = item.path.name
         item.add_marker(pytest.mark.xdist_group("dds" if name in DDS_TEST_FILES else name))
+
+
+@pytest.fixture
+def hold_course() -> dict:
+    """A minimal hold-course encounter: robot at the origin heading +x, static obstacle ahead."""
+    return {
+        "name": "hold",
+        "duration": 12.0,
+        "dt": 0.01,
+        "robot": {
+            "start": {"x": 0.0, "y": 0.0, "heading": 0.0},
+            "speed": 0.5,
+            "turn_rate_limit": 2.0,
+        },
+        "path": {"kind": "none"},
+        "avoidance": {"gain": 1.5, "trigger": "range", "detection_radius": 1.5},
+        "safety_distance": 0.3,
+        "obstacles": [{"start": {"x": 4.0, "y": 0.1}}],
+    }
