@@ -64,6 +64,11 @@ def test_compare_writes_per_cell_rows_tables_and_pictures(tiny):
                    "Escape test", "camera-fed baseline", "time lost p90 (s)"):  # fmt: skip
         assert needle in table, needle
     assert "step cost" not in table
+    # the mission per cell too, each rate with its interval, as the trials give it
+    per_cell = table[table.index("Not back on the path by the end") :]
+    row = next(line for line in per_cell.splitlines() if line.startswith("| static @ 0 |"))
+    k = int(res[(res.method == "los") & (res.encounter == "static")]["not_back_on_path"].sum())
+    assert row.split(" | ")[2].startswith(f"{k / 3:.3f} [")
     for pic in ("compare-cells.png", "compare-contact.png"):
         assert (out / pic).stat().st_size > 1000
     none = res[res.method == "none"]

@@ -443,6 +443,10 @@ def table_markdown(res: pd.DataFrame, suite: SuiteSpec, focus: str | None = None
         "time with avoidance on:\n\n" + _md(mission_table(enc))
         if len(enc)
         else "",
+        "Not back on the path by the end [Wilson 95 % interval], per cell:\n\n"
+        + _md(violation_table(enc, "not_back_on_path"))
+        if len(enc)
+        else "",
     ]
     if len(enc) and focus in methods and len(methods) > 1:
         mc = mcnemar_table(enc, focus)
