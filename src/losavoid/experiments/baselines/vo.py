@@ -79,6 +79,15 @@ def _fan_ttc(ux, uy, rx, ry, ovx, ovy, radius, visible, rho, horizon):
 
 
 @register_jitable
+def _better(cost, index, best_cost, best):
+    """Whether candidate ``index`` of cost ``cost`` replaces the best so far, as numpy's
+    argmin chooses: the first nan if any, else the first lowest (ties to the lower index)."""
+    if np.isnan(cost):
+        return not np.isnan(best_cost) or index < best
+    return not np.isnan(best_cost) and (cost < best_cost or (cost == best_cost and index < best))
+
+
+@register_jitable
 def vo_command(cp, fan, heading, v_nom, w_nom, rx, ry, ovx, ovy, radius, visible, kh, vmax,
                safety):  # fmt: skip
     """One robot's ``(speed, turn rate, active)`` (m/s, rad/s); the harness's compiled step.
@@ -108,42 +117,63 @@ def vo_command(cp, fan, heading, v_nom, w_nom, rx, ry, ovx, ovy, radius, visible
     prune = weight > 0.0
     if prune and best_cost <= 0.0:
         return v_nom, w_nom, False  # the nominal velocity is safe: nothing is lower
+    if prune and np.isinf(best_cost) and np.isfinite(nx + ny + heading + vmax):
+        # Inside an obstacle's clearance (the nominal velocity's time to collision is 0): so
+        # is every candidate's, every cost is inf, and the argmin keeps the first, the
+        # nominal velocity. (The fan would score all of them for nothing.)
+        for j in range(m):
+            if visible[j]:
+                r = radius[j] + rho
+                if rx[j] * rx[j] + ry[j] * ry[j] - r * r <= 0.0:  # time_to_collision's c
+                    return v_nom, w_nom, False
     n2 = nx * nx + ny * ny
     ch, sh = np.cos(heading), np.sin(heading)
     px, py = (
         nx * ch + ny * sh,
         ny * ch - nx * sh,
     )  # the nominal velocity in the body frame
-    cos_d, sin_d = np.empty(n_h), np.empty(n_h)
-    known = np.zeros(n_h, np.bool_)
     n_s = n_c // n_h
+    # Speed 0 (the fan's first row, ``VoParams.compiled``) is one velocity under every
+    # heading: the same cost, so only the first, candidate 1 (heading 0), can win. It is
+    # scored once, here, and the rows below start at speed 1.
+    zero_row = 1 if fan[0, 0] == 0.0 else 0
+    if zero_row:
+        ttc0 = _fan_ttc(0.0, 0.0, rx, ry, ovx, ovy, radius, visible, rho, horizon)
+        cost = np.sqrt(nx * nx + ny * ny) + weight / ttc0
+        if _better(cost, 1, best_cost, best):
+            head = heading + fan[1, 0]
+            best, best_cost = 1, cost
+            best_x, best_y = vmax * fan[0, 0] * np.cos(head), vmax * fan[0, 0] * np.sin(head)
     # With pruning, the fan's headings are visited outwards from the one nearest the nominal
     # velocity's, on both sides. The distance from the nominal velocity of any speed along
     # heading d is at least n sin(angle) (n if the angle is beyond 90 degrees), which grows
     # along each side: once it cannot beat the best cost, that side's remaining headings
-    # are skipped. Without pruning every candidate in turn.
+    # are skipped. Without pruning every candidate in turn. Each heading is visited once
+    # (its sine and cosine computed on its first candidate past the bound).
     col = 0
     if prune:
         col = int(np.rint((np.arctan2(py, px) + np.pi) * n_h / (2.0 * np.pi))) % n_h
-    side_open = np.ones(2, np.bool_)
+    open_plus, open_minus = True, True
     for it in range(n_h):
         if prune:
             delta = (it + 1) // 2  # 0, 1, 1, 2, 2, ...: col, col + 1, col - 1, ...
             side = it % 2  # 1: the + side, 0: the - side (delta 0 on side 0)
-            if not side_open[side]:
+            if not (open_plus if side == 1 else open_minus):
                 continue
             d = (col + delta) % n_h if side == 1 else (col - delta) % n_h
             cr = fan[2, d] * px + fan[3, d] * py  # n cos(angle)
             col_b2 = n2 - cr * cr if cr > 0.0 else n2
             bound = best_cost + 1e-9
             if col_b2 > bound * bound + 1e-10:
-                side_open[side] = False
-                if delta == 0:
-                    side_open[1] = False
+                if side == 1 or delta == 0:
+                    open_plus = False
+                if side == 0:
+                    open_minus = False
                 continue
         else:
             d = it
-        for row in range(n_s):
+        known, cos_d, sin_d = False, 0.0, 0.0
+        for row in range(zero_row, n_s):
             c = row * n_h + d  # fan candidate c is candidate c + 1 of the argmin
             spd = vmax * fan[0, c]
             if prune:
@@ -152,23 +182,16 @@ def vo_command(cp, fan, heading, v_nom, w_nom, rx, ry, ovx, ovy, radius, visible
                 bound = best_cost + 1e-9
                 if lb2 > bound * bound + 1e-10:
                     continue
-            if not known[d]:
+            if not known:
                 head = heading + fan[1, d]
-                cos_d[d], sin_d[d], known[d] = np.cos(head), np.sin(head), True
-            ux, uy = spd * cos_d[d], spd * sin_d[d]
+                cos_d, sin_d, known = np.cos(head), np.sin(head), True
+            ux, uy = spd * cos_d, spd * sin_d
             ex, ey = ux - nx, uy - ny
             dist = np.sqrt(ex * ex + ey * ey)
             if prune and (dist > best_cost or (dist == best_cost and c + 1 > best)):
                 continue
             cost = dist + weight / _fan_ttc(ux, uy, rx, ry, ovx, ovy, radius, visible, rho, horizon)
-            # numpy's argmin: the first nan if any, else the first lowest
-            if np.isnan(cost):
-                better = not np.isnan(best_cost) or c + 1 < best
-            else:
-                better = not np.isnan(best_cost) and (
-                    cost < best_cost or (cost == best_cost and c + 1 < best)
-                )
-            if better:
+            if _better(cost, c + 1, best_cost, best):
                 best, best_cost, best_x, best_y = c + 1, cost, ux, uy
     if best == 0:
         return v_nom, w_nom, False
