@@ -46,25 +46,39 @@ def _full_fan(cp, fan, heading, v_nom, w_nom, obs):
     return (*unicycle_command(us[best][0], us[best][1], heading, KH), True)
 
 
-_obstacle = st.tuples(
-    st.floats(-4.0, 4.0), st.floats(-4.0, 4.0),  # relative position, m
-    st.floats(-1.0, 1.0), st.floats(-1.0, 1.0),  # velocity, m/s
-    st.sampled_from([0.2, 0.5]),  # radius, m
-)  # fmt: skip
+@st.composite
+def _obstacle(draw, spread=math.pi):
+    """An obstacle 0.3-4 m away within ``spread`` (rad) of the x axis, mostly closing in:
+    ``(x, y, vx, vy, radius)`` (m, m/s)."""
+    dist, bearing = draw(st.floats(0.3, 4.0)), draw(st.floats(-spread, spread))
+    speed, off = draw(st.floats(0.0, 1.0)), draw(st.floats(-1.0, 1.0))
+    return (
+        dist * math.cos(bearing),
+        dist * math.sin(bearing),
+        -speed * math.cos(bearing + off),
+        -speed * math.sin(bearing + off),
+        draw(st.sampled_from([0.2, 0.5])),
+    )
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=500, deadline=None)
 @given(
     heading=st.floats(-math.pi, math.pi),
     v_nom=st.floats(0.05, VMAX),
     w_nom=st.floats(-1.0, 1.0),
-    obs=st.lists(_obstacle, min_size=1, max_size=3),
+    ahead=_obstacle(spread=0.6),
+    others=st.lists(_obstacle(), max_size=2),
     n_headings=st.sampled_from([8, 15, 24]),
     weight=st.sampled_from([0.3, 1.0, 4.0]),
 )
 def test_the_pruned_fan_chooses_what_the_whole_fan_chooses(
-    heading, v_nom, w_nom, obs, n_headings, weight
+    heading, v_nom, w_nom, ahead, others, n_headings, weight
 ):
+    """Mostly threatened steps: the first obstacle lies near the nominal velocity's way."""
+    aim = heading + w_nom / KH
+    c, s = math.cos(aim), math.sin(aim)
+    obs = [(c * x - s * y, s * x + c * y, c * vx - s * vy, s * vx + c * vy, r)
+           for x, y, vx, vy, r in [ahead, *others]]  # fmt: skip
     cp, fan = VoParams(n_headings=n_headings, weight=weight).compiled()
     rx, ry, ovx, ovy, radius = (np.array(col, float) for col in zip(*obs, strict=True))
     with np.errstate(divide="ignore", invalid="ignore"):  # weight / 0 is inf, as compiled
