@@ -57,29 +57,51 @@ class _Orca:
                 sim.add_agent(far, 1e3, 1, p.time_horizon, p.time_horizon, 0.0, 1e3,
                               (0.0, 0.0))  # fmt: skip
             self.sims.append(sim)
+        self.radii = [[0.0] * setup.n_obs for _ in range(setup.n)]  # as set in the agents
 
     def step(self, obs):
+        """``(speed, turn, active)`` for every trial: one ORCA step for each trial that sees
+        something, the follower's commands for the others.
+
+        Per trial, only what the robot agent's new velocity depends on is set: its
+        position, velocity and preferred velocity, and each obstacle agent's position,
+        velocity and radius (the latter only when it changes). An obstacle agent's
+        preferred velocity feeds only its own new velocity, which nothing reads. The
+        arrays are read as Python lists once per step (a numpy scalar costs more than
+        the call it feeds), and ``to_tuple`` reads the result in one call.
+        """
         s = self.setup
         pref = nominal_velocity(obs.heading, obs.speed_nominal, obs.turn_nominal, s.heading_gain)
         u = pref.copy()
         active = obs.visible.any(axis=1)
-        for i in np.flatnonzero(active):
-            sim = self.sims[i]
-            sim.set_agent_position(0, (0.0, 0.0))
-            h = obs.heading[i]
-            sim.set_agent_velocity(0, (obs.speed[i] * np.cos(h), obs.speed[i] * np.sin(h)))
-            sim.set_agent_pref_velocity(0, (pref[i, 0], pref[i, 1]))
-            for j in range(s.n_obs):
-                seen = bool(obs.visible[i, j])
-                px, py = obs.rel_pos[i, j] if seen else (1e5 * (j + 1), 1e5)
-                vx, vy = obs.obs_vel[i, j] if seen else (0.0, 0.0)
-                sim.set_agent_position(j + 1, (float(px), float(py)))
-                sim.set_agent_radius(j + 1, float(obs.radius[i, j]))
-                sim.set_agent_velocity(j + 1, (float(vx), float(vy)))
-                sim.set_agent_pref_velocity(j + 1, (float(vx), float(vy)))
-            sim.do_step()
-            v = sim.get_agent_velocity(0)
-            u[i] = (v.x, v.y)
+        idx = np.flatnonzero(active)
+        if len(idx):
+            h = obs.heading[idx]
+            own = np.stack([obs.speed[idx] * np.cos(h), obs.speed[idx] * np.sin(h)], axis=1)
+            rows = zip(
+                idx.tolist(), own.tolist(), pref[idx].tolist(), obs.visible[idx].tolist(),
+                obs.rel_pos[idx].tolist(), obs.obs_vel[idx].tolist(), obs.radius[idx].tolist(),
+                strict=True,
+            )  # fmt: skip
+            out = []
+            for i, v0, p0, vis, rel, vel, rad in rows:
+                sim, radii = self.sims[i], self.radii[i]
+                sim.set_agent_position(0, (0.0, 0.0))
+                sim.set_agent_velocity(0, v0)
+                sim.set_agent_pref_velocity(0, p0)
+                for j, seen in enumerate(vis):
+                    if seen:
+                        sim.set_agent_position(j + 1, rel[j])
+                        sim.set_agent_velocity(j + 1, vel[j])
+                    else:  # beyond the robot agent's neighbour distance
+                        sim.set_agent_position(j + 1, (1e5 * (j + 1), 1e5))
+                        sim.set_agent_velocity(j + 1, (0.0, 0.0))
+                    if rad[j] != radii[j]:
+                        sim.set_agent_radius(j + 1, rad[j])
+                        radii[j] = rad[j]
+                sim.do_step()
+                out.append(sim.get_agent_velocity(0).to_tuple())
+            u[idx] = out
         speed, turn = unicycle_commands(u, obs.heading, s.heading_gain)
         speed = np.where(active, speed, obs.speed_nominal)
         turn = np.where(active, turn, obs.turn_nominal)
