@@ -26,25 +26,22 @@ from numba.core import cgutils
 from numba.extending import intrinsic, register_jitable
 
 import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of losavoid's sources)
-from losavoid.geometry import apparent_size, eta_from_los, los_angle
+from losavoid.geometry import apparent_size
 from losavoid.laws.records import load, store
-from losavoid.laws.supervisor import Limits, apply_limits, track_path
-from losavoid.laws.tracking import FollowerGains
+from losavoid.laws.supervisor import apply_limits, track_path
 from losavoid.methods import Own, Readings
-from losavoid.paths import PATH_NONE, PathParams
+from losavoid.paths import PATH_NONE
 from losavoid.sim.metrics import (
-    MetricParams,
     fold_pending,
     fold_separation,
     init_metrics,
     update_metrics,
 )
-from losavoid.sim.models import OBST_CONSTANT, Actuator, unicycle_step
-from losavoid.sim.noise import normal, normal_pair
-from losavoid.sim.params import N_TRAJ, SIZE_SALT, SQRT2, RobotStart, RunParams
+from losavoid.sim.models import OBST_CONSTANT, unicycle_step
+from losavoid.sim.noise import NO_PAIR, normal, normal_reused
+from losavoid.sim.params import SIZE_SALT, SQRT2, load_trial, trajectory_row
 from losavoid.sim.sensors import (
     ALL_ROUND,
-    SensorParams,
     in_view,
     measured_bearing,
     range_to_surface,
@@ -112,15 +109,9 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
     m_max = obs0.shape[1]
     if True:
         # this trial's records, loaded once into registers (read by field name below)
-        run = load(RunParams, trials.run, i)
-        sensor = load(SensorParams, trials.sensor, i)
-        act = load(Actuator, trials.actuator, i)
-        start = load(RobotStart, trials.robot, i)
+        run, sensor, act, start, limits, gains, path, metric = load_trial(trials, i)
         rec = load(unit_record, trials.method, i)
-        limits = load(Limits, trials.limits, i)
-        gains = load(FollowerGains, trials.follower, i)
-        path = load(PathParams, trials.path, i)
-        tol = load(MetricParams, trials.metric, i).rejoin_tolerance
+        tol = metric.rejoin_tolerance
         dt, steps = run.dt, run.steps
         key = keys[i]
         sigma = sensor.bearing_noise
@@ -169,9 +160,7 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
         int_cross = 0.0
         acc = init_metrics()
         row_i = rec_index[i] if traj is not None else -1
-        pair_cached = -1
-        z0 = 0.0
-        z1 = 0.0
+        pairs = NO_PAIR  # the last Box-Muller pair drawn (sim.noise.normal_reused)
         write = 0  # ring slot written at this step; the oldest slot is the next one
         # Lazy range: with one obstacle, no delay line, no size reading and nothing recorded,
         # the range feeds only comparisons (with the unit's three ranges) and the running
@@ -313,12 +302,8 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                 if valid:  # only then can the unit use the bearing
                     nz = 0.0
                     if sigma > 0.0:  # normal(key, c) of the reading's step, Box-Muller pairs reused
-                        c = read_step * n_o + j  # the trial's own count, not the padding
-                        pair = c >> 1
-                        if pair != pair_cached:
-                            z0, z1 = normal_pair(key, np.uint64(pair))
-                            pair_cached = pair
-                        nz = z1 if c & 1 else z0
+                        c = np.uint64(read_step * n_o + j)  # the trial's own count, not padding
+                        nz, pairs = normal_reused(key, c, pairs)
                     meas_bearing = measured_bearing(j_dx, j_dy, read_heading, sigma, nz)
                 rd_valid[j] = valid
                 rd_t[j] = read_step * dt
@@ -355,15 +340,8 @@ def run_trial(i, trials, polylines, obstacles, keys, acc_out, rec_index, traj):
                 rd_valid[j] = False
             acc = update_metrics(acc, t, sep_min, active, deviation, tol)
             if traj is not None and row_i >= 0:  # compiled out when nothing is recorded
-                los = los_angle(x, y, ox[near], oy[near])
-                row = traj[row_i, k]
-                row[0], row[1], row[2], row[3] = t, x, y, heading
-                row[4], row[5] = speed, turn
-                row[6], row[7], row[8] = sep_min, los, eta_from_los(heading, los)
-                row[9], row[10], row[11] = active, deviation, near
-                for j in range(m_max):
-                    row[N_TRAJ + 2 * j] = ox[j]
-                    row[N_TRAJ + 2 * j + 1] = oy[j]
+                trajectory_row(traj[row_i, k], t, x, y, heading, speed, turn, sep_min, active,
+                               deviation, near, ox, oy)  # fmt: skip
             if k == steps:
                 if pend[0]:
                     acc = fold_separation(acc, pend[5], range_to_surface(pend[3], pend[4], r0))

@@ -62,6 +62,25 @@ def normal_pair(key, pair):
     return r * np.cos(a), r * np.sin(a)
 
 
+# ``normal_reused``'s cache before any pair is drawn: (pair, z0, z1), no pair has this index
+NO_PAIR = (np.uint64(2**64 - 1), 0.0, 0.0)
+
+
+@register_jitable(inline="always")
+def normal_reused(key, counter, cache):
+    """``normal(key, counter)`` (``counter`` uint64), reusing the last pair drawn.
+
+    ``cache`` is ``(pair, z0, z1)``: the last ``normal_pair`` drawn and its index
+    (:data:`NO_PAIR` at first). A loop whose counters run up one by one draws each
+    pair once. Returns ``(z, cache)``.
+    """
+    pair = counter >> np.uint64(1)
+    if pair != cache[0]:
+        z0, z1 = normal_pair(key, pair)
+        cache = (pair, z0, z1)
+    return (cache[2] if counter & np.uint64(1) else cache[1]), cache
+
+
 @register_jitable
 def normal(key, counter):
     """The standard normal draw for (key, counter): one of ``normal_pair``'s two."""

@@ -1,7 +1,9 @@
 """The engine's per-trial records and array bundles (shared by ``sim.engine`` and its kernels).
 
-Nothing here runs: record types (``typing.NamedTuple``, see ``losavoid.laws.records``)
-and the constants of the trajectory layout and the size noise.
+Record types (``typing.NamedTuple``, see ``losavoid.laws.records``), the constants of
+the trajectory layout and the size noise, and two compiled helpers both closed loops
+(the engine's kernel and the baselines' ``harness_kernel``) inline: a trial's records
+(:func:`load_trial`) and its trajectory row (:func:`trajectory_row`).
 """
 
 from __future__ import annotations
@@ -9,7 +11,10 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba.extending import register_jitable
 
+from losavoid.geometry import eta_from_los, los_angle
+from losavoid.laws.records import load
 from losavoid.laws.supervisor import Limits
 from losavoid.laws.tracking import FollowerGains
 from losavoid.paths import PathParams
@@ -101,3 +106,42 @@ N_TRAJ = len(TRAJ_COLUMNS)
 # Noise counters: uniform() draws 2 k and 2 k + 1 are step k's speed and turn-rate errors;
 # normal() draw k M + j is step k's bearing noise for obstacle j (M = the trial's obstacle
 # count, so a trial's draws do not depend on the other trials' padding).
+
+
+@register_jitable(inline="always")
+def load_trial(trials, i):
+    """Trial ``i``'s records of a :class:`TrialRecords` but the method's: ``(run, sensor,
+    actuator, start, limits, follower, path, metric)`` (``RunParams``, ``SensorParams``,
+    ``Actuator``, ``RobotStart``, ``Limits``, ``FollowerGains``, ``PathParams``,
+    ``MetricParams``)."""
+    return (
+        load(RunParams, trials.run, i),
+        load(SensorParams, trials.sensor, i),
+        load(Actuator, trials.actuator, i),
+        load(RobotStart, trials.robot, i),
+        load(Limits, trials.limits, i),
+        load(FollowerGains, trials.follower, i),
+        load(PathParams, trials.path, i),
+        load(MetricParams, trials.metric, i),
+    )
+
+
+@register_jitable(inline="always")
+def trajectory_row(row, t, x, y, heading, speed, turn, separation, active, deviation, near, ox,
+                   oy):  # fmt: skip
+    """Write one step into ``row`` (``N_TRAJ + 2 M``,), in :data:`TRAJ_COLUMNS` order.
+
+    ``t`` (s), the pose ``x, y`` (m), ``heading`` (rad), the limited command ``speed``
+    (m/s) and ``turn`` (rad/s), the true ``separation`` to the nearest surface (m),
+    whether avoidance is ``active``, the path ``deviation`` (m), the ``near``-est
+    obstacle's index (its line of sight and eta are computed here) and every obstacle's
+    position ``ox, oy`` (M,) (m).
+    """
+    los = los_angle(x, y, ox[near], oy[near])
+    row[0], row[1], row[2], row[3] = t, x, y, heading
+    row[4], row[5] = speed, turn
+    row[6], row[7], row[8] = separation, los, eta_from_los(heading, los)
+    row[9], row[10], row[11] = active, deviation, near
+    for j in range(ox.shape[0]):
+        row[N_TRAJ + 2 * j] = ox[j]
+        row[N_TRAJ + 2 * j + 1] = oy[j]

@@ -40,16 +40,14 @@ import losavoid.sim.jitcache  # noqa: F401  (numba cache stamped with all of los
 from losavoid.experiments.baselines.apf import apf_command
 from losavoid.experiments.baselines.cbf import cbf_command
 from losavoid.experiments.baselines.vo import vo_command
-from losavoid.geometry import eta_from_los
-from losavoid.laws.records import load, store
-from losavoid.laws.supervisor import Limits, apply_limits, track_path
-from losavoid.laws.tracking import FollowerGains
-from losavoid.paths import PATH_NONE, PathParams
-from losavoid.sim.metrics import MetricParams, init_metrics, update_metrics
-from losavoid.sim.models import Actuator, unicycle_step
-from losavoid.sim.noise import normal_pair
-from losavoid.sim.params import N_TRAJ, RobotStart, RunParams
-from losavoid.sim.sensors import ALL_ROUND, SensorParams, in_view
+from losavoid.laws.records import store
+from losavoid.laws.supervisor import apply_limits, track_path
+from losavoid.paths import PATH_NONE
+from losavoid.sim.metrics import init_metrics, update_metrics
+from losavoid.sim.models import unicycle_step
+from losavoid.sim.noise import NO_PAIR, normal_reused
+from losavoid.sim.params import load_trial, trajectory_row
+from losavoid.sim.sensors import ALL_ROUND, in_view
 from losavoid.sim.world import actuate, move_obstacles
 
 NONE, APF, VO, CBF = 0, 1, 2, 3
@@ -137,15 +135,8 @@ def run_trial(i, code, cp, fan, any_noise, reach, trials, polylines, obstacles, 
               rec_index, traj):  # fmt: skip
     """Trial ``i``'s closed loop over every step (module docstring); metrics into ``acc_out[i]``,
     the trajectory into ``traj[rec_index[i]]`` when that is >= 0."""
-    run = load(RunParams, trials.run, i)
-    sensor = load(SensorParams, trials.sensor, i)
-    act = load(Actuator, trials.actuator, i)
-    start = load(RobotStart, trials.robot, i)
-    limits = load(Limits, trials.limits, i)
-    gains = load(FollowerGains, trials.follower, i)
-    path = load(PathParams, trials.path, i)
-    tol = load(MetricParams, trials.metric, i).rejoin_tolerance
-    safety = load(MetricParams, trials.metric, i).safety_distance
+    run, sensor, act, start, limits, gains, path, metric = load_trial(trials, i)
+    tol, safety = metric.rejoin_tolerance, metric.safety_distance
     dt, steps, key = run.dt, run.steps, keys[i]
     sigma = sensor.bearing_noise
     ring = sensor.delay_steps + 1
@@ -175,26 +166,23 @@ def run_trial(i, code, cp, fan, any_noise, reach, trials, polylines, obstacles, 
     v_lim, w_lim = path.cruise, 0.0  # the rate-limited command (sim.world.actuate)
     acc = init_metrics()
     row_i = rec_index[i]
-    pair_cached, z0, z1 = np.uint64(2**64 - 1), 0.0, 0.0  # the last Box-Muller pair drawn
+    pairs = NO_PAIR  # the last Box-Muller pair drawn (sim.noise.normal_reused)
     for k in range(steps + 1):
         t = k * dt
         slot = k % ring
-        sep_min, near, near_dx, near_dy = np.inf, 0, 0.0, 0.0
+        sep_min, near = np.inf, 0
         for j in range(m):
             dx, dy = ox[j] - x, oy[j] - y
             dist = np.hypot(dx, dy)
             sep = dist - radius[j] if j < n_exist else np.inf
             if sep < sep_min:
-                sep_min, near, near_dx, near_dy = sep, j, dx, dy
+                sep_min, near = sep, j
             vis = j < n_exist and sep <= reach
             if vis and narrow:  # the engine's field of view (sim.sensors.in_view), true geometry
                 vis = in_view(dx, dy, heading, fov)
             if any_noise and vis:  # (an unseen obstacle's reading is read by no compiled step)
-                c = np.uint64(k) * n_o + np.uint64(j)  # sim.noise.normal(key, c), pairs reused
-                if c >> np.uint64(1) != pair_cached:
-                    pair_cached = c >> np.uint64(1)
-                    z0, z1 = normal_pair(key, pair_cached)
-                lam = np.arctan2(dy, dx) + sigma * (z1 if c & np.uint64(1) else z0)
+                nz, pairs = normal_reused(key, np.uint64(k) * n_o + np.uint64(j), pairs)
+                lam = np.arctan2(dy, dx) + sigma * nz
                 dx, dy = dist * np.cos(lam), dist * np.sin(lam)
             rb_dx[slot, j], rb_dy[slot, j] = dx, dy
             rb_vx[slot, j], rb_vy[slot, j] = ovx[j], ovy[j]
@@ -215,15 +203,8 @@ def run_trial(i, code, cp, fan, any_noise, reach, trials, polylines, obstacles, 
         speed, turn = apply_limits(speed, turn, limits)
         acc = update_metrics(acc, t, sep_min, active, deviation, tol)
         if row_i >= 0:
-            lam_true = np.arctan2(near_dy, near_dx)
-            row = traj[row_i, k]
-            row[0], row[1], row[2], row[3] = t, x, y, heading
-            row[4], row[5], row[6] = speed, turn, sep_min
-            row[7], row[8] = lam_true, eta_from_los(heading, lam_true)
-            row[9], row[10], row[11] = active, deviation, near
-            for j in range(m):
-                row[N_TRAJ + 2 * j] = ox[j]
-                row[N_TRAJ + 2 * j + 1] = oy[j]
+            trajectory_row(traj[row_i, k], t, x, y, heading, speed, turn, sep_min, active,
+                           deviation, near, ox, oy)  # fmt: skip
         if k == steps:
             break
         # the world step (sim.world): actuator, obstacles, unicycle
