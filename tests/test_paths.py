@@ -13,6 +13,7 @@ from losavoid.paths import (
     PathParams,
     circle_errors,
     line_errors,
+    segment_table,
     waypoint_errors,
 )
 
@@ -67,8 +68,30 @@ _CORNERS = np.array([[0.0, 0.0], [5.0, 5.0], [10.0, 5.0], [10.0, 0.0]])
 
 
 @numba.njit(fastmath=_FASTMATH, error_model="numpy")
-def _compiled_waypoint_errors(params, wx, wy, n, x, y, t, cruise):
+def _compiled_waypoint_errors(params, wx, wy, n, x, y, t, cruise, tabled=False):
+    if tabled:  # the polyline's segment table, computed once (as the swarm loop does)
+        return waypoint_errors(params, wx, wy, n, x, y, t, cruise, segment_table(wx, wy, n))
     return waypoint_errors(params, wx, wy, n, x, y, t, cruise)
+
+
+@given(
+    st.lists(st.tuples(c, c), min_size=2, max_size=5, unique=True),
+    c,
+    c,
+    st.floats(0.0, 30.0),
+)
+def test_a_segment_table_gives_the_same_errors_bit_for_bit(points, x, y, t):
+    """``segs`` (each segment's length, direction and heading computed once) changes no bit
+    of the errors, in compiled code (the swarm loop) and in numpy."""
+    pts = np.array(points, float)
+    wx, wy = pts[:, 0].copy(), pts[:, 1].copy()
+    n = len(pts)
+    length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+    p = PathParams(PATH_WAYPOINTS, 0.5, s0=0.3, length=length)
+    want = _compiled_waypoint_errors(p, wx, wy, n, x, y, t, 0.5)
+    assert _compiled_waypoint_errors(p, wx, wy, n, x, y, t, 0.5, True) == want
+    in_numpy = _compiled_waypoint_errors.py_func
+    assert in_numpy(p, wx, wy, n, x, y, t, 0.5, True) == in_numpy(p, wx, wy, n, x, y, t, 0.5)
 
 
 @given(

@@ -91,28 +91,51 @@ def circle_errors(params, x, y, t, cruise):
     return e_along, e_cross, heading, direction / r + 0.0 * x, cruise + 0.0 * x
 
 
+@register_jitable(inline="always")
+def _segment(wx, wy, j):
+    """Segment ``j`` of a polyline: its length (m) and unit direction."""
+    sx, sy = wx[j + 1] - wx[j], wy[j + 1] - wy[j]
+    seg = np.sqrt(sx * sx + sy * sy)  # metres: no overflow, so no hypot
+    return seg, sx / seg, sy / seg
+
+
 @register_jitable
-def waypoint_errors(params, wx, wy, n_points, x, y, t, cruise):
+def segment_table(wx, wy, n_points):
+    """(n_points - 1, 4) per segment of the polyline: length (m), unit direction ``ux, uy``,
+    heading (rad): what :func:`waypoint_errors` computes each step, computed once (the same
+    operations, so the same bits). Pass it as ``segs`` when the polyline stays fixed."""
+    out = np.zeros((max(n_points - 1, 0), 4))
+    for j in range(n_points - 1):
+        seg, ux, uy = _segment(wx, wy, j)
+        out[j, 0], out[j, 1], out[j, 2], out[j, 3] = seg, ux, uy, np.arctan2(uy, ux)
+    return out
+
+
+@register_jitable
+def waypoint_errors(params, wx, wy, n_points, x, y, t, cruise, segs=None):
     """Errors for the polyline ``wx[:n_points], wy[:n_points]`` (m), scalar robot state.
 
     The closest segment wins; past the last point the along-track error keeps
     counting so the robot stops at the end. Outside a corner both segments are
     closest at their shared point; such ties (to 1e-12, relative) go to the
     earlier segment, so rounding (numpy here, compiled code in the engine) never
-    decides which segment the robot follows.
+    decides which segment the robot follows. ``segs`` the polyline's
+    :func:`segment_table` (None: computed here; the same result either way).
     """
     s0, length = params.s0, params.length
     best = np.inf
     arc = 0.0
     e_cross = 0.0
     best_ux, best_uy = 1.0, 0.0
+    best_j = -1
     seg_start = 0.0
     last = n_points - 2
     for j in range(n_points - 1):
         ax, ay = wx[j], wy[j]
-        sx, sy = wx[j + 1] - ax, wy[j + 1] - ay
-        seg = np.sqrt(sx * sx + sy * sy)  # metres: no overflow, so no hypot
-        ux, uy = sx / seg, sy / seg
+        if segs is None:
+            seg, ux, uy = _segment(wx, wy, j)
+        else:
+            seg, ux, uy = segs[j, 0], segs[j, 1], segs[j, 2]
         dx, dy = x - ax, y - ay
         a = dx * ux + dy * uy
         a_clamped = min(max(a, 0.0), seg)
@@ -125,8 +148,12 @@ def waypoint_errors(params, wx, wy, n_points, x, y, t, cruise):
             arc = seg_start + a_clamped
             e_cross = -dx * uy + dy * ux
             best_ux, best_uy = ux, uy
+            best_j = j
         seg_start += seg
-    heading = np.arctan2(best_uy, best_ux)  # of the closest segment only
+    if segs is None or best_j < 0:  # noqa: SIM108 (numba prunes this branch on None)
+        heading = np.arctan2(best_uy, best_ux)  # of the closest segment only
+    else:
+        heading = segs[best_j, 3]
     s_d = min(s0 + cruise * t, length)
     ff = cruise if s0 + cruise * t < length else 0.0
     return s_d - arc, e_cross, heading, 0.0, ff
@@ -140,15 +167,17 @@ def hold_course_errors(heading, cruise):
 
 
 @register_jitable(inline="always")
-def path_errors(path, wx, wy, n_points, x, y, heading, t):
-    """Dispatch on ``path.kind`` (a :class:`PathParams`); see the module docstring for outputs."""
+def path_errors(path, wx, wy, n_points, x, y, heading, t, segs=None):
+    """Dispatch on ``path.kind`` (a :class:`PathParams`); see the module docstring for outputs.
+
+    ``segs``: the polyline's :func:`segment_table` for ``waypoints`` (None: computed each call)."""
     kind, cruise = path.kind, path.cruise
     if kind == PATH_LINE:
         return line_errors(path, x, y, t, cruise)
     if kind == PATH_CIRCLE:
         return circle_errors(path, x, y, t, cruise)
     if kind == PATH_WAYPOINTS:
-        return waypoint_errors(path, wx, wy, n_points, x, y, t, cruise)
+        return waypoint_errors(path, wx, wy, n_points, x, y, t, cruise, segs)
     return hold_course_errors(heading, cruise)
 
 

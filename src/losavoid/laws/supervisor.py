@@ -26,21 +26,21 @@ from losavoid.paths import PATH_NONE, PathParams, path_errors
 
 
 @register_jitable(inline="always")
-def track_path(
-    path, wx, wy, n_wp, x, y, heading, t, int_along, int_cross, gains, limits, dt, freeze
-):
+def track_path(path, wx, wy, n_wp, x, y, heading, t, int_along, int_cross, gains, limits, dt,
+               freeze, segs=None):  # fmt: skip
     """The path follower's commands for pose ``(x, y, heading)`` (m, m, rad) at ``t`` (s).
 
     ``path`` is a :class:`~losavoid.paths.PathParams`, ``gains`` a
     :class:`~losavoid.laws.tracking.FollowerGains`, ``limits`` a
     :class:`Limits`; ``path: none`` (hold course) gives the cruise speed and
     zero turn rate. Integrators are frozen while ``freeze`` (avoidance on).
-    Returns ``(speed, turn_rate, int_along, int_cross, path_deviation)`` in
+    ``segs`` the polyline's ``paths.segment_table`` (None: computed each step; the same
+    result). Returns ``(speed, turn_rate, int_along, int_cross, path_deviation)`` in
     m/s, rad/s, -, -, m.
     """
     if path.kind == PATH_NONE:
         return path.cruise + 0.0 * heading, 0.0 * heading, int_along, int_cross, 0.0 * heading
-    e_along, e_cross, p_heading, curv, ff = path_errors(path, wx, wy, n_wp, x, y, heading, t)
+    e_along, e_cross, p_heading, curv, ff = path_errors(path, wx, wy, n_wp, x, y, heading, t, segs)
     speed, turn, int_along, int_cross = path_follower(
         e_along,
         e_cross,
