@@ -64,6 +64,17 @@ def grid_build(bx, by, nb, cell, cell_start, order, cursor):
     return x0, y0, cell, nx, ny
 
 
+@register_jitable(inline="always")
+def grid_block(x, y, x0, y0, cell, nx, ny):
+    """The 3 x 3 cells around ``(x, y)`` (m), clipped to the grid: ``(gx0, gx1, gy0, gy1)``,
+    columns ``gx0..gx1 - 1`` of rows ``gy0..gy1 - 1`` (empty when ``gx0 >= gx1``). The
+    bodies of one row's columns are one run, ``order[cell_start[gy nx + gx0]:cell_start[gy
+    nx + gx1]]`` (the counting sort lays the cells out row by row)."""
+    cx = int(np.floor((x - x0) / cell))
+    cy = int(np.floor((y - y0) / cell))
+    return max(cx - 1, 0), min(cx + 2, nx), max(cy - 1, 0), min(cy + 2, ny)
+
+
 @register_jitable
 def grid_candidates(x, y, x0, y0, cell, nx, ny, cell_start, order, out):
     """Bodies in the 3 x 3 cells around ``(x, y)`` (m) into ``out``; returns their count.
@@ -71,15 +82,14 @@ def grid_candidates(x, y, x0, y0, cell, nx, ny, cell_start, order, out):
     Every body whose centre is within ``cell`` of ``(x, y)`` is among them
     (``(x, y)`` may lie outside the grid; then the block is clipped to it).
     """
-    cx = int(np.floor((x - x0) / cell))
-    cy = int(np.floor((y - y0) / cell))
+    gx0, gx1, gy0, gy1 = grid_block(x, y, x0, y0, cell, nx, ny)
     n = 0
-    for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
-        for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
-            c = gy * nx + gx
-            for q in range(cell_start[c], cell_start[c + 1]):
-                out[n] = order[q]
-                n += 1
+    if gx0 >= gx1:
+        return n
+    for gy in range(gy0, gy1):
+        for q in range(cell_start[gy * nx + gx0], cell_start[gy * nx + gx1]):
+            out[n] = order[q]
+            n += 1
     return n
 
 
@@ -90,4 +100,4 @@ def grid_work(nb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.zeros(cells + 1, np.int64))  # fmt: skip
 
 
-__all__ = ["grid_build", "grid_candidates", "grid_work"]
+__all__ = ["grid_block", "grid_build", "grid_candidates", "grid_work"]

@@ -44,7 +44,7 @@ from losavoid.geometry import apparent_size
 from losavoid.laws.records import load, store
 from losavoid.laws.supervisor import apply_limits, track_path
 from losavoid.methods import Own, Readings
-from losavoid.paths import PathParams
+from losavoid.paths import PathParams, segment_table
 from losavoid.sim.kernel import _inlined, _unowned  # the engine's two tools against refcounts
 from losavoid.sim.models import Actuator, unicycle_step
 from losavoid.sim.noise import normal
@@ -128,6 +128,7 @@ class Robots(NamedTuple):
     n_wp: np.ndarray  # int64
     goal: np.ndarray  # (N, 2) m (nan: none)
     radius: np.ndarray  # m
+    segs: np.ndarray  # (N, P - 1, 4) the polylines' paths.segment_table (filled by swarm_start)
 
 
 class Work(NamedTuple):
@@ -152,7 +153,7 @@ class Work(NamedTuple):
     cell_start: np.ndarray  # grid work arrays (swarm.grid)
     order: np.ndarray
     cursor: np.ndarray
-    cand: np.ndarray
+    xyr: np.ndarray  # (N + M, 3) the bodies' x, y, radius in cell order (at the lists' build)
     nbr_start: np.ndarray  # (N + 1,) the neighbour lists' starts (swarm.neighbours)
     ref_x: np.ndarray  # (N + M,) the bodies' positions at the lists' build (nan: none yet)
     ref_y: np.ndarray
@@ -168,7 +169,8 @@ class Work(NamedTuple):
 
 @numba.njit(cache=True, error_model="numpy", fastmath=False, nogil=True)
 def swarm_start(st, rec, robots, obstacles, work):
-    """The state at ``t = 0``: method states, metric accumulators, commands, bodies' radii."""
+    """The state at ``t = 0``: method states, metric accumulators, commands, bodies' radii, the
+    polylines' segment tables (the follower's per-segment constants, computed once)."""
     n = work.pose.shape[0]
     m = obstacles.n_obs[0]
     for i in range(n):
@@ -177,6 +179,9 @@ def swarm_start(st, rec, robots, obstacles, work):
                                     np.inf, 0.0, np.nan))  # fmt: skip
         work.prev_cmd[i, 0] = robots.path[i].cruise
         work.br[i] = robots.radius[i]
+        k = robots.n_wp[i] - 1
+        if k > 0:
+            robots.segs[i, :k] = segment_table(robots.wx[i], robots.wy[i], robots.n_wp[i])
     for j in range(m):
         work.br[n + j] = obstacles.radius[0, j]
 
@@ -203,7 +208,7 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work, ids):
         bx[n + j], by[n + j] = work.obs[0, j, 0], work.obs[0, j, 1]
     horizon = max(st.reach, st.safety_distance)  # gaps beyond it are neither sensed nor folded
     ids = neighbours_refresh(n, nb, bx, by, br, walls, horizon, st.cell, st.skin, work.nbr_start,
-                             ids, work.cell_start, work.order, work.cursor, work.cand,
+                             ids, work.cell_start, work.order, work.cursor, work.xyr,
                              work.ref_x, work.ref_y)  # fmt: skip
     ttc = st.selection == SELECT_TTC
     by_size = unit_uses_size(rec) or st.selection != SELECT_NEAREST
@@ -216,6 +221,7 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work, ids):
     radius, keys, goal = _unowned(robots.radius), _unowned(robots.keys), _unowned(robots.goal)
     paths, wx, wy, n_wp = (_unowned(robots.path), _unowned(robots.wx), _unowned(robots.wy),
                            _unowned(robots.n_wp))  # fmt: skip
+    segs = _unowned(robots.segs)
     lstate, achieved, travelled = _unowned(work.lstate), _unowned(work.achieved), _unowned(
         work.travelled)  # fmt: skip
     int_along, int_cross = _unowned(work.int_along), _unowned(work.int_cross)
@@ -315,7 +321,7 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work, ids):
         state = load(unit_state, lstate, i)
         speed_tr, turn_tr, ia, ic, _dev = track_path(
             p, wx[i], wy[i], n_wp[i], x, y, h, t, int_along[i], int_cross[i], gains, limits, dt,
-            state.active,
+            state.active, segs[i],
         )  # fmt: skip
         int_along[i], int_cross[i] = ia, ic
         active = False

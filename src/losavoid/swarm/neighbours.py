@@ -26,8 +26,9 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import register_jitable
 
+from losavoid.sim.kernel import _unowned  # the engine's view that counts no references
 from losavoid.sim.sensors import range_to_surface
-from losavoid.swarm.grid import grid_build, grid_candidates
+from losavoid.swarm.grid import grid_block, grid_build
 
 SKIN = 0.5  # m: the default skin (rebuilds every ~7 steps at 0.7 m/s and dt = 0.05 s)
 SLACK = 1e-9  # m: rounding allowance of the build's distance tests (a superset is harmless)
@@ -57,51 +58,66 @@ def neighbours_stale(bx, by, nb, ref_x, ref_y, half_skin):
 
 
 @register_jitable
-def _put(ids, pos, first, j):
-    """Insert ``j`` into the sorted run ``ids[first:pos]`` (growing ``ids`` if full)."""
-    if pos >= len(ids):
-        grown = np.empty(2 * len(ids) + 64, np.int64)
-        grown[:pos] = ids[:pos]
-        ids = grown
-    p = pos
-    while p > first and ids[p - 1] > j:
-        ids[p] = ids[p - 1]
-        p -= 1
-    ids[p] = j
-    return ids
+def _room(ids, pos, more):
+    """``ids`` with room for ``more`` entries after ``pos`` (a larger copy if it is too short)."""
+    if pos + more <= len(ids):
+        return ids
+    grown = np.empty(2 * (pos + more) + 64, np.int64)
+    grown[:pos] = ids[:pos]
+    return grown
 
 
 @register_jitable
 def neighbours_build(n, nb, bx, by, br, walls, horizon, cell, skin, start, ids, cell_start,
-                     order, cursor, cand, ref_x, ref_y):  # fmt: skip
+                     order, cursor, xyr, ref_x, ref_y):  # fmt: skip
     """Build every robot's list (module docstring); returns ``ids`` (a larger copy if it was
     too short). Robot ``i``'s list is ``ids[start[i]:start[i + 1]]``.
 
     ``bx, by, br`` (nb,) body centres and radii (m), robots first; ``walls`` (W, 4)
     segments; ``cell`` (m) at least the largest ``lim``; the grid's work arrays as
-    ``swarm.grid.grid_build`` takes them, ``cand`` (nb,); ``ref_x, ref_y`` receive the
+    ``swarm.grid.grid_build`` takes them, ``xyr`` (nb, 3) for the bodies in cell order;
+    ``ref_x, ref_y`` receive the
     positions the lists were built at.
     """
     x0, y0, c, nx, ny = grid_build(bx, by, nb, cell + skin, cell_start, order, cursor)
+    n_w = walls.shape[0]
+    # views that count no references (the arrays outlive the loop; see swarm.kernel)
+    bx, by, br, start = _unowned(bx), _unowned(by), _unowned(br), _unowned(start)
+    order, cell_start, xyr = _unowned(order), _unowned(cell_start), _unowned(xyr)
+    for q in range(nb):  # the bodies in cell order: a row of the 3 x 3 block is one run
+        b = order[q]
+        xyr[q, 0], xyr[q, 1], xyr[q, 2] = bx[b], by[b], br[b]
     pos = 0
     for i in range(n):
         start[i] = pos
         first = pos
         x, y, ri = bx[i], by[i], br[i]
-        n_c = grid_candidates(x, y, x0, y0, c, nx, ny, cell_start, order, cand)
-        for q in range(n_c):
-            j = cand[q]
-            if j == i:
-                continue
-            lim = horizon + ri + br[j] + skin + SLACK
-            dx, dy = bx[j] - x, by[j] - y
-            if dx * dx + dy * dy <= lim * lim:
-                ids = _put(ids, pos, first, j)
-                pos += 1
-        for w in range(walls.shape[0]):
+        gx0, gx1, gy0, gy1 = grid_block(x, y, x0, y0, c, nx, ny)
+        if gx0 >= gx1:
+            gy1 = gy0  # outside the grid's columns: no cell
+        more = n_w
+        for gy in range(gy0, gy1):
+            more += cell_start[gy * nx + gx1] - cell_start[gy * nx + gx0]
+        ids = _room(ids, pos, more)
+        out = _unowned(ids)
+        for gy in range(gy0, gy1):
+            for q in range(cell_start[gy * nx + gx0], cell_start[gy * nx + gx1]):
+                j = order[q]
+                if j == i:
+                    continue
+                lim = horizon + ri + xyr[q, 2] + skin + SLACK
+                dx, dy = xyr[q, 0] - x, xyr[q, 1] - y
+                if dx * dx + dy * dy <= lim * lim:  # insert j into the sorted run out[first:pos]
+                    p = pos
+                    while p > first and out[p - 1] > j:
+                        out[p] = out[p - 1]
+                        p -= 1
+                    out[p] = j
+                    pos += 1
+        for w in range(n_w):
             px, py = segment_nearest(x, y, walls[w, 0], walls[w, 1], walls[w, 2], walls[w, 3])
             if range_to_surface(px - x, py - y, 0.0) - ri <= horizon + 0.5 * skin + SLACK:
-                ids = _put(ids, pos, pos, nb + w)
+                out[pos] = nb + w  # walls after the bodies, in ascending order
                 pos += 1
     start[n] = pos
     for b in range(nb):
@@ -111,12 +127,12 @@ def neighbours_build(n, nb, bx, by, br, walls, horizon, cell, skin, start, ids, 
 
 @register_jitable
 def neighbours_refresh(n, nb, bx, by, br, walls, horizon, cell, skin, start, ids, cell_start,
-                       order, cursor, cand, ref_x, ref_y):  # fmt: skip
+                       order, cursor, xyr, ref_x, ref_y):  # fmt: skip
     """The lists for the bodies at ``bx, by``: rebuilt if stale, else as they are; returns
     ``ids`` (see :func:`neighbours_build`)."""
     if neighbours_stale(bx, by, nb, ref_x, ref_y, 0.5 * skin):
         ids = neighbours_build(n, nb, bx, by, br, walls, horizon, cell, skin, start, ids,
-                               cell_start, order, cursor, cand, ref_x, ref_y)  # fmt: skip
+                               cell_start, order, cursor, xyr, ref_x, ref_y)  # fmt: skip
     return ids
 
 

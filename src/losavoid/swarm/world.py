@@ -167,6 +167,7 @@ def world_arrays(world: World, seed: int = 0, skin: float = SKIN) -> WorldArrays
         np.array([len(q) for q in polys], np.int64),
         lay.goal.copy(),
         radius,
+        np.zeros((n, max(p_max - 1, 1), 4)),
     )
     return WorldArrays(settings, rec, limits(shim), follower_gains(shim), robots, pose, obstacles,
                        np.ascontiguousarray(lay.walls, float), straight, lay, unit)  # fmt: skip
@@ -184,7 +185,7 @@ def new_work(wa: WorldArrays) -> Work:
         np.zeros(n, record_dtype(wa.unit.state)), np.zeros(n, record_dtype(RobotAcc)),
         np.ascontiguousarray(wa.obstacles.start, float).copy(), z(wa.obstacles.start.shape),
         z((1, 4)), z(nb), z(nb), z(nb), z(cells + 1, np.int64), z(max(nb, 1), np.int64),
-        z(cells + 1, np.int64), z(max(nb, 1), np.int64),
+        z(cells + 1, np.int64), z((max(nb, 1), 3)),
         z(n + 1, np.int64), np.full(nb, np.nan), np.full(nb, np.nan), z(8 * n + 64, np.int64),
         np.full((n if ttc else 0, TTC_SLOTS), -1, np.int64), z((n if ttc else 0, TTC_SLOTS)),
         z(1), z(1), np.full(1, np.nan), np.full(1, np.inf), z(1, np.bool_),
