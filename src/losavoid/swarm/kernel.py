@@ -110,6 +110,25 @@ class RobotAcc(NamedTuple):
     stall_time: float = np.nan  # s: first time with no progress for deadlock_after
 
 
+@register_jitable(inline="always")
+def range_decided(gap, rj, ri, radii):
+    """Whether every comparison of the range with the unit's three radii ``radii`` (m: R,
+    release, reach) comes out the same for the scan's ``gap`` (``sqrt(dx^2 + dy^2) - rj -
+    ri``, within a few ulp of the sensor's ``hypot``) as for the sensor's range.
+
+    The unit reads the range only to compare it with those radii (the one-robot engine's
+    lazy range rests on the same rule, ``sim.kernel``): where none lies within a slack
+    far above the rounding around ``gap``, handing it ``gap`` changes no bit of the run.
+    A wall's gap is the sensor's range already (``rj`` < 0: decided).
+    """
+    if rj < 0.0:
+        return True
+    slack = 1e-12 * (abs(gap) + rj + ri) + 1e-150
+    lo, hi = gap - slack, gap + slack
+    r0, r1, r2 = radii
+    return (lo > r0 or hi < r0) and (lo > r1 or hi < r1) and (lo > r2 or hi < r2)
+
+
 @register_jitable
 def subtended(x, y, ax, ay, bx, by):
     """The angle (rad, in [0, pi]) segment ``a -> b`` subtends at ``(x, y)``."""
@@ -207,6 +226,7 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work, ids):
     for j in range(m):
         bx[n + j], by[n + j] = work.obs[0, j, 0], work.obs[0, j, 1]
     horizon = max(st.reach, st.safety_distance)  # gaps beyond it are neither sensed nor folded
+    radii = unit_reach(rec)  # the only values the unit compares a range with
     ids = neighbours_refresh(n, nb, bx, by, br, walls, horizon, st.cell, st.skin, work.nbr_start,
                              ids, work.cell_start, work.order, work.cursor, work.xyr,
                              work.ref_x, work.ref_y)  # fmt: skip
@@ -303,7 +323,9 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work, ids):
         # --- the reading the unit gets (the one-robot engine's one row)
         rd_valid[0] = pick >= 0
         rd_t[0] = t
-        if pick >= 0:  # the sensor's range, as the one-robot engine takes it (np.hypot)
+        if pick >= 0 and (by_size or not range_decided(pick_range, pick_r, ri, radii)):
+            # the sensor's range as the one-robot engine takes it (np.hypot), where the scan's
+            # cheaper one (pick_range) could fall on the other side of one of the unit's radii
             pick_range = range_to_surface(pick_dx, pick_dy, max(pick_r, 0.0)) - ri
             if by_size and pick_r >= 0.0 and sigma == 0.0:
                 pick_size = apparent_size(pick_range + ri, pick_r)
