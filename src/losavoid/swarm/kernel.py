@@ -44,7 +44,7 @@ from losavoid.geometry import apparent_size
 from losavoid.laws.records import load, store
 from losavoid.laws.supervisor import apply_limits, track_path
 from losavoid.methods import Own, Readings
-from losavoid.paths import PathParams
+from losavoid.paths import PathParams, segment_table
 from losavoid.sim.kernel import _inlined, _unowned  # the engine's two tools against refcounts
 from losavoid.sim.models import Actuator, unicycle_step
 from losavoid.sim.noise import normal
@@ -110,6 +110,25 @@ class RobotAcc(NamedTuple):
     stall_time: float = np.nan  # s: first time with no progress for deadlock_after
 
 
+@register_jitable(inline="always")
+def range_decided(gap, rj, ri, radii):
+    """Whether every comparison of the range with the unit's three radii ``radii`` (m: R,
+    release, reach) comes out the same for the scan's ``gap`` (``sqrt(dx^2 + dy^2) - rj -
+    ri``, within a few ulp of the sensor's ``hypot``) as for the sensor's range.
+
+    The unit reads the range only to compare it with those radii (the one-robot engine's
+    lazy range rests on the same rule, ``sim.kernel``): where none lies within a slack
+    far above the rounding around ``gap``, handing it ``gap`` changes no bit of the run.
+    A wall's gap is the sensor's range already (``rj`` < 0: decided).
+    """
+    if rj < 0.0:
+        return True
+    slack = 1e-12 * (abs(gap) + rj + ri) + 1e-150
+    lo, hi = gap - slack, gap + slack
+    r0, r1, r2 = radii
+    return (lo > r0 or hi < r0) and (lo > r1 or hi < r1) and (lo > r2 or hi < r2)
+
+
 @register_jitable
 def subtended(x, y, ax, ay, bx, by):
     """The angle (rad, in [0, pi]) segment ``a -> b`` subtends at ``(x, y)``."""
@@ -128,6 +147,7 @@ class Robots(NamedTuple):
     n_wp: np.ndarray  # int64
     goal: np.ndarray  # (N, 2) m (nan: none)
     radius: np.ndarray  # m
+    segs: np.ndarray  # (N, P - 1, 4) the polylines' paths.segment_table (filled by swarm_start)
 
 
 class Work(NamedTuple):
@@ -152,7 +172,7 @@ class Work(NamedTuple):
     cell_start: np.ndarray  # grid work arrays (swarm.grid)
     order: np.ndarray
     cursor: np.ndarray
-    cand: np.ndarray
+    xyr: np.ndarray  # (N + M, 3) the bodies' x, y, radius in cell order (at the lists' build)
     nbr_start: np.ndarray  # (N + 1,) the neighbour lists' starts (swarm.neighbours)
     ref_x: np.ndarray  # (N + M,) the bodies' positions at the lists' build (nan: none yet)
     ref_y: np.ndarray
@@ -168,7 +188,8 @@ class Work(NamedTuple):
 
 @numba.njit(cache=True, error_model="numpy", fastmath=False, nogil=True)
 def swarm_start(st, rec, robots, obstacles, work):
-    """The state at ``t = 0``: method states, metric accumulators, commands, bodies' radii."""
+    """The state at ``t = 0``: method states, metric accumulators, commands, bodies' radii, the
+    polylines' segment tables (the follower's per-segment constants, computed once)."""
     n = work.pose.shape[0]
     m = obstacles.n_obs[0]
     for i in range(n):
@@ -177,6 +198,9 @@ def swarm_start(st, rec, robots, obstacles, work):
                                     np.inf, 0.0, np.nan))  # fmt: skip
         work.prev_cmd[i, 0] = robots.path[i].cruise
         work.br[i] = robots.radius[i]
+        k = robots.n_wp[i] - 1
+        if k > 0:
+            robots.segs[i, :k] = segment_table(robots.wx[i], robots.wy[i], robots.n_wp[i])
     for j in range(m):
         work.br[n + j] = obstacles.radius[0, j]
 
@@ -202,8 +226,9 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work, ids):
     for j in range(m):
         bx[n + j], by[n + j] = work.obs[0, j, 0], work.obs[0, j, 1]
     horizon = max(st.reach, st.safety_distance)  # gaps beyond it are neither sensed nor folded
+    radii = unit_reach(rec)  # the only values the unit compares a range with
     ids = neighbours_refresh(n, nb, bx, by, br, walls, horizon, st.cell, st.skin, work.nbr_start,
-                             ids, work.cell_start, work.order, work.cursor, work.cand,
+                             ids, work.cell_start, work.order, work.cursor, work.xyr,
                              work.ref_x, work.ref_y)  # fmt: skip
     ttc = st.selection == SELECT_TTC
     by_size = unit_uses_size(rec) or st.selection != SELECT_NEAREST
@@ -216,6 +241,7 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work, ids):
     radius, keys, goal = _unowned(robots.radius), _unowned(robots.keys), _unowned(robots.goal)
     paths, wx, wy, n_wp = (_unowned(robots.path), _unowned(robots.wx), _unowned(robots.wy),
                            _unowned(robots.n_wp))  # fmt: skip
+    segs = _unowned(robots.segs)
     lstate, achieved, travelled = _unowned(work.lstate), _unowned(work.achieved), _unowned(
         work.travelled)  # fmt: skip
     int_along, int_cross = _unowned(work.int_along), _unowned(work.int_cross)
@@ -297,7 +323,9 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work, ids):
         # --- the reading the unit gets (the one-robot engine's one row)
         rd_valid[0] = pick >= 0
         rd_t[0] = t
-        if pick >= 0:  # the sensor's range, as the one-robot engine takes it (np.hypot)
+        if pick >= 0 and (by_size or not range_decided(pick_range, pick_r, ri, radii)):
+            # the sensor's range as the one-robot engine takes it (np.hypot), where the scan's
+            # cheaper one (pick_range) could fall on the other side of one of the unit's radii
             pick_range = range_to_surface(pick_dx, pick_dy, max(pick_r, 0.0)) - ri
             if by_size and pick_r >= 0.0 and sigma == 0.0:
                 pick_size = apparent_size(pick_range + ri, pick_r)
@@ -315,7 +343,7 @@ def swarm_sense(k, st, rec, limits, gains, robots, obstacles, walls, work, ids):
         state = load(unit_state, lstate, i)
         speed_tr, turn_tr, ia, ic, _dev = track_path(
             p, wx[i], wy[i], n_wp[i], x, y, h, t, int_along[i], int_cross[i], gains, limits, dt,
-            state.active,
+            state.active, segs[i],
         )  # fmt: skip
         int_along[i], int_cross[i] = ia, ic
         active = False
