@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given
+from hypothesis import strategies as hst
 
 from losavoid.scenario import scenario_from_dict
 from losavoid.sim.engine import simulate
@@ -196,3 +198,28 @@ def test_camera_only_law_resolves_a_head_on_pair(offset):
     assert r["arrived"].all() and not r["rr_contact"].any()
     assert (r["rr_min"] > 0.5).all()
     assert not run_world(world_from_dict(_pair(offset, "los")), 0).robots["arrived"].any()
+
+
+@given(
+    hst.floats(-5.0, 5.0), hst.floats(-5.0, 5.0), hst.floats(0.0, 0.6), hst.floats(0.0, 0.3),
+    hst.sampled_from([0.0, 1e-13, -1e-13, 1e-9]),
+)  # fmt: skip
+def test_the_scans_range_stands_in_only_where_no_radius_is_near(dx, dy, rj, ri, nudge):
+    """Where ``range_decided`` lets the scan's gap (a square root) stand in for the sensor's
+    range (``np.hypot``), every comparison with the unit's radii comes out the same; a radius
+    at the gap itself is never decided, radii clear of it always are."""
+    from losavoid.sim.sensors import range_to_surface
+    from losavoid.swarm.kernel import range_decided
+
+    gap = np.sqrt(dx * dx + dy * dy) - rj - ri
+    exact = range_to_surface(dx, dy, rj) - ri
+    radii = (gap + nudge, 2.0, max(gap, 2.0) + 0.5)
+    decided = range_decided(gap, rj, ri, radii)
+    if decided:
+        for r in radii:
+            assert (gap <= r) == (exact <= r) and (gap < r) == (exact < r)
+    if nudge == 0.0:
+        assert not decided  # a radius at the gap itself: the sensor's range is computed
+    if nudge == 1e-9 and abs(gap - 2.0) > 1e-9:
+        assert decided  # clear of every radius: the shortcut is taken
+    assert range_decided(gap, -1.0, ri, radii)  # a wall's gap is the sensor's range already
