@@ -17,8 +17,9 @@ the CLI). Units SI, angles radians. The robots come from one ``robots.pattern``:
 * ``list``: ``robots`` given one by one (``start`` and ``goal``, optional
   ``waypoints`` in between).
 
-``robots.jitter`` (m) moves every start and goal by a seeded uniform draw in a disc
-of that radius, a trial's only randomness besides the sensor and actuator noise.
+``robots.jitter`` (m) moves every start and goal of the generated patterns (not a
+``list``'s, placed as written) by a seeded uniform draw in a disc of that radius, a
+trial's only randomness besides the sensor and actuator noise.
 """
 
 from __future__ import annotations
