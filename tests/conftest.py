@@ -21,6 +21,31 @@ settings.register_profile(
 )
 settings.load_profile("losavoid")
 
+# `make test` spreads the tests over the machine's cores (pytest-xdist, --dist loadgroup),
+# one file to a worker: a file's tests share the kernels numba compiled for its first test,
+# where two workers would each compile them. The files that open DDS participants run in one
+# worker, one after another: their domain ids are drawn from the process id, and two workers
+# could draw the same one and hear each other. tests/test_test_setup.py checks that every
+# file opening a participant is listed.
+DDS_TEST_FILES = frozenset(
+    {
+        "test_robot_ros2.py",
+        "test_ros2_case2.py",
+        "test_ros2_cli.py",
+        "test_ros2_default_discovery.py",
+        "test_ros2_discovery_config.py",
+        "test_ros2_topics.py",
+        "test_sim_ros2.py",
+    }
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """One xdist group per test file, and one group "dds" for all the DDS files."""
+    for item in items:
+        name = item.path.name
+        item.add_marker(pytest.mark.xdist_group("dds" if name in DDS_TEST_FILES else name))
+
 
 @pytest.fixture
 def hold_course() -> dict:
