@@ -42,6 +42,13 @@ def test_case2_over_ros2_matches_the_simulator(case2, tmp_path):
         text=True,
     )
     try:
+        # the robot gives up after 10 s without a pose: start it once the sim publishes (on a
+        # loaded machine the sim's start-up alone can take longer than that)
+        started = []
+        while not any("waiting for" in line for line in started):
+            line = sim.stdout.readline()
+            assert line, "sim-ros2 ended before it published:\n" + "".join(started)
+            started.append(line)
         robot = subprocess.run(
             [
                 *cli,
@@ -57,6 +64,7 @@ def test_case2_over_ros2_matches_the_simulator(case2, tmp_path):
         # a robot that failed leaves the sim waiting for commands: say why the robot failed
         assert robot.returncode == 0, robot.stdout + robot.stderr
         sim_out, _ = sim.communicate(timeout=90)  # past the sim's own 60 s wait for commands
+        sim_out = "".join(started) + sim_out
     finally:
         sim.kill()
     assert sim.returncode == 0, sim_out
