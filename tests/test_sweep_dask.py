@@ -53,3 +53,21 @@ def _fixed():
     from test_sweep_common import TINY
 
     return dict(TINY["fixed"])
+
+
+def test_an_unreachable_scheduler_is_one_line_naming_it(tmp_path):
+    """``sweep --scheduler`` at an address nobody answers: one line, exit 2, no traceback."""
+    import dask
+    from typer.testing import CliRunner
+
+    from losavoid.cli.app import app
+
+    spec = write_spec(tmp_path)
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        res = CliRunner().invoke(
+            app, ["sweep", str(spec), "--out", str(tmp_path / "o.parquet"),
+                  "--scheduler", "tcp://127.0.0.1:9", "--no-progress"],
+        )  # fmt: skip
+    assert res.exit_code == 2, res.output
+    assert "--scheduler tcp://127.0.0.1:9" in res.output and "Traceback" not in res.output
+    assert not (tmp_path / "o.parquet").exists()

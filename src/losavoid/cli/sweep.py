@@ -95,6 +95,10 @@ def sweep_command(
     except SweepSpecError as err:
         msg = str(err)
         _fail(msg if msg.startswith(str(spec)) else f"{spec}: {msg}")
+    except OSError as err:  # Dask's client: a scheduler that does not answer
+        if scheduler is None:
+            raise
+        _fail(f"--scheduler {scheduler}: {err}")
     except KeyboardInterrupt:
         n = len(store.done())
         _err.print(
